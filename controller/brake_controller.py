@@ -1,0 +1,148 @@
+"""The brake ECU's control step: reference (Eq. 13-15) -> sliding mode (Eq. 16-22) -> split (Eq. 23-24).
+
+One pure function, :func:`step`, from measurements and explicit controller state to commands and
+the terms worth plotting. Modes:
+
+- ``STANDBY``: no pedal: zero torque (coasting).
+- ``TRACTION``: accelerator only: equal motor torque front and rear (the paper's equal split),
+  accelerator x peak torque, within the motor envelope and the battery's discharge share.
+- ``SMC_BRAKING``: brake pedal applied above the low-speed hand-over: sliding-mode slip control.
+- ``LOW_SPEED_HOLD``: brake pedal applied below ``handover_speed_mps`` (hysteresis up to
+  ``release_speed_mps``): wheel slip is ill-defined near standstill, so the ECU brakes with the
+  pedal-only friction torque and no regen (what a production ABS does below its cut-out speed).
+- ``SAFE_STATE``: entered by the ECU node when inputs are stale or invalid (see
+  :func:`safe_state_output`): no regen, friction braking from the last valid pedal alone.
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+from controller.params import ControllerParams
+from controller.reference import slip_reference
+from controller.smc import axle_terms, reaching_rate_per_s
+from controller.torque_split import split_axle_torque
+from plant.motor import drive_torque_limit_nm
+
+
+class Mode(enum.IntEnum):
+    INIT = 0
+    STANDBY = 1
+    TRACTION = 2
+    SMC_BRAKING = 3
+    LOW_SPEED_HOLD = 4
+    SAFE_STATE = 5
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """Everything the ECU reads from the bus (SI units)."""
+
+    wheel_speed_front_radps: float
+    wheel_speed_rear_radps: float
+    vehicle_speed_mps: float
+    vehicle_accel_mps2: float
+    motor_speed_front_radps: float
+    motor_speed_rear_radps: float
+    brake_pedal: float
+    accel_pedal: float
+    soc: float
+    battery_voltage_v: float
+    battery_current_a: float
+    charge_current_limit_a: float
+    discharge_current_limit_a: float
+
+
+@dataclass(frozen=True)
+class ControllerState:
+    mode: Mode = Mode.INIT
+
+
+@dataclass(frozen=True)
+class ControllerOutput:
+    mode: Mode
+    motor_torque_front_nm: float      # motor shaft torque commands
+    motor_torque_rear_nm: float
+    friction_torque_front_nm: float   # friction brake axle torque commands (>= 0)
+    friction_torque_rear_nm: float
+    slip_ref_front: float = 0.0
+    slip_ref_rear: float = 0.0
+    slip_front: float = 0.0           # slip the controller computed from the measurements
+    slip_rear: float = 0.0
+    surface_front: float = 0.0
+    surface_rear: float = 0.0
+    u_state_front_nm: float = 0.0
+    u_state_rear_nm: float = 0.0
+    u_surface_front_nm: float = 0.0
+    u_surface_rear_nm: float = 0.0
+    net_torque_front_nm: float = 0.0
+    net_torque_rear_nm: float = 0.0
+
+
+def pedal_only_output(mode: Mode, brake_pedal: float, params: ControllerParams) -> ControllerOutput:
+    """Friction braking proportional to the pedal, motors at zero torque."""
+    brakes = params.model.friction_brake
+    front = brake_pedal * brakes.pedal_torque_front_nm
+    rear = brake_pedal * brakes.pedal_torque_rear_nm
+    return ControllerOutput(mode, 0.0, 0.0, front, rear, net_torque_front_nm=-front, net_torque_rear_nm=-rear)
+
+
+def safe_state_output(last_valid_brake_pedal: float, params: ControllerParams) -> ControllerOutput:
+    """The ECU's safe state: no regen, friction braking from the (last valid) pedal alone."""
+    return pedal_only_output(Mode.SAFE_STATE, last_valid_brake_pedal, params)
+
+
+def _next_mode(meas: Measurements, state: ControllerState, params: ControllerParams) -> Mode:
+    if meas.brake_pedal > 0.0:
+        low = params.low_speed
+        speed = meas.vehicle_speed_mps
+        if state.mode == Mode.LOW_SPEED_HOLD:
+            return Mode.LOW_SPEED_HOLD if speed < low.release_speed_mps else Mode.SMC_BRAKING
+        return Mode.LOW_SPEED_HOLD if speed < low.handover_speed_mps else Mode.SMC_BRAKING
+    if meas.accel_pedal > 0.0:
+        return Mode.TRACTION
+    return Mode.STANDBY
+
+
+def step(meas: Measurements, state: ControllerState, params: ControllerParams) -> tuple[ControllerOutput, ControllerState]:
+    """One control tick."""
+    mode = _next_mode(meas, state, params)
+    new_state = ControllerState(mode)
+    model = params.model
+    if mode == Mode.STANDBY:
+        return ControllerOutput(mode, 0.0, 0.0, 0.0, 0.0), new_state
+    if mode == Mode.LOW_SPEED_HOLD:
+        return pedal_only_output(mode, meas.brake_pedal, params), new_state
+    if mode == Mode.TRACTION:
+        share = 0.5 * meas.discharge_current_limit_a * meas.battery_voltage_v
+        front = min(meas.accel_pedal * model.front_motor.peak_torque_nm,
+                    drive_torque_limit_nm(meas.motor_speed_front_radps, model.front_motor, share))
+        rear = min(meas.accel_pedal * model.rear_motor.peak_torque_nm,
+                   drive_torque_limit_nm(meas.motor_speed_rear_radps, model.rear_motor, share))
+        torque = min(front, rear)  # equal split: the same torque on both motors
+        return ControllerOutput(mode, torque, torque, 0.0, 0.0,
+                                net_torque_front_nm=torque * model.front_motor.gear_ratio,
+                                net_torque_rear_nm=torque * model.rear_motor.gear_ratio), new_state
+
+    reference = slip_reference(meas.brake_pedal, meas.vehicle_speed_mps, model.body, params.surface)  # Eq. 13-15
+    rate = reaching_rate_per_s(params.law, meas.vehicle_speed_mps, params.smc.eta_mps2,
+                               params.eta_traditional_per_s, params.gain_speed_floor_mps)
+    front, rear = axle_terms(speed_mps=meas.vehicle_speed_mps, omega_front_radps=meas.wheel_speed_front_radps,
+                             omega_rear_radps=meas.wheel_speed_rear_radps, slip_ref=reference.slip_ref,
+                             reaching_rate=rate, boundary_layer=params.smc.boundary_layer, model=model,
+                             surface=params.surface, slip_speed_floor_mps=params.model_settings.slip_speed_floor_mps)
+    charge_share = 0.5 * meas.charge_current_limit_a * meas.battery_voltage_v
+    discharge_share = 0.5 * meas.discharge_current_limit_a * meas.battery_voltage_v
+    brakes = model.friction_brake
+    split_f = split_axle_torque(front.net_torque_nm, meas.motor_speed_front_radps, model.front_motor,
+                                charge_share, discharge_share, brakes.max_torque_front_nm)       # Eq. 23-24
+    split_r = split_axle_torque(rear.net_torque_nm, meas.motor_speed_rear_radps, model.rear_motor,
+                                charge_share, discharge_share, brakes.max_torque_rear_nm)
+    output = ControllerOutput(
+        mode, split_f.motor_torque_nm, split_r.motor_torque_nm, split_f.friction_torque_nm, split_r.friction_torque_nm,
+        slip_ref_front=reference.slip_ref, slip_ref_rear=reference.slip_ref,
+        slip_front=front.slip, slip_rear=rear.slip, surface_front=front.surface, surface_rear=rear.surface,
+        u_state_front_nm=front.u_state_nm, u_state_rear_nm=rear.u_state_nm,
+        u_surface_front_nm=front.u_surface_nm, u_surface_rear_nm=rear.u_surface_nm,
+        net_torque_front_nm=front.net_torque_nm, net_torque_rear_nm=rear.net_torque_nm)
+    return output, new_state

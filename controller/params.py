@@ -1,0 +1,117 @@
+"""Controller parameters: typed, frozen, loaded from TOML (``controller/brake_ecu.toml``).
+
+The controller holds its *own* copy of the vehicle model parameters (its ``model``), loaded from
+its own file, so a plant/controller model mismatch can be studied by pointing it elsewhere.
+The control period is not a controller tunable: the rig takes it from the DBC's cycle time of
+the command frames and passes it in.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+from plant.params import (PACKAGE_DIR as PLANT_DIR, ParameterError, SurfaceParams, VehicleParams, build_section,
+                          load_vehicle, read_toml)
+
+DEFAULT_CONTROLLER_FILE = Path(__file__).resolve().parent / "brake_ecu.toml"
+LAWS = ("proposed", "traditional")
+
+
+@dataclass(frozen=True)
+class SmcParams:
+    """Sliding-mode tuning (Eq. 17, 18, 22)."""
+
+    eta_mps2: float                          # eta of the proposed law, S' = -(eta/V) sat(S/phi)  [m/s^2]
+    boundary_layer: float                    # phi_S [-]
+    traditional_gain_match_speed_mps: float  # V_0: the traditional law uses eta/V_0 [1/s] (same gain at V_0)
+    max_gain_per_tick: float                 # g_max: cap on T*eta/(V*phi), sets the speed floor (0 < g_max <= 1)
+
+
+@dataclass(frozen=True)
+class LowSpeedParams:
+    """Hand-over to friction-only braking near standstill, with hysteresis."""
+
+    handover_speed_mps: float   # below this the ECU brakes with the pedal-only friction torque
+    release_speed_mps: float    # above this it returns to sliding-mode control
+
+
+@dataclass(frozen=True)
+class ModelParams:
+    vehicle_file: str               # relative to plant/vehicles/, or absolute
+    slip_speed_floor_mps: float     # floor in the Eq. 7 denominator
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    law: str
+    smc: SmcParams
+    low_speed: LowSpeedParams
+    model_settings: ModelParams
+    model: VehicleParams        # the controller's own copy of the vehicle parameters
+    surface: SurfaceParams      # the road the controller assumes (the paper assumes mu is known)
+    surface_name: str
+    control_period_s: float     # from the DBC (GenMsgCycleTime of the command frames)
+
+    @property
+    def eta_traditional_per_s(self) -> float:
+        """eta of the traditional law (Eq. 18) = eta / V_0 [1/s]."""
+        return self.smc.eta_mps2 / self.smc.traditional_gain_match_speed_mps
+
+    @property
+    def gain_speed_floor_mps(self) -> float:
+        """Speed floor inside eta/V (proposed law): V_floor = eta*T/(g_max*phi).
+
+        In the boundary layer the proposed law asks S' = -(eta/(V*phi)) S; sampled every T this is
+        S_{k+1} = (1 - g) S_k - g*n_k with the per-tick gain g = T*eta/(V*phi) and n the slip
+        noise. It oscillates for g > 1 and diverges for g > 2 (below V = eta*T/(2*phi)); and the
+        slip noise reaches S with variance g/(2-g) * var(n), i.e. 1x the sensor noise at g = 1.
+        Flooring V so that g <= g_max (0.5: S sees 0.58x the noise) keeps the law from chattering
+        and from turning the 5 % slip noise into excursions past the tyre peak.
+        """
+        return self.smc.eta_mps2 * self.control_period_s / (self.smc.max_gain_per_tick * self.smc.boundary_layer)
+
+    def with_law(self, law: str) -> "ControllerParams":
+        if law not in LAWS:
+            raise ParameterError(f"unknown controller {law!r} (known: {', '.join(LAWS)})")
+        return dataclasses.replace(self, law=law)
+
+
+def load_controller(control_period_s: float, surface_name: str, path: Path | str = DEFAULT_CONTROLLER_FILE,
+                    law: str | None = None) -> ControllerParams:
+    """Load the controller TOML and its model file; errors name the file and the key."""
+    path = Path(path)
+    data = read_toml(path)
+    try:
+        allowed = ("law", "smc", "low_speed", "model")
+        for key in data:
+            if key not in allowed:
+                raise ParameterError(f"{key}: unknown key")
+        for key in allowed:
+            if key not in data:
+                raise ParameterError(f"{key}: missing key")
+        chosen = data["law"] if law is None else law
+        if chosen not in LAWS:
+            raise ParameterError(f"law: unknown controller {chosen!r} (known: {', '.join(LAWS)})")
+        smc = build_section(SmcParams, data["smc"], "smc")
+        for name in ("eta_mps2", "boundary_layer", "traditional_gain_match_speed_mps"):
+            if not getattr(smc, name) > 0:
+                raise ParameterError(f"smc.{name}: must be positive")
+        if not 0 < smc.max_gain_per_tick <= 1:
+            raise ParameterError("smc.max_gain_per_tick: must be in (0, 1]")
+        low = build_section(LowSpeedParams, data["low_speed"], "low_speed")
+        if not 0 < low.handover_speed_mps < low.release_speed_mps:
+            raise ParameterError("low_speed.release_speed_mps: must exceed handover_speed_mps > 0")
+        model_settings = build_section(ModelParams, data["model"], "model")
+        if not model_settings.slip_speed_floor_mps > 0:
+            raise ParameterError("model.slip_speed_floor_mps: must be positive")
+    except ParameterError as exc:
+        raise ParameterError(f"{path}: {exc}") from None
+    if not control_period_s > 0:
+        raise ParameterError(f"control period must be positive, got {control_period_s!r}")
+    vehicle_path = Path(model_settings.vehicle_file)
+    if not vehicle_path.is_absolute():
+        vehicle_path = PLANT_DIR / "vehicles" / vehicle_path
+    model = load_vehicle(vehicle_path)
+    return ControllerParams(chosen, smc, low, model_settings, model, model.surface(surface_name), surface_name,
+                            control_period_s)

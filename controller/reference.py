@@ -1,0 +1,35 @@
+"""Reference deceleration and slip (Eq. 13-15).
+
+Eq. 13 as printed (V'_ref = +u_b(...)) contradicts Eq. 14: the braking reference must be negative.
+With V'_ref = -u_b * (g*mu_max + rho*C_d*A*V^2/(2*M)), Eq. 14 gives
+    mu(lambda_ref) = (M*V'_ref + drag)/(M*g) = -u_b*mu_max + (1 - u_b)*drag/(M*g),
+so full pedal (u_b = 1) asks for exactly -mu_max, i.e. lambda_ref = -lambda_opt, which Eq. 15
+clamps to 0.9*lambda_opt (lambda_opt < 0 on the braking side). Equal slip is targeted on both
+axles. While braking the reference is kept <= 0 (a tiny pedal at high speed would otherwise ask
+for drive slip to cancel drag).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from plant.params import BodyParams, SurfaceParams
+from plant.tire import optimal_slip, peak_friction, slip_for_friction
+
+
+@dataclass(frozen=True)
+class SlipReference:
+    decel_ref_mps2: float   # V'_ref (negative while braking) [m/s^2]
+    mu_ref: float           # mu_eqv(lambda_ref) asked by Eq. 14 [-]
+    slip_ref: float         # lambda_ref after Eq. 15 [-]
+
+
+def slip_reference(brake_pedal: float, speed_mps: float, body: BodyParams, surface: SurfaceParams,
+                   margin: float = 0.9) -> SlipReference:
+    """lambda_ref for pedal u_b at speed V; ``margin`` is Eq. 15's 0.9."""
+    mu_max = peak_friction(surface)
+    drag_per_mass = body.drag_force_n(speed_mps) / body.mass_kg
+    decel_ref = -brake_pedal * (body.gravity_mps2 * mu_max + drag_per_mass)                # Eq. 13 (sign fixed)
+    mu_ref = (body.mass_kg * decel_ref + body.drag_force_n(speed_mps)) / (body.mass_kg * body.gravity_mps2)  # Eq. 14
+    slip = min(slip_for_friction(mu_ref, surface), 0.0)
+    slip = max(-margin * optimal_slip(surface), slip)                                       # Eq. 15
+    return SlipReference(decel_ref, mu_ref, slip)

@@ -1,0 +1,95 @@
+r"""Sliding-mode slip control: the net axle torque from Eq. 16-22, derived (not transcribed).
+
+Derivation (braking, omega*r_w <= V, so Eq. 7 reads lambda = omega*r_w/V - 1):
+
+    lambda' = (r_w/V) * (omega' - omega*V'/V)                                       (d/dt of Eq. 7)
+    S = lambda_ref - lambda                                                          (Eq. 16)
+    S' = lambda_ref' - (r_w/V) * (omega' - omega*V'/V)
+
+Impose the reaching law S' = -k * sat(S/phi), with k = eta/V (proposed, Eq. 17) or k = eta
+(traditional, Eq. 18):
+
+    (r_w/V) * (omega' - omega*V'/V) = lambda_ref' + k*sat(S/phi)      (Eq. 19; the print has the
+                                                                       opposite sign on the left)
+    omega' = (V/r_w) * (lambda_ref' + k*sat) + omega*V'/V
+
+and Eq. 2, J_w*omega' = tau_n - r_w*F_x - tau_roll - b_w*omega with tau_n = tau_m*g - tau_b, with
+V' = f_1(V, omega_f, omega_r) from Eq. 12, gives the net torque
+
+    tau_n = r_w*F_x + b_w*omega + tau_roll + J_w*omega*f_1/V + (J_w*V/r_w)*(lambda_ref' + k*sat)   (Eq. 20)
+
+    u_SMC,x = r_w*F_x + b_w*omega + tau_roll + J_w*omega*f_1/V                       (Eq. 21; the print
+                                                                       drops omega in J_w*f_1/V)
+    u_SMC,S = (J_w/r_w) * (V*lambda_ref' + eta*sat(S/phi))     proposed, k = eta/V   (Eq. 22)
+    u_SMC,S = (J_w*V/r_w) * (lambda_ref' + eta*sat(S/phi))     traditional, k = eta
+
+lambda_ref' is taken as zero, as in the paper ("the derivative of the reference slip ratio is
+small"): a finite-difference estimate would turn every pedal step into a one-tick torque spike.
+
+Disturbance rejection: an unknown axle torque d adds -(r_w/(J_w*V))*d to S'. In the boundary
+layer the equilibrium is S = -phi*r_w*d/(J_w*V*k): -phi*r_w*d/(J_w*eta) for the proposed law (no
+V), but -phi*r_w*d/(J_w*V*eta) for the traditional one, which grows as the car slows.
+
+Sampled every T, the proposed gain eta/V is floored at V_floor = eta*T/phi (see
+ControllerParams.gain_speed_floor_mps), i.e. k = eta/max(V, V_floor).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from plant.params import VehicleParams, SurfaceParams
+from plant.tire import friction_coefficient
+from plant.vehicle import axle_loads_n, explicit_acceleration_mps2, rolling_resistance_torque_nm, slip_ratio
+
+
+@dataclass(frozen=True)
+class AxleSmcTerms:
+    slip: float           # lambda seen by the controller [-]
+    surface: float        # S = lambda_ref - lambda [-]
+    u_state_nm: float     # u_SMC,x [N*m]
+    u_surface_nm: float   # u_SMC,S [N*m]
+
+    @property
+    def net_torque_nm(self) -> float:
+        """tau_n = u_SMC,x + u_SMC,S (Eq. 20) [N*m]."""
+        return self.u_state_nm + self.u_surface_nm
+
+
+def saturation(value: float) -> float:
+    """sat(.) of Eq. 17: clamp to [-1, 1]."""
+    return -1.0 if value <= -1.0 else (1.0 if value >= 1.0 else value)
+
+
+def reaching_rate_per_s(law: str, speed_mps: float, eta_mps2: float, eta_traditional_per_s: float,
+                        gain_speed_floor_mps: float) -> float:
+    """k in S' = -k*sat(S/phi): eta/max(V, V_floor) (proposed, Eq. 17) or eta_trad (Eq. 18) [1/s]."""
+    if law == "proposed":
+        return eta_mps2 / max(speed_mps, gain_speed_floor_mps)
+    return eta_traditional_per_s
+
+
+def axle_terms(*, speed_mps: float, omega_front_radps: float, omega_rear_radps: float, slip_ref: float,
+               reaching_rate: float, boundary_layer: float, model: VehicleParams, surface: SurfaceParams,
+               slip_speed_floor_mps: float) -> tuple[AxleSmcTerms, AxleSmcTerms]:
+    """Eq. 16, 20-22 for both axles from the measured state and the controller's own model."""
+    body = model.body
+    radius_f = model.front_wheel.loaded_radius_m
+    radius_r = model.rear_wheel.loaded_radius_m
+    slip_f = slip_ratio(omega_front_radps, speed_mps, radius_f, slip_speed_floor_mps)   # Eq. 7
+    slip_r = slip_ratio(omega_rear_radps, speed_mps, radius_r, slip_speed_floor_mps)
+    mu_f = friction_coefficient(slip_f, surface)                                        # Eq. 6
+    mu_r = friction_coefficient(slip_r, surface)
+    accel = explicit_acceleration_mps2(speed_mps, mu_f, mu_r, body)                    # f_1, Eq. 12
+    load_f, load_r = axle_loads_n(accel, body)                                          # Eq. 3-4
+    speed = max(speed_mps, slip_speed_floor_mps)
+    terms = []
+    for axle, slip, mu, load, omega, radius, wheel in (
+            ("front", slip_f, mu_f, load_f, omega_front_radps, radius_f, model.front_wheel),
+            ("rear", slip_r, mu_r, load_r, omega_rear_radps, radius_r, model.rear_wheel)):
+        inertia = model.axle_inertia_kgm2(axle)
+        rolling = rolling_resistance_torque_nm(load, speed_mps, wheel, model.rolling_resistance)   # Eq. 8
+        u_state = radius * mu * load + wheel.damping_nmspr * omega + rolling + inertia * omega * accel / speed  # Eq. 21
+        surface_value = slip_ref - slip                                                  # Eq. 16
+        u_surface = inertia * speed / radius * reaching_rate * saturation(surface_value / boundary_layer)  # Eq. 22
+        terms.append(AxleSmcTerms(slip, surface_value, u_state, u_surface))
+    return terms[0], terms[1]

@@ -1,0 +1,22 @@
+"""``hil busload``: worst-case bus load of the DBC's periodic schedule."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from hil.busload import compute_bus_load, format_bus_load
+from hil.codec import load_dbc
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "busload", help="print the worst-case CAN bus load of the DBC schedule",
+        description=__doc__.splitlines()[0].strip("`"))
+    parser.add_argument("--dbc", type=Path, default=None,
+                        help="DBC file (default: the repo's dbc/brake_hil.dbc)")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    print(format_bus_load(compute_bus_load(load_dbc(args.dbc))))
+    return 0

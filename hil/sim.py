@@ -1,0 +1,97 @@
+"""`hil sim`: the closed loop with no bus, the reference every bus run is judged against.
+
+The same plant and controller step functions as the bus nodes, on the same DBC schedule (each
+sensor message is sampled at its GenMsgCycleTime, the controller runs at the command frames'
+cycle time). With ``quantize=True`` every value also passes through the DBC encoding, exactly as
+on the wire, so a lockstep bus run must reproduce it bit for bit.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from controller.params import ControllerParams
+from hil.closed_loop import (EcuSide, PlantSide, RunSettings, due_messages, period_ticks, run_metadata, sensor_fields,
+                             trace_row)
+from hil.codec import FrameCodec, cycle_time_s
+from hil.metrics import summarize
+from hil.runlog import TRACE_COLUMNS
+from hil.signals import COMMAND_MESSAGES, CONTROL_PERIOD_MESSAGE, SENSOR_MESSAGES, fields_from_signals, signals_from_fields
+from plant.params import VehicleParams
+from plant.vehicle import ideal_stopping_distance_m
+
+
+@dataclass
+class SimResult:
+    trace: dict[str, np.ndarray]
+    summary: dict
+
+
+def control_period_from_dbc(db) -> float:
+    """The ECU's control period: the GenMsgCycleTime of the command frames [s]."""
+    return cycle_time_s(db, CONTROL_PERIOD_MESSAGE)
+
+
+def sensor_schedule(db, control_period_s: float) -> dict[str, int]:
+    """Sensor message -> its cycle time in control ticks, from the DBC."""
+    return {name: period_ticks(cycle_time_s(db, name), control_period_s) for name in SENSOR_MESSAGES}
+
+
+def run_closed_loop(vehicle: VehicleParams, controller: ControllerParams, settings: RunSettings, db, *,
+                    quantize: bool = False, on_tick: Callable[[float, float, float], None] | None = None) -> SimResult:
+    """Run one scenario to its end condition and summarise it."""
+    schedule = sensor_schedule(db, settings.control_period_s)
+    codec = FrameCodec(db)
+    plant = PlantSide(vehicle, settings)
+    ecu = EcuSide(controller)
+    rows: list[dict[str, float]] = []
+    while True:
+        readings, pedals, outputs = plant.sense()
+        values = sensor_fields(readings, pedals)
+        for message in due_messages(plant.tick, schedule):
+            mapping = SENSOR_MESSAGES[message]
+            signals = signals_from_fields(mapping, values)
+            if quantize:
+                signals = codec.quantize(message, signals, clamp=True)
+            ecu.update_inputs(fields_from_signals(mapping, signals))
+        command = ecu.tick()
+        applied = _command_values(command, codec if quantize else None)
+        plant.apply_commands(*applied)
+        rows.append(trace_row(plant.time_s, plant.state, outputs, readings, pedals, command, plant.inputs))
+        if on_tick is not None:
+            on_tick(plant.time_s, plant.state.speed_mps, plant.state.distance_m)
+        if plant.finished():
+            break
+        plant.advance()
+    trace = {name: np.array([row[name] for row in rows], dtype=float) for name in TRACE_COLUMNS}
+    surface = vehicle.surface(settings.surface_name)
+    ideal = ideal_stopping_distance_m(settings.scenario.initial_speed_mps, vehicle.body, surface)
+    summary = run_metadata(vehicle, settings, controller)
+    summary.update(summarize(trace, slip_opt=summary["slip_opt"], ideal_stopping_distance_m=ideal))
+    summary["quantized"] = quantize
+    if quantize:
+        summary["clamped_signals"] = dict(codec.clamped)
+    return SimResult(trace, summary)
+
+
+def _command_values(command, codec: FrameCodec | None) -> tuple[float, float, float, float]:
+    """(motor front, motor rear, friction front, friction rear), through the wire encoding if asked."""
+    values: dict[str, float] = {}
+    for message, mapping in COMMAND_MESSAGES.items():
+        signals = signals_from_fields(mapping, command)
+        if codec is not None:
+            signals = codec.quantize(message, signals, clamp=True)
+        values.update(fields_from_signals(mapping, signals))
+    return (values["motor_torque_front_nm"], values["motor_torque_rear_nm"],
+            values["friction_torque_front_nm"], values["friction_torque_rear_nm"])
+
+
+def write_run(out_dir: Path, result: SimResult) -> None:
+    from hil.runlog import write_summary, write_trace
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_trace(out_dir / "trace.csv", result.trace)
+    write_summary(out_dir / "summary.json", result.summary)

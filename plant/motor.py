@@ -1,0 +1,40 @@
+"""Traction-motor torque envelope: tau_min (regenerative) and tau_max (motoring) at a motor speed.
+
+The envelope is the tightest of
+- the peak shaft torque (both quadrants),
+- the peak shaft power above base speed: |tau| <= P_peak / |omega_m|,
+- the battery's share of power: regenerating, the electrical power into the pack is
+  eta * |tau * omega_m| <= P_charge_share; motoring, |tau * omega_m| / eta <= P_discharge_share.
+
+The battery power share is the BMS current limit times V_b, split equally between the two
+motors (a documented simplification; see controller.torque_split). Efficiency is the constant
+``MotorParams.efficiency`` (no map). Pure functions; torques are motor-shaft torques [N*m].
+"""
+from __future__ import annotations
+
+from plant.params import MotorParams
+
+
+def regen_torque_limit_nm(motor_speed_radps: float, motor: MotorParams, charge_power_share_w: float) -> float:
+    """tau_min(omega_m, zeta) <= 0: the most negative (regenerative) shaft torque available [N*m]."""
+    speed = abs(motor_speed_radps)
+    limit = motor.peak_torque_nm
+    if speed > 0.0:
+        limit = min(limit, motor.peak_power_w / speed, max(charge_power_share_w, 0.0) / (motor.efficiency * speed))
+    return -limit
+
+
+def drive_torque_limit_nm(motor_speed_radps: float, motor: MotorParams, discharge_power_share_w: float) -> float:
+    """tau_max(omega_m, zeta) >= 0: the largest motoring shaft torque available [N*m]."""
+    speed = abs(motor_speed_radps)
+    limit = motor.peak_torque_nm
+    if speed > 0.0:
+        limit = min(limit, motor.peak_power_w / speed, max(discharge_power_share_w, 0.0) * motor.efficiency / speed)
+    return limit
+
+
+def clamp_to_machine_envelope(torque_nm: float, motor_speed_radps: float, motor: MotorParams) -> float:
+    """What the motor controller actually delivers: the request clamped to peak torque and power."""
+    speed = abs(motor_speed_radps)
+    limit = motor.peak_torque_nm if speed == 0.0 else min(motor.peak_torque_nm, motor.peak_power_w / speed)
+    return max(-limit, min(limit, torque_nm))

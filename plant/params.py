@@ -1,0 +1,321 @@
+"""Typed, frozen plant parameters, loaded from TOML and validated once at load.
+
+Every section of the vehicle file maps to one dataclass below. Loading rejects
+unknown keys, missing keys and non-physical values with a one-line
+:class:`ParameterError` naming the offending key (``vehicle.mass_kg``).
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any, Mapping
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+DEFAULT_VEHICLE_FILE = PACKAGE_DIR / "vehicles" / "lyriq_awd.toml"
+
+
+class ParameterError(ValueError):
+    """A parameter file is malformed, incomplete or non-physical (one line)."""
+
+
+# --- sections -----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BodyParams:
+    """Chassis and aerodynamics (Eq. 1, 3, 4, 12)."""
+
+    mass_kg: float                 # M_v
+    wheelbase_m: float             # l_0 = l_f + l_r
+    cg_to_front_axle_m: float      # l_f
+    cg_height_m: float             # h_c
+    frontal_area_m2: float         # A
+    drag_coefficient: float        # C_d
+    air_density_kgpm3: float       # rho
+    gravity_mps2: float            # g
+
+    @property
+    def cg_to_rear_axle_m(self) -> float:
+        """l_r = l_0 - l_f [m]."""
+        return self.wheelbase_m - self.cg_to_front_axle_m
+
+    def drag_force_n(self, speed_mps: float) -> float:
+        """Aerodynamic drag 0.5*rho*C_d*A*V*|V| [N] (Eq. 1), opposing the motion."""
+        return 0.5 * self.air_density_kgpm3 * self.drag_coefficient * self.frontal_area_m2 * speed_mps * abs(speed_mps)
+
+
+@dataclass(frozen=True)
+class WheelParams:
+    """One axle: two wheels, half-shafts and the reflected motor rotor (Eq. 2)."""
+
+    loaded_radius_m: float         # r_w
+    wheel_inertia_kgm2: float      # one wheel+tyre about its spin axis
+    damping_nmspr: float           # b_w [N*m*s/rad]
+    tire_pressure_pa: float        # P_tire (Eq. 8)
+
+
+@dataclass(frozen=True)
+class RollingResistanceParams:
+    """SAE J2452-style rolling resistance, Eq. 8, in SI (F_z in N, P in Pa, V in m/s)."""
+
+    load_exponent: float           # alpha
+    pressure_exponent: float       # beta
+    coefficient_a: float           # a
+    coefficient_b_spm: float       # b [s/m]
+    coefficient_c_s2pm2: float     # c [s^2/m^2]
+
+
+@dataclass(frozen=True)
+class MotorParams:
+    """One traction motor and its single-speed reduction (the paper takes front = rear)."""
+
+    peak_torque_nm: float          # shaft torque limit, motoring and generating
+    peak_power_w: float            # shaft power limit above base speed
+    gear_ratio: float              # g_i, motor speed / axle speed
+    efficiency: float              # eta_m, constant (Eq. 9)
+    rotor_inertia_kgm2: float      # reflected to the axle as J_rotor * g^2
+
+    @property
+    def base_speed_radps(self) -> float:
+        """Motor speed where peak torque meets peak power [rad/s]."""
+        return self.peak_power_w / self.peak_torque_nm
+
+
+@dataclass(frozen=True)
+class BatteryParams:
+    """High-voltage pack, Eq. 9-11, with OCV(SOC) and R_int(SOC) from a cell table."""
+
+    cells_series: int              # n_s
+    cells_parallel: int            # n_p
+    cell_capacity_ah: float        # Q_n
+    cell_table: str                # CSV with soc, ocv_V, Rint_dc_ohm (relative to plant/data/)
+    max_charge_current_a: float    # pack charge-current limit below the taper [A]
+    max_discharge_current_a: float # pack discharge-current limit [A]
+    charge_taper_start_soc: float  # charge limit tapers linearly to zero from here to SOC = 1
+
+    @property
+    def cell_capacity_c(self) -> float:
+        """Q_n in coulombs."""
+        return self.cell_capacity_ah * 3600.0
+
+
+@dataclass(frozen=True)
+class FrictionBrakeParams:
+    """Friction brake capacity per axle and the pedal-only (fallback) torque."""
+
+    max_torque_front_nm: float
+    max_torque_rear_nm: float
+    pedal_torque_front_nm: float   # axle torque at full pedal in the pedal-only modes
+    pedal_torque_rear_nm: float
+
+
+@dataclass(frozen=True)
+class SurfaceParams:
+    """Magic-formula coefficients of one road surface (Eq. 6)."""
+
+    stiffness_b: float
+    shape_c: float
+    peak_d: float
+    curvature_e: float
+    mu_scale: float
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """The whole plant parameter set."""
+
+    name: str
+    body: BodyParams
+    front_wheel: WheelParams
+    rear_wheel: WheelParams
+    rolling_resistance: RollingResistanceParams
+    front_motor: MotorParams
+    rear_motor: MotorParams
+    battery: BatteryParams
+    friction_brake: FrictionBrakeParams
+    surfaces: Mapping[str, SurfaceParams]
+    cell_soc: tuple[float, ...]
+    cell_ocv_v: tuple[float, ...]
+    cell_rint_ohm: tuple[float, ...]
+
+    def axle_inertia_kgm2(self, axle: str) -> float:
+        """J_w = 2 * wheel + rotor * g^2 for axle 'front' or 'rear' [kg*m^2] (Eq. 2)."""
+        wheel = self.front_wheel if axle == "front" else self.rear_wheel
+        motor = self.front_motor if axle == "front" else self.rear_motor
+        return 2.0 * wheel.wheel_inertia_kgm2 + motor.rotor_inertia_kgm2 * motor.gear_ratio ** 2
+
+    def surface(self, name: str) -> SurfaceParams:
+        try:
+            return self.surfaces[name]
+        except KeyError:
+            known = ", ".join(sorted(self.surfaces))
+            raise ParameterError(f"unknown surface {name!r} (known: {known})") from None
+
+
+# --- validation rules ---------------------------------------------------------------------------
+
+_POSITIVE = "positive"
+_NONNEGATIVE = "non-negative"
+_FRACTION = "fraction"          # 0 < x <= 1
+_ANY = "any"
+
+_RULES: dict[type, dict[str, str]] = {
+    BodyParams: {name: _POSITIVE for name in (f.name for f in fields(BodyParams))},
+    WheelParams: {"loaded_radius_m": _POSITIVE, "wheel_inertia_kgm2": _POSITIVE,
+                  "damping_nmspr": _NONNEGATIVE, "tire_pressure_pa": _POSITIVE},
+    RollingResistanceParams: {"load_exponent": _ANY, "pressure_exponent": _ANY, "coefficient_a": _NONNEGATIVE,
+                              "coefficient_b_spm": _NONNEGATIVE, "coefficient_c_s2pm2": _NONNEGATIVE},
+    MotorParams: {"peak_torque_nm": _POSITIVE, "peak_power_w": _POSITIVE, "gear_ratio": _POSITIVE,
+                  "efficiency": _FRACTION, "rotor_inertia_kgm2": _NONNEGATIVE},
+    BatteryParams: {"cells_series": _POSITIVE, "cells_parallel": _POSITIVE, "cell_capacity_ah": _POSITIVE,
+                    "cell_table": _ANY, "max_charge_current_a": _POSITIVE, "max_discharge_current_a": _POSITIVE,
+                    "charge_taper_start_soc": _FRACTION},
+    FrictionBrakeParams: {name: _POSITIVE for name in (f.name for f in fields(FrictionBrakeParams))},
+    SurfaceParams: {"stiffness_b": _POSITIVE, "shape_c": _POSITIVE, "peak_d": _POSITIVE,
+                    "curvature_e": _ANY, "mu_scale": _POSITIVE},
+}
+
+
+def build_section(cls: type, table: Any, where: str):
+    """Build one frozen dataclass from a TOML table, rejecting unknown/missing/non-physical keys."""
+    if not isinstance(table, dict):
+        raise ParameterError(f"{where}: expected a table")
+    expected = {f.name: f for f in fields(cls)}
+    for key in table:
+        if key not in expected:
+            raise ParameterError(f"{where}.{key}: unknown key")
+    values = {}
+    rules = _RULES.get(cls, {})
+    for name, field in expected.items():
+        if name not in table:
+            raise ParameterError(f"{where}.{name}: missing key")
+        value = table[name]
+        values[name] = _check_value(value, field.type, rules.get(name, _ANY), f"{where}.{name}")
+    return cls(**values)
+
+
+def _check_value(value: Any, type_name: Any, rule: str, where: str):
+    type_name = type_name if isinstance(type_name, str) else getattr(type_name, "__name__", str(type_name))
+    if type_name == "str":
+        if not isinstance(value, str) or not value:
+            raise ParameterError(f"{where}: expected a non-empty string")
+        return value
+    if type_name == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ParameterError(f"{where}: expected an integer, got {value!r}")
+    elif isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f"{where}: expected a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ParameterError(f"{where}: must be finite, got {value!r}")
+    if rule == _POSITIVE and not value > 0:
+        raise ParameterError(f"{where}: must be positive, got {value!r}")
+    if rule == _NONNEGATIVE and not value >= 0:
+        raise ParameterError(f"{where}: must be non-negative, got {value!r}")
+    if rule == _FRACTION and not 0 < value <= 1:
+        raise ParameterError(f"{where}: must be in (0, 1], got {value!r}")
+    return int(value) if type_name == "int" else float(value)
+
+
+# --- loading ------------------------------------------------------------------------------------
+
+
+def read_toml(path: Path) -> dict:
+    """Parse a TOML file, turning I/O and syntax errors into one-line ParameterErrors."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as handle:
+            return tomllib.load(handle)
+    except FileNotFoundError:
+        raise ParameterError(f"{path}: parameter file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"{path}: malformed TOML: {exc}") from None
+
+
+_TOP_LEVEL = ("name", "body", "front_wheel", "rear_wheel", "rolling_resistance", "front_motor",
+              "rear_motor", "battery", "friction_brake", "surfaces")
+
+
+def load_vehicle(path: Path | str = DEFAULT_VEHICLE_FILE) -> VehicleParams:
+    """Load and validate a vehicle TOML file (see ``plant/vehicles/lyriq_awd.toml``)."""
+    path = Path(path)
+    data = read_toml(path)
+    return vehicle_from_dict(data, source=str(path), data_dir=PACKAGE_DIR / "data")
+
+
+def vehicle_from_dict(data: dict, *, source: str = "<dict>", data_dir: Path = PACKAGE_DIR / "data") -> VehicleParams:
+    """Validate an already-parsed vehicle table; errors name ``source: key``."""
+    try:
+        for key in data:
+            if key not in _TOP_LEVEL:
+                raise ParameterError(f"{key}: unknown key")
+        for key in _TOP_LEVEL:
+            if key not in data:
+                raise ParameterError(f"{key}: missing key")
+        name = _check_value(data["name"], "str", _ANY, "name")
+        body = build_section(BodyParams, data["body"], "body")
+        if not body.cg_to_front_axle_m < body.wheelbase_m:
+            raise ParameterError("body.cg_to_front_axle_m: must be shorter than the wheelbase")
+        battery = build_section(BatteryParams, data["battery"], "battery")
+        surfaces_table = data["surfaces"]
+        if not isinstance(surfaces_table, dict) or not surfaces_table:
+            raise ParameterError("surfaces: expected at least one [surfaces.NAME] table")
+        surfaces = {key: build_section(SurfaceParams, value, f"surfaces.{key}") for key, value in surfaces_table.items()}
+        for key, surface in surfaces.items():
+            _check_tyre_curve(surface, f"surfaces.{key}")
+        soc, ocv, rint = _load_cell_table(data_dir / battery.cell_table, "battery.cell_table")
+        return VehicleParams(
+            name=name,
+            body=body,
+            front_wheel=build_section(WheelParams, data["front_wheel"], "front_wheel"),
+            rear_wheel=build_section(WheelParams, data["rear_wheel"], "rear_wheel"),
+            rolling_resistance=build_section(RollingResistanceParams, data["rolling_resistance"], "rolling_resistance"),
+            front_motor=build_section(MotorParams, data["front_motor"], "front_motor"),
+            rear_motor=build_section(MotorParams, data["rear_motor"], "rear_motor"),
+            battery=battery,
+            friction_brake=build_section(FrictionBrakeParams, data["friction_brake"], "friction_brake"),
+            surfaces=surfaces,
+            cell_soc=soc,
+            cell_ocv_v=ocv,
+            cell_rint_ohm=rint,
+        )
+    except ParameterError as exc:
+        raise ParameterError(f"{source}: {exc}") from None
+
+
+def _check_tyre_curve(surface: SurfaceParams, where: str) -> None:
+    """The magic formula must give traction (mu > 0) for every slip in (0, 1] and peak inside it."""
+    from plant.tire import friction_coefficient
+
+    samples = [friction_coefficient(k / 200.0, surface) for k in range(1, 201)]
+    if min(samples) <= 0:
+        raise ParameterError(f"{where}: coefficients give mu <= 0 for some slip in (0, 1]")
+    if samples.index(max(samples)) == len(samples) - 1:
+        raise ParameterError(f"{where}: tyre curve has no peak below slip 1")
+
+
+def _load_cell_table(path: Path, where: str) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+    try:
+        with open(path, newline="") as handle:
+            rows = list(csv.DictReader(handle))
+    except FileNotFoundError:
+        raise ParameterError(f"{where}: cell table {path} not found") from None
+    try:
+        soc = tuple(float(row["soc"]) for row in rows)
+        ocv = tuple(float(row["ocv_V"]) for row in rows)
+        rint = tuple(float(row["Rint_dc_ohm"]) for row in rows)
+    except (KeyError, ValueError) as exc:
+        raise ParameterError(f"{where}: {path.name} needs numeric columns soc, ocv_V, Rint_dc_ohm ({exc})") from None
+    if len(soc) < 2 or soc[0] != 0.0 or soc[-1] != 1.0 or any(b <= a for a, b in zip(soc, soc[1:])):
+        raise ParameterError(f"{where}: {path.name} must cover SOC 0..1 in increasing steps")
+    if any(value <= 0 for value in ocv + rint):
+        raise ParameterError(f"{where}: {path.name} has non-positive OCV or resistance")
+    return soc, ocv, rint
+
+
+def replace(params, **changes):
+    """dataclasses.replace, re-exported for callers that tweak a loaded parameter set."""
+    return dataclasses.replace(params, **changes)

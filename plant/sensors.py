@@ -1,0 +1,83 @@
+"""Sensor models: what the plant's sensor nodes report, with the paper's slip-feedback noise.
+
+The paper adds 5 % white noise to the wheel-slip feedback. Here it is sensor error on the plant
+side: lambda_meas = lambda * (1 + sigma * n), n ~ N(0, 1) drawn from a seeded generator, and the
+reported wheel speed is the one that gives exactly lambda_meas through Eq. 7 at the true V, so the
+slip the ECU computes from the wheel-speed frame carries the noise. Vehicle speed and
+acceleration come from a reference motion sensor (the paper's full-state feedback) without noise.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from plant.battery import charge_current_limit_a, discharge_current_limit_a
+from plant.params import VehicleParams
+from plant.vehicle import PlantOutputs, PlantState
+
+
+@dataclass(frozen=True)
+class SlipNoise:
+    """Relative white noise on the slip feedback; sigma = 0.05 is the paper's 5 %."""
+
+    relative_sigma: float = 0.05
+    enabled: bool = True
+
+
+@dataclass(frozen=True)
+class SensorReadings:
+    wheel_speed_front_radps: float
+    wheel_speed_rear_radps: float
+    vehicle_speed_mps: float
+    vehicle_accel_mps2: float
+    motor_speed_front_radps: float
+    motor_speed_rear_radps: float
+    soc: float
+    battery_voltage_v: float
+    battery_current_a: float
+    charge_current_limit_a: float
+    discharge_current_limit_a: float
+    slip_meas_front: float   # the noisy slip encoded into the wheel speed (for traces)
+    slip_meas_rear: float
+
+
+def measure(state: PlantState, outputs: PlantOutputs, vehicle: VehicleParams, noise: SlipNoise,
+            rng: np.random.Generator, slip_speed_floor_mps: float) -> SensorReadings:
+    """Sensor readings at ``state``; draws two normal samples from ``rng`` when noise is enabled."""
+    if noise.enabled:
+        draw_f, draw_r = rng.standard_normal(2)
+    else:
+        draw_f = draw_r = 0.0
+    slip_f = outputs.slip_front * (1.0 + noise.relative_sigma * float(draw_f))
+    slip_r = outputs.slip_rear * (1.0 + noise.relative_sigma * float(draw_r))
+    radius_f = vehicle.front_wheel.loaded_radius_m
+    radius_r = vehicle.rear_wheel.loaded_radius_m
+    speed = state.speed_mps
+    return SensorReadings(
+        wheel_speed_front_radps=_wheel_speed_for_slip(slip_f, state.omega_front_radps, speed, radius_f,
+                                                      slip_speed_floor_mps),
+        wheel_speed_rear_radps=_wheel_speed_for_slip(slip_r, state.omega_rear_radps, speed, radius_r,
+                                                     slip_speed_floor_mps),
+        vehicle_speed_mps=speed,
+        vehicle_accel_mps2=outputs.acceleration_mps2,
+        motor_speed_front_radps=state.omega_front_radps * vehicle.front_motor.gear_ratio,
+        motor_speed_rear_radps=state.omega_rear_radps * vehicle.rear_motor.gear_ratio,
+        soc=state.soc,
+        battery_voltage_v=outputs.battery_voltage_v,
+        battery_current_a=outputs.battery_current_a,
+        charge_current_limit_a=charge_current_limit_a(state.soc, vehicle.battery),
+        discharge_current_limit_a=discharge_current_limit_a(state.soc, vehicle.battery),
+        slip_meas_front=slip_f,
+        slip_meas_rear=slip_r,
+    )
+
+
+def _wheel_speed_for_slip(slip: float, omega_true: float, speed: float, radius: float, floor: float) -> float:
+    """omega with (omega*r - V) / D = slip, D the true Eq. 7 denominator [rad/s].
+
+    While braking (omega*r <= V) the measured wheel speed stays below V and the ECU's Eq. 7
+    returns ``slip`` exactly; in traction it is exact to first order.
+    """
+    denominator = max(abs(omega_true * radius), abs(speed), floor)
+    return (speed + slip * denominator) / radius

@@ -1,0 +1,86 @@
+"""Pacejka-Sharp magic formula for the longitudinal adhesion coefficient (Eq. 6).
+
+mu(lambda) = mu_scale * D * sin(C * atan(B*lambda - E*(B*lambda - atan(B*lambda))))
+
+The curve is odd in lambda: braking (lambda < 0) mirrors traction. Its peak sits where
+C * atan(x) = pi/2 with x = B*lambda - E*(B*lambda - atan(B*lambda)); for |lambda| below the
+peak slip (lambda_opt) the curve rises monotonically - the *stable* branch the controller
+works on (Eq. 14-15). Pure functions over a :class:`~plant.params.SurfaceParams`.
+"""
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+from plant.params import SurfaceParams
+
+
+def friction_coefficient(slip: float, surface: SurfaceParams) -> float:
+    """mu_eqv(lambda), Eq. 6 [-]."""
+    bx = surface.stiffness_b * slip
+    x = bx - surface.curvature_e * (bx - math.atan(bx))
+    return surface.mu_scale * surface.peak_d * math.sin(surface.shape_c * math.atan(x))
+
+
+def friction_slope(slip: float, surface: SurfaceParams) -> float:
+    """d mu / d lambda of Eq. 6 [-]."""
+    b, e = surface.stiffness_b, surface.curvature_e
+    bx = b * slip
+    x = bx - e * (bx - math.atan(bx))
+    dx = b * (1.0 - e) + e * b / (1.0 + bx * bx)
+    return surface.mu_scale * surface.peak_d * math.cos(surface.shape_c * math.atan(x)) * surface.shape_c * dx / (1.0 + x * x)
+
+
+def max_slope(surface: SurfaceParams) -> float:
+    """The largest |d mu / d lambda| (at lambda = 0): B*C*D*mu_scale [-]."""
+    return surface.stiffness_b * surface.shape_c * surface.peak_d * surface.mu_scale
+
+
+@lru_cache(maxsize=64)
+def optimal_slip(surface: SurfaceParams) -> float:
+    """lambda_opt > 0: the slip of the tyre-curve peak (traction side; braking uses -lambda_opt).
+
+    Solves C*atan(x) = pi/2, i.e. x* = tan(pi/(2C)), for the slip with
+    B*l - E*(B*l - atan(B*l)) = x* by bisection (x(l) is increasing for E <= 1).
+    """
+    target = math.tan(math.pi / (2.0 * surface.shape_c))
+    b, e = surface.stiffness_b, surface.curvature_e
+
+    def inner(slip: float) -> float:
+        bx = b * slip
+        return bx - e * (bx - math.atan(bx))
+
+    low, high = 0.0, 1.0
+    if inner(high) < target:
+        return 1.0  # the curve still rises at full slip: its 'peak' is lambda = 1
+    for _ in range(80):
+        mid = 0.5 * (low + high)
+        if inner(mid) < target:
+            low = mid
+        else:
+            high = mid
+    return 0.5 * (low + high)
+
+
+def peak_friction(surface: SurfaceParams) -> float:
+    """mu_max = mu(lambda_opt) [-]."""
+    return friction_coefficient(optimal_slip(surface), surface)
+
+
+def slip_for_friction(mu: float, surface: SurfaceParams) -> float:
+    """Inverse of Eq. 6 on the stable branch: the slip with mu(lambda) = mu, |lambda| <= lambda_opt.
+
+    |mu| beyond the peak saturates at +-lambda_opt. Odd like the curve itself.
+    """
+    lam_opt = optimal_slip(surface)
+    magnitude = abs(mu)
+    if magnitude >= peak_friction(surface):
+        return math.copysign(lam_opt, mu)
+    low, high = 0.0, lam_opt
+    for _ in range(60):
+        mid = 0.5 * (low + high)
+        if friction_coefficient(mid, surface) < magnitude:
+            low = mid
+        else:
+            high = mid
+    return math.copysign(0.5 * (low + high), mu)

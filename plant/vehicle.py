@@ -1,0 +1,278 @@
+"""Longitudinal two-axle vehicle model (Eq. 1-8, 12) and its integrator.
+
+States: vehicle speed V [m/s], front and rear axle speeds omega_f, omega_r [rad/s], distance
+travelled [m] and battery state of charge [0..1].
+
+Corrections to the printed equations (derived, and checked in tests/plant):
+- Eq. 4: F_z,r = M/l_0 * (g*l_f + V'*h_c)  (the print has l_r; the loads must sum to M*g).
+- Eq. 12: substituting Eq. 3-5 into Eq. 1 gives
+      V' = (g*(l_r*mu_f + l_f*mu_r) - 0.5*l_0*rho*C_d*A*V|V|/M) / (l_0 + h_c*(mu_f - mu_r));
+  the print lacks g on the mu terms, 1/M on the drag term, and swaps l_f/l_r.
+Rolling resistance acts on the wheels (Eq. 2), not on the body (Eq. 1), as in the paper.
+
+Integration. The wheel-slip dynamics are stiff at low speed: linearising Eq. 2 about a rolling
+wheel, d(omega')/d(omega) = -r_w^2 * F_z * mu'(lambda) / (J_w * V), a time constant
+J_w*V/(r_w^2*F_z*mu') that is ~4 ms at 27 m/s and ~0.15 ms at 1 m/s for this car. The model is
+advanced by classical RK4 with a substep h <= k * tau_min, where tau_min uses the steepest
+slope of the tyre curve (B*C*D) and the present axle loads. RK4's real-axis stability limit
+is h*|lambda| < 2.79; k = 1.5 keeps it stable with margin and its error in the slow modes at
+fourth order, and the cost (many substeps) is only paid in the last metres of a stop. This
+beats an implicit method here: the Jacobian changes sign across the tyre peak (the unstable
+branch) where implicit Euler would add artificial damping, and the explicit scheme keeps the
+friction-brake stick logic exact (below). The test in tests/plant/test_integration.py checks it
+against scipy's Radau at rtol 1e-9.
+
+Friction brakes oppose rotation and never drive a wheel backwards: a wheel at omega = 0 stays
+locked while |other torques| <= tau_b (stick), and a substep that would carry a braked wheel
+through zero ends at zero (no chattering through zero). The vehicle does not reverse.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from plant.battery import CellTable, electrical_power_w, operating_point, soc_rate_per_s
+from plant.motor import clamp_to_machine_envelope
+from plant.params import BodyParams, RollingResistanceParams, SurfaceParams, VehicleParams, WheelParams
+from plant.tire import friction_coefficient, max_slope
+
+
+# --- Eq. 7, 3-4, 8, 12 as pure functions ---------------------------------------------------------
+
+
+def slip_ratio(omega_radps: float, speed_mps: float, radius_m: float, speed_floor_mps: float) -> float:
+    """Longitudinal slip, Eq. 7: (omega*r - V) / max(|omega*r|, |V|, floor) [-].
+
+    The floor keeps the ratio finite at standstill (V -> 0 and omega -> 0): below it the
+    slip goes linearly to zero instead of to 0/0.
+    """
+    wheel_speed = omega_radps * radius_m
+    return (wheel_speed - speed_mps) / max(abs(wheel_speed), abs(speed_mps), speed_floor_mps)
+
+
+def axle_loads_n(acceleration_mps2: float, body: BodyParams) -> tuple[float, float]:
+    """(F_z,f, F_z,r) with longitudinal weight transfer, Eq. 3 and corrected Eq. 4 [N]."""
+    scale = body.mass_kg / body.wheelbase_m
+    transfer = acceleration_mps2 * body.cg_height_m
+    front = scale * (body.gravity_mps2 * body.cg_to_rear_axle_m - transfer)   # Eq. 3
+    rear = scale * (body.gravity_mps2 * body.cg_to_front_axle_m + transfer)   # Eq. 4 (corrected)
+    return front, rear
+
+
+def rolling_resistance_torque_nm(load_n: float, speed_mps: float, wheel: WheelParams,
+                                 rolling: RollingResistanceParams) -> float:
+    """tau_roll = F_z^alpha * P^beta * (a + b|V| + c V^2) * tanh(4V) * r_w, Eq. 8 [N*m]."""
+    if load_n <= 0.0:
+        return 0.0
+    speed = abs(speed_mps)
+    return (load_n ** rolling.load_exponent * wheel.tire_pressure_pa ** rolling.pressure_exponent
+            * (rolling.coefficient_a + rolling.coefficient_b_spm * speed + rolling.coefficient_c_s2pm2 * speed * speed)
+            * math.tanh(4.0 * speed_mps) * wheel.loaded_radius_m)
+
+
+def explicit_acceleration_mps2(speed_mps: float, mu_front: float, mu_rear: float, body: BodyParams) -> float:
+    """V' = f_1(V, omega_f, omega_r), the explicit form of Eq. 1 with Eq. 3-5 (corrected Eq. 12)."""
+    l0 = body.wheelbase_m
+    numerator = (body.gravity_mps2 * (body.cg_to_rear_axle_m * mu_front + body.cg_to_front_axle_m * mu_rear)
+                 - l0 * body.drag_force_n(speed_mps) / body.mass_kg)
+    return numerator / (l0 + body.cg_height_m * (mu_front - mu_rear))
+
+
+def ideal_stopping_distance_m(initial_speed_mps: float, body: BodyParams, surface: SurfaceParams) -> float:
+    """Both axles at the tyre-curve peak the whole way, plus aerodynamic drag [m].
+
+    M*V' = -(mu_max*M*g + k*M*V^2) with k = rho*C_d*A/(2M) integrates to
+    x = ln(1 + k*V0^2/(mu_max*g)) / (2k). Rolling resistance acts on the wheels, not the body.
+    """
+    from plant.tire import peak_friction
+
+    mu_g = peak_friction(surface) * body.gravity_mps2
+    k = 0.5 * body.air_density_kgpm3 * body.drag_coefficient * body.frontal_area_m2 / body.mass_kg
+    return math.log1p(k * initial_speed_mps ** 2 / mu_g) / (2.0 * k)
+
+
+# --- state and inputs ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PlantState:
+    speed_mps: float
+    omega_front_radps: float
+    omega_rear_radps: float
+    distance_m: float
+    soc: float
+
+
+@dataclass(frozen=True)
+class PlantInputs:
+    """What acts on the plant during one control period (held constant over it)."""
+
+    motor_torque_front_nm: float     # motor shaft torque request (the MCU clamps it to its envelope)
+    motor_torque_rear_nm: float
+    friction_torque_front_nm: float  # friction brake axle torque request (>= 0)
+    friction_torque_rear_nm: float
+    disturbance_front_nm: float = 0.0  # unknown axle torque, positive = driving
+    disturbance_rear_nm: float = 0.0
+
+
+@dataclass(frozen=True)
+class PlantOutputs:
+    """Algebraic quantities at a state (for sensors, traces and tests)."""
+
+    slip_front: float
+    slip_rear: float
+    acceleration_mps2: float
+    load_front_n: float
+    load_rear_n: float
+    force_front_n: float
+    force_rear_n: float
+    battery_current_a: float
+    battery_voltage_v: float
+    friction_power_w: float
+    motor_torque_front_nm: float     # delivered (clamped) shaft torques
+    motor_torque_rear_nm: float
+    friction_torque_front_nm: float  # applied friction torque magnitude (<= request when stuck)
+    friction_torque_rear_nm: float
+
+
+@dataclass(frozen=True)
+class IntegratorSettings:
+    """Numerical settings of :class:`VehicleModel` (not physics)."""
+
+    substep_factor: float = 1.5          # h <= factor * fastest wheel-slip time constant
+    slip_speed_floor_mps: float = 0.1    # the floor in the Eq. 7 denominator
+    max_substeps: int = 20000
+
+
+class VehicleModel:
+    """The plant on one surface: pure functions of (state, inputs), no hidden mutable state."""
+
+    def __init__(self, vehicle: VehicleParams, surface: SurfaceParams,
+                 settings: IntegratorSettings = IntegratorSettings()):
+        self.vehicle = vehicle
+        self.surface = surface
+        self.settings = settings
+        self.cells = CellTable.of(vehicle)
+        body = vehicle.body
+        self._body = body
+        self._r_f = vehicle.front_wheel.loaded_radius_m
+        self._r_r = vehicle.rear_wheel.loaded_radius_m
+        self._j_f = vehicle.axle_inertia_kgm2("front")
+        self._j_r = vehicle.axle_inertia_kgm2("rear")
+        self._b_f = vehicle.front_wheel.damping_nmspr
+        self._b_r = vehicle.rear_wheel.damping_nmspr
+        self._g_f = vehicle.front_motor.gear_ratio
+        self._g_r = vehicle.rear_motor.gear_ratio
+        self._slope_max = max_slope(surface)
+
+    # -- algebra ---------------------------------------------------------------------------------
+
+    def delivered_motor_torques(self, state: PlantState, inputs: PlantInputs) -> tuple[float, float]:
+        """The MCUs clamp the requests to peak torque and power at the present motor speed."""
+        front = clamp_to_machine_envelope(inputs.motor_torque_front_nm, self._g_f * state.omega_front_radps,
+                                          self.vehicle.front_motor)
+        rear = clamp_to_machine_envelope(inputs.motor_torque_rear_nm, self._g_r * state.omega_rear_radps,
+                                         self.vehicle.rear_motor)
+        return front, rear
+
+    def _forces(self, speed: float, omega_f: float, omega_r: float):
+        floor = self.settings.slip_speed_floor_mps
+        slip_f = slip_ratio(omega_f, speed, self._r_f, floor)
+        slip_r = slip_ratio(omega_r, speed, self._r_r, floor)
+        mu_f = friction_coefficient(slip_f, self.surface)
+        mu_r = friction_coefficient(slip_r, self.surface)
+        accel = explicit_acceleration_mps2(speed, mu_f, mu_r, self._body)      # Eq. 12
+        load_f, load_r = axle_loads_n(accel, self._body)                         # Eq. 3-4
+        return slip_f, slip_r, accel, load_f, load_r, mu_f * load_f, mu_r * load_r  # Eq. 5
+
+    def _battery(self, omega_f: float, omega_r: float, soc: float, motor_f: float, motor_r: float):
+        power = (electrical_power_w(motor_f, self._g_f * omega_f, self.vehicle.front_motor.efficiency)
+                 + electrical_power_w(motor_r, self._g_r * omega_r, self.vehicle.rear_motor.efficiency))  # Eq. 9
+        return operating_point(power, soc, self.vehicle.battery, self.cells)                           # Eq. 10
+
+    def _derivatives(self, speed, omega_f, omega_r, motor_f, motor_r, inputs: PlantInputs):
+        """(V', omega_f', omega_r', x') of Eq. 12, 2 and the distance."""
+        vehicle = self.vehicle
+        _, _, accel, load_f, load_r, force_f, force_r = self._forces(speed, omega_f, omega_r)
+        roll_f = rolling_resistance_torque_nm(load_f, speed, vehicle.front_wheel, vehicle.rolling_resistance)  # Eq. 8
+        roll_r = rolling_resistance_torque_nm(load_r, speed, vehicle.rear_wheel, vehicle.rolling_resistance)
+        # Eq. 2 without the friction brake: tau_m*g - r_w*F_x - tau_roll - b_w*omega (+ disturbance)
+        other_f = motor_f * self._g_f - self._r_f * force_f - roll_f - self._b_f * omega_f + inputs.disturbance_front_nm
+        other_r = motor_r * self._g_r - self._r_r * force_r - roll_r - self._b_r * omega_r + inputs.disturbance_rear_nm
+        domega_f = _braked_wheel_acceleration(omega_f, other_f, inputs.friction_torque_front_nm, self._j_f)
+        domega_r = _braked_wheel_acceleration(omega_r, other_r, inputs.friction_torque_rear_nm, self._j_r)
+        return accel, domega_f, domega_r, speed
+
+    def outputs(self, state: PlantState, inputs: PlantInputs) -> PlantOutputs:
+        """Slip, loads, forces, battery and friction power at ``state`` under ``inputs``."""
+        motor_f, motor_r = self.delivered_motor_torques(state, inputs)
+        slip_f, slip_r, accel, load_f, load_r, force_f, force_r = self._forces(
+            state.speed_mps, state.omega_front_radps, state.omega_rear_radps)
+        battery = self._battery(state.omega_front_radps, state.omega_rear_radps, state.soc, motor_f, motor_r)
+        brake_f = inputs.friction_torque_front_nm
+        brake_r = inputs.friction_torque_rear_nm
+        friction_power = brake_f * abs(state.omega_front_radps) + brake_r * abs(state.omega_rear_radps)
+        return PlantOutputs(slip_f, slip_r, accel, load_f, load_r, force_f, force_r, battery.current_a,
+                            battery.voltage_v, friction_power, motor_f, motor_r, brake_f, brake_r)
+
+    # -- integration -----------------------------------------------------------------------------
+
+    def substep_count(self, state: PlantState, dt_s: float) -> int:
+        """Number of RK4 substeps for one period: h <= factor * the fastest wheel-slip time constant."""
+        floor = self.settings.slip_speed_floor_mps
+        _, _, _, load_f, load_r, _, _ = self._forces(state.speed_mps, state.omega_front_radps, state.omega_rear_radps)
+        tau = math.inf
+        for omega, radius, inertia, load in ((state.omega_front_radps, self._r_f, self._j_f, load_f),
+                                             (state.omega_rear_radps, self._r_r, self._j_r, load_r)):
+            speed_scale = max(abs(state.speed_mps), abs(omega * radius), floor)
+            tau = min(tau, inertia * speed_scale / (radius * radius * max(load, 1.0) * 1.2 * self._slope_max))
+        # the body mode when both wheels are stuck: dV'/dV ~ g*mu'/max(V, floor)
+        tau = min(tau, max(abs(state.speed_mps), floor) / (self._body.gravity_mps2 * self._slope_max))
+        count = math.ceil(dt_s / (self.settings.substep_factor * tau))
+        return max(1, min(count, self.settings.max_substeps))
+
+    def step(self, state: PlantState, inputs: PlantInputs, dt_s: float) -> PlantState:
+        """Advance the plant by one control period ``dt_s`` with the inputs held (zero-order hold)."""
+        motor_f, motor_r = self.delivered_motor_torques(state, inputs)
+        count = self.substep_count(state, dt_s)
+        h = dt_s / count
+        speed, omega_f, omega_r, distance, soc = (state.speed_mps, state.omega_front_radps, state.omega_rear_radps,
+                                                  state.distance_m, state.soc)
+        derivatives = self._derivatives
+        battery_params = self.vehicle.battery
+        for _ in range(count):
+            # SOC moves ~1e-5 per control period: its rate (Eq. 9-11) is taken once per substep
+            soc += h * soc_rate_per_s(self._battery(omega_f, omega_r, soc, motor_f, motor_r).current_a, battery_params)
+            k1 = derivatives(speed, omega_f, omega_r, motor_f, motor_r, inputs)
+            k2 = derivatives(speed + 0.5 * h * k1[0], omega_f + 0.5 * h * k1[1], omega_r + 0.5 * h * k1[2],
+                             motor_f, motor_r, inputs)
+            k3 = derivatives(speed + 0.5 * h * k2[0], omega_f + 0.5 * h * k2[1], omega_r + 0.5 * h * k2[2],
+                             motor_f, motor_r, inputs)
+            k4 = derivatives(speed + h * k3[0], omega_f + h * k3[1], omega_r + h * k3[2], motor_f, motor_r, inputs)
+            sixth = h / 6.0
+            new_speed = speed + sixth * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            new_omega_f = omega_f + sixth * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+            new_omega_r = omega_r + sixth * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+            distance += sixth * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3])
+            omega_f = _stick_at_zero(omega_f, new_omega_f, inputs.friction_torque_front_nm)
+            omega_r = _stick_at_zero(omega_r, new_omega_r, inputs.friction_torque_rear_nm)
+            speed = new_speed if new_speed > 0.0 else 0.0   # the model does not reverse
+        return PlantState(speed, omega_f, omega_r, distance, soc)
+
+
+def _braked_wheel_acceleration(omega: float, other_torque_nm: float, brake_torque_nm: float, inertia: float) -> float:
+    """Eq. 2 with a friction brake that opposes rotation (Coulomb friction with stick at omega = 0)."""
+    if omega > 0.0:
+        return (other_torque_nm - brake_torque_nm) / inertia
+    if omega < 0.0:
+        return (other_torque_nm + brake_torque_nm) / inertia
+    if abs(other_torque_nm) <= brake_torque_nm:
+        return 0.0  # stuck: the brake holds the wheel locked
+    return (other_torque_nm - math.copysign(brake_torque_nm, other_torque_nm)) / inertia
+
+
+def _stick_at_zero(omega_old: float, omega_new: float, brake_torque_nm: float) -> float:
+    """A braked wheel that would pass through zero within a substep stops (and sticks) at zero."""
+    if brake_torque_nm > 0.0 and omega_old * omega_new < 0.0:
+        return 0.0
+    return omega_new
