@@ -8,8 +8,10 @@ the terms worth plotting. Modes:
   accelerator x peak torque, within the motor envelope and the battery's discharge share.
 - ``SMC_BRAKING``: brake pedal applied above the low-speed hand-over: sliding-mode slip control.
 - ``LOW_SPEED_HOLD``: brake pedal applied below ``handover_speed_mps`` (hysteresis up to
-  ``release_speed_mps``): wheel slip is ill-defined near standstill, so the ECU brakes with the
-  pedal-only friction torque and no regen (what a production ABS does below its cut-out speed).
+  ``release_speed_mps``): wheel slip is ill-defined near standstill, so the ECU stops slip
+  control (as a production ABS does below its cut-out speed) and asks the pedal-only axle
+  torque, still split motor-first by Eq. 23-24 so the last metre recovers energy too; at
+  standstill (V <= ``standstill_speed_mps``) the friction brakes alone hold the car.
 - ``SAFE_STATE``: entered by the ECU node when inputs are stale or invalid (see
   :func:`safe_state_output`): no regen, friction braking from the last valid pedal alone.
 """
@@ -112,7 +114,11 @@ def step(meas: Measurements, state: ControllerState, params: ControllerParams) -
     if mode == Mode.STANDBY:
         return ControllerOutput(mode, 0.0, 0.0, 0.0, 0.0), new_state
     if mode == Mode.LOW_SPEED_HOLD:
-        return pedal_only_output(mode, meas.brake_pedal, params), new_state
+        if meas.vehicle_speed_mps <= params.low_speed.standstill_speed_mps:
+            return pedal_only_output(mode, meas.brake_pedal, params), new_state
+        brakes = model.friction_brake
+        return _split_output(mode, meas, params, -meas.brake_pedal * brakes.pedal_torque_front_nm,
+                             -meas.brake_pedal * brakes.pedal_torque_rear_nm), new_state
     if mode == Mode.TRACTION:
         share = 0.5 * meas.discharge_current_limit_a * meas.battery_voltage_v
         front = min(meas.accel_pedal * model.front_motor.peak_torque_nm,
@@ -131,18 +137,27 @@ def step(meas: Measurements, state: ControllerState, params: ControllerParams) -
                              omega_rear_radps=meas.wheel_speed_rear_radps, slip_ref=reference.slip_ref,
                              reaching_rate=rate, boundary_layer=params.smc.boundary_layer, model=model,
                              surface=params.surface, slip_speed_floor_mps=params.model_settings.slip_speed_floor_mps)
-    charge_share = 0.5 * meas.charge_current_limit_a * meas.battery_voltage_v
-    discharge_share = 0.5 * meas.discharge_current_limit_a * meas.battery_voltage_v
-    brakes = model.friction_brake
-    split_f = split_axle_torque(front.net_torque_nm, meas.motor_speed_front_radps, model.front_motor,
-                                charge_share, discharge_share, brakes.max_torque_front_nm)       # Eq. 23-24
-    split_r = split_axle_torque(rear.net_torque_nm, meas.motor_speed_rear_radps, model.rear_motor,
-                                charge_share, discharge_share, brakes.max_torque_rear_nm)
-    output = ControllerOutput(
-        mode, split_f.motor_torque_nm, split_r.motor_torque_nm, split_f.friction_torque_nm, split_r.friction_torque_nm,
+    output = _split_output(
+        mode, meas, params, front.net_torque_nm, rear.net_torque_nm,
         slip_ref_front=reference.slip_ref, slip_ref_rear=reference.slip_ref,
         slip_front=front.slip, slip_rear=rear.slip, surface_front=front.surface, surface_rear=rear.surface,
         u_state_front_nm=front.u_state_nm, u_state_rear_nm=rear.u_state_nm,
         u_surface_front_nm=front.u_surface_nm, u_surface_rear_nm=rear.u_surface_nm,
-        net_torque_front_nm=front.net_torque_nm, net_torque_rear_nm=rear.net_torque_nm)
+    )
     return output, new_state
+
+
+def _split_output(mode: Mode, meas: Measurements, params: ControllerParams, net_front_nm: float,
+                  net_rear_nm: float, **terms: float) -> ControllerOutput:
+    """Commands from net axle torques via the torque split (Eq. 23-24), battery power shared equally."""
+    model = params.model
+    charge_share = 0.5 * meas.charge_current_limit_a * meas.battery_voltage_v
+    discharge_share = 0.5 * meas.discharge_current_limit_a * meas.battery_voltage_v
+    brakes = model.friction_brake
+    split_f = split_axle_torque(net_front_nm, meas.motor_speed_front_radps, model.front_motor,
+                                charge_share, discharge_share, brakes.max_torque_front_nm)       # Eq. 23-24
+    split_r = split_axle_torque(net_rear_nm, meas.motor_speed_rear_radps, model.rear_motor,
+                                charge_share, discharge_share, brakes.max_torque_rear_nm)
+    return ControllerOutput(mode, split_f.motor_torque_nm, split_r.motor_torque_nm, split_f.friction_torque_nm,
+                            split_r.friction_torque_nm, net_torque_front_nm=net_front_nm,
+                            net_torque_rear_nm=net_rear_nm, **terms)

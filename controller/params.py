@@ -34,6 +34,7 @@ class LowSpeedParams:
 
     handover_speed_mps: float   # below this the ECU brakes with the pedal-only friction torque
     release_speed_mps: float    # above this it returns to sliding-mode control
+    standstill_speed_mps: float # at or below this the friction brakes alone hold the car
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,8 @@ def load_controller(control_period_s: float, surface_name: str, path: Path | str
         low = build_section(LowSpeedParams, data["low_speed"], "low_speed")
         if not 0 < low.handover_speed_mps < low.release_speed_mps:
             raise ParameterError("low_speed.release_speed_mps: must exceed handover_speed_mps > 0")
+        if not 0 < low.standstill_speed_mps < low.handover_speed_mps:
+            raise ParameterError("low_speed.standstill_speed_mps: must be in (0, handover_speed_mps)")
         model_settings = build_section(ModelParams, data["model"], "model")
         if not model_settings.slip_speed_floor_mps > 0:
             raise ParameterError("model.slip_speed_floor_mps: must be positive")

@@ -78,9 +78,11 @@ def summarize(
 
     recovery_time = _recovery_time_s(time_s, worst_slip, limit)
 
+    # friction *braking*: torque while the car moves (a friction hold at standstill dissipates nothing)
+    moving = speed > stop_speed_mps
     friction_used = bool(
-        np.any(_column(trace, "torque_friction_front_nm") > 1.0)
-        or np.any(_column(trace, "torque_friction_rear_nm") > 1.0)
+        np.any(moving & (_column(trace, "torque_friction_front_nm") > 1.0))
+        or np.any(moving & (_column(trace, "torque_friction_rear_nm") > 1.0))
     )
 
     speed_ref = _column(trace, "speed_ref_mps")

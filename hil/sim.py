@@ -14,8 +14,9 @@ from typing import Callable
 import numpy as np
 
 from controller.params import ControllerParams
-from hil.closed_loop import (EcuSide, PlantSide, RunSettings, due_messages, period_ticks, run_metadata, sensor_fields,
-                             trace_row)
+from hil.ecu_side import EcuSide, controller_trace_columns
+from hil.metadata import run_metadata
+from hil.plant_side import PlantSide, RunSettings, due_messages, period_ticks, plant_trace_columns, sensor_fields
 from hil.codec import FrameCodec, cycle_time_s
 from hil.metrics import summarize
 from hil.runlog import TRACE_COLUMNS
@@ -60,7 +61,9 @@ def run_closed_loop(vehicle: VehicleParams, controller: ControllerParams, settin
         command = ecu.tick()
         applied = _command_values(command, codec if quantize else None)
         plant.apply_commands(*applied)
-        rows.append(trace_row(plant.time_s, plant.state, outputs, readings, pedals, command, plant.inputs))
+        row = plant_trace_columns(plant.time_s, plant.state, outputs, readings, pedals, plant.inputs)
+        row.update(controller_trace_columns(command))
+        rows.append(row)
         if on_tick is not None:
             on_tick(plant.time_s, plant.state.speed_mps, plant.state.distance_m)
         if plant.finished():

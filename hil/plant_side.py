@@ -1,26 +1,22 @@
-"""The two halves of the closed loop, shared by `hil sim` and the bus nodes.
+"""The plant half of the closed loop, shared by `hil sim` and the plant-emulator node.
 
 :class:`PlantSide` owns the plant state, the driver, the sensor noise and the hold-last
-commands; :class:`EcuSide` owns the controller state and its view of the inputs. Both advance in
-control ticks of ``control_period_s`` (the DBC cycle time of the command frames). The sensor
-messages are sampled on the DBC schedule: message m is refreshed at tick k when
-k % (cycle_m / T) == 0, in the simulator and in the lockstep bus run alike.
+commands. It advances in control ticks of ``control_period_s`` (the DBC cycle time of the
+command frames). Sensor messages are sampled on the DBC schedule: message m is refreshed at
+tick k when k % (cycle_m / T) == 0, in the simulator and in the lockstep bus run alike.
+This module never imports the controller: the plant node shares only the DBC with the ECU.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from controller.brake_controller import ControllerOutput, ControllerState, Measurements, step as controller_step
-from controller.params import ControllerParams
-from hil.signals import SENSOR_MESSAGES
 from plant.driver import PedalCommand
 from plant.params import VehicleParams
 from plant.scenarios import Scenario
 from plant.sensors import SensorReadings, SlipNoise, measure
-from plant.tire import optimal_slip, peak_friction
 from plant.vehicle import PlantInputs, PlantOutputs, PlantState, VehicleModel
 
 
@@ -119,28 +115,10 @@ class PlantSide:
                 and self.last_pedals.brake_pedal > 0.0)
 
 
-@dataclass
-class EcuSide:
-    """Controller state plus its sampled view of the inputs."""
 
-    params: ControllerParams
-    state: ControllerState = field(default_factory=ControllerState)
-    view: dict[str, float] = field(default_factory=dict)
-
-    def update_inputs(self, values: dict[str, float]) -> None:
-        self.view.update(values)
-
-    def measurements(self) -> Measurements:
-        return Measurements(**self.view)
-
-    def tick(self) -> ControllerOutput:
-        output, self.state = controller_step(self.measurements(), self.state, self.params)
-        return output
-
-
-def trace_row(time_s: float, plant_state: PlantState, outputs: PlantOutputs, readings: SensorReadings,
-              pedals: PedalCommand, command: ControllerOutput, applied: PlantInputs) -> dict[str, float]:
-    """One trace.csv row (hil.runlog.TRACE_COLUMNS) at the start of a tick."""
+def plant_trace_columns(time_s: float, plant_state: PlantState, outputs: PlantOutputs, readings: SensorReadings,
+                        pedals: PedalCommand, applied: PlantInputs) -> dict[str, float]:
+    """The plant-side trace.csv columns of one tick (see hil.runlog.TRACE_COLUMNS)."""
     return {
         "time_s": time_s,
         "speed_mps": plant_state.speed_mps,
@@ -150,16 +128,6 @@ def trace_row(time_s: float, plant_state: PlantState, outputs: PlantOutputs, rea
         "slip_rear": outputs.slip_rear,
         "slip_meas_front": readings.slip_meas_front,
         "slip_meas_rear": readings.slip_meas_rear,
-        "slip_ref_front": command.slip_ref_front,
-        "slip_ref_rear": command.slip_ref_rear,
-        "surface_front": command.surface_front,
-        "surface_rear": command.surface_rear,
-        "u_smc_x_front_nm": command.u_state_front_nm,
-        "u_smc_x_rear_nm": command.u_state_rear_nm,
-        "u_smc_s_front_nm": command.u_surface_front_nm,
-        "u_smc_s_rear_nm": command.u_surface_rear_nm,
-        "torque_net_front_nm": command.net_torque_front_nm,
-        "torque_net_rear_nm": command.net_torque_rear_nm,
         "torque_motor_front_nm": applied.motor_torque_front_nm,
         "torque_motor_rear_nm": applied.motor_torque_rear_nm,
         "torque_friction_front_nm": applied.friction_torque_front_nm,
@@ -173,37 +141,4 @@ def trace_row(time_s: float, plant_state: PlantState, outputs: PlantOutputs, rea
         "friction_power_w": applied.friction_torque_front_nm * abs(plant_state.omega_front_radps)
         + applied.friction_torque_rear_nm * abs(plant_state.omega_rear_radps),
         "distance_m": plant_state.distance_m,
-        "mode": float(int(command.mode)),
     }
-
-
-def run_metadata(vehicle: VehicleParams, settings: RunSettings, controller: ControllerParams) -> dict:
-    """The summary keys that describe a run (the report reads them for titles and normalisation)."""
-    surface = vehicle.surface(settings.surface_name)
-    scenario = settings.scenario
-    return {
-        "scenario": scenario.name,
-        "controller": settings.law,
-        "surface": settings.surface_name,
-        "seed": settings.seed,
-        "noise": settings.noise.enabled,
-        "noise_relative_sigma": settings.noise.relative_sigma,
-        "disturbance_nm": settings.disturbance_nm,
-        "control_period_s": settings.control_period_s,
-        "initial_speed_mps": scenario.initial_speed_mps,
-        "slip_opt": -optimal_slip(surface),
-        "mu_peak": peak_friction(surface),
-        "wheel_radius_m": vehicle.front_wheel.loaded_radius_m,
-        "motor_peak_torque_nm": vehicle.front_motor.peak_torque_nm,
-        "gear_ratio": vehicle.front_motor.gear_ratio,
-        "eta_mps2": controller.smc.eta_mps2,
-        "eta_traditional_per_s": controller.eta_traditional_per_s,
-        "boundary_layer": controller.smc.boundary_layer,
-        "gain_speed_floor_mps": controller.gain_speed_floor_mps,
-        "window_start_s": scenario.window_start_s,
-        "window_end_s": scenario.window_end_s,
-        "us06_cycle_csv": str(scenario.cycle_csv) if scenario.cycle_csv else None,
-    }
-
-
-SENSOR_MESSAGE_NAMES = tuple(SENSOR_MESSAGES)

@@ -1,0 +1,119 @@
+"""Opening the rig's CAN bus from a `--bus` spec, python-can's environment, or the default.
+
+Specs use python-can's own terms: ``INTERFACE[:CHANNEL]``, e.g. ``socketcan:vcan0``,
+``virtual`` (in-process only), ``virtual:rig``, ``udp_multicast`` (IPv4 group
+239.74.163.2, TTL/hop limit 0 so frames never leave the host), ``udp_multicast:239.1.2.3``.
+Without a spec, python-can's conventions apply when set (``CAN_INTERFACE``/``CAN_CHANNEL``
+environment variables or a ``can.ini``/``~/.canrc`` config file); otherwise the rig uses
+vcan0 when it exists, else the in-process ``virtual`` bus.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import can
+
+from hil.errors import HilError
+
+UDP_MULTICAST_IPV4_GROUP = "239.74.163.2"
+VIRTUAL_DEFAULT_CHANNEL = "brake-hil"
+VCAN_HELP = "create it with: sudo ip link add dev vcan0 type vcan && sudo ip link set up vcan0 (or: hil vcan up)"
+
+
+@dataclass(frozen=True)
+class BusSpec:
+    interface: str
+    channel: str
+    source: str   # where the choice came from: "--bus", "python-can config", "default"
+
+    def __str__(self) -> str:
+        return f"{self.interface}:{self.channel}"
+
+    @property
+    def crosses_processes(self) -> bool:
+        """False for python-can's virtual bus, which only connects buses inside one process."""
+        return self.interface != "virtual"
+
+
+def parse_bus_spec(spec: str) -> BusSpec:
+    interface, _, channel = spec.partition(":")
+    interface = interface.strip()
+    if interface not in ("socketcan", "virtual", "udp_multicast"):
+        if interface not in can.interfaces.VALID_INTERFACES:
+            raise HilError(f"unknown bus interface {interface!r} in --bus {spec!r} "
+                           f"(use socketcan:vcan0, virtual or udp_multicast)")
+    if not channel:
+        channel = {"socketcan": "vcan0", "virtual": VIRTUAL_DEFAULT_CHANNEL,
+                   "udp_multicast": UDP_MULTICAST_IPV4_GROUP}.get(interface, "")
+    return BusSpec(interface, channel, "--bus")
+
+
+def python_can_config() -> BusSpec | None:
+    """The bus python-can's environment variables / config files name, if any."""
+    if not (os.environ.get("CAN_INTERFACE") or _config_file_present()):
+        return None
+    config = can.util.load_config()
+    interface = config.get("interface")
+    if not interface:
+        return None
+    return BusSpec(interface, str(config.get("channel") or ""), "python-can config")
+
+
+def _config_file_present() -> bool:
+    candidates = [Path("can.ini"), Path.home() / ".canrc", Path.home() / "can.ini"]
+    if os.environ.get("CAN_CONFIG"):
+        return True
+    return any(path.is_file() for path in candidates)
+
+
+def vcan_state(name: str = "vcan0") -> str:
+    """'missing', 'down' or 'up' for a network interface, from sysfs."""
+    base = Path("/sys/class/net") / name
+    if not base.exists():
+        return "missing"
+    try:
+        flags = int((base / "flags").read_text().strip(), 16)
+    except (OSError, ValueError):
+        return "down"
+    return "up" if flags & 0x1 else "down"
+
+
+def resolve_bus(spec: str | None) -> BusSpec:
+    """The bus to use: --bus, then python-can's config, then vcan0 if up, else virtual."""
+    if spec:
+        return parse_bus_spec(spec)
+    configured = python_can_config()
+    if configured is not None:
+        return configured
+    if vcan_state("vcan0") == "up":
+        return BusSpec("socketcan", "vcan0", "default")
+    return BusSpec("virtual", VIRTUAL_DEFAULT_CHANNEL, "default")
+
+
+def check_available(spec: BusSpec) -> None:
+    """A one-line error for a SocketCAN interface that is missing or down."""
+    if spec.interface != "socketcan":
+        return
+    state = vcan_state(spec.channel)
+    if state == "missing":
+        raise HilError(f"CAN interface {spec.channel} does not exist; {VCAN_HELP}")
+    if state == "down":
+        raise HilError(f"CAN interface {spec.channel} is down; bring it up with: sudo ip link set up {spec.channel}")
+
+
+def open_bus(spec: BusSpec, *, receive_own_messages: bool = False) -> can.BusABC:
+    """Open one connection to the bus (one per node, plus one for the logger)."""
+    check_available(spec)
+    kwargs: dict = {}
+    if spec.interface == "udp_multicast":
+        kwargs.update(hop_limit=0, fd=False)
+    if spec.interface == "virtual":
+        kwargs.update(preserve_timestamps=False)
+    try:
+        return can.Bus(interface=spec.interface, channel=spec.channel,
+                       receive_own_messages=receive_own_messages, **kwargs)
+    except (can.CanError, OSError, ValueError, ImportError) as exc:
+        detail = " ".join(str(exc).split()) or type(exc).__name__
+        raise HilError(f"cannot open bus {spec}: {detail}") from None

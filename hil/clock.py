@@ -1,0 +1,73 @@
+"""Clocks for the rig's fixed-rate loops.
+
+- :class:`RealtimeClock`: absolute deadlines on the monotonic wall clock. Tick k is due at
+  t0 + k * period / time_scale: simulated time runs at ``time_scale`` x wall time (K = 1 is true
+  real time; K < 1 is slow motion, for slow hardware such as an emulated guest). A tick that
+  starts after its deadline plus half a period is a deadline miss; the loop never tries to catch
+  up by bunching ticks (it skips to the next deadline), as a production task scheduler would.
+- Lockstep runs need no clock: the plant's RIG_Sync frame is the tick.
+
+Wall time is read through an injectable ``now`` function so tests can drive the clock.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+
+@dataclass
+class TickTiming:
+    """Per-tick start lateness [s of wall time] and the deadline misses."""
+
+    lateness_s: list[float] = field(default_factory=list)
+    misses: int = 0
+    skipped: int = 0
+
+
+class RealtimeClock:
+    def __init__(self, period_s: float, time_scale: float = 1.0, *,
+                 now: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep):
+        if not period_s > 0:
+            raise ValueError("period must be positive")
+        if not time_scale > 0:
+            raise ValueError("time scale must be positive")
+        self.period_s = period_s            # simulated period [s]
+        self.time_scale = time_scale
+        self.wall_period_s = period_s / time_scale
+        self._now = now
+        self._sleep = sleep
+        self.start_wall_s = now()
+        self.tick = -1
+        self.timing = TickTiming()
+
+    def sim_time_s(self) -> float:
+        """Simulated time elapsed since the clock started [s]."""
+        return (self._now() - self.start_wall_s) * self.time_scale
+
+    def deadline_s(self, tick: int) -> float:
+        return self.start_wall_s + tick * self.wall_period_s
+
+    def align(self) -> None:
+        """Continue from the present instant (after a start-up wait) without counting misses."""
+        elapsed = self._now() - self.start_wall_s
+        self.tick = max(self.tick, int(elapsed // self.wall_period_s))
+
+    def wait_next(self) -> int:
+        """Sleep until the next tick's deadline and return its index."""
+        self.tick += 1
+        deadline = self.deadline_s(self.tick)
+        now = self._now()
+        if now < deadline:
+            self._sleep(deadline - now)
+            now = self._now()
+        lateness = now - deadline
+        if lateness > 0.5 * self.wall_period_s:
+            self.timing.misses += 1
+            behind = int(lateness // self.wall_period_s)
+            if behind >= 1:  # skip the deadlines already passed instead of bunching ticks
+                self.tick += behind
+                self.timing.skipped += behind
+                lateness = now - self.deadline_s(self.tick)
+        self.timing.lateness_s.append(lateness)
+        return self.tick

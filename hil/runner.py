@@ -1,0 +1,328 @@
+"""`hil run`: the ECU and the plant on a bus, a logger beside them, and the run folder.
+
+Across processes (SocketCAN, udp_multicast) the ECU and the plant are separate OS processes
+(``python -m hil ecu`` / ``python -m hil plant``) and this process logs the bus. python-can's
+``virtual`` bus only connects buses inside one process, so there the two nodes and the logger
+run as threads of this process, on separate bus connections of the same channel.
+
+The run folder gets ``bus.log`` (candump -L format, python-can's CanutilsLogWriter),
+``trace.csv`` (the plant's rows joined with the ECU's: by tick in lockstep, by wall time in
+realtime), ``summary.json`` (the keys of `hil sim` plus timing and frame counters),
+``timing.json``, and each node's own ``*_trace.csv``/``*_stats.json``.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import can
+import numpy as np
+
+from hil.bus import BusSpec, open_bus
+from hil.codec import cycle_time_s
+from hil.errors import HilError
+from hil.metadata import run_metadata
+from hil.metrics import summarize
+from hil.runlog import TRACE_COLUMNS, write_summary, write_trace
+from hil.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES
+from plant.vehicle import ideal_stopping_distance_m
+
+
+@dataclass(frozen=True)
+class RigOptions:
+    bus: BusSpec
+    clock: str            # "lockstep" or "realtime"
+    time_scale: float     # simulated time per wall time (realtime)
+    out_dir: Path
+    startup_timeout_s: float = 120.0
+    run_timeout_s: float = 3600.0
+
+
+class BusLogger:
+    """Log every frame on its own bus connection to a candump-format file; flushed on stop."""
+
+    def __init__(self, bus: can.BusABC, path: Path):
+        self.bus = bus
+        self.writer = can.Logger(str(path))
+        self.count = 0
+        self._counter = _Counter()
+        self.notifier = can.Notifier(bus, [self.writer, self._counter], timeout=0.05)
+
+    def stop(self) -> None:
+        self.notifier.stop()
+        self.writer.stop()
+        self.count = self._counter.count
+
+
+class _Counter(can.Listener):
+    def __init__(self):
+        self.count = 0
+
+    def on_message_received(self, msg: can.Message) -> None:
+        self.count += 1
+
+
+# -- in-process (virtual bus) ---------------------------------------------------------------------
+
+
+def run_in_process(setup, options: RigOptions) -> dict:
+    """Both nodes as threads of this process on the virtual bus (plus the logger)."""
+    from hil.clock import RealtimeClock
+    from hil.ecu_node import EcuNode
+    from hil.plant_node import PlantNode
+
+    out = options.out_dir
+    out.mkdir(parents=True, exist_ok=True)
+    log_bus = open_bus(options.bus)
+    ecu_bus = open_bus(options.bus)
+    plant_bus = open_bus(options.bus)
+    logger = BusLogger(log_bus, out / "bus.log")
+    ecu = EcuNode(ecu_bus, setup.db, setup.controller, trace_path=out / "ecu_trace.csv")
+    plant = PlantNode(plant_bus, setup.db, setup.vehicle, setup.settings, trace_path=out / "plant_trace.csv")
+    stop = threading.Event()
+    errors: list[BaseException] = []
+    period = setup.settings.control_period_s
+    ecu_clock = RealtimeClock(period, options.time_scale) if options.clock == "realtime" else None
+    plant_clock = RealtimeClock(period, options.time_scale) if options.clock == "realtime" else None
+
+    def ecu_main():
+        try:
+            if ecu_clock is None:
+                ecu.run_lockstep(stop)
+            else:
+                ecu.run_realtime(ecu_clock, stop, options.startup_timeout_s)
+        except BaseException as exc:  # reported by the main thread
+            errors.append(exc)
+            stop.set()
+
+    thread = threading.Thread(target=ecu_main, name="EBCM", daemon=True)
+    thread.start()
+    try:
+        if plant_clock is None:
+            plant.run_lockstep(stop)
+        else:
+            plant.run_realtime(plant_clock, stop, options.startup_timeout_s)
+        thread.join(timeout=10.0)
+    except BaseException:
+        stop.set()
+        thread.join(timeout=5.0)
+        raise
+    finally:
+        stop.set()
+        plant.close()
+        ecu.close()
+        _write_json(out / "plant_stats.json", plant.stats_dict(plant_clock))
+        _write_json(out / "ecu_stats.json", ecu.stats_dict(ecu_clock))
+        logger.stop()
+        for bus in (ecu_bus, plant_bus, log_bus):
+            bus.shutdown()
+    if errors:
+        raise errors[0]
+    return finish_bus_run(setup, options, logged_frames=logger.count)
+
+
+# -- separate processes -----------------------------------------------------------------------------
+
+
+def node_command(kind: str, args, options: RigOptions, law: str) -> list[str]:
+    """The command line of one node process, forwarding the run's settings."""
+    command = [sys.executable, "-m", "hil", kind, "--bus", str(options.bus), "--clock", options.clock,
+               "--time-scale", repr(options.time_scale), "--out", str(options.out_dir),
+               "--surface", args.surface, "--controller-config", args.controller_config,
+               "--vehicle", args.vehicle, "--startup-timeout", repr(options.startup_timeout_s)]
+    if args.dbc:
+        command += ["--dbc", args.dbc]
+    if kind == "ecu":
+        command += ["--controller", law]
+    else:
+        command += [args.scenario, "--seed", str(args.seed), "--disturbance", repr(args.disturbance)]
+        if args.no_noise:
+            command.append("--no-noise")
+    return command
+
+
+def run_processes(setup, options: RigOptions, args) -> dict:
+    """The ECU and the plant as two OS processes; this process logs the bus and supervises them."""
+    out = options.out_dir
+    out.mkdir(parents=True, exist_ok=True)
+    log_bus = open_bus(options.bus)
+    logger = BusLogger(log_bus, out / "bus.log")
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    processes: dict[str, subprocess.Popen] = {}
+    logs = {}
+    try:
+        for kind in ("ecu", "plant"):
+            logs[kind] = open(out / f"{kind}.stderr", "w")
+            processes[kind] = subprocess.Popen(node_command(kind, args, options, setup.controller.law),
+                                               stdout=subprocess.DEVNULL,
+                                               stderr=logs[kind], env=env)
+        _supervise(processes, out, options.run_timeout_s)
+    finally:
+        for process in processes.values():
+            if process.poll() is None:
+                process.send_signal(signal.SIGTERM)
+        for process in processes.values():
+            try:
+                process.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                process.kill()
+        for handle in logs.values():
+            handle.close()
+        logger.stop()
+        log_bus.shutdown()
+    return finish_bus_run(setup, options, logged_frames=logger.count)
+
+
+def _supervise(processes: dict[str, subprocess.Popen], out: Path, timeout_s: float) -> None:
+    """Wait for the plant to finish and the ECU to follow; if either dies, stop the other and say why."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        for kind, process in processes.items():
+            code = process.poll()
+            if code not in (None, 0):
+                other = "plant" if kind == "ecu" else "ecu"
+                if processes[other].poll() is None:
+                    processes[other].send_signal(signal.SIGTERM)
+                raise HilError(f"{kind} process failed (exit {code}): {_last_line(out / f'{kind}.stderr')}")
+        if all(process.poll() == 0 for process in processes.values()):
+            return
+        if processes["plant"].poll() == 0 and processes["ecu"].poll() is None:
+            try:
+                processes["ecu"].wait(timeout=15.0)
+                continue
+            except subprocess.TimeoutExpired:
+                raise HilError("ecu process did not stop after the plant finished") from None
+        if time.monotonic() > deadline:
+            raise HilError(f"run did not finish within {timeout_s:g} s")
+        time.sleep(0.05)
+
+
+def _last_line(path: Path) -> str:
+    try:
+        lines = [line.strip() for line in path.read_text().splitlines() if line.strip()]
+    except OSError:
+        return "no output"
+    return lines[-1] if lines else "no output"
+
+
+# -- run folder -----------------------------------------------------------------------------------
+
+
+def _write_json(path: Path, data: dict) -> None:
+    with open(path, "w") as handle:
+        json.dump(data, handle, indent=1)
+        handle.write("\n")
+
+
+def _read_csv(path: Path) -> dict[str, np.ndarray]:
+    if not path.is_file():
+        raise HilError(f"{path}: missing (the node did not write its trace)")
+    with open(path, newline="") as handle:
+        reader = csv.reader(handle)
+        header = next(reader, None)
+        if header is None:
+            raise HilError(f"{path}: empty")
+        rows = [[float(cell) for cell in row] for row in reader if row]
+    array = np.array(rows, dtype=float).reshape(len(rows), len(header))
+    return {name: array[:, index] for index, name in enumerate(header)}
+
+
+def merge_traces(plant: dict[str, np.ndarray], ecu: dict[str, np.ndarray], clock: str) -> dict[str, np.ndarray]:
+    """trace.csv columns: plant rows with the ECU's terms of the same tick (lockstep) or latest by wall time."""
+    rows = len(plant["tick"])
+    if clock == "lockstep":
+        index = np.searchsorted(ecu["tick"], plant["tick"])
+        index = np.clip(index, 0, max(len(ecu["tick"]) - 1, 0))
+        matched = (len(ecu["tick"]) > 0) & (ecu["tick"][index] == plant["tick"]) if len(ecu["tick"]) else np.zeros(rows, bool)
+    else:
+        index = np.searchsorted(ecu["wall_s"], plant["wall_s"], side="right") - 1
+        matched = index >= 0
+        index = np.clip(index, 0, max(len(ecu["wall_s"]) - 1, 0))
+    trace = {}
+    for name in TRACE_COLUMNS:
+        if name in plant:
+            trace[name] = plant[name]
+        elif len(ecu.get(name, ())):
+            trace[name] = np.where(matched, ecu[name][index], 0.0)
+        else:
+            trace[name] = np.zeros(rows)
+    return trace
+
+
+def _percentile(values, q: float) -> float | None:
+    return float(np.percentile(values, q)) if len(values) else None
+
+
+def message_cycle_times_ms(log_path: Path, db) -> dict[str, list[float]]:
+    """Per periodic message, the intervals between consecutive frames in a bus log [ms]."""
+    times: dict[str, list[float]] = {}
+    ids = {message.frame_id: message.name for message in db.messages if message.cycle_time}
+    for message in can.LogReader(str(log_path)):
+        name = ids.get(message.arbitration_id)
+        if name:
+            times.setdefault(name, []).append(message.timestamp)
+    return {name: list(np.diff(stamps) * 1e3) for name, stamps in times.items() if len(stamps) > 1}
+
+
+def finish_bus_run(setup, options: RigOptions, *, logged_frames: int) -> dict:
+    out = options.out_dir
+    plant = _read_csv(out / "plant_trace.csv")
+    ecu = _read_csv(out / "ecu_trace.csv")
+    trace = merge_traces(plant, ecu, options.clock)
+    write_trace(out / "trace.csv", trace)
+    plant_stats = json.loads((out / "plant_stats.json").read_text())
+    ecu_stats = json.loads((out / "ecu_stats.json").read_text())
+    settings = setup.settings
+    summary = run_metadata(setup.vehicle, settings, setup.controller)
+    surface = setup.vehicle.surface(settings.surface_name)
+    ideal = ideal_stopping_distance_m(settings.scenario.initial_speed_mps, setup.vehicle.body, surface)
+    summary.update(summarize(trace, slip_opt=summary["slip_opt"], ideal_stopping_distance_m=ideal))
+    compute = ecu_stats.get("compute_us", [])
+    lateness = ecu_stats.get("lateness_us", [])
+    cycle_ms = message_cycle_times_ms(out / "bus.log", setup.db)
+    expected_ms = {name: cycle_time_s(setup.db, name) * 1e3 / options.time_scale for name in cycle_ms}
+    summary.update({
+        "bus": str(options.bus),
+        "clock": options.clock,
+        "time_scale": options.time_scale,
+        "plant_finished": plant_stats.get("finished", False),
+        "tick_latency_p50_us": _percentile(compute, 50),
+        "tick_latency_p99_us": _percentile(compute, 99),
+        "cycle_jitter_p99_us": _percentile(np.abs(lateness), 99) if lateness else None,
+        "deadline_misses": int(ecu_stats.get("deadline_misses", 0)) + int(plant_stats.get("deadline_misses", 0)),
+        "deadline_misses_ecu": ecu_stats.get("deadline_misses"),
+        "deadline_misses_plant": plant_stats.get("deadline_misses"),
+        "ecu_safe_state_ticks": ecu_stats.get("safe_state_ticks"),
+        "plant_safe_state_ticks": plant_stats.get("safe_state_ticks"),
+        "startup_wait_s": plant_stats.get("startup_wait_s"),
+        "logged_frames": logged_frames,
+        "frames": frame_counters(plant_stats, ecu_stats),
+        "cycle_time_median_ms": {name: float(np.median(values)) for name, values in cycle_ms.items()},
+    })
+    write_summary(out / "summary.json", summary)
+    _write_json(out / "timing.json", {"tick_latency_us": compute, "cycle_times_ms": cycle_ms,
+                                      "expected_cycle_ms": expected_ms})
+    return summary
+
+
+def frame_counters(plant_stats: dict, ecu_stats: dict) -> dict:
+    """Per message: sent by its node, received/dropped/rejected at the other."""
+    counters = {}
+    for name in list(SENSOR_MESSAGES) + list(COMMAND_MESSAGES) + list(STATUS_MESSAGES):
+        sender, receiver = (plant_stats, ecu_stats) if name in SENSOR_MESSAGES else (ecu_stats, plant_stats)
+        rx = receiver.get("codec", {}).get("rx", {}).get(name, {})
+        counters[name] = {
+            "sent": sender.get("codec", {}).get("sent", {}).get(name, 0),
+            "received": rx.get("received", 0),
+            "dropped": rx.get("counter_jumps", 0),
+            "rejected": rx.get("rejected_crc", 0) + rx.get("repeated", 0) + rx.get("malformed", 0),
+        }
+    return counters
