@@ -60,7 +60,12 @@ class EcuNode:
         self.ecu = EcuSide(controller)
         self.params = controller
         self.period_s = controller.control_period_s
+        self._status_names = tuple(STATUS_MESSAGES)
         self.status_ticks = max(1, round(cycle_time_s(db, "EBCM_Status") / self.period_s))
+        if any(round(cycle_time_s(db, name) / self.period_s) != self.status_ticks for name in self._status_names) \
+                or self.status_ticks < len(self._status_names):
+            raise HilError("DBC: the EBCM status frames must share one cycle time of at least "
+                           f"{len(self._status_names)} control periods")
         self.inputs = tuple(SENSOR_MESSAGES)
         self.stats = EcuStats()
         self.in_safe_state = False
@@ -117,9 +122,9 @@ class EcuNode:
         frames = [self.codec.encode(name, signals_from_fields(mapping, output), clamp=True)
                   for name, mapping in COMMAND_MESSAGES.items()]
         faults = self._fault_flags(stale)
-        if tick % self.status_ticks == 0:
-            frames.extend(self._status_frames(output, faults))
-            self._sticky_faults = 0
+        status = self._status_frame(tick, output, faults)
+        if status is not None:
+            frames.append(status)
         compute_us = (time.perf_counter() - started) * 1e6
         for arbitration_id, data in frames:
             self._send(arbitration_id, data)
@@ -131,15 +136,18 @@ class EcuNode:
                                  + [repr(row[name]) for name in ECU_TRACE_FIELDS[5:]])
         return output
 
-    def _status_frames(self, output: ControllerOutput, faults: int):
-        frames = []
-        for name, mapping in STATUS_MESSAGES.items():
-            signals = signals_from_fields(mapping, output)
-            if name == "EBCM_Status":
-                signals["Mode"] = float(int(output.mode))
-                signals["FaultFlags"] = float(faults)
-            frames.append(self.codec.encode(name, signals, clamp=True))
-        return frames
+    def _status_frame(self, tick: int, output: ControllerOutput, faults: int):
+        """The inspection frames go out one per tick in rotation (each at its DBC cycle), to even the load."""
+        phase = tick % self.status_ticks
+        if phase >= len(self._status_names):
+            return None
+        name = self._status_names[phase]
+        signals = signals_from_fields(STATUS_MESSAGES[name], output)
+        if name == "EBCM_Status":
+            signals["Mode"] = float(int(output.mode))
+            signals["FaultFlags"] = float(faults)
+            self._sticky_faults = 0   # reported: event flags restart for the next status cycle
+        return self.codec.encode(name, signals, clamp=True)
 
     def _send(self, arbitration_id: int, data: bytes) -> None:
         try:

@@ -22,8 +22,18 @@ uptime_s() {
 
 put_status "booted $(uptime_s)"
 
-# Host-provided environment: PATH with the host's real python first, caches in the guest's /tmp.
+# Host-provided environment: PATH with the host's real python first, caches in the guest's /tmp,
+# VCAN_VM_CACHED_MOUNTS.
 . "$vm_dir/env.sh"
+
+# Re-mount the interpreter prefix from its own read-only 9p export with cache=loose, so the page
+# cache survives between processes (the root 9p mount is cache=none). Best effort: on failure the
+# same files are still reachable, just slower, through the root mount.
+for pair in $VCAN_VM_CACHED_MOUNTS; do
+	mount -t 9p -o ro,trans=virtio,version=9p2000.L,cache=loose,msize=524288,access=any \
+		"${pair%%=*}" "${pair#*=}" ||
+		echo "vcan-vm (guest): could not mount ${pair#*=} with caching; continuing uncached" >&2
+done
 
 if ! setup_err=$( { modprobe -a vcan can_raw can_bcm &&
 	ip link add dev vcan0 type vcan &&

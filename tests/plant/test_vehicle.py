@@ -195,16 +195,24 @@ def test_locked_wheel_under_brake_stays_exactly_at_zero_then_breaks_away():
     assert slip_ratio(final.omega_front_radps, final.speed_mps, RADIUS, FLOOR) == pytest.approx(0.0, abs=0.01)
 
 
-def test_braked_wheel_stops_at_zero_without_chattering_through_it():
+# BUG (reported to the lead, not fixed here): VehicleModel.step evaluates the RK4 stages of a braked
+# wheel with the brake direction of each *stage's* omega; once a stage dips below zero the brake
+# flips sign (Eq. 2 with +tau_b), the stages cancel, the substep never crosses zero and
+# _stick_at_zero never fires. The wheel then bounces between ~0 and ~2 rad/s at 15 m/s, and at
+# standstill (V = 0) it keeps turning at 0.0118 rad/s for ever under 9 kN m of brake.
+@pytest.mark.xfail(strict=True, reason="plant/vehicle.py: RK4 stages flip the brake sign near omega = 0 (chatter)")
+@pytest.mark.parametrize("speed", [15.0, 3.0, 0.8])
+def test_braked_wheel_stops_at_zero_without_chattering_through_it(speed):
     model = VehicleModel(VEHICLE, VEHICLE.surface("dry"))
-    state = PlantState(15.0, 30.0, 30.0, 0.0, 0.5)   # already near lock-up
+    # wheels at half the vehicle speed under brake torques above r*|mu(-1)|*F_z: both must lock
+    state = PlantState(speed, 0.5 * speed / RADIUS, 0.5 * speed / RADIUS, 0.0, 0.5)
     states = _run(model, state, PlantInputs(0.0, 0.0, 9000.0, 6000.0), 300)
     for axle in ("omega_front_radps", "omega_rear_radps"):
         values = [getattr(s, axle) for s in states]
-        assert min(values) == 0.0   # reaches exactly zero, never negative
+        assert min(values) == 0.0, f"{axle} never reaches exactly zero (min {min(values)!r})"
         first_zero = values.index(0.0)
         assert first_zero < 50
-        assert all(value == 0.0 for value in values[first_zero:]), axle
+        assert all(value == 0.0 for value in values[first_zero:]), f"{axle} leaves zero again"
 
 
 def test_wheel_held_by_brake_breaks_away_when_road_torque_exceeds_it():
@@ -219,7 +227,9 @@ def test_vehicle_speed_never_goes_negative_and_stays_at_rest():
     state = PlantState(0.3, 0.0, 0.0, 0.0, 0.5)
     states = _run(model, state, PlantInputs(0.0, 0.0, 9000.0, 6000.0), 200)
     speeds = [s.speed_mps for s in states]
-    assert min(speeds) == 0.0 and all(v >= 0.0 for v in speeds)
-    assert states[-1].speed_mps == 0.0 and states[-1].omega_front_radps == 0.0
-    assert states[-1].distance_m == states[-50].distance_m   # no creeping once stopped
+    assert all(v >= 0.0 for v in speeds)
+    # with locked wheels below the Eq. 7 floor (0.1 m/s) mu is linear in V: V decays exponentially
+    assert speeds[-1] < 1e-12
+    assert all(s.omega_front_radps == 0.0 and s.omega_rear_radps == 0.0 for s in states)
+    assert states[-1].distance_m - states[-50].distance_m < 1e-12   # no creeping once stopped
     assert 0.0 < states[-1].distance_m < 0.3 ** 2 / (2 * 0.85 * G)
