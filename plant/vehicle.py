@@ -190,8 +190,13 @@ class VehicleModel:
                  + electrical_power_w(motor_r, self._g_r * omega_r, self.vehicle.rear_motor.efficiency))  # Eq. 9
         return operating_point(power, soc, self.vehicle.battery, self.cells)                           # Eq. 10
 
-    def _derivatives(self, speed, omega_f, omega_r, motor_f, motor_r, inputs: PlantInputs):
-        """(V', omega_f', omega_r', x') of Eq. 12, 2 and the distance."""
+    def _derivatives(self, speed, omega_f, omega_r, motor_f, motor_r, inputs: PlantInputs,
+                     direction_f: float | None = None, direction_r: float | None = None):
+        """(V', omega_f', omega_r', x') of Eq. 12, 2 and the distance.
+
+        ``direction_*`` fixes the sense the friction brake opposes (+1, -1, or 0 = stuck) for
+        the later RK4 stages of a substep; None decides it from omega (the first stage).
+        """
         vehicle = self.vehicle
         _, _, accel, load_f, load_r, force_f, force_r = self._forces(speed, omega_f, omega_r)
         roll_f = rolling_resistance_torque_nm(load_f, speed, vehicle.front_wheel, vehicle.rolling_resistance)  # Eq. 8
@@ -199,8 +204,8 @@ class VehicleModel:
         # Eq. 2 without the friction brake: tau_m*g - r_w*F_x - tau_roll - b_w*omega (+ disturbance)
         other_f = motor_f * self._g_f - self._r_f * force_f - roll_f - self._b_f * omega_f + inputs.disturbance_front_nm
         other_r = motor_r * self._g_r - self._r_r * force_r - roll_r - self._b_r * omega_r + inputs.disturbance_rear_nm
-        domega_f = _braked_wheel_acceleration(omega_f, other_f, inputs.friction_torque_front_nm, self._j_f)
-        domega_r = _braked_wheel_acceleration(omega_r, other_r, inputs.friction_torque_rear_nm, self._j_r)
+        domega_f = _braked_wheel_acceleration(omega_f, other_f, inputs.friction_torque_front_nm, self._j_f, direction_f)
+        domega_r = _braked_wheel_acceleration(omega_r, other_r, inputs.friction_torque_rear_nm, self._j_r, direction_r)
         return accel, domega_f, domega_r, speed
 
     def outputs(self, state: PlantState, inputs: PlantInputs) -> PlantOutputs:
@@ -244,11 +249,16 @@ class VehicleModel:
             # SOC moves ~1e-5 per control period: its rate (Eq. 9-11) is taken once per substep
             soc += h * soc_rate_per_s(self._battery(omega_f, omega_r, soc, motor_f, motor_r).current_a, battery_params)
             k1 = derivatives(speed, omega_f, omega_r, motor_f, motor_r, inputs)
+            # the brake's sense is decided once per substep (from omega, or from k1 at a stuck wheel),
+            # so stages that dip below zero cannot flip it and cancel each other out
+            dir_f = _brake_direction(omega_f, k1[1])
+            dir_r = _brake_direction(omega_r, k1[2])
             k2 = derivatives(speed + 0.5 * h * k1[0], omega_f + 0.5 * h * k1[1], omega_r + 0.5 * h * k1[2],
-                             motor_f, motor_r, inputs)
+                             motor_f, motor_r, inputs, dir_f, dir_r)
             k3 = derivatives(speed + 0.5 * h * k2[0], omega_f + 0.5 * h * k2[1], omega_r + 0.5 * h * k2[2],
-                             motor_f, motor_r, inputs)
-            k4 = derivatives(speed + h * k3[0], omega_f + h * k3[1], omega_r + h * k3[2], motor_f, motor_r, inputs)
+                             motor_f, motor_r, inputs, dir_f, dir_r)
+            k4 = derivatives(speed + h * k3[0], omega_f + h * k3[1], omega_r + h * k3[2], motor_f, motor_r, inputs,
+                             dir_f, dir_r)
             sixth = h / 6.0
             new_speed = speed + sixth * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
             new_omega_f = omega_f + sixth * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
@@ -260,8 +270,18 @@ class VehicleModel:
         return PlantState(speed, omega_f, omega_r, distance, soc)
 
 
-def _braked_wheel_acceleration(omega: float, other_torque_nm: float, brake_torque_nm: float, inertia: float) -> float:
+def _brake_direction(omega: float, acceleration: float) -> float:
+    """+1/-1: the sense of rotation the brake opposes this substep; 0: the wheel is stuck."""
+    if omega != 0.0:
+        return math.copysign(1.0, omega)
+    return 0.0 if acceleration == 0.0 else math.copysign(1.0, acceleration)
+
+
+def _braked_wheel_acceleration(omega: float, other_torque_nm: float, brake_torque_nm: float, inertia: float,
+                               direction: float | None = None) -> float:
     """Eq. 2 with a friction brake that opposes rotation (Coulomb friction with stick at omega = 0)."""
+    if direction is not None:
+        return 0.0 if direction == 0.0 else (other_torque_nm - direction * brake_torque_nm) / inertia
     if omega > 0.0:
         return (other_torque_nm - brake_torque_nm) / inertia
     if omega < 0.0:

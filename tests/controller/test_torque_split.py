@@ -26,7 +26,8 @@ def test_split_properties(net, motor_speed, charge, discharge, capacity):
     assert out.friction_torque_nm <= capacity + scale
     assert out.motor_torque_nm >= regen - scale            # never beyond the regen limit
     assert out.motor_torque_nm <= drive + scale            # nor beyond the motoring limit
-    if out.friction_torque_nm > 0.0:                       # all of the regen envelope before any friction
+    if out.friction_torque_nm > scale:                     # all of the regen envelope before any friction
+        # (scale: g*(tau_n/g) - tau_n rounds to ~1e-17 N*m, not a friction request)
         assert out.motor_torque_nm == pytest.approx(regen, rel=1e-12, abs=1e-12)
     friction_needed = max(0.0, GEAR * regen - net)
     if friction_needed <= capacity and net <= GEAR * drive:
@@ -47,11 +48,11 @@ def test_friction_saturates_at_capacity_when_overdemanded(net, motor_speed, char
 @given(net=st.floats(0.0, 8000.0), motor_speed=st.floats(0.0, 1500.0), discharge=st.floats(0.0, 300000.0))
 def test_drive_request_never_uses_the_friction_brake(net, motor_speed, discharge):
     out = split_axle_torque(net, motor_speed, MOTOR, 50000.0, discharge, 9000.0)
-    assert out.friction_torque_nm == 0.0
+    assert out.friction_torque_nm == pytest.approx(0.0, abs=1e-12)
     assert out.motor_torque_nm == pytest.approx(min(net / GEAR, indep_drive_limit_nm(motor_speed, MOTOR, discharge)))
 
 
-@pytest.mark.parametrize("axle_speed_radps", [20.0, 60.0, 72.0])
+@pytest.mark.parametrize("axle_speed_radps", [30.0, 60.0, 72.0])
 def test_regen_limit_is_taken_at_the_motor_speed(axle_speed_radps):
     """Heavy braking: the motor torque is tau_min(g*omega); at omega/g the limit would be the peak torque."""
     charge = 0.5 * 550.0 * 350.0

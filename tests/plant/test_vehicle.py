@@ -195,12 +195,8 @@ def test_locked_wheel_under_brake_stays_exactly_at_zero_then_breaks_away():
     assert slip_ratio(final.omega_front_radps, final.speed_mps, RADIUS, FLOOR) == pytest.approx(0.0, abs=0.01)
 
 
-# BUG (reported to the lead, not fixed here): VehicleModel.step evaluates the RK4 stages of a braked
-# wheel with the brake direction of each *stage's* omega; once a stage dips below zero the brake
-# flips sign (Eq. 2 with +tau_b), the stages cancel, the substep never crosses zero and
-# _stick_at_zero never fires. The wheel then bounces between ~0 and ~2 rad/s at 15 m/s, and at
-# standstill (V = 0) it keeps turning at 0.0118 rad/s for ever under 9 kN m of brake.
-@pytest.mark.xfail(strict=True, reason="plant/vehicle.py: RK4 stages flip the brake sign near omega = 0 (chatter)")
+# Regression: RK4 stages used to pick the brake's sense from each stage's own omega; a stage that
+# dipped below zero flipped it, the stages cancelled and the wheel chattered near zero for ever.
 @pytest.mark.parametrize("speed", [15.0, 3.0, 0.8])
 def test_braked_wheel_stops_at_zero_without_chattering_through_it(speed):
     model = VehicleModel(VEHICLE, VEHICLE.surface("dry"))
