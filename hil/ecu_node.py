@@ -34,6 +34,7 @@ FAULT_CRC_ERROR = 0x2
 FAULT_COUNTER_JUMP = 0x4
 FAULT_OUT_OF_RANGE = 0x8
 RUN_STATE_STOP = 2
+READY_TICK = 0xFFFFFFFF   # EBCM_SyncAck.AckTick announcing a lockstep ECU that waits for its first tick
 
 ECU_TRACE_FIELDS = ("tick", "wall_s", "sim_time_s", "compute_us", "fault_flags") + (
     "slip_ref_front", "slip_ref_rear", "surface_front", "surface_rear", "u_smc_x_front_nm", "u_smc_x_rear_nm",
@@ -161,7 +162,10 @@ class EcuNode:
         """Serve RIG_Sync ticks until RunState=Stop, ``stop`` is set, or no frame for ``idle_timeout_s``."""
         pending: list[can.Message] = []
         last_frame = time.monotonic()
+        started = False
         while stop is None or not stop.is_set():
+            if not started:   # announce readiness until the plant's first RIG_Sync arrives
+                self._send(*self.codec.encode(SYNC_ACK_MESSAGE, {"AckTick": READY_TICK}))
             message = self.bus.recv(timeout=0.2)
             if message is None:
                 if time.monotonic() - last_frame > idle_timeout_s:
@@ -174,6 +178,7 @@ class EcuNode:
             sync = self.codec.decode(message.arbitration_id, bytes(message.data), 0.0)
             if sync is None:
                 continue
+            started = True
             if int(sync.signals["RunState"]) == RUN_STATE_STOP:
                 return
             tick = int(sync.signals["SyncTick"])

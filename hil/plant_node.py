@@ -34,6 +34,7 @@ from plant.params import VehicleParams
 
 RUN_STATE_RUN = 1
 RUN_STATE_STOP = 2
+READY_TICK = 0xFFFFFFFF   # EBCM_SyncAck.AckTick of a lockstep ECU waiting for its first tick
 PERIODIC_BY_BCM = ("BMS_Limits",)
 PLANT_TRACE_FIELDS = ("tick", "wall_s", "commands_valid") + tuple(
     name for name in TRACE_COLUMNS if name in (
@@ -117,8 +118,15 @@ class PlantNode:
     # -- lockstep ---------------------------------------------------------------------------------
 
     def run_lockstep(self, stop: threading.Event | None = None, ack_timeout_s: float = 60.0) -> None:
-        """Deterministic: tick k waits for EBCM_SyncAck(k); reproducible bit for bit for a seed."""
+        """Deterministic: tick k waits for EBCM_SyncAck(k); reproducible bit for bit for a seed.
+
+        Start-up handshake: tick 0 goes out only after the ECU has announced itself (AckTick =
+        READY_TICK), so a slow-starting ECU process cannot miss it.
+        """
         try:
+            started = time.monotonic()
+            self._await_ack(READY_TICK, ack_timeout_s, stop)
+            self.stats.startup_wait_s = time.monotonic() - started
             while stop is None or not stop.is_set():
                 readings, pedals, outputs = self.plant.sense()
                 self._publish_sensors(sensor_fields(readings, pedals))

@@ -164,7 +164,7 @@ def test_locked_wheels_recover_within_0_2_s_together(seed):
 
 
 @slow
-@pytest.mark.parametrize("seed", [1])
+@pytest.mark.parametrize("seed", [1, 2])
 def test_us06_regen_only_equal_in_traction_load_proportional_in_braking(seed):
     result, setup = _run("us06", seed=seed)
     trace = result.trace
