@@ -67,7 +67,7 @@ class ControllerParams:
         S_{k+1} = (1 - g) S_k - g*n_k with the per-tick gain g = T*eta/(V*phi) and n the slip
         noise. It oscillates for g > 1 and diverges for g > 2 (below V = eta*T/(2*phi)); and the
         slip noise reaches S with variance g/(2-g) * var(n), i.e. 1x the sensor noise at g = 1.
-        Flooring V so that g <= g_max (0.5: S sees 0.58x the noise) keeps the law from chattering
+        Flooring V so that g <= g_max (0.35: S sees 0.46x the noise) keeps the law from chattering
         and from turning the 5 % slip noise into excursions past the tyre peak.
         """
         return self.smc.eta_mps2 * self.control_period_s / (self.smc.max_gain_per_tick * self.smc.boundary_layer)

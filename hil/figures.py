@@ -7,7 +7,8 @@ Styling is per call; the global rcParams are left alone.
 Summary keys read: ``scenario``, ``controller``, ``surface``, ``seed`` (title),
 ``wheel_radius_m``, ``slip_opt``, ``motor_peak_torque_nm``, ``gear_ratio``
 (required), ``stop_time_s``, ``stopping_distance_m`` (optional stop marker),
-``window_start_s``, ``window_end_s`` (US06 window, needed only with ``us06_cycle``).
+``window_start_s``, ``window_end_s`` (US06 window, needed only with ``us06_cycle``),
+``disturbance_nm`` (optional, named in the comparison title when non-zero).
 """
 from __future__ import annotations
 
@@ -71,6 +72,9 @@ def make_comparison_figures(
     if first is not None:
         meta = first[1]
         title += f"  |  {meta.get('scenario', '?')} / {meta.get('surface', '?')}"
+        disturbance = meta.get("disturbance_nm")
+        if isinstance(disturbance, (int, float)) and disturbance:
+            title += f"  |  disturbance {float(disturbance):g} N·m per axle"
     return [
         _save(_compare_speed(runs, title), out_dir / "compare_speed.png"),
         _save(_compare_slip(runs, title), out_dir / "compare_slip.png"),

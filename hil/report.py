@@ -4,7 +4,12 @@ A run folder holds ``trace.csv`` and ``summary.json`` (see :mod:`hil.runlog`), a
 optionally ``timing.json`` ({"tick_latency_us": [...], "cycle_times_ms": {msg: [...]},
 "expected_cycle_ms": {msg: ms}}). ``summary["us06_cycle_csv"]`` may name a
 ``time_s,speed_mph`` CSV of the whole US06 cycle (absolute, or relative to the run
-folder or the working directory).
+folder or the working directory). ``summary["max_abs_s_by_speed"]`` (written by
+`hil compare`) is a list of ``{"low_mps", "high_mps" (None = open), "max_abs_s"}``: the
+largest |S| while braking in each speed band; it is shown after the max slip error.
+``summary["frames"]`` is either flat (counter -> count) or per message (message ->
+{"sent", "received", "dropped", "rejected"}); per message, the terminal prints one total
+line (plus a line per message that lost frames) and report.md a table with a row per message.
 """
 from __future__ import annotations
 
@@ -43,6 +48,7 @@ _METRIC_ROWS = (
 )
 _FIGURE_ORDER = ("speed", "slip", "smc_terms", "torques", "energy", "us06_cycle", "timing")
 _COMPARISON_FIGURES = ("compare_speed", "compare_slip", "compare_smc_terms", "compare_torques")
+_FRAME_COUNTERS = ("sent", "received", "dropped", "rejected")
 
 
 def build_report(run_dir: Path) -> Path:
@@ -57,7 +63,12 @@ def build_report(run_dir: Path) -> Path:
     written = {path.stem for path in make_figures(run_dir, trace, summary, timing=timing, us06_cycle=cycle)}
 
     lines = [f"# Run report: {run_title(summary)}", ""]
-    lines += _markdown_table(["quantity", "value"], [[label, value] for label, value in summary_rows(summary)])
+    per_message = _per_message_frames(summary.get("frames"))
+    rows = _rows(summary, frames="none" if per_message else "full")
+    lines += _markdown_table(["quantity", "value"], [[label, f"{value} {unit}".rstrip()] for label, value, unit in rows])
+    if per_message:
+        lines += ["", "## frame counters", ""]
+        lines += _markdown_table(["message", *_FRAME_COUNTERS], _frame_table(per_message, total=True))
     lines += [""] + _figure_links(run_dir, tuple(name for name in _FIGURE_ORDER if name in written))
     path = run_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
@@ -70,22 +81,59 @@ def build_comparison_report(out_dir: Path, runs: dict[str, tuple[dict[str, np.nd
     out_dir.mkdir(parents=True, exist_ok=True)
     make_comparison_figures(out_dir, runs)
     names = list(runs)
-    table = _comparison_cells({name: summary for name, (_, summary) in runs.items()})
+    summaries = {name: summary for name, (_, summary) in runs.items()}
     lines = [f"# Comparison: {' vs '.join(names)}", ""]
-    lines += _markdown_table(["quantity", *names], table)
+    conditions = _common_conditions(list(summaries.values()))
+    if conditions:
+        lines += [conditions, ""]
+    lines += _markdown_table(["quantity", *names], _comparison_cells(summaries))
     lines += [""] + _figure_links(out_dir, _COMPARISON_FIGURES)
     path = out_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
 
 
+def build_grouped_comparison_report(
+    out_dir: Path, groups: dict[str, dict[str, tuple[dict[str, np.ndarray], dict]]]
+) -> Path:
+    """Several comparisons in one ``out_dir/report.md`` (e.g. group = surface, run = law).
+
+    One table with a column per (group, run), then per group its overlaid figures, written
+    to ``out_dir/<group>/``.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    columns = {f"{group} {name}": summary
+               for group, runs in groups.items() for name, (_, summary) in runs.items()}
+    names = list(next(iter(groups.values()), {}))
+    lines = [f"# Comparison: {' vs '.join(names)} on {', '.join(groups)}", ""]
+    conditions = _common_conditions(list(columns.values()))
+    if conditions:
+        lines += [conditions, ""]
+    lines += _markdown_table(["quantity", *columns], _comparison_cells(columns))
+    for group, runs in groups.items():
+        make_comparison_figures(out_dir / group, runs)
+        lines += ["", f"## {group}", ""]
+        lines += _figure_links(out_dir / group, _COMPARISON_FIGURES, prefix=f"{group}/", level=3)
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines).rstrip("\n") + "\n")
+    return path
+
+
 def format_summary_table(summary: dict) -> str:
-    """A short aligned plain-text table of the run's metrics, for the terminal."""
-    rows = _rows(summary)
+    """A short aligned plain-text table of the run's metrics, for the terminal.
+
+    Per-message frame counters are condensed to one total line, plus one line for each
+    message that dropped or rejected frames (or was received fewer times than sent).
+    """
+    per_message = _per_message_frames(summary.get("frames"))
+    rows = _rows(summary, frames="none" if per_message else "full")
     label_w = max(len(label) for label, _, _ in rows)
     value_w = max(len(value) for _, value, _ in rows)
-    return "\n".join(f"{label.ljust(label_w)}  {value.rjust(value_w)} {unit}".rstrip()
-                     for label, value, unit in rows)
+    lines = [f"{label.ljust(label_w)}  {value.rjust(value_w)} {unit}".rstrip() for label, value, unit in rows]
+    if per_message:
+        lines += _frame_lines(per_message)
+    return "\n".join(lines)
 
 
 def format_comparison_table(rows: dict[str, dict]) -> str:
@@ -98,17 +146,85 @@ def summary_rows(summary: dict) -> list[tuple[str, str]]:
     return [(label, f"{value} {unit}".rstrip()) for label, value, unit in _rows(summary)]
 
 
-def _rows(summary: dict) -> list[tuple[str, str, str]]:
-    rows = [(label, _format(summary.get(key), scale, fmt), unit)
-            for label, key, unit, scale, fmt in _METRIC_ROWS]
+def _rows(summary: dict, frames: str = "full") -> list[tuple[str, str, str]]:
+    """(label, value, unit) rows; ``frames`` = "full" (every counter, flattened) or "none"."""
+    rows = []
+    for label, key, unit, scale, fmt in _METRIC_ROWS:
+        rows.append((label, _format(summary.get(key), scale, fmt), unit))
+        if key == "max_abs_slip_error":
+            rows += _band_rows(summary.get("max_abs_s_by_speed"))
     if summary.get("max_speed_error_mps") is not None:
         rows.append(("max speed error", _format(summary["max_speed_error_mps"], 1.0, "{:.3f}"), "m/s"))
     rows += [(label, _format(summary[key], scale, fmt), unit)
              for label, key, unit, scale, fmt in _TIMING_KEYS if key in summary]
-    frames = summary.get("frames")
-    if isinstance(frames, dict):
-        rows += [(f"frames {name}", str(value), "") for name, value in _flatten(frames)]
+    frames_value = summary.get("frames")
+    if isinstance(frames_value, dict) and frames == "full":
+        rows += [(f"frames {name}", str(value), "") for name, value in _flatten(frames_value)]
     return [(label, value, "" if value == "—" else unit) for label, value, unit in rows]
+
+
+def _band_rows(bands) -> list[tuple[str, str, str]]:
+    """One row per speed band of ``summary["max_abs_s_by_speed"]`` (see the module docstring)."""
+    if not isinstance(bands, list):
+        return []
+    rows = []
+    for band in bands:
+        low, high = band.get("low_mps"), band.get("high_mps")
+        where = f"V > {low:g} m/s" if high is None else f"V {low:g}–{high:g} m/s"
+        rows.append((f"max |S|, {where}", _format(band.get("max_abs_s"), 1.0, "{:.4f}"), ""))
+    return rows
+
+
+def _per_message_frames(frames) -> dict[str, dict] | None:
+    """``frames`` if it maps every message to a dict of counters, else None."""
+    if isinstance(frames, dict) and frames and all(isinstance(value, dict) for value in frames.values()):
+        return frames
+    return None
+
+
+def _frame_table(per_message: dict[str, dict], *, total: bool) -> list[list[str]]:
+    rows = [[name, *(str(counts.get(key, 0)) for key in _FRAME_COUNTERS)] for name, counts in per_message.items()]
+    if total:
+        rows.append(["total", *(str(_frame_total(per_message, key)) for key in _FRAME_COUNTERS)])
+    return rows
+
+
+def _frame_total(per_message: dict[str, dict], key: str) -> int:
+    return sum(int(counts.get(key, 0) or 0) for counts in per_message.values())
+
+
+def _frame_lines(per_message: dict[str, dict]) -> list[str]:
+    """One total line, then a line for each message that lost frames (dropped, rejected, or not all received)."""
+    def counts_text(get) -> str:
+        return ", ".join(f"{get(key)} {key}" for key in _FRAME_COUNTERS)
+
+    lines = [f"frames: {counts_text(lambda key: _frame_total(per_message, key))} ({len(per_message)} messages)"]
+    for name, counts in per_message.items():
+        get = lambda key, counts=counts: int(counts.get(key, 0) or 0)  # noqa: E731
+        if get("dropped") or get("rejected") or get("received") < get("sent"):
+            lines.append(f"  {name}: {counts_text(get)}")
+    return lines
+
+
+def _common_conditions(summaries: list[dict]) -> str:
+    """'scenario emergency · seed 1 · ...': the run conditions every summary shares."""
+    def shared(key):
+        values = [summary.get(key) for summary in summaries]
+        return values[0] if values and all(value == values[0] for value in values) else None
+
+    parts = []
+    for label, key in (("scenario", "scenario"), ("surface", "surface"), ("seed", "seed")):
+        if shared(key) is not None:
+            parts.append(f"{label} {shared(key)}")
+    disturbance = shared("disturbance_nm")
+    if _is_number(disturbance):
+        parts.append(f"disturbance {float(disturbance):g} N·m per axle" if disturbance else "no disturbance")
+    noise = shared("noise")
+    if isinstance(noise, bool):
+        sigma = shared("noise_relative_sigma")
+        parts.append(f"slip noise {float(sigma) * 100:g} %" if noise and _is_number(sigma) else
+                     "slip noise on" if noise else "no slip noise")
+    return " · ".join(parts)
 
 
 def load_trace(path: Path) -> dict[str, np.ndarray]:
@@ -230,9 +346,10 @@ def _text_table(rows: list[list[str]], header: bool = False) -> str:
     return "\n".join(lines)
 
 
-def _figure_links(folder: Path, names: tuple[str, ...]) -> list[str]:
+def _figure_links(folder: Path, names: tuple[str, ...], *, prefix: str = "", level: int = 2) -> list[str]:
+    """Headed image links to the figures that exist in ``folder`` (linked as ``prefix + name.png``)."""
     lines = []
     for name in names:
         if (folder / f"{name}.png").is_file():
-            lines += [f"## {name.replace('_', ' ')}", "", f"![]({name}.png)", ""]
+            lines += [f"{'#' * level} {name.replace('_', ' ')}", "", f"![]({prefix}{name}.png)", ""]
     return lines

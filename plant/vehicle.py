@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from plant.battery import CellTable, electrical_power_w, operating_point, soc_rate_per_s
 from plant.motor import clamp_to_machine_envelope
 from plant.params import BodyParams, RollingResistanceParams, SurfaceParams, VehicleParams, WheelParams
-from plant.tire import friction_coefficient, max_slope
+from plant.tire import friction_coefficient, friction_slope, max_slope
 
 
 # --- Eq. 7, 3-4, 8, 12 as pure functions ---------------------------------------------------------
@@ -67,7 +67,16 @@ def rolling_resistance_torque_nm(load_n: float, speed_mps: float, wheel: WheelPa
     speed = abs(speed_mps)
     return (load_n ** rolling.load_exponent * wheel.tire_pressure_pa ** rolling.pressure_exponent
             * (rolling.coefficient_a + rolling.coefficient_b_spm * speed + rolling.coefficient_c_s2pm2 * speed * speed)
-            * math.tanh(4.0 * speed_mps) * wheel.loaded_radius_m)
+            * _tanh(4.0 * speed_mps) * wheel.loaded_radius_m)
+
+
+def _tanh(value: float) -> float:
+    """tanh, short-cut where it equals +-1 in double precision (|x| > 19.1)."""
+    if value > 19.1:
+        return 1.0
+    if value < -19.1:
+        return -1.0
+    return math.tanh(value)
 
 
 def explicit_acceleration_mps2(speed_mps: float, mu_front: float, mu_rear: float, body: BodyParams) -> float:
@@ -142,6 +151,40 @@ class IntegratorSettings:
     substep_factor: float = 1.5          # h <= factor * fastest wheel-slip time constant
     slip_speed_floor_mps: float = 0.1    # the floor in the Eq. 7 denominator
     max_substeps: int = 20000
+    slip_window_per_step: float = 0.05   # slips assumed reachable within one control period (checked)
+
+
+@dataclass(frozen=True, slots=True)
+class _Constants:
+    """Flattened parameters of the hot derivative evaluation."""
+
+    slip_floor: float
+    r_f: float
+    r_r: float
+    j_f: float
+    j_r: float
+    b_f: float
+    b_r: float
+    g_f: float
+    g_r: float
+    b: float
+    c: float
+    e: float
+    mu_peak: float
+    drag_coefficient: float
+    g: float
+    l_f: float
+    l_r: float
+    l0: float
+    h: float
+    mass: float
+    load_scale: float
+    rr_a: float
+    rr_b: float
+    rr_c: float
+    rr_alpha: float
+    rr_pressure_f: float
+    rr_pressure_r: float
 
 
 class VehicleModel:
@@ -164,6 +207,18 @@ class VehicleModel:
         self._g_f = vehicle.front_motor.gear_ratio
         self._g_r = vehicle.rear_motor.gear_ratio
         self._slope_max = max_slope(surface)
+        rolling = vehicle.rolling_resistance
+        self._c = _Constants(
+            slip_floor=settings.slip_speed_floor_mps, r_f=self._r_f, r_r=self._r_r, j_f=self._j_f, j_r=self._j_r,
+            b_f=self._b_f, b_r=self._b_r, g_f=self._g_f, g_r=self._g_r, b=surface.stiffness_b, c=surface.shape_c,
+            e=surface.curvature_e, mu_peak=surface.mu_scale * surface.peak_d,
+            drag_coefficient=0.5 * body.air_density_kgpm3 * body.drag_coefficient * body.frontal_area_m2,
+            g=body.gravity_mps2, l_f=body.cg_to_front_axle_m, l_r=body.cg_to_rear_axle_m, l0=body.wheelbase_m,
+            h=body.cg_height_m, mass=body.mass_kg, load_scale=body.mass_kg / body.wheelbase_m,
+            rr_a=rolling.coefficient_a, rr_b=rolling.coefficient_b_spm, rr_c=rolling.coefficient_c_s2pm2,
+            rr_alpha=rolling.load_exponent,
+            rr_pressure_f=vehicle.front_wheel.tire_pressure_pa ** rolling.pressure_exponent,
+            rr_pressure_r=vehicle.rear_wheel.tire_pressure_pa ** rolling.pressure_exponent)
 
     # -- algebra ---------------------------------------------------------------------------------
 
@@ -197,15 +252,33 @@ class VehicleModel:
         ``direction_*`` fixes the sense the friction brake opposes (+1, -1, or 0 = stuck) for
         the later RK4 stages of a substep; None decides it from omega (the first stage).
         """
-        vehicle = self.vehicle
-        _, _, accel, load_f, load_r, force_f, force_r = self._forces(speed, omega_f, omega_r)
-        roll_f = rolling_resistance_torque_nm(load_f, speed, vehicle.front_wheel, vehicle.rolling_resistance)  # Eq. 8
-        roll_r = rolling_resistance_torque_nm(load_r, speed, vehicle.rear_wheel, vehicle.rolling_resistance)
+        # The same Eq. 7, 6, 12, 3-5, 8 and 2 as the module's pure functions (which the tests check
+        # against each other and against Radau), inlined with precomputed constants: this is the hot path.
+        c = self._c
+        floor = c.slip_floor
+        wheel_f = omega_f * c.r_f
+        wheel_r = omega_r * c.r_r
+        abs_v = speed if speed >= 0.0 else -speed
+        slip_f = (wheel_f - speed) / max(wheel_f if wheel_f >= 0.0 else -wheel_f, abs_v, floor)       # Eq. 7
+        slip_r = (wheel_r - speed) / max(wheel_r if wheel_r >= 0.0 else -wheel_r, abs_v, floor)
+        b, e = c.b, c.e
+        bx = b * slip_f
+        mu_f = c.mu_peak * math.sin(c.c * math.atan(bx - e * (bx - math.atan(bx))))                     # Eq. 6
+        bx = b * slip_r
+        mu_r = c.mu_peak * math.sin(c.c * math.atan(bx - e * (bx - math.atan(bx))))
+        drag = c.drag_coefficient * speed * abs_v                                                      # 0.5 rho Cd A V|V|
+        accel = (c.g * (c.l_r * mu_f + c.l_f * mu_r) - c.l0 * drag / c.mass) / (c.l0 + c.h * (mu_f - mu_r))  # Eq. 12
+        transfer = accel * c.h
+        load_f = c.load_scale * (c.g * c.l_r - transfer)                                                # Eq. 3
+        load_r = c.load_scale * (c.g * c.l_f + transfer)                                                # Eq. 4
+        speed_term = (c.rr_a + c.rr_b * abs_v + c.rr_c * abs_v * abs_v) * _tanh(4.0 * speed)           # Eq. 8
+        roll_f = load_f ** c.rr_alpha * c.rr_pressure_f * speed_term * c.r_f if load_f > 0.0 else 0.0
+        roll_r = load_r ** c.rr_alpha * c.rr_pressure_r * speed_term * c.r_r if load_r > 0.0 else 0.0
         # Eq. 2 without the friction brake: tau_m*g - r_w*F_x - tau_roll - b_w*omega (+ disturbance)
-        other_f = motor_f * self._g_f - self._r_f * force_f - roll_f - self._b_f * omega_f + inputs.disturbance_front_nm
-        other_r = motor_r * self._g_r - self._r_r * force_r - roll_r - self._b_r * omega_r + inputs.disturbance_rear_nm
-        domega_f = _braked_wheel_acceleration(omega_f, other_f, inputs.friction_torque_front_nm, self._j_f, direction_f)
-        domega_r = _braked_wheel_acceleration(omega_r, other_r, inputs.friction_torque_rear_nm, self._j_r, direction_r)
+        other_f = motor_f * c.g_f - c.r_f * mu_f * load_f - roll_f - c.b_f * omega_f + inputs.disturbance_front_nm
+        other_r = motor_r * c.g_r - c.r_r * mu_r * load_r - roll_r - c.b_r * omega_r + inputs.disturbance_rear_nm
+        domega_f = _braked_wheel_acceleration(omega_f, other_f, inputs.friction_torque_front_nm, c.j_f, direction_f)
+        domega_r = _braked_wheel_acceleration(omega_r, other_r, inputs.friction_torque_rear_nm, c.j_r, direction_r)
         return accel, domega_f, domega_r, speed
 
     def outputs(self, state: PlantState, inputs: PlantInputs) -> PlantOutputs:
@@ -222,24 +295,52 @@ class VehicleModel:
 
     # -- integration -----------------------------------------------------------------------------
 
-    def substep_count(self, state: PlantState, dt_s: float) -> int:
-        """Number of RK4 substeps for one period: h <= factor * the fastest wheel-slip time constant."""
+    def substep_count(self, state: PlantState, dt_s: float, slip_window: float | None = None) -> int:
+        """Number of RK4 substeps for one period: h <= factor * the fastest wheel-slip time constant.
+
+        The time constant J*V/(r^2*F_z*|mu'|) uses the steepest tyre slope the wheel can meet this
+        period: over slips within ``slip_window`` of the present one (the slope is largest at
+        lambda = 0 and falls off both ways, so that is the slope at the window's point nearest 0).
+        ``None`` takes the global maximum B*C*D. :meth:`step` checks the window a posteriori.
+        """
         floor = self.settings.slip_speed_floor_mps
-        _, _, _, load_f, load_r, _, _ = self._forces(state.speed_mps, state.omega_front_radps, state.omega_rear_radps)
+        slip_f, slip_r, _, load_f, load_r, _, _ = self._forces(state.speed_mps, state.omega_front_radps,
+                                                               state.omega_rear_radps)
         tau = math.inf
-        for omega, radius, inertia, load in ((state.omega_front_radps, self._r_f, self._j_f, load_f),
-                                             (state.omega_rear_radps, self._r_r, self._j_r, load_r)):
+        for slip, omega, radius, inertia, load in (
+                (slip_f, state.omega_front_radps, self._r_f, self._j_f, load_f),
+                (slip_r, state.omega_rear_radps, self._r_r, self._j_r, load_r)):
+            slope = self._slope_max if slip_window is None else self._window_slope(slip, slip_window)
             speed_scale = max(abs(state.speed_mps), abs(omega * radius), floor)
-            tau = min(tau, inertia * speed_scale / (radius * radius * max(load, 1.0) * 1.2 * self._slope_max))
+            tau = min(tau, inertia * speed_scale / (radius * radius * max(load, 1.0) * 1.2 * slope))
         # the body mode when both wheels are stuck: dV'/dV ~ g*mu'/max(V, floor)
         tau = min(tau, max(abs(state.speed_mps), floor) / (self._body.gravity_mps2 * self._slope_max))
         count = math.ceil(dt_s / (self.settings.substep_factor * tau))
         return max(1, min(count, self.settings.max_substeps))
 
+    def _window_slope(self, slip: float, window: float) -> float:
+        nearest_zero = 0.0 if abs(slip) <= window else slip - math.copysign(window, slip)
+        return max(abs(friction_slope(nearest_zero, self.surface)), 1e-3 * self._slope_max)
+
     def step(self, state: PlantState, inputs: PlantInputs, dt_s: float) -> PlantState:
-        """Advance the plant by one control period ``dt_s`` with the inputs held (zero-order hold)."""
+        """Advance the plant by one control period ``dt_s`` with the inputs held (zero-order hold).
+
+        Substeps are sized for the slips within ``slip_window_per_step`` of the present ones; a
+        period whose slips move further than that is recomputed with the global bound B*C*D.
+        """
+        window = self.settings.slip_window_per_step
+        result = self._integrate(state, inputs, dt_s, self.substep_count(state, dt_s, window))
+        floor = self.settings.slip_speed_floor_mps
+        moved = max(abs(slip_ratio(result.omega_front_radps, result.speed_mps, self._r_f, floor)
+                        - slip_ratio(state.omega_front_radps, state.speed_mps, self._r_f, floor)),
+                    abs(slip_ratio(result.omega_rear_radps, result.speed_mps, self._r_r, floor)
+                        - slip_ratio(state.omega_rear_radps, state.speed_mps, self._r_r, floor)))
+        if moved > window:
+            result = self._integrate(state, inputs, dt_s, self.substep_count(state, dt_s, None))
+        return result
+
+    def _integrate(self, state: PlantState, inputs: PlantInputs, dt_s: float, count: int) -> PlantState:
         motor_f, motor_r = self.delivered_motor_torques(state, inputs)
-        count = self.substep_count(state, dt_s)
         h = dt_s / count
         speed, omega_f, omega_r, distance, soc = (state.speed_mps, state.omega_front_radps, state.omega_rear_radps,
                                                   state.distance_m, state.soc)

@@ -34,7 +34,7 @@ def _error(path, **kwargs) -> str:
 def test_shipped_file_loads():
     params = load_controller(0.002, "dry")
     assert params.law == "proposed"
-    assert params.smc.max_gain_per_tick == 0.5
+    assert params.smc.max_gain_per_tick == 0.35
     assert params.eta_traditional_per_s == pytest.approx(200.0 / 26.8224)
 
 

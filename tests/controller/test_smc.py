@@ -70,7 +70,7 @@ def test_net_torque_in_eq2_gives_the_reaching_law(speed, slip_f, slip_r, surface
     """Derivation check: tau_n into Eq. 2, V' from Eq. 12, d/dt of Eq. 7 -> S' = -k*sat(S/phi)."""
     params = ecu_params(surface_name, law)
     eta, phi = params.smc.eta_mps2, params.smc.boundary_layer
-    k = eta / max(speed, 8.0) if law == "proposed" else eta / params.smc.traditional_gain_match_speed_mps
+    k = eta / max(speed, params.gain_speed_floor_mps) if law == "proposed" else eta / params.smc.traditional_gain_match_speed_mps
     front, rear = _terms(params, speed, slip_f, slip_r, slip_ref, k)
     axles, accel = _independent_axle(params, speed, slip_f, slip_r)
     for terms, slip, (omega, radius, inertia, damping, road, rolling) in zip((front, rear), (slip_f, slip_r), axles):
@@ -88,21 +88,21 @@ def test_surface_term_is_speed_independent_above_the_floor_only():
     eta, floor = params.smc.eta_mps2, params.gain_speed_floor_mps
     model = params.model
     j_over_r = model.axle_inertia_kgm2("front") / model.front_wheel.loaded_radius_m
-    for speed in (10.0, 20.0, 40.0):
+    for speed in (12.0, 20.0, 40.0):
         rate = reaching_rate_per_s("proposed", speed, eta, params.eta_traditional_per_s, floor)
         front, _ = _terms(params, speed, -0.05, -0.05, -0.15, rate)   # S = -0.1 = -phi: sat = -1
         assert front.u_surface_nm == pytest.approx(-j_over_r * eta, rel=1e-12)
     for speed in (2.0, 4.0):
         rate = reaching_rate_per_s("proposed", speed, eta, params.eta_traditional_per_s, floor)
         front, _ = _terms(params, speed, -0.05, -0.05, -0.15, rate)
-        assert front.u_surface_nm == pytest.approx(-j_over_r * eta * speed / 8.0, rel=1e-12)
+        assert front.u_surface_nm == pytest.approx(-j_over_r * eta * speed / floor, rel=1e-12)
 
 
-def test_gain_floor_is_8_mps_from_the_dbc_period():
+def test_gain_floor_follows_the_dbc_period():
     params = ecu_params("dry")
     assert params.control_period_s == pytest.approx(0.002)
-    # V_floor = eta*T/(g_max*phi) = 200 * 0.002 / (0.5 * 0.1)
-    assert params.gain_speed_floor_mps == pytest.approx(8.0, rel=1e-12)
+    # V_floor = eta*T/(g_max*phi) = 200 * 0.002 / (0.35 * 0.1)
+    assert params.gain_speed_floor_mps == pytest.approx(0.4 / 0.035, rel=1e-12)
 
 
 @pytest.mark.parametrize("eps", [1e-9, 1e-6, 1e-3])
@@ -281,8 +281,8 @@ def test_traditional_disturbance_equilibrium_grows_as_the_car_slows(disturbed_ru
 def test_proposed_equilibrium_is_flat_above_the_floor(disturbed_runs):
     result, _ = disturbed_runs["proposed"]
     s_high = _surface_at(result, 25.0)[1]
-    s_low = _surface_at(result, 9.0)[1]
+    s_low = _surface_at(result, 12.0)[1]      # just above V_floor = 11.4 m/s
     assert s_low == pytest.approx(s_high, rel=0.01)
     s_traditional_high = _surface_at(disturbed_runs["traditional"][0], 25.0)[1]
-    s_traditional_low = _surface_at(disturbed_runs["traditional"][0], 9.0)[1]
-    assert s_traditional_low / s_traditional_high == pytest.approx(25.0 / 9.0, rel=0.05)
+    s_traditional_low = _surface_at(disturbed_runs["traditional"][0], 12.0)[1]
+    assert s_traditional_low / s_traditional_high == pytest.approx(25.0 / 12.0, rel=0.05)

@@ -53,13 +53,10 @@ def test_emergency_stop_within_2_percent_of_ideal(surface, seed):
     assert summary["distance_ratio"] >= 1.0   # no stop can beat both axles at the tyre peak the whole way
 
 
-# Measured (seeds 1-15): ice seeds 2, 5, 8, 10, 11, 12, 14, 15 leave the stable branch for 1-3 ticks
-# (2-6 ms, at 1.1-7 m/s); snow seed 6 for one tick; dry and wet never. See the report to the lead.
-_ICE_XFAIL = pytest.mark.xfail(strict=True, reason=(
-    "paper target not met on ice: 5 % slip noise on lambda_ref = -0.35 is sigma 0.0175 against a 0.039 margin "
-    "to the peak; seed 2 spends 6 ms (3 ticks) past lambda_opt below 5.2 m/s"))
-STABILITY_CASES = [_param(s, seed, *([_ICE_XFAIL] if (s, seed) == ("ice", 2) else [])) for seed in (1, 2)
-                   for s in SURFACES]
+# With g_max = 0.5 (V_floor 8 m/s) ice seeds 2, 5, 8, 10, 11, 12, 14, 15 left the stable branch for
+# 1-3 ticks (the slip noise passes to S with variance g/(2-g)); g_max = 0.35 gives 0 of 15 seeds on
+# every surface (max |lambda_ref - lambda| on ice 0.0345 against a 0.039 margin to the peak).
+STABILITY_CASES = [_param(s, seed) for seed in (1, 2) for s in SURFACES]
 
 
 @pytest.mark.parametrize("surface,seed", STABILITY_CASES)
@@ -133,7 +130,7 @@ def test_disturbance_proposed_error_within_the_discrete_time_bound(seed):
     # noise: S_{k+1} = (1-g) S_k - g n_k passes the slip noise with std sqrt(g/(2-g)); 4 sigma at the slip there
     slip_there = abs(result.trace["slip_ref_front"][0]) + bound
     noise_margin = 4.0 * np.sqrt(g_max / (2.0 - g_max)) * setup.settings.noise.relative_sigma * slip_there
-    assert bound == pytest.approx(0.0712, abs=5e-4)
+    assert bound == pytest.approx(0.1017, abs=5e-4)   # 0.37*300*0.002/(6.235*0.35*1.0)
     assert result.summary["max_abs_slip_error"] <= bound + noise_margin
 
 
