@@ -151,6 +151,8 @@ class FrameCodec:
             )
             for m in db.messages
         }
+        self._messages: dict[str, Message] = {m.name: m for m in db.messages}
+        self._signals = {m.name: {sig.name: sig for sig in m.signals} for m in db.messages}
         self._tx_counter: dict[str, int] = {}
         self._rx_counter: dict[str, int] = {}
         self.sent: dict[str, int] = {}
@@ -165,6 +167,10 @@ class FrameCodec:
     def payload_signals(self, message_name: str) -> tuple[str, ...]:
         get_message(self.db, message_name)
         return self._payload[message_name]
+
+    def _message(self, message_name: str) -> Message:
+        message = self._messages.get(message_name)
+        return message if message is not None else get_message(self.db, message_name)
 
     # ------------------------------------------------------------------ transmit
     def _prepare(self, message: Message, signals: Mapping[str, float], clamp: bool) -> dict[str, float]:
@@ -183,7 +189,7 @@ class FrameCodec:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
                 raise HilError(f"encode {message.name}: signal {name} is not a number ({value!r})")
             if clamp:
-                signal = message.get_signal_by_name(name)
+                signal = self._signals[message.name][name]
                 low, high = signal.minimum, signal.maximum
                 if low is not None and value < low:
                     value = low
@@ -225,7 +231,7 @@ class FrameCodec:
         ``counter`` overrides the alive counter (fault injection); the sequence then
         continues from it.
         """
-        message = get_message(self.db, message_name)
+        message = self._message(message_name)
         values = self._prepare(message, signals, clamp)
         layout = self._e2e[message_name]
         value = 0
@@ -246,7 +252,7 @@ class FrameCodec:
         Same validation and ``clamp`` semantics (and clamp counting) as :meth:`encode`,
         but touches no counter state, so the offline simulator can call it freely.
         """
-        message = get_message(self.db, message_name)
+        message = self._message(message_name)
         data = self._encode_raw(message, self._prepare(message, signals, clamp), 0)
         decoded = message.decode(data, decode_choices=False, scaling=True)
         return {name: float(decoded[name]) for name in self._payload[message_name]}
@@ -294,7 +300,7 @@ class FrameCodec:
         values = {name: float(decoded[name]) for name in self._payload[message.name]}
         out_of_range = tuple(
             name for name in self._payload[message.name]
-            if _outside(message.get_signal_by_name(name), values[name])
+            if _outside(self._signals[message.name][name], values[name])
         )
         if out_of_range:
             stats.out_of_range += 1
@@ -341,6 +347,7 @@ class ReceiveSupervisor:
         self.codec = codec
         self.timeout_cycles = timeout_cycles
         self._tracks: dict[str, _Track] = {m.name: _Track() for m in codec.db.messages}
+        self._timeouts: dict[str, float] = {}
 
     def receive(self, arbitration_id: int, data: bytes, now_s: float) -> DecodedFrame | None:
         """Feed one received frame; returns it if accepted (then it is the latest)."""
@@ -352,7 +359,10 @@ class ReceiveSupervisor:
         return frame
 
     def timeout_s(self, name: str) -> float:
-        return self.timeout_cycles * cycle_time_s(self.codec.db, name)
+        timeout = self._timeouts.get(name)
+        if timeout is None:
+            timeout = self._timeouts[name] = self.timeout_cycles * cycle_time_s(self.codec.db, name)
+        return timeout
 
     def age_s(self, name: str, now_s: float) -> float | None:
         frame = self._track(name).frame
@@ -383,8 +393,10 @@ class ReceiveSupervisor:
         return self._track(name).frame
 
     def _track(self, name: str) -> _Track:
-        get_message(self.codec.db, name)
-        return self._tracks[name]
+        track = self._tracks.get(name)
+        if track is None:
+            get_message(self.codec.db, name)   # raises the one-line error for an unknown name
+        return track
 
     def stats(self) -> dict:
         """Per-message receive counters for summary.json (messages with any activity)."""

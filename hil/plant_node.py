@@ -21,6 +21,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import can
 
@@ -117,7 +118,8 @@ class PlantNode:
 
     # -- lockstep ---------------------------------------------------------------------------------
 
-    def run_lockstep(self, stop: threading.Event | None = None, ack_timeout_s: float = 60.0) -> None:
+    def run_lockstep(self, stop: threading.Event | None = None, ack_timeout_s: float = 60.0,
+                     after_tick: Callable[[], None] | None = None) -> None:
         """Deterministic: tick k waits for EBCM_SyncAck(k); reproducible bit for bit for a seed.
 
         Start-up handshake: tick 0 goes out only after the ECU has announced itself (AckTick =
@@ -135,6 +137,8 @@ class PlantNode:
                 messages = self._await_ack(tick, ack_timeout_s, stop)
                 valid = self._apply_commands(messages)
                 self._record(outputs, readings, pedals, valid)
+                if after_tick is not None:
+                    after_tick()
                 if self.plant.finished():
                     self.stats.finished = True
                     return

@@ -46,28 +46,37 @@ class RigOptions:
     run_timeout_s: float = 3600.0
 
 
-class BusLogger:
-    """Log every frame on its own bus connection to a candump-format file; flushed on stop."""
+class BusLogger(can.Listener):
+    """Log every frame on its own bus connection to a candump-format file; flushed on stop.
 
-    def __init__(self, bus: can.BusABC, path: Path):
+    ``threaded``: a python-can Notifier thread writes frames as they come (realtime runs).
+    Otherwise the owner calls :meth:`drain` once per tick (lockstep in one process: no
+    third thread waking up for every frame).
+    """
+
+    def __init__(self, bus: can.BusABC, path: Path, *, threaded: bool = True):
         self.bus = bus
         self.writer = can.Logger(str(path))
         self.count = 0
-        self._counter = _Counter()
-        self.notifier = can.Notifier(bus, [self.writer, self._counter], timeout=0.05)
-
-    def stop(self) -> None:
-        self.notifier.stop()
-        self.writer.stop()
-        self.count = self._counter.count
-
-
-class _Counter(can.Listener):
-    def __init__(self):
-        self.count = 0
+        self.notifier = can.Notifier(bus, [self], timeout=0.05) if threaded else None
 
     def on_message_received(self, msg: can.Message) -> None:
+        self.writer.on_message_received(msg)
         self.count += 1
+
+    def drain(self) -> None:
+        while (message := self.bus.recv(timeout=0.0)) is not None:
+            self.on_message_received(message)
+
+    def stop(self) -> None:
+        """Listener protocol (the Notifier calls it on its own stop): the file is closed by :meth:`close`."""
+
+    def close(self) -> None:
+        if self.notifier is not None:
+            self.notifier.stop()
+            self.notifier = None
+        self.drain()
+        self.writer.stop()
 
 
 # -- in-process (virtual bus) ---------------------------------------------------------------------
@@ -84,7 +93,7 @@ def run_in_process(setup, options: RigOptions) -> dict:
     log_bus = open_bus(options.bus)
     ecu_bus = open_bus(options.bus)
     plant_bus = open_bus(options.bus)
-    logger = BusLogger(log_bus, out / "bus.log")
+    logger = BusLogger(log_bus, out / "bus.log", threaded=options.clock == "realtime")
     ecu = EcuNode(ecu_bus, setup.db, setup.controller, trace_path=out / "ecu_trace.csv")
     plant = PlantNode(plant_bus, setup.db, setup.vehicle, setup.settings, trace_path=out / "plant_trace.csv")
     stop = threading.Event()
@@ -107,7 +116,7 @@ def run_in_process(setup, options: RigOptions) -> dict:
     thread.start()
     try:
         if plant_clock is None:
-            plant.run_lockstep(stop)
+            plant.run_lockstep(stop, after_tick=logger.drain)
         else:
             plant.run_realtime(plant_clock, stop, options.startup_timeout_s)
         thread.join(timeout=10.0)
@@ -121,7 +130,7 @@ def run_in_process(setup, options: RigOptions) -> dict:
         ecu.close()
         _write_json(out / "plant_stats.json", plant.stats_dict(plant_clock))
         _write_json(out / "ecu_stats.json", ecu.stats_dict(ecu_clock))
-        logger.stop()
+        logger.close()
         for bus in (ecu_bus, plant_bus, log_bus):
             bus.shutdown()
     if errors:
@@ -176,7 +185,7 @@ def run_processes(setup, options: RigOptions, args) -> dict:
                 process.kill()
         for handle in logs.values():
             handle.close()
-        logger.stop()
+        logger.close()
         log_bus.shutdown()
     return finish_bus_run(setup, options, logged_frames=logger.count)
 

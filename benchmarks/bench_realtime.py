@@ -1,0 +1,66 @@
+"""Benchmark: realtime `hil run emergency` across two OS processes at the default control period.
+
+Targets: cycle jitter p99 <= 20 % of the period, < 0.1 % deadline misses, ECU compute per tick
+(decode + control + encode) p99 <= 100 us. Uses vcan0 when it is up, else udp_multicast inside a
+throw-away network namespace (root; lo only, hop limit 0). Prints figures; asserts nothing.
+Run: python benchmarks/bench_realtime.py [--scenario emergency] [--time-scale K]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+from hil.bus import vcan_state
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="emergency")
+    parser.add_argument("--time-scale", default="1.0")
+    args = parser.parse_args()
+    out = Path(tempfile.mkdtemp(prefix="bench-rt-"))
+    command = [sys.executable, "-m", "hil", "run", args.scenario, "--clock", "realtime", "--time-scale",
+               args.time_scale, "--out", str(out), "--no-report", "--quiet"]
+    namespace = None
+    if vcan_state("vcan0") == "up":
+        command += ["--bus", "socketcan:vcan0"]
+    else:
+        namespace = f"bench-{uuid.uuid4().hex[:8]}"
+        subprocess.run(["ip", "netns", "add", namespace], check=True)
+        subprocess.run(["ip", "netns", "exec", namespace, "ip", "link", "set", "lo", "up"], check=True)
+        subprocess.run(["ip", "netns", "exec", namespace, "ip", "route", "add", "224.0.0.0/4", "dev", "lo"], check=True)
+        command = ["ip", "netns", "exec", namespace] + command + ["--bus", "udp_multicast"]
+    try:
+        subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
+    finally:
+        if namespace:
+            subprocess.run(["ip", "netns", "delete", namespace], check=False)
+    summary = json.loads((out / "summary.json").read_text())
+    ecu = json.loads((out / "ecu_stats.json").read_text())
+    plant = json.loads((out / "plant_stats.json").read_text())
+    period_us = summary["control_period_s"] * 1e6 / summary["time_scale"]
+    compute = np.array(ecu["compute_us"])
+    print(f"realtime hil run {args.scenario} on {summary['bus']}, period {period_us:.0f} us wall "
+          f"(time scale {summary['time_scale']:g}), {len(compute)} ECU ticks")
+    for name, stats in (("ECU", ecu), ("plant", plant)):
+        lateness = np.abs(np.array(stats["lateness_us"]))
+        ticks = len(lateness)
+        print(f"  {name:5s} cycle jitter p50 {np.percentile(lateness, 50):7.1f} us  p99 {np.percentile(lateness, 99):7.1f} us "
+              f"({np.percentile(lateness, 99) / period_us * 100:.1f} % of the period; target <= 20 %)  "
+              f"deadline misses {stats['deadline_misses']} of {ticks} ({stats['deadline_misses'] / max(ticks, 1) * 100:.3f} %;"
+              f" target < 0.1 %)")
+    print(f"  ECU compute per tick (decode + control + encode): p50 {np.percentile(compute, 50):.1f} us  "
+          f"p99 {np.percentile(compute, 99):.1f} us  max {compute.max():.1f} us (target p99 <= 100 us)")
+    print(f"  stopping distance {summary['stopping_distance_m']:.3f} m (ratio {summary['distance_ratio']:.4f}), "
+          f"run folder {out}")
+
+
+if __name__ == "__main__":
+    main()
