@@ -321,11 +321,15 @@ def _shade_stable(ax):
     ax.axhline(-1.0, color="tab:green", lw=0.8, ls=":")
 
 
-def _slip_limits(ax, traces, scales):
-    """Y range from the true and reference slips, so sensor noise does not squash the plot."""
-    values = [np.asarray(tr[f"{kind}_{axle}"], dtype=float) / scale
-              for tr, scale in zip(traces, scales)
-              for kind in ("slip", "slip_ref") for axle, _ in _AXLES]
+def _slip_limits(ax, traces, scales, slip_min_speed_mps: float = 1.0):
+    """Y range from the true and reference slips while V > 1 m/s (slip control ends at the
+    low-speed hand-over, where a locked wheel's -1 would squash the plot) and without sensor noise."""
+    values = []
+    for tr, scale in zip(traces, scales):
+        moving = np.asarray(tr["speed_mps"], dtype=float) > slip_min_speed_mps
+        for kind in ("slip", "slip_ref"):
+            for axle, _ in _AXLES:
+                values.append(np.asarray(tr[f"{kind}_{axle}"], dtype=float)[moving] / scale)
     finite = np.concatenate(values) if values else np.array([])
     finite = finite[np.isfinite(finite)]
     low = min(-1.5, float(finite.min()) if finite.size else -1.5)

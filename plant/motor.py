@@ -6,6 +6,11 @@ The envelope is the tightest of
 - the battery's share of power: regenerating, the electrical power into the pack is
   eta * |tau * omega_m| <= P_charge_share; motoring, |tau * omega_m| / eta <= P_discharge_share.
 
+Regeneration needs forward rotation: below ``regen_fade_speed_radps`` the regen torque fades
+linearly to zero, and a motor at or below zero speed offers none (a negative torque there would
+drive the wheel backwards, motoring from the battery). The fade sits below the rig's standstill
+speed, so braking to a stop stays regenerative and the friction brakes hold the car at rest.
+
 The battery power share is the BMS current limit times V_b, split equally between the two
 motors (a documented simplification; see controller.torque_split). Efficiency is the constant
 ``MotorParams.efficiency`` (no map). Pure functions; torques are motor-shaft torques [N*m].
@@ -17,10 +22,13 @@ from plant.params import MotorParams
 
 def regen_torque_limit_nm(motor_speed_radps: float, motor: MotorParams, charge_power_share_w: float) -> float:
     """tau_min(omega_m, zeta) <= 0: the most negative (regenerative) shaft torque available [N*m]."""
-    speed = abs(motor_speed_radps)
-    limit = motor.peak_torque_nm
-    if speed > 0.0:
-        limit = min(limit, motor.peak_power_w / speed, max(charge_power_share_w, 0.0) / (motor.efficiency * speed))
+    speed = motor_speed_radps
+    if speed <= 0.0:
+        return 0.0
+    limit = min(motor.peak_torque_nm, motor.peak_power_w / speed,
+                max(charge_power_share_w, 0.0) / (motor.efficiency * speed))
+    if speed < motor.regen_fade_speed_radps:
+        limit *= speed / motor.regen_fade_speed_radps
     return -limit
 
 

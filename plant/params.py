@@ -78,6 +78,7 @@ class MotorParams:
     gear_ratio: float              # g_i, motor speed / axle speed
     efficiency: float              # eta_m, constant (Eq. 9)
     rotor_inertia_kgm2: float      # reflected to the axle as J_rotor * g^2
+    regen_fade_speed_radps: float  # regen torque fades linearly to zero below this motor speed
 
     @property
     def base_speed_radps(self) -> float:
@@ -170,7 +171,7 @@ _RULES: dict[type, dict[str, str]] = {
     RollingResistanceParams: {"load_exponent": _ANY, "pressure_exponent": _ANY, "coefficient_a": _NONNEGATIVE,
                               "coefficient_b_spm": _NONNEGATIVE, "coefficient_c_s2pm2": _NONNEGATIVE},
     MotorParams: {"peak_torque_nm": _POSITIVE, "peak_power_w": _POSITIVE, "gear_ratio": _POSITIVE,
-                  "efficiency": _FRACTION, "rotor_inertia_kgm2": _NONNEGATIVE},
+                  "efficiency": _FRACTION, "rotor_inertia_kgm2": _NONNEGATIVE, "regen_fade_speed_radps": _POSITIVE},
     BatteryParams: {"cells_series": _POSITIVE, "cells_parallel": _POSITIVE, "cell_capacity_ah": _POSITIVE,
                     "cell_table": _ANY, "max_charge_current_a": _POSITIVE, "max_discharge_current_a": _POSITIVE,
                     "charge_taper_start_soc": _FRACTION},

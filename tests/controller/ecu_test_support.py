@@ -83,11 +83,13 @@ def indep_rolling_nm(load_n: float, speed_mps: float, wheel, rr) -> float:
 
 
 def indep_regen_limit_nm(motor_speed_radps: float, motor, charge_share_w: float) -> float:
-    """tau_min <= 0: peak torque, peak power and the battery's charge share, at the given motor speed."""
-    w = abs(motor_speed_radps)
-    if w == 0.0:
-        return -motor.peak_torque_nm
-    return -min(motor.peak_torque_nm, motor.peak_power_w / w, max(charge_share_w, 0.0) / (motor.efficiency * w))
+    """tau_min <= 0: peak torque, peak power and the battery's charge share, at the given motor speed;
+    none at or below zero speed, fading linearly to zero below the fade speed."""
+    w = motor_speed_radps
+    if w <= 0.0:
+        return 0.0
+    limit = min(motor.peak_torque_nm, motor.peak_power_w / w, max(charge_share_w, 0.0) / (motor.efficiency * w))
+    return -limit * min(1.0, w / motor.regen_fade_speed_radps)
 
 
 def indep_drive_limit_nm(motor_speed_radps: float, motor, discharge_share_w: float) -> float:

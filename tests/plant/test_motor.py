@@ -18,12 +18,26 @@ def test_base_speed():
     assert MOTOR.base_speed_radps == pytest.approx(579.545454545, rel=1e-9)
 
 
-@pytest.mark.parametrize("speed", [0.0, 100.0, -300.0, BASE * (1 - EPS)])
+FADE = 2.5   # regen_fade_speed_radps from the TOML
+
+
+@pytest.mark.parametrize("speed", [FADE, FADE * (1 + EPS), 100.0, BASE * (1 - EPS)])
 def test_regen_limit_is_peak_torque_below_base_speed(speed):
     assert regen_torque_limit_nm(speed, MOTOR, HUGE_SHARE) == -PEAK_NM
 
 
-@pytest.mark.parametrize("speed", [BASE * (1 + EPS), 800.0, 1500.0, -1000.0])
+@pytest.mark.parametrize("speed", [0.0, -EPS, -300.0, -1000.0])
+def test_no_regen_at_standstill_or_turning_backwards(speed):
+    """A negative torque there would motor the wheel backwards from the battery."""
+    assert regen_torque_limit_nm(speed, MOTOR, HUGE_SHARE) == 0.0
+
+
+@pytest.mark.parametrize("fraction", [EPS, 0.25, 0.5, 1 - EPS])
+def test_regen_fades_linearly_below_the_fade_speed(fraction):
+    assert regen_torque_limit_nm(FADE * fraction, MOTOR, HUGE_SHARE) == pytest.approx(-PEAK_NM * fraction, rel=1e-9)
+
+
+@pytest.mark.parametrize("speed", [BASE * (1 + EPS), 800.0, 1500.0])
 def test_regen_limit_is_peak_power_above_base_speed(speed):
     limit = regen_torque_limit_nm(speed, MOTOR, HUGE_SHARE)
     assert limit == pytest.approx(-PEAK_W / abs(speed), rel=1e-12)
@@ -43,7 +57,7 @@ def test_regen_limit_respects_the_battery_share(speed, share):
 def test_regen_limit_with_no_charge_share_is_zero_when_turning():
     assert regen_torque_limit_nm(500.0, MOTOR, 0.0) == 0.0
     assert regen_torque_limit_nm(500.0, MOTOR, -5e3) == 0.0   # a negative share means none
-    assert regen_torque_limit_nm(0.0, MOTOR, 0.0) == -PEAK_NM  # no power at standstill
+    assert regen_torque_limit_nm(0.0, MOTOR, 0.0) == 0.0      # nothing to regenerate at standstill
 
 
 @pytest.mark.parametrize("speed", [0.0, 200.0, BASE * (1 - EPS)])
