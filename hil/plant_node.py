@@ -172,7 +172,8 @@ class PlantNode:
 
     # -- realtime ---------------------------------------------------------------------------------
 
-    def run_realtime(self, clock, stop: threading.Event | None = None, startup_timeout_s: float = 120.0) -> None:
+    def run_realtime(self, clock, stop: threading.Event | None = None, startup_timeout_s: float = 120.0,
+                     after_tick: Callable[[], None] | None = None) -> None:
         try:
             self._bcm_scale = clock.time_scale
             self._hold_until_commands(clock, stop, startup_timeout_s)
@@ -184,6 +185,8 @@ class PlantNode:
                 self._publish_sensors(values, skip=PERIODIC_BY_BCM)
                 self._refresh_periodic(values)
                 self._record(outputs, readings, pedals, valid)
+                if after_tick is not None:
+                    after_tick()
                 if self.plant.finished():
                     self.stats.finished = True
                     return

@@ -20,14 +20,16 @@ class Progress:
         self._last_time_s: float | None = None
         self._width = 0
 
-    def update(self, sim_time_s: float, speed_mps: float, distance_m: float) -> None:
+    def update(self, sim_time_s: float, speed_mps: float, distance_m: float | None) -> None:
+        """``distance_m`` None: not known to the caller (a bus observer sees no distance)."""
         if not self._enabled:
             return
         # 1 ns tolerance: ticks summed in floating point land a hair short of the interval.
         if self._last_time_s is not None and sim_time_s - self._last_time_s < self._min_interval_s - 1e-9:
             return
         self._last_time_s = sim_time_s
-        text = f"t = {sim_time_s:7.2f} s   V = {speed_mps:6.2f} m/s   distance = {distance_m:8.2f} m"
+        distance = "       —" if distance_m is None else f"{distance_m:8.2f}"
+        text = f"t = {sim_time_s:7.2f} s   V = {speed_mps:6.2f} m/s   distance = {distance} m"
         padding = " " * max(0, self._width - len(text))
         self._width = len(text)
         self._stream.write("\r" + text + padding)

@@ -54,15 +54,22 @@ class BusLogger(can.Listener):
     third thread waking up for every frame).
     """
 
-    def __init__(self, bus: can.BusABC, path: Path, *, threaded: bool = True):
+    def __init__(self, bus: can.BusABC, path: Path, *, threaded: bool = True, watch_id: int | None = None):
         self.bus = bus
         self.writer = can.Logger(str(path))
         self.count = 0
+        self.watch_id = watch_id
+        self.watched: can.Message | None = None     # latest frame with ``watch_id`` (for progress)
+        self.first_timestamp: float | None = None
         self.notifier = can.Notifier(bus, [self], timeout=0.05) if threaded else None
 
     def on_message_received(self, msg: can.Message) -> None:
         self.writer.on_message_received(msg)
         self.count += 1
+        if self.first_timestamp is None:
+            self.first_timestamp = msg.timestamp
+        if msg.arbitration_id == self.watch_id:
+            self.watched = msg
 
     def drain(self) -> None:
         while (message := self.bus.recv(timeout=0.0)) is not None:
@@ -82,7 +89,7 @@ class BusLogger(can.Listener):
 # -- in-process (virtual bus) ---------------------------------------------------------------------
 
 
-def run_in_process(setup, options: RigOptions) -> dict:
+def run_in_process(setup, options: RigOptions, progress=None) -> dict:
     """Both nodes as threads of this process on the virtual bus (plus the logger)."""
     from hil.clock import RealtimeClock
     from hil.ecu_node import EcuNode
@@ -115,10 +122,17 @@ def run_in_process(setup, options: RigOptions) -> dict:
     thread = threading.Thread(target=ecu_main, name="EBCM", daemon=True)
     thread.start()
     try:
+        def after_tick():
+            if plant_clock is None:
+                logger.drain()
+            if progress is not None:
+                state = plant.plant.state
+                progress.update(plant.plant.time_s, state.speed_mps, state.distance_m)
+
         if plant_clock is None:
-            plant.run_lockstep(stop, after_tick=logger.drain)
+            plant.run_lockstep(stop, after_tick=after_tick)
         else:
-            plant.run_realtime(plant_clock, stop, options.startup_timeout_s)
+            plant.run_realtime(plant_clock, stop, options.startup_timeout_s, after_tick=after_tick)
         thread.join(timeout=10.0)
     except BaseException:
         stop.set()
@@ -158,12 +172,20 @@ def node_command(kind: str, args, options: RigOptions, law: str) -> list[str]:
     return command
 
 
-def run_processes(setup, options: RigOptions, args) -> dict:
+def run_processes(setup, options: RigOptions, args, progress=None) -> dict:
     """The ECU and the plant as two OS processes; this process logs the bus and supervises them."""
     out = options.out_dir
     out.mkdir(parents=True, exist_ok=True)
     log_bus = open_bus(options.bus)
-    logger = BusLogger(log_bus, out / "bus.log")
+    motion = setup.db.get_message_by_name("REF_VehicleMotion")
+    logger = BusLogger(log_bus, out / "bus.log", watch_id=motion.frame_id)
+
+    def on_poll():
+        frame = logger.watched
+        if progress is not None and frame is not None and logger.first_timestamp is not None:
+            speed = motion.decode(bytes(frame.data))["VehicleSpeed"]
+            progress.update((frame.timestamp - logger.first_timestamp) * options.time_scale, speed, None)
+
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     processes: dict[str, subprocess.Popen] = {}
     logs = {}
@@ -173,7 +195,7 @@ def run_processes(setup, options: RigOptions, args) -> dict:
             processes[kind] = subprocess.Popen(node_command(kind, args, options, setup.controller.law),
                                                stdout=subprocess.DEVNULL,
                                                stderr=logs[kind], env=env)
-        _supervise(processes, out, options.run_timeout_s)
+        _supervise(processes, out, options.run_timeout_s, on_poll)
     finally:
         for process in processes.values():
             if process.poll() is None:
@@ -190,7 +212,7 @@ def run_processes(setup, options: RigOptions, args) -> dict:
     return finish_bus_run(setup, options, logged_frames=logger.count)
 
 
-def _supervise(processes: dict[str, subprocess.Popen], out: Path, timeout_s: float) -> None:
+def _supervise(processes: dict[str, subprocess.Popen], out: Path, timeout_s: float, on_poll=None) -> None:
     """Wait for the plant to finish and the ECU to follow; if either dies, stop the other and say why."""
     deadline = time.monotonic() + timeout_s
     while True:
@@ -211,6 +233,8 @@ def _supervise(processes: dict[str, subprocess.Popen], out: Path, timeout_s: flo
                 raise HilError("ecu process did not stop after the plant finished") from None
         if time.monotonic() > deadline:
             raise HilError(f"run did not finish within {timeout_s:g} s")
+        if on_poll is not None:
+            on_poll()
         time.sleep(0.05)
 
 

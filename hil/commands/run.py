@@ -28,6 +28,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from hil.bus import resolve_bus
+    from hil.progress import Progress
     from hil.runner import RigOptions, run_in_process, run_processes
 
     terminate_on_sigterm()
@@ -41,9 +42,13 @@ def run(args: argparse.Namespace) -> int:
               f"{clock}", file=sys.stderr)
     out_dir = Path(args.out) if args.out else default_out_dir("run", setup.settings)
     options = RigOptions(bus, clock, check_time_scale(args.time_scale), out_dir, args.startup_timeout)
-    if bus.crosses_processes:
-        summary = run_processes(setup, options, args)
-    else:
-        summary = run_in_process(setup, options)
+    progress = Progress(sys.stderr, enabled=not args.quiet and sys.stderr.isatty())
+    try:
+        if bus.crosses_processes:
+            summary = run_processes(setup, options, args, progress)
+        else:
+            summary = run_in_process(setup, options, progress)
+    finally:
+        progress.close()
     finish_run(out_dir, summary, report=not args.no_report)
     return 0
