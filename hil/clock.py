@@ -48,6 +48,11 @@ class RealtimeClock:
     def deadline_s(self, tick: int) -> float:
         return self.start_wall_s + tick * self.wall_period_s
 
+    def timing_stats(self) -> dict:
+        """Deadline misses, skipped ticks and per-tick lateness [us] for a node's stats file."""
+        return {"deadline_misses": self.timing.misses, "skipped_ticks": self.timing.skipped,
+                "lateness_us": [round(value * 1e6, 1) for value in self.timing.lateness_s]}
+
     def align(self) -> None:
         """Continue from the present instant (after a start-up wait) without counting misses."""
         elapsed = self._now() - self.start_wall_s

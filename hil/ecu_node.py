@@ -229,9 +229,7 @@ class EcuNode:
                  "compute_us": [round(value, 1) for value in self.stats.compute_us],
                  "codec": self.codec.stats(), "receive": self.supervisor.stats()}
         if clock is not None:
-            stats["deadline_misses"] = clock.timing.misses
-            stats["skipped_ticks"] = clock.timing.skipped
-            stats["lateness_us"] = [round(value * 1e6, 1) for value in clock.timing.lateness_s]
+            stats.update(clock.timing_stats())
         return stats
 
     def close(self) -> None:

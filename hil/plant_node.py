@@ -113,6 +113,17 @@ class PlantNode:
         self._trace.writerow([plant.tick, repr(time.monotonic()), int(commands_valid)]
                              + [repr(float(row[name])) for name in PLANT_TRACE_FIELDS[3:]])
 
+    def _end_tick(self, outputs, readings, pedals, commands_valid: bool, after_tick) -> bool:
+        """Record the tick; True when the scenario has ended, else advance the plant one period."""
+        self._record(outputs, readings, pedals, commands_valid)
+        if after_tick is not None:
+            after_tick()
+        if self.plant.finished():
+            self.stats.finished = True
+            return True
+        self.plant.advance()
+        return False
+
     def _send_sync(self, tick: int, run_state: int) -> None:
         self._send(*self.codec.encode(SYNC_MESSAGE, {"SyncTick": tick, "RunState": run_state}))
 
@@ -136,13 +147,8 @@ class PlantNode:
                 self._send_sync(tick, RUN_STATE_RUN)
                 messages = self._await_ack(tick, ack_timeout_s, stop)
                 valid = self._apply_commands(messages)
-                self._record(outputs, readings, pedals, valid)
-                if after_tick is not None:
-                    after_tick()
-                if self.plant.finished():
-                    self.stats.finished = True
+                if self._end_tick(outputs, readings, pedals, valid, after_tick):
                     return
-                self.plant.advance()
         finally:
             self._send_stop()
 
@@ -184,13 +190,8 @@ class PlantNode:
                 values = sensor_fields(readings, pedals)
                 self._publish_sensors(values, skip=PERIODIC_BY_BCM)
                 self._refresh_periodic(values)
-                self._record(outputs, readings, pedals, valid)
-                if after_tick is not None:
-                    after_tick()
-                if self.plant.finished():
-                    self.stats.finished = True
+                if self._end_tick(outputs, readings, pedals, valid, after_tick):
                     return
-                self.plant.advance()
         finally:
             self._send_stop()
             self._stop_periodic()
@@ -261,9 +262,7 @@ class PlantNode:
                  "codec": self.codec.stats(), "receive": self.supervisor.stats(),
                  "sent_by_bcm": list(PERIODIC_BY_BCM) if self._bcm_scale and self._bcm_payload else []}
         if clock is not None:
-            stats["deadline_misses"] = clock.timing.misses
-            stats["skipped_ticks"] = clock.timing.skipped
-            stats["lateness_us"] = [round(value * 1e6, 1) for value in clock.timing.lateness_s]
+            stats.update(clock.timing_stats())
         return stats
 
     def close(self) -> None:

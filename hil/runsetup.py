@@ -47,23 +47,42 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress line")
 
 
-def load_run(args: argparse.Namespace, law: str | None = None) -> RunSetup:
-    """Parameter files, DBC and scenario from the CLI arguments; one-line errors for bad input."""
-    db = load_dbc(args.dbc)
+@dataclass(frozen=True)
+class PlantSetup:
+    vehicle: VehicleParams
+    settings: RunSettings
+    db: object
+
+
+def load_plant_run(args: argparse.Namespace, law: str) -> PlantSetup:
+    """DBC, scenario, vehicle and run settings from the CLI arguments; one-line errors for bad input."""
     from hil.sim import control_period_from_dbc
 
+    db = load_dbc(args.dbc)
     period = control_period_from_dbc(db)
     try:
         scenario = get_scenario(args.scenario)
         vehicle = load_vehicle(args.vehicle)
         vehicle.surface(args.surface)
-        controller = load_controller(period, args.surface, args.controller_config,
-                                     law=law or getattr(args, "controller", None))
     except (ScenarioError, ParameterError) as exc:
         raise HilError(str(exc)) from None
-    settings = RunSettings(scenario, args.surface, controller.law, args.seed, args.disturbance,
+    settings = RunSettings(scenario, args.surface, law, args.seed, args.disturbance,
                            SlipNoise(enabled=not args.no_noise), period)
-    return RunSetup(vehicle, controller, settings, db)
+    return PlantSetup(vehicle, settings, db)
+
+
+def load_run(args: argparse.Namespace, law: str | None = None) -> RunSetup:
+    """Plant setup plus the controller parameters (the law from ``law``, ``--controller`` or the file)."""
+    from hil.sim import control_period_from_dbc
+
+    db = load_dbc(args.dbc)
+    try:
+        controller = load_controller(control_period_from_dbc(db), args.surface, args.controller_config,
+                                     law=law or getattr(args, "controller", None))
+    except ParameterError as exc:
+        raise HilError(str(exc)) from None
+    plant = load_plant_run(args, controller.law)
+    return RunSetup(plant.vehicle, controller, plant.settings, plant.db)
 
 
 def default_out_dir(kind: str, settings: RunSettings) -> Path:

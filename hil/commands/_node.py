@@ -31,3 +31,22 @@ def terminate_on_sigterm() -> None:
     def handler(signum, frame):
         raise KeyboardInterrupt
     signal.signal(signal.SIGTERM, handler)
+
+
+def run_node(node, clock, out, stats_name: str, bus, startup_timeout_s: float) -> None:
+    """Drive a node (lockstep without a clock, realtime with one) until it ends or is interrupted;
+    then close its trace, write its stats and shut the bus down, whatever happened."""
+    import json
+
+    try:
+        if clock is None:
+            node.run_lockstep()
+        else:
+            node.run_realtime(clock, startup_timeout_s=startup_timeout_s)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.close()
+        if out:
+            (out / stats_name).write_text(json.dumps(node.stats_dict(clock), indent=1) + "\n")
+        bus.shutdown()

@@ -2,10 +2,9 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
-from hil.commands._node import add_node_arguments, check_time_scale, terminate_on_sigterm
+from hil.commands._node import add_node_arguments, check_time_scale, run_node, terminate_on_sigterm
 
 
 def register(subparsers) -> None:
@@ -46,16 +45,5 @@ def run(args: argparse.Namespace) -> int:
     bus = open_bus(resolve_bus(args.bus))
     node = EcuNode(bus, db, controller, trace_path=out / "ecu_trace.csv" if out else None)
     clock = RealtimeClock(period, scale) if args.clock == "realtime" else None
-    try:
-        if clock is None:
-            node.run_lockstep()
-        else:
-            node.run_realtime(clock, startup_timeout_s=args.startup_timeout)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.close()
-        if out:
-            (out / "ecu_stats.json").write_text(json.dumps(node.stats_dict(clock), indent=1) + "\n")
-        bus.shutdown()
+    run_node(node, clock, out, "ecu_stats.json", bus, args.startup_timeout)
     return 0

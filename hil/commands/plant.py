@@ -2,10 +2,9 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
-from hil.commands._node import add_node_arguments, check_time_scale, terminate_on_sigterm
+from hil.commands._node import add_node_arguments, check_time_scale, run_node, terminate_on_sigterm
 from hil.runsetup import add_scenario_arguments
 
 
@@ -21,43 +20,18 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     from hil.bus import open_bus, resolve_bus
     from hil.clock import RealtimeClock
-    from hil.codec import load_dbc
-    from hil.errors import HilError
     from hil.plant_node import PlantNode
-    from hil.plant_side import RunSettings
-    from hil.sim import control_period_from_dbc
-    from plant.params import ParameterError, load_vehicle
-    from plant.scenarios import ScenarioError, get_scenario
-    from plant.sensors import SlipNoise
+    from hil.runsetup import load_plant_run
 
     terminate_on_sigterm()
     scale = check_time_scale(args.time_scale)
-    db = load_dbc(args.dbc)
-    period = control_period_from_dbc(db)
-    try:
-        scenario = get_scenario(args.scenario)
-        vehicle = load_vehicle(args.vehicle)
-        vehicle.surface(args.surface)
-    except (ScenarioError, ParameterError) as exc:
-        raise HilError(str(exc)) from None
-    settings = RunSettings(scenario, args.surface, "-", args.seed, args.disturbance,
-                           SlipNoise(enabled=not args.no_noise), period)
+    setup = load_plant_run(args, law="-")
     out = Path(args.out) if args.out else None
     if out:
         out.mkdir(parents=True, exist_ok=True)
     bus = open_bus(resolve_bus(args.bus))
-    node = PlantNode(bus, db, vehicle, settings, trace_path=out / "plant_trace.csv" if out else None)
-    clock = RealtimeClock(period, scale) if args.clock == "realtime" else None
-    try:
-        if clock is None:
-            node.run_lockstep()
-        else:
-            node.run_realtime(clock, startup_timeout_s=args.startup_timeout)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.close()
-        if out:
-            (out / "plant_stats.json").write_text(json.dumps(node.stats_dict(clock), indent=1) + "\n")
-        bus.shutdown()
+    node = PlantNode(bus, setup.db, setup.vehicle, setup.settings,
+                     trace_path=out / "plant_trace.csv" if out else None)
+    clock = RealtimeClock(setup.settings.control_period_s, scale) if args.clock == "realtime" else None
+    run_node(node, clock, out, "plant_stats.json", bus, args.startup_timeout)
     return 0 if node.stats.finished else 1

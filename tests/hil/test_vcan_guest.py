@@ -31,7 +31,7 @@ pytestmark = [pytest.mark.vcan,
               pytest.mark.skipif(vcan_state("vcan0") != "up", reason="needs SocketCAN vcan0 up (see scripts/vcan-vm)")]
 
 REPO = Path(__file__).resolve().parents[2]
-TIME_SCALE = float(os.environ.get("HIL_VCAN_TIME_SCALE", "0.05"))
+TIME_SCALE = float(os.environ.get("HIL_VCAN_TIME_SCALE", "0.02"))
 PHYSICS_KEYS = ("stopped", "stopping_distance_m", "stop_time_s", "distance_ratio", "regen_energy_j",
                 "friction_energy_j", "max_abs_slip_error", "time_unstable_s", "recovery_time_s", "friction_used")
 DB = load_dbc()
