@@ -62,6 +62,7 @@ def optimal_slip(surface: SurfaceParams) -> float:
     return 0.5 * (low + high)
 
 
+@lru_cache(maxsize=64)
 def peak_friction(surface: SurfaceParams) -> float:
     """mu_max = mu(lambda_opt) [-]."""
     return friction_coefficient(optimal_slip(surface), surface)

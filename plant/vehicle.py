@@ -149,7 +149,7 @@ class IntegratorSettings:
     """Numerical settings of :class:`VehicleModel` (not physics)."""
 
     substep_factor: float = 1.5          # h <= factor * fastest wheel-slip time constant
-    slip_speed_floor_mps: float = 0.1    # the floor in the Eq. 7 denominator
+    slip_speed_floor_mps: float = 0.5    # the floor in the Eq. 7 denominator
     max_substeps: int = 20000
     slip_window_per_step: float = 0.05   # slips assumed reachable within one control period (checked)
 
@@ -346,9 +346,9 @@ class VehicleModel:
                                                   state.distance_m, state.soc)
         derivatives = self._derivatives
         battery_params = self.vehicle.battery
+        # SOC moves ~1e-5 per control period: its rate (Eq. 9-11) is taken once per period, at its start
+        soc += dt_s * soc_rate_per_s(self._battery(omega_f, omega_r, soc, motor_f, motor_r).current_a, battery_params)
         for _ in range(count):
-            # SOC moves ~1e-5 per control period: its rate (Eq. 9-11) is taken once per substep
-            soc += h * soc_rate_per_s(self._battery(omega_f, omega_r, soc, motor_f, motor_r).current_a, battery_params)
             k1 = derivatives(speed, omega_f, omega_r, motor_f, motor_r, inputs)
             # the brake's sense is decided once per substep (from omega, or from k1 at a stuck wheel),
             # so stages that dip below zero cannot flip it and cancel each other out
