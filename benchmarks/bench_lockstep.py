@@ -26,7 +26,7 @@ def main() -> None:
                                    no_noise=False, vehicle=str(Path("plant/vehicles/lyriq_awd.toml")),
                                    controller_config=str(Path("controller/brake_ecu.toml")), dbc=None)
     setup = load_run(namespace)
-    walls, cpus, simulated, ticks = [], [], 0.0, 0
+    walls, cpus, loops, simulated, ticks = [], [], [], 0.0, 0
     for index in range(args.runs):
         with tempfile.TemporaryDirectory() as folder:
             options = RigOptions(BusSpec("virtual", f"bench-{index}", "bench"), "lockstep", 1.0, Path(folder))
@@ -35,11 +35,15 @@ def main() -> None:
             cpus.append(time.process_time() - cpu0)
             walls.append(time.perf_counter() - wall0)
             simulated = summary["duration_s"]
+            loops.append(summary["loop_wall_s"])
             ticks = summary["frames"]["EBCM_MotorTorqueReq"]["sent"]
     wall, cpu = statistics.median(walls), statistics.median(cpus)
     print(f"lockstep hil run {args.scenario} on virtual: {simulated:.3f} s simulated, {ticks} ticks")
     print(f"  wall {wall:.3f} s (median of {args.runs}) -> {simulated / wall:.1f}x real time, "
           f"{wall / ticks * 1e6:.0f} us per tick (both nodes + logger, incl. run-folder writing)")
+    loop = statistics.median(loops)
+    print(f"  the lockstep loop alone (no start-up, no run-folder writing): {loop:.3f} s -> "
+          f"{simulated / loop:.1f}x real time, {loop / ticks * 1e6:.0f} us per tick")
     print(f"  cpu  {cpu:.3f} s -> {simulated / cpu:.1f}x real time")
     print("  target: >= 10x real time")
 

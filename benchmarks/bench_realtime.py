@@ -56,8 +56,11 @@ def main() -> None:
               f"({np.percentile(lateness, 99) / period_us * 100:.1f} % of the period; target <= 20 %)  "
               f"deadline misses {stats['deadline_misses']} of {ticks} ({stats['deadline_misses'] / max(ticks, 1) * 100:.3f} %;"
               f" target < 0.1 %)")
-    print(f"  ECU compute per tick (decode + control + encode): p50 {np.percentile(compute, 50):.1f} us  "
+    cpu = np.array(ecu["compute_cpu_us"])
+    print(f"  ECU compute per tick (decode + control + encode), wall: p50 {np.percentile(compute, 50):.1f} us  "
           f"p99 {np.percentile(compute, 99):.1f} us  max {compute.max():.1f} us (target p99 <= 100 us)")
+    print(f"  the same in the ECU thread's CPU time (no preemption): p50 {np.percentile(cpu, 50):.1f} us  "
+          f"p99 {np.percentile(cpu, 99):.1f} us")
     print(f"  stopping distance {summary['stopping_distance_m']:.3f} m (ratio {summary['distance_ratio']:.4f}), "
           f"run folder {out}")
 

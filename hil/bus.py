@@ -117,3 +117,16 @@ def open_bus(spec: BusSpec, *, receive_own_messages: bool = False) -> can.BusABC
     except (can.CanError, OSError, ValueError, ImportError) as exc:
         detail = " ".join(str(exc).split()) or type(exc).__name__
         raise HilError(f"cannot open bus {spec}: {detail}") from None
+
+
+def consume_only(bus: can.BusABC, db, message_names) -> frozenset[int]:
+    """The arbitration IDs a node consumes; on SocketCAN also installed as kernel receive filters.
+
+    Elsewhere the node skips other IDs itself: python-can's software filters make
+    ``recv(timeout=0)`` return None at the first frame they drop, which would stall a drain loop
+    (and udp_multicast loops every node's own frames back to it).
+    """
+    ids = frozenset(db.get_message_by_name(name).frame_id for name in message_names)
+    if type(bus).__module__.startswith("can.interfaces.socketcan"):
+        bus.set_filters([{"can_id": frame_id, "can_mask": 0x7FF, "extended": False} for frame_id in sorted(ids)])
+    return ids

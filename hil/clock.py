@@ -7,6 +7,8 @@
   up by bunching ticks (it skips to the next deadline), as a production task scheduler would.
 - Lockstep runs need no clock: the plant's RIG_Sync frame is the tick.
 
+``spin_s`` (the nodes use 300 us) sleeps to shortly before each deadline and spins the rest.
+
 Wall time is read through an injectable ``now`` function so tests can drive the clock.
 """
 from __future__ import annotations
@@ -26,7 +28,7 @@ class TickTiming:
 
 
 class RealtimeClock:
-    def __init__(self, period_s: float, time_scale: float = 1.0, *,
+    def __init__(self, period_s: float, time_scale: float = 1.0, *, spin_s: float = 0.0,
                  now: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep):
         if not period_s > 0:
             raise ValueError("period must be positive")
@@ -35,6 +37,9 @@ class RealtimeClock:
         self.period_s = period_s            # simulated period [s]
         self.time_scale = time_scale
         self.wall_period_s = period_s / time_scale
+        # sleep until spin_s before the deadline, then busy-wait: a CPU woken from idle early is
+        # warm and on time (the wake-up latency of an idle virtual CPU is hundreds of microseconds)
+        self.spin_s = min(max(spin_s, 0.0), 0.25 * self.wall_period_s)
         self._now = now
         self._sleep = sleep
         self.start_wall_s = now()
@@ -63,6 +68,11 @@ class RealtimeClock:
         self.tick += 1
         deadline = self.deadline_s(self.tick)
         now = self._now()
+        if now < deadline - self.spin_s:
+            self._sleep(deadline - self.spin_s - now)
+            now = self._now()
+        while now < deadline and self.spin_s > 0.0:
+            now = self._now()
         if now < deadline:
             self._sleep(deadline - now)
             now = self._now()
@@ -76,3 +86,12 @@ class RealtimeClock:
                 lateness = now - self.deadline_s(self.tick)
         self.timing.lateness_s.append(lateness)
         return self.tick
+
+
+def node_clock(period_s: float, time_scale: float = 1.0, *, spin_s: float = 300e-6) -> RealtimeClock:
+    """The clock of a node that has its process to itself: sleep, then spin the last 300 us.
+
+    Nodes sharing one interpreter (threads on the virtual bus) use ``spin_s=0``: a spinning
+    thread would hold the GIL the other one needs.
+    """
+    return RealtimeClock(period_s, time_scale, spin_s=spin_s)

@@ -14,6 +14,7 @@ of a :class:`hil.clock.RealtimeClock` and the supervisor's time is the clock's s
 from __future__ import annotations
 
 import csv
+import gc
 import threading
 import time
 from dataclasses import dataclass, field
@@ -23,6 +24,7 @@ import can
 
 from controller.brake_controller import ControllerOutput, safe_state_output
 from controller.params import ControllerParams
+from hil.bus import consume_only
 from hil.codec import FrameCodec, ReceiveSupervisor, cycle_time_s
 from hil.ecu_side import EcuSide, controller_trace_columns
 from hil.errors import HilError
@@ -46,7 +48,8 @@ class EcuStats:
     ticks: int = 0
     safe_state_ticks: int = 0
     safe_state_entries: int = 0
-    compute_us: list[float] = field(default_factory=list)
+    compute_us: list[float] = field(default_factory=list)       # wall time of decode + control + encode
+    compute_cpu_us: list[float] = field(default_factory=list)   # the same in this thread's CPU time
 
 
 class EcuNode:
@@ -80,13 +83,14 @@ class EcuNode:
         if self._trace:
             self._trace.writerow(ECU_TRACE_FIELDS)
         self._sync_id = db.get_message_by_name(SYNC_MESSAGE).frame_id
+        self._wanted = consume_only(bus, db, (*SENSOR_MESSAGES, SYNC_MESSAGE))
 
     # -- one tick ---------------------------------------------------------------------------------
 
     def _ingest(self, messages: list[can.Message], now_s: float) -> None:
         for message in messages:
-            if message.is_error_frame or message.is_remote_frame:
-                continue
+            if message.arbitration_id not in self._wanted or message.is_error_frame or message.is_remote_frame:
+                continue   # not an input of the ECU (udp_multicast also loops a node's own frames back)
             self.supervisor.receive(message.arbitration_id, bytes(message.data), now_s)
 
     def _fault_flags(self, stale: bool) -> int:
@@ -106,6 +110,7 @@ class EcuNode:
     def control_tick(self, tick: int, now_s: float, messages: list[can.Message]) -> ControllerOutput:
         """Ingest ``messages``, run the controller (or the safe state) and send the frames of tick ``tick``."""
         started = time.perf_counter()
+        started_cpu = time.thread_time()
         self._ingest(messages, now_s)
         stale = bool(self.supervisor.stale_names(self.inputs, now_s))
         if stale:
@@ -127,6 +132,7 @@ class EcuNode:
         if status is not None:
             frames.append(status)
         compute_us = (time.perf_counter() - started) * 1e6
+        self.stats.compute_cpu_us.append((time.thread_time() - started_cpu) * 1e6)
         for arbitration_id, data in frames:
             self._send(arbitration_id, data)
         self.stats.ticks += 1
@@ -189,6 +195,7 @@ class EcuNode:
     def run_realtime(self, clock, stop: threading.Event | None = None, startup_timeout_s: float = 120.0) -> None:
         """Fixed-rate loop on ``clock`` deadlines; waits for valid inputs first; ends on RunState=Stop."""
         self._wait_for_inputs(clock, stop, startup_timeout_s)
+        gc.freeze()   # start-up objects leave the collector's view: shorter, rarer pauses in the loop
         while stop is None or not stop.is_set():
             tick = clock.wait_next()
             messages, stopping = self._drain()
@@ -227,6 +234,7 @@ class EcuNode:
         stats = {"ticks": self.stats.ticks, "safe_state_ticks": self.stats.safe_state_ticks,
                  "safe_state_entries": self.stats.safe_state_entries,
                  "compute_us": [round(value, 1) for value in self.stats.compute_us],
+                 "compute_cpu_us": [round(value, 1) for value in self.stats.compute_cpu_us],
                  "codec": self.codec.stats(), "receive": self.supervisor.stats()}
         if clock is not None:
             stats.update(clock.timing_stats())

@@ -17,6 +17,7 @@ changes; every other sensor frame changes each cycle and is sent by the loop.
 from __future__ import annotations
 
 import csv
+import gc
 import threading
 import time
 from dataclasses import dataclass
@@ -25,6 +26,7 @@ from typing import Callable
 
 import can
 
+from hil.bus import consume_only
 from hil.codec import COUNTER_MODULUS, FrameCodec, ReceiveSupervisor, cycle_time_s
 from hil.errors import HilError
 from hil.plant_side import PlantSide, RunSettings, due_messages, period_ticks, plant_trace_columns, sensor_fields
@@ -66,6 +68,7 @@ class PlantNode:
         self.commands = tuple(COMMAND_MESSAGES)
         self.stats = PlantStats()
         self._ack_id = db.get_message_by_name(SYNC_ACK_MESSAGE).frame_id
+        self._wanted = consume_only(bus, db, (*COMMAND_MESSAGES, SYNC_ACK_MESSAGE))
         self._bcm_tasks: dict[str, object] = {}
         self._bcm_payload: dict[str, dict[str, float]] = {}
         self._bcm_scale = 1.0
@@ -91,7 +94,7 @@ class PlantNode:
     def _apply_commands(self, messages: list[can.Message]) -> bool:
         now_s = self.plant.time_s
         for message in messages:
-            if not (message.is_error_frame or message.is_remote_frame):
+            if message.arbitration_id in self._wanted and not (message.is_error_frame or message.is_remote_frame):
                 self.supervisor.receive(message.arbitration_id, bytes(message.data), now_s)
         if self.supervisor.stale_names(self.commands, now_s):
             self.plant.apply_safe_state()
@@ -183,6 +186,7 @@ class PlantNode:
         try:
             self._bcm_scale = clock.time_scale
             self._hold_until_commands(clock, stop, startup_timeout_s)
+            gc.freeze()   # start-up objects leave the collector's view: shorter, rarer pauses in the loop
             while stop is None or not stop.is_set():
                 clock.wait_next()
                 valid = self._apply_commands(self._drain())
@@ -218,7 +222,8 @@ class PlantNode:
                     self._send(*self.codec.encode(name, signals_from_fields(SENSOR_MESSAGES[name], values), clamp=True))
             hold_tick += 1
             for message in self._drain():
-                self.supervisor.receive(message.arbitration_id, bytes(message.data), 0.0)
+                if message.arbitration_id in self._wanted:
+                    self.supervisor.receive(message.arbitration_id, bytes(message.data), 0.0)
             if all(self.supervisor.latest_frame(name) is not None for name in self.commands):
                 self.stats.startup_wait_s = time.monotonic() - started
                 clock.align()

@@ -61,6 +61,7 @@ class BusLogger(can.Listener):
         self.watch_id = watch_id
         self.watched: can.Message | None = None     # latest frame with ``watch_id`` (for progress)
         self.first_timestamp: float | None = None
+        self.timestamps: dict[int, list[float]] = {}   # per arbitration ID, for the cycle-time figures
         self.notifier = can.Notifier(bus, [self], timeout=0.05) if threaded else None
 
     def on_message_received(self, msg: can.Message) -> None:
@@ -68,6 +69,7 @@ class BusLogger(can.Listener):
         self.count += 1
         if self.first_timestamp is None:
             self.first_timestamp = msg.timestamp
+        self.timestamps.setdefault(msg.arbitration_id, []).append(msg.timestamp)
         if msg.arbitration_id == self.watch_id:
             self.watched = msg
 
@@ -119,6 +121,10 @@ def run_in_process(setup, options: RigOptions, progress=None) -> dict:
             errors.append(exc)
             stop.set()
 
+    # Both nodes share one interpreter (and its GIL): on one CPU their hand-overs need no
+    # cross-CPU wake-ups, which on a virtual machine cost more than the work itself.
+    affinity = _pin_to_one_cpu()
+    started = time.perf_counter()
     thread = threading.Thread(target=ecu_main, name="EBCM", daemon=True)
     thread.start()
     try:
@@ -139,7 +145,9 @@ def run_in_process(setup, options: RigOptions, progress=None) -> dict:
         thread.join(timeout=5.0)
         raise
     finally:
+        loop_wall_s = time.perf_counter() - started
         stop.set()
+        _restore_affinity(affinity)
         plant.close()
         ecu.close()
         _write_json(out / "plant_stats.json", plant.stats_dict(plant_clock))
@@ -149,7 +157,20 @@ def run_in_process(setup, options: RigOptions, progress=None) -> dict:
             bus.shutdown()
     if errors:
         raise errors[0]
-    return finish_bus_run(setup, options, logged_frames=logger.count)
+    return finish_bus_run(setup, options, logger, loop_wall_s)
+
+
+def _pin_to_one_cpu():
+    if not hasattr(os, "sched_getaffinity"):
+        return None
+    previous = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(previous)})
+    return previous
+
+
+def _restore_affinity(previous) -> None:
+    if previous is not None:
+        os.sched_setaffinity(0, previous)
 
 
 # -- separate processes -----------------------------------------------------------------------------
@@ -189,6 +210,7 @@ def run_processes(setup, options: RigOptions, args, progress=None) -> dict:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     processes: dict[str, subprocess.Popen] = {}
     logs = {}
+    started = time.perf_counter()
     try:
         for kind in ("ecu", "plant"):
             logs[kind] = open(out / f"{kind}.stderr", "w")
@@ -207,9 +229,10 @@ def run_processes(setup, options: RigOptions, args, progress=None) -> dict:
                 process.kill()
         for handle in logs.values():
             handle.close()
+        loop_wall_s = time.perf_counter() - started
         logger.close()
         log_bus.shutdown()
-    return finish_bus_run(setup, options, logged_frames=logger.count)
+    return finish_bus_run(setup, options, logger, loop_wall_s)
 
 
 def _supervise(processes: dict[str, subprocess.Popen], out: Path, timeout_s: float, on_poll=None) -> None:
@@ -294,18 +317,17 @@ def _percentile(values, q: float) -> float | None:
     return float(np.percentile(values, q)) if len(values) else None
 
 
-def message_cycle_times_ms(log_path: Path, db) -> dict[str, list[float]]:
-    """Per periodic message, the intervals between consecutive frames in a bus log [ms]."""
-    times: dict[str, list[float]] = {}
-    ids = {message.frame_id: message.name for message in db.messages if message.cycle_time}
-    for message in can.LogReader(str(log_path)):
-        name = ids.get(message.arbitration_id)
-        if name:
-            times.setdefault(name, []).append(message.timestamp)
-    return {name: list(np.diff(stamps) * 1e3) for name, stamps in times.items() if len(stamps) > 1}
+def message_cycle_times_ms(timestamps: dict[int, list[float]], db) -> dict[str, list[float]]:
+    """Per periodic message, the intervals between consecutive logged frames [ms]."""
+    cycle_ms = {}
+    for message in db.messages:
+        stamps = timestamps.get(message.frame_id, [])
+        if message.cycle_time and len(stamps) > 1:
+            cycle_ms[message.name] = [round(value, 4) for value in (np.diff(stamps) * 1e3).tolist()]
+    return cycle_ms
 
 
-def finish_bus_run(setup, options: RigOptions, *, logged_frames: int) -> dict:
+def finish_bus_run(setup, options: RigOptions, logger: BusLogger, loop_wall_s: float) -> dict:
     out = options.out_dir
     plant = _read_csv(out / "plant_trace.csv")
     ecu = _read_csv(out / "ecu_trace.csv")
@@ -320,7 +342,7 @@ def finish_bus_run(setup, options: RigOptions, *, logged_frames: int) -> dict:
     summary.update(summarize(trace, slip_opt=summary["slip_opt"], ideal_stopping_distance_m=ideal))
     compute = ecu_stats.get("compute_us", [])
     lateness = ecu_stats.get("lateness_us", [])
-    cycle_ms = message_cycle_times_ms(out / "bus.log", setup.db)
+    cycle_ms = message_cycle_times_ms(logger.timestamps, setup.db)
     expected_ms = {name: cycle_time_s(setup.db, name) * 1e3 / options.time_scale for name in cycle_ms}
     summary.update({
         "bus": str(options.bus),
@@ -336,7 +358,8 @@ def finish_bus_run(setup, options: RigOptions, *, logged_frames: int) -> dict:
         "ecu_safe_state_ticks": ecu_stats.get("safe_state_ticks"),
         "plant_safe_state_ticks": plant_stats.get("safe_state_ticks"),
         "startup_wait_s": plant_stats.get("startup_wait_s"),
-        "logged_frames": logged_frames,
+        "logged_frames": logger.count,
+        "loop_wall_s": loop_wall_s,
         "frames": frame_counters(plant_stats, ecu_stats),
         "cycle_time_median_ms": {name: float(np.median(values)) for name, values in cycle_ms.items()},
     })

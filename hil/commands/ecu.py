@@ -23,7 +23,7 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     from controller.params import DEFAULT_CONTROLLER_FILE, load_controller
     from hil.bus import open_bus, resolve_bus
-    from hil.clock import RealtimeClock
+    from hil.clock import node_clock
     from hil.codec import load_dbc
     from hil.ecu_node import EcuNode
     from hil.errors import HilError
@@ -44,6 +44,6 @@ def run(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
     bus = open_bus(resolve_bus(args.bus))
     node = EcuNode(bus, db, controller, trace_path=out / "ecu_trace.csv" if out else None)
-    clock = RealtimeClock(period, scale) if args.clock == "realtime" else None
+    clock = node_clock(period, scale) if args.clock == "realtime" else None
     run_node(node, clock, out, "ecu_stats.json", bus, args.startup_timeout)
     return 0

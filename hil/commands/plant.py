@@ -19,7 +19,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from hil.bus import open_bus, resolve_bus
-    from hil.clock import RealtimeClock
+    from hil.clock import node_clock
     from hil.plant_node import PlantNode
     from hil.runsetup import load_plant_run
 
@@ -32,6 +32,6 @@ def run(args: argparse.Namespace) -> int:
     bus = open_bus(resolve_bus(args.bus))
     node = PlantNode(bus, setup.db, setup.vehicle, setup.settings,
                      trace_path=out / "plant_trace.csv" if out else None)
-    clock = RealtimeClock(setup.settings.control_period_s, scale) if args.clock == "realtime" else None
+    clock = node_clock(setup.settings.control_period_s, scale) if args.clock == "realtime" else None
     run_node(node, clock, out, "plant_stats.json", bus, args.startup_timeout)
     return 0 if node.stats.finished else 1
