@@ -27,7 +27,7 @@ import can
 import numpy as np
 
 from hil.bus import BusSpec, open_bus
-from hil.codec import cycle_time_s
+from hil.codec import FrameCodec, cycle_time_s
 from hil.errors import HilError
 from hil.metadata import run_metadata
 from hil.metrics import summarize
@@ -54,8 +54,13 @@ class BusLogger(can.Listener):
     third thread waking up for every frame).
     """
 
-    def __init__(self, bus: can.BusABC, path: Path, *, threaded: bool = True, watch_id: int | None = None):
+    def __init__(self, bus: can.BusABC, path: Path, *, threaded: bool = True, watch_id: int | None = None,
+                 db=None):
+        """``db``: the rig's DBC; the logger is then the HIL_RIG receiver of the EBCM status frames
+        and checks them (CRC, counters) as the nodes check theirs."""
         self.bus = bus
+        self.codec = FrameCodec(db) if db is not None else None
+        self._checked = frozenset(db.get_message_by_name(name).frame_id for name in STATUS_MESSAGES) if db else ()
         self.writer = can.Logger(str(path))
         self.count = 0
         self.watch_id = watch_id
@@ -70,6 +75,8 @@ class BusLogger(can.Listener):
         if self.first_timestamp is None:
             self.first_timestamp = msg.timestamp
         self.timestamps.setdefault(msg.arbitration_id, []).append(msg.timestamp)
+        if msg.arbitration_id in self._checked:
+            self.codec.decode(msg.arbitration_id, bytes(msg.data), msg.timestamp)
         if msg.arbitration_id == self.watch_id:
             self.watched = msg
 
@@ -102,7 +109,7 @@ def run_in_process(setup, options: RigOptions, progress=None) -> dict:
     log_bus = open_bus(options.bus)
     ecu_bus = open_bus(options.bus)
     plant_bus = open_bus(options.bus)
-    logger = BusLogger(log_bus, out / "bus.log", threaded=options.clock == "realtime")
+    logger = BusLogger(log_bus, out / "bus.log", threaded=options.clock == "realtime", db=setup.db)
     ecu = EcuNode(ecu_bus, setup.db, setup.controller, trace_path=out / "ecu_trace.csv")
     plant = PlantNode(plant_bus, setup.db, setup.vehicle, setup.settings, trace_path=out / "plant_trace.csv")
     stop = threading.Event()
@@ -199,7 +206,7 @@ def run_processes(setup, options: RigOptions, args, progress=None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     log_bus = open_bus(options.bus)
     motion = setup.db.get_message_by_name("REF_VehicleMotion")
-    logger = BusLogger(log_bus, out / "bus.log", watch_id=motion.frame_id)
+    logger = BusLogger(log_bus, out / "bus.log", watch_id=motion.frame_id, db=setup.db)
 
     def on_poll():
         frame = logger.watched
@@ -360,7 +367,7 @@ def finish_bus_run(setup, options: RigOptions, logger: BusLogger, loop_wall_s: f
         "startup_wait_s": plant_stats.get("startup_wait_s"),
         "logged_frames": logger.count,
         "loop_wall_s": loop_wall_s,
-        "frames": frame_counters(plant_stats, ecu_stats),
+        "frames": frame_counters(plant_stats, ecu_stats, logger.codec.stats()),
         "cycle_time_median_ms": {name: float(np.median(values)) for name, values in cycle_ms.items()},
     })
     write_summary(out / "summary.json", summary)
@@ -369,12 +376,17 @@ def finish_bus_run(setup, options: RigOptions, logger: BusLogger, loop_wall_s: f
     return summary
 
 
-def frame_counters(plant_stats: dict, ecu_stats: dict) -> dict:
-    """Per message: sent by its node, received/dropped/rejected at the other."""
+def frame_counters(plant_stats: dict, ecu_stats: dict, logger_codec_stats: dict) -> dict:
+    """Per message: sent by its node, received/dropped/rejected at its receiver (the status frames'
+    receiver is the rig's logger, HIL_RIG)."""
     counters = {}
     for name in list(SENSOR_MESSAGES) + list(COMMAND_MESSAGES) + list(STATUS_MESSAGES):
-        sender, receiver = (plant_stats, ecu_stats) if name in SENSOR_MESSAGES else (ecu_stats, plant_stats)
-        rx = receiver.get("codec", {}).get("rx", {}).get(name, {})
+        sender = plant_stats if name in SENSOR_MESSAGES else ecu_stats
+        if name in STATUS_MESSAGES:
+            rx = logger_codec_stats.get("rx", {}).get(name, {})
+        else:
+            receiver = ecu_stats if name in SENSOR_MESSAGES else plant_stats
+            rx = receiver.get("codec", {}).get("rx", {}).get(name, {})
         counters[name] = {
             "sent": sender.get("codec", {}).get("sent", {}).get(name, 0),
             "received": rx.get("received", 0),
