@@ -7,8 +7,10 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 import uuid
 
 import pytest
@@ -56,3 +58,27 @@ def test_two_processes_on_udp_multicast_stop_the_car(tmp_path, namespace, clock)
         assert (out / f"{node}_stats.json").is_file()
     assert summary["frames"]["EBCM_MotorTorqueReq"]["received"] > 1000
     assert summary["frames"]["WSS_WheelSpeeds"]["rejected"] == 0
+
+
+def test_when_one_process_dies_the_run_stops_the_other_and_says_which(tmp_path, namespace):
+    out = tmp_path / "killed"
+    runner = subprocess.Popen(["ip", "netns", "exec", namespace, sys.executable, "-m", "hil", "run", "emergency",
+                               "--bus", "udp_multicast", "--clock", "realtime", "--time-scale", "0.1",
+                               "--out", str(out), "--no-report", "--quiet"],
+                              stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    deadline = time.monotonic() + 120
+    ecu_pid = None
+    while time.monotonic() < deadline and ecu_pid is None:
+        if (out / "ecu_trace.csv").exists() and (out / "plant_trace.csv").exists():
+            found = subprocess.run(["pgrep", "-f", "--", f"-m hil ecu .*--out {out}"], capture_output=True, text=True)
+            ecu_pid = int(found.stdout.split()[0]) if found.stdout.strip() else None
+        time.sleep(0.2)
+    assert ecu_pid is not None, "the ECU process never started"
+    time.sleep(1.0)
+    os.kill(ecu_pid, signal.SIGKILL)
+    _, stderr = runner.communicate(timeout=120)
+    assert runner.returncode == 2
+    assert stderr.strip().splitlines()[-1].startswith("hil: error: ecu process failed (exit -9)")
+    leftover = subprocess.run(["pgrep", "-f", "--", f"-m hil plant .*--out {out}"], capture_output=True, text=True)
+    assert leftover.stdout.strip() == "", "the plant process was not stopped"
+    assert (out / "bus.log").stat().st_size > 0      # the log survives the failure
