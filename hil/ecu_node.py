@@ -13,7 +13,6 @@ of a :class:`hil.clock.RealtimeClock` and the supervisor's time is the clock's s
 """
 from __future__ import annotations
 
-import csv
 import gc
 import threading
 import time
@@ -28,6 +27,7 @@ from hil.bus import consume_only
 from hil.codec import FrameCodec, ReceiveSupervisor, cycle_time_s
 from hil.ecu_side import EcuSide, controller_trace_columns
 from hil.errors import HilError
+from hil.runlog import NodeTrace
 from hil.signals import (COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES, SYNC_ACK_MESSAGE, SYNC_MESSAGE,
                          fields_from_signals, signals_from_fields)
 
@@ -78,10 +78,7 @@ class EcuNode:
         self._seen_jumps = 0
         self._seen_out_of_range = 0
         self._pending: list[can.Message] = []
-        self._trace_file = open(trace_path, "w", newline="") if trace_path else None
-        self._trace = csv.writer(self._trace_file) if self._trace_file else None
-        if self._trace:
-            self._trace.writerow(ECU_TRACE_FIELDS)
+        self._trace = NodeTrace(trace_path, ECU_TRACE_FIELDS)
         self._sync_id = db.get_message_by_name(SYNC_MESSAGE).frame_id
         self._wanted = consume_only(bus, db, (*SENSOR_MESSAGES, SYNC_MESSAGE))
 
@@ -137,9 +134,9 @@ class EcuNode:
             self._send(arbitration_id, data)
         self.stats.ticks += 1
         self.stats.compute_us.append(compute_us)
-        if self._trace:
+        if self._trace.enabled:
             row = controller_trace_columns(output)
-            self._trace.writerow([tick, repr(time.monotonic()), repr(now_s), f"{compute_us:.1f}", faults]
+            self._trace.write([tick, repr(time.monotonic()), repr(now_s), f"{compute_us:.1f}", faults]
                                  + [repr(row[name]) for name in ECU_TRACE_FIELDS[5:]])
         return output
 
@@ -241,7 +238,4 @@ class EcuNode:
         return stats
 
     def close(self) -> None:
-        if self._trace_file:
-            self._trace_file.flush()
-            self._trace_file.close()
-            self._trace_file = None
+        self._trace.close()

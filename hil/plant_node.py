@@ -16,7 +16,6 @@ changes; every other sensor frame changes each cycle and is sent by the loop.
 """
 from __future__ import annotations
 
-import csv
 import gc
 import threading
 import time
@@ -30,7 +29,7 @@ from hil.bus import consume_only
 from hil.codec import COUNTER_MODULUS, FrameCodec, ReceiveSupervisor, cycle_time_s
 from hil.errors import HilError
 from hil.plant_side import PlantSide, RunSettings, due_messages, period_ticks, plant_trace_columns, sensor_fields
-from hil.runlog import TRACE_COLUMNS
+from hil.runlog import TRACE_COLUMNS, NodeTrace
 from hil.signals import (COMMAND_MESSAGES, SENSOR_MESSAGES, SYNC_ACK_MESSAGE, SYNC_MESSAGE, fields_from_signals,
                          signals_from_fields)
 from plant.params import VehicleParams
@@ -72,10 +71,7 @@ class PlantNode:
         self._bcm_tasks: dict[str, object] = {}
         self._bcm_payload: dict[str, dict[str, float]] = {}
         self._bcm_scale = 1.0
-        self._trace_file = open(trace_path, "w", newline="") if trace_path else None
-        self._trace = csv.writer(self._trace_file) if self._trace_file else None
-        if self._trace:
-            self._trace.writerow(PLANT_TRACE_FIELDS)
+        self._trace = NodeTrace(trace_path, PLANT_TRACE_FIELDS)
 
     # -- pieces of a tick -------------------------------------------------------------------------
 
@@ -109,11 +105,11 @@ class PlantNode:
 
     def _record(self, outputs, readings, pedals, commands_valid: bool) -> None:
         self.stats.ticks += 1
-        if not self._trace:
+        if not self._trace.enabled:
             return
         plant = self.plant
         row = plant_trace_columns(plant.time_s, plant.state, outputs, readings, pedals, plant.inputs)
-        self._trace.writerow([plant.tick, repr(time.monotonic()), int(commands_valid)]
+        self._trace.write([plant.tick, repr(time.monotonic()), int(commands_valid)]
                              + [repr(float(row[name])) for name in PLANT_TRACE_FIELDS[3:]])
 
     def _end_tick(self, outputs, readings, pedals, commands_valid: bool, after_tick) -> bool:
@@ -271,7 +267,4 @@ class PlantNode:
         return stats
 
     def close(self) -> None:
-        if self._trace_file:
-            self._trace_file.flush()
-            self._trace_file.close()
-            self._trace_file = None
+        self._trace.close()

@@ -78,6 +78,32 @@ def read_trace(path: Path) -> dict[str, np.ndarray]:
     return {name: array[:, index] for index, name in enumerate(header)}
 
 
+class NodeTrace:
+    """A node's own per-tick CSV log (``ecu_trace.csv``, ``plant_trace.csv``); None path = no file."""
+
+    def __init__(self, path: Path | None, header: tuple[str, ...]):
+        self._file = open(path, "w", newline="") if path else None
+        self._writer = csv.writer(self._file) if self._file else None
+        if self._writer:
+            self._writer.writerow(header)
+
+    @property
+    def enabled(self) -> bool:
+        return self._writer is not None
+
+    def write(self, row: list) -> None:
+        if self._writer:
+            self._writer.writerow(row)
+
+    def close(self) -> None:
+        """Flush and close (idempotent): called on every way out of a node's loop."""
+        if self._file:
+            self._file.flush()
+            self._file.close()
+            self._file = None
+            self._writer = None
+
+
 def write_summary(path: Path, summary: dict) -> None:
     with open(path, "w") as handle:
         json.dump(summary, handle, indent=2, sort_keys=False, default=_json_default)
