@@ -226,8 +226,10 @@ def _timing_figure(timing, title):
     for ax, (message, values) in zip(flat[1:], cycles.items()):
         _histogram(ax, np.asarray(values, dtype=float), "tab:green")
         if message in expected:
-            ax.axvline(float(expected[message]), color="tab:red", lw=1.5,
-                       label=f"DBC cycle {float(expected[message]):g} ms")
+            scale = float(timing.get("wall_per_simulated_s", 1.0))
+            nominal = float(expected[message]) / scale if scale > 0 else float(expected[message])
+            label = f"DBC cycle {nominal:g} ms" + ("" if abs(scale - 1.0) < 1e-9 else f" x {scale:.3g} (wall per sim)")
+            ax.axvline(float(expected[message]), color="tab:red", lw=1.5, label=label)
             ax.legend(loc="best", fontsize=7)
         ax.set_title(f"{message} cycle time", fontsize=9)
         ax.set_xlabel("cycle time [ms]", fontsize=8)

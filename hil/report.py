@@ -270,6 +270,7 @@ def _load_timing(path: Path) -> dict | None:
                                for name, values in dict(raw.get("cycle_times_ms", {})).items()},
             "expected_cycle_ms": {str(name): float(value)
                                   for name, value in dict(raw.get("expected_cycle_ms", {})).items()},
+            "wall_per_simulated_s": float(raw.get("wall_per_simulated_s", 1.0)),
         }
     except (ValueError, TypeError, AttributeError, OSError) as exc:
         raise HilError(f"{path}: malformed timing ({exc})") from None

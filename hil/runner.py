@@ -350,7 +350,12 @@ def finish_bus_run(setup, options: RigOptions, logger: BusLogger, loop_wall_s: f
     compute = ecu_stats.get("compute_us", [])
     lateness = ecu_stats.get("lateness_us", [])
     cycle_ms = message_cycle_times_ms(logger.timestamps, setup.db)
-    expected_ms = {name: cycle_time_s(setup.db, name) * 1e3 / options.time_scale for name in cycle_ms}
+    # the wall-clock cycle each message should show: GenMsgCycleTime / K in realtime; in lockstep the
+    # run goes as fast as the handshake allows, so the cycle shrinks by the run's own speed-up
+    duration_s = float(trace["time_s"][-1]) if len(trace["time_s"]) else 0.0
+    wall_per_sim = (1.0 / options.time_scale if options.clock == "realtime"
+                    else (loop_wall_s / duration_s if duration_s > 0 else 1.0))
+    expected_ms = {name: cycle_time_s(setup.db, name) * 1e3 * wall_per_sim for name in cycle_ms}
     summary.update({
         "bus": str(options.bus),
         "clock": options.clock,
@@ -372,7 +377,8 @@ def finish_bus_run(setup, options: RigOptions, logger: BusLogger, loop_wall_s: f
     })
     write_summary(out / "summary.json", summary)
     _write_json(out / "timing.json", {"tick_latency_us": compute, "cycle_times_ms": cycle_ms,
-                                      "expected_cycle_ms": expected_ms})
+                                      "expected_cycle_ms": expected_ms, "clock": options.clock,
+                                      "wall_per_simulated_s": wall_per_sim})
     return summary
 
 
