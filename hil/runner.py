@@ -12,7 +12,6 @@ realtime), ``summary.json`` (the keys of `hil sim` plus timing and frame counter
 """
 from __future__ import annotations
 
-import csv
 import json
 import os
 import signal
@@ -31,7 +30,7 @@ from hil.codec import FrameCodec, cycle_time_s
 from hil.errors import HilError
 from hil.metadata import run_metadata
 from hil.metrics import summarize
-from hil.runlog import TRACE_COLUMNS, write_summary, write_trace
+from hil.runlog import TRACE_COLUMNS, read_trace, write_summary, write_trace
 from hil.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES
 from plant.vehicle import ideal_stopping_distance_m
 
@@ -285,17 +284,10 @@ def _write_json(path: Path, data: dict) -> None:
         handle.write("\n")
 
 
-def _read_csv(path: Path) -> dict[str, np.ndarray]:
-    if not path.is_file():
-        raise HilError(f"{path}: missing (the node did not write its trace)")
-    with open(path, newline="") as handle:
-        reader = csv.reader(handle)
-        header = next(reader, None)
-        if header is None:
-            raise HilError(f"{path}: empty")
-        rows = [[float(cell) for cell in row] for row in reader if row]
-    array = np.array(rows, dtype=float).reshape(len(rows), len(header))
-    return {name: array[:, index] for index, name in enumerate(header)}
+def _read_node_trace(path: Path) -> dict[str, np.ndarray]:
+    if not path.is_file() or path.stat().st_size == 0:
+        raise HilError(f"{path}: missing or empty (the node did not write its trace)")
+    return read_trace(path)
 
 
 def merge_traces(plant: dict[str, np.ndarray], ecu: dict[str, np.ndarray], clock: str) -> dict[str, np.ndarray]:
@@ -336,8 +328,8 @@ def message_cycle_times_ms(timestamps: dict[int, list[float]], db) -> dict[str, 
 
 def finish_bus_run(setup, options: RigOptions, logger: BusLogger, loop_wall_s: float) -> dict:
     out = options.out_dir
-    plant = _read_csv(out / "plant_trace.csv")
-    ecu = _read_csv(out / "ecu_trace.csv")
+    plant = _read_node_trace(out / "plant_trace.csv")
+    ecu = _read_node_trace(out / "ecu_trace.csv")
     trace = merge_traces(plant, ecu, options.clock)
     write_trace(out / "trace.csv", trace)
     plant_stats = json.loads((out / "plant_stats.json").read_text())
