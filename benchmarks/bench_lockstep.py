@@ -6,7 +6,6 @@ Prints figures; asserts nothing. Run: python benchmarks/bench_lockstep.py [--run
 from __future__ import annotations
 
 import argparse
-import itertools
 import statistics
 import tempfile
 import time

@@ -12,7 +12,8 @@ import time
 from controller.params import load_controller
 from hil.codec import load_dbc
 from hil.plant_side import RunSettings
-from hil.sim import control_period_from_dbc, run_closed_loop
+from hil.signals import control_period_from_dbc
+from hil.sim import run_closed_loop
 from plant.params import load_vehicle
 from plant.scenarios import get_scenario
 from plant.sensors import SlipNoise

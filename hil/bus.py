@@ -130,3 +130,19 @@ def consume_only(bus: can.BusABC, db, message_names) -> frozenset[int]:
     if type(bus).__module__.startswith("can.interfaces.socketcan"):
         bus.set_filters([{"can_id": frame_id, "can_mask": 0x7FF, "extended": False} for frame_id in sorted(ids)])
     return ids
+
+
+def send_frame(bus: can.BusABC, arbitration_id: int, data: bytes, who: str) -> None:
+    """Send one standard frame; a bus error is a one-line HilError naming the sender."""
+    try:
+        bus.send(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False))
+    except can.CanError as exc:
+        raise HilError(f"{who}: cannot send frame 0x{arbitration_id:03X}: {' '.join(str(exc).split())}") from None
+
+
+def drain(bus: can.BusABC) -> list[can.Message]:
+    """Every frame already waiting on ``bus``, without blocking."""
+    messages = []
+    while (message := bus.recv(timeout=0.0)) is not None:
+        messages.append(message)
+    return messages

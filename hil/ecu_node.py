@@ -23,7 +23,7 @@ import can
 
 from controller.brake_controller import ControllerOutput, safe_state_output
 from controller.params import ControllerParams
-from hil.bus import consume_only
+from hil.bus import consume_only, drain, send_frame
 from hil.codec import FrameCodec, ReceiveSupervisor, cycle_time_s
 from hil.ecu_side import EcuSide, controller_trace_columns
 from hil.errors import HilError
@@ -154,10 +154,7 @@ class EcuNode:
         return self.codec.encode(name, signals, clamp=True)
 
     def _send(self, arbitration_id: int, data: bytes) -> None:
-        try:
-            self.bus.send(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False))
-        except can.CanError as exc:
-            raise HilError(f"EBCM: cannot send frame 0x{arbitration_id:03X}: {' '.join(str(exc).split())}") from None
+        send_frame(self.bus, arbitration_id, data, "EBCM")
 
     # -- loops ------------------------------------------------------------------------------------
 
@@ -201,17 +198,16 @@ class EcuNode:
             self.control_tick(tick, clock.sim_time_s(), messages)
 
     def _drain(self) -> tuple[list[can.Message], bool]:
+        """The inputs waiting on the bus, and whether the plant has sent RunState=Stop among them."""
         messages = []
-        while True:
-            message = self.bus.recv(timeout=0.0)
-            if message is None:
-                return messages, False
-            if message.arbitration_id == self._sync_id:
-                sync = self.codec.decode(message.arbitration_id, bytes(message.data), 0.0)
-                if sync is not None and int(sync.signals["RunState"]) == RUN_STATE_STOP:
-                    return messages, True
+        for message in drain(self.bus):
+            if message.arbitration_id != self._sync_id:
+                messages.append(message)
                 continue
-            messages.append(message)
+            sync = self.codec.decode(message.arbitration_id, bytes(message.data), 0.0)
+            if sync is not None and int(sync.signals["RunState"]) == RUN_STATE_STOP:
+                return messages, True
+        return messages, False
 
     def _wait_for_inputs(self, clock, stop, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s

@@ -5,6 +5,7 @@ from controller.params import ControllerParams
 from hil.plant_side import RunSettings
 from plant.params import VehicleParams
 from plant.tire import optimal_slip, peak_friction
+from plant.vehicle import ideal_stopping_distance_m
 
 
 def run_metadata(vehicle: VehicleParams, settings: RunSettings, controller: ControllerParams) -> dict:
@@ -34,3 +35,14 @@ def run_metadata(vehicle: VehicleParams, settings: RunSettings, controller: Cont
         "window_end_s": scenario.window_end_s,
         "us06_cycle_csv": str(scenario.cycle_csv) if scenario.cycle_csv else None,
     }
+
+
+def run_summary(vehicle: VehicleParams, settings: RunSettings, controller: ControllerParams, trace) -> dict:
+    """The metadata plus the summary figures of a trace (the same keys for `hil sim` and `hil run`)."""
+    from hil.metrics import summarize
+
+    summary = run_metadata(vehicle, settings, controller)
+    surface = vehicle.surface(settings.surface_name)
+    ideal = ideal_stopping_distance_m(settings.scenario.initial_speed_mps, vehicle.body, surface)
+    summary.update(summarize(trace, slip_opt=summary["slip_opt"], ideal_stopping_distance_m=ideal))
+    return summary

@@ -25,10 +25,10 @@ from typing import Callable
 
 import can
 
-from hil.bus import consume_only
+from hil.bus import consume_only, drain, send_frame
 from hil.codec import COUNTER_MODULUS, FrameCodec, ReceiveSupervisor, cycle_time_s
 from hil.errors import HilError
-from hil.plant_side import PlantSide, RunSettings, due_messages, period_ticks, plant_trace_columns, sensor_fields
+from hil.plant_side import PlantSide, RunSettings, due_messages, plant_trace_columns, sensor_fields, sensor_schedule
 from hil.runlog import TRACE_COLUMNS, NodeTrace
 from hil.signals import (COMMAND_MESSAGES, SENSOR_MESSAGES, SYNC_ACK_MESSAGE, SYNC_MESSAGE, fields_from_signals,
                          signals_from_fields)
@@ -63,7 +63,7 @@ class PlantNode:
         self.supervisor = ReceiveSupervisor(self.codec, timeout_cycles)
         self.plant = PlantSide(vehicle, settings)
         self.period_s = settings.control_period_s
-        self.schedule = {name: period_ticks(cycle_time_s(db, name), self.period_s) for name in SENSOR_MESSAGES}
+        self.schedule = sensor_schedule(db, self.period_s)
         self.commands = tuple(COMMAND_MESSAGES)
         self.stats = PlantStats()
         self._ack_id = db.get_message_by_name(SYNC_ACK_MESSAGE).frame_id
@@ -76,10 +76,7 @@ class PlantNode:
     # -- pieces of a tick -------------------------------------------------------------------------
 
     def _send(self, arbitration_id: int, data: bytes) -> None:
-        try:
-            self.bus.send(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False))
-        except can.CanError as exc:
-            raise HilError(f"plant: cannot send frame 0x{arbitration_id:03X}: {' '.join(str(exc).split())}") from None
+        send_frame(self.bus, arbitration_id, data, "plant")
 
     def _publish_sensors(self, values: dict[str, float], skip: tuple[str, ...] = ()) -> None:
         for name in due_messages(self.plant.tick, self.schedule):
@@ -185,7 +182,7 @@ class PlantNode:
             gc.freeze()   # start-up objects leave the collector's view: shorter, rarer pauses in the loop
             while stop is None or not stop.is_set():
                 clock.wait_next()
-                valid = self._apply_commands(self._drain())
+                valid = self._apply_commands(drain(self.bus))
                 readings, pedals, outputs = self.plant.sense()
                 values = sensor_fields(readings, pedals)
                 self._publish_sensors(values, skip=PERIODIC_BY_BCM)
@@ -195,14 +192,6 @@ class PlantNode:
         finally:
             self._send_stop()
             self._stop_periodic()
-
-    def _drain(self) -> list[can.Message]:
-        messages = []
-        while True:
-            message = self.bus.recv(timeout=0.0)
-            if message is None:
-                return messages
-            messages.append(message)
 
     def _hold_until_commands(self, clock, stop, timeout_s: float) -> None:
         """Publish the initial state (plant frozen at t = 0) until the ECU's commands are valid."""
@@ -217,7 +206,7 @@ class PlantNode:
                 if hold_tick % ticks == 0 and name not in PERIODIC_BY_BCM:
                     self._send(*self.codec.encode(name, signals_from_fields(SENSOR_MESSAGES[name], values), clamp=True))
             hold_tick += 1
-            for message in self._drain():
+            for message in drain(self.bus):
                 if message.arbitration_id in self._wanted:
                     self.supervisor.receive(message.arbitration_id, bytes(message.data), 0.0)
             if all(self.supervisor.latest_frame(name) is not None for name in self.commands):

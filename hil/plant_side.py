@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hil.codec import cycle_time_s
+from hil.signals import SENSOR_MESSAGES
 from plant.driver import PedalCommand
 from plant.params import VehicleParams
 from plant.scenarios import Scenario
@@ -40,6 +42,11 @@ def period_ticks(cycle_time_s: float, control_period_s: float) -> int:
         raise ValueError(f"cycle time {cycle_time_s * 1e3:g} ms is not a multiple of the control period "
                          f"{control_period_s * 1e3:g} ms")
     return ticks
+
+
+def sensor_schedule(db, control_period_s: float) -> dict[str, int]:
+    """Sensor message -> its cycle time in control ticks, from the DBC's GenMsgCycleTime."""
+    return {name: period_ticks(cycle_time_s(db, name), control_period_s) for name in SENSOR_MESSAGES}
 
 
 def sensor_fields(readings: SensorReadings, pedals: PedalCommand) -> dict[str, float]:

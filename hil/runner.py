@@ -28,11 +28,9 @@ import numpy as np
 from hil.bus import BusSpec, open_bus
 from hil.codec import FrameCodec, cycle_time_s
 from hil.errors import HilError
-from hil.metadata import run_metadata
-from hil.metrics import summarize
+from hil.metadata import run_summary
 from hil.runlog import TRACE_COLUMNS, read_trace, write_summary, write_trace
 from hil.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES
-from plant.vehicle import ideal_stopping_distance_m
 
 
 @dataclass(frozen=True)
@@ -334,11 +332,7 @@ def finish_bus_run(setup, options: RigOptions, logger: BusLogger, loop_wall_s: f
     write_trace(out / "trace.csv", trace)
     plant_stats = json.loads((out / "plant_stats.json").read_text())
     ecu_stats = json.loads((out / "ecu_stats.json").read_text())
-    settings = setup.settings
-    summary = run_metadata(setup.vehicle, settings, setup.controller)
-    surface = setup.vehicle.surface(settings.surface_name)
-    ideal = ideal_stopping_distance_m(settings.scenario.initial_speed_mps, setup.vehicle.body, surface)
-    summary.update(summarize(trace, slip_opt=summary["slip_opt"], ideal_stopping_distance_m=ideal))
+    summary = run_summary(setup.vehicle, setup.settings, setup.controller, trace)
     compute = ecu_stats.get("compute_us", [])
     lateness = ecu_stats.get("lateness_us", [])
     cycle_ms = message_cycle_times_ms(logger.timestamps, setup.db)

@@ -56,7 +56,7 @@ class PlantSetup:
 
 def load_plant_run(args: argparse.Namespace, law: str) -> PlantSetup:
     """DBC, scenario, vehicle and run settings from the CLI arguments; one-line errors for bad input."""
-    from hil.sim import control_period_from_dbc
+    from hil.signals import control_period_from_dbc
 
     db = load_dbc(args.dbc)
     period = control_period_from_dbc(db)
@@ -73,7 +73,7 @@ def load_plant_run(args: argparse.Namespace, law: str) -> PlantSetup:
 
 def load_run(args: argparse.Namespace, law: str | None = None) -> RunSetup:
     """Plant setup plus the controller parameters (the law from ``law``, ``--controller`` or the file)."""
-    from hil.sim import control_period_from_dbc
+    from hil.signals import control_period_from_dbc
 
     db = load_dbc(args.dbc)
     try:

@@ -39,6 +39,13 @@ SYNC_MESSAGE = "RIG_Sync"
 SYNC_ACK_MESSAGE = "EBCM_SyncAck"
 
 
+def control_period_from_dbc(db) -> float:
+    """The ECU's control period: the GenMsgCycleTime of the command frames [s]."""
+    from hil.codec import cycle_time_s
+
+    return cycle_time_s(db, CONTROL_PERIOD_MESSAGE)
+
+
 def signals_from_fields(mapping: dict[str, str], source) -> dict[str, float]:
     """{signal: value} for one message from an object with the mapped attributes (or a dict)."""
     if isinstance(source, dict):

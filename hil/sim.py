@@ -15,30 +15,18 @@ import numpy as np
 
 from controller.params import ControllerParams
 from hil.ecu_side import EcuSide, controller_trace_columns
-from hil.metadata import run_metadata
-from hil.plant_side import PlantSide, RunSettings, due_messages, period_ticks, plant_trace_columns, sensor_fields
-from hil.codec import FrameCodec, cycle_time_s
-from hil.metrics import summarize
+from hil.codec import FrameCodec
+from hil.metadata import run_summary
+from hil.plant_side import PlantSide, RunSettings, due_messages, plant_trace_columns, sensor_fields, sensor_schedule
 from hil.runlog import TRACE_COLUMNS
-from hil.signals import COMMAND_MESSAGES, CONTROL_PERIOD_MESSAGE, SENSOR_MESSAGES, fields_from_signals, signals_from_fields
+from hil.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, fields_from_signals, signals_from_fields
 from plant.params import VehicleParams
-from plant.vehicle import ideal_stopping_distance_m
 
 
 @dataclass
 class SimResult:
     trace: dict[str, np.ndarray]
     summary: dict
-
-
-def control_period_from_dbc(db) -> float:
-    """The ECU's control period: the GenMsgCycleTime of the command frames [s]."""
-    return cycle_time_s(db, CONTROL_PERIOD_MESSAGE)
-
-
-def sensor_schedule(db, control_period_s: float) -> dict[str, int]:
-    """Sensor message -> its cycle time in control ticks, from the DBC."""
-    return {name: period_ticks(cycle_time_s(db, name), control_period_s) for name in SENSOR_MESSAGES}
 
 
 def run_closed_loop(vehicle: VehicleParams, controller: ControllerParams, settings: RunSettings, db, *,
@@ -70,10 +58,7 @@ def run_closed_loop(vehicle: VehicleParams, controller: ControllerParams, settin
             break
         plant.advance()
     trace = {name: np.array([row[name] for row in rows], dtype=float) for name in TRACE_COLUMNS}
-    surface = vehicle.surface(settings.surface_name)
-    ideal = ideal_stopping_distance_m(settings.scenario.initial_speed_mps, vehicle.body, surface)
-    summary = run_metadata(vehicle, settings, controller)
-    summary.update(summarize(trace, slip_opt=summary["slip_opt"], ideal_stopping_distance_m=ideal))
+    summary = run_summary(vehicle, settings, controller, trace)
     summary["quantized"] = quantize
     if quantize:
         summary["clamped_signals"] = dict(codec.clamped)

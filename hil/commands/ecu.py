@@ -27,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
     from hil.codec import load_dbc
     from hil.ecu_node import EcuNode
     from hil.errors import HilError
-    from hil.sim import control_period_from_dbc
+    from hil.signals import control_period_from_dbc
     from plant.params import ParameterError
 
     terminate_on_sigterm()

@@ -17,7 +17,8 @@ from controller.brake_controller import Measurements, Mode
 from controller.params import DEFAULT_CONTROLLER_FILE, ControllerParams, load_controller
 from hil.codec import load_dbc
 from hil.runsetup import load_run
-from hil.sim import SimResult, control_period_from_dbc, run_closed_loop
+from hil.signals import control_period_from_dbc
+from hil.sim import SimResult, run_closed_loop
 from plant.params import DEFAULT_VEHICLE_FILE, SurfaceParams
 
 SURFACES = ("dry", "wet", "snow", "ice")

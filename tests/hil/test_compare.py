@@ -5,7 +5,6 @@ import contextlib
 import io
 import json
 
-import numpy as np
 import pytest
 from matplotlib import image as mpimg
 
