@@ -77,7 +77,6 @@ class EcuNode:
         self._seen_crc = 0
         self._seen_jumps = 0
         self._seen_out_of_range = 0
-        self._pending: list[can.Message] = []
         self._trace = NodeTrace(trace_path, ECU_TRACE_FIELDS)
         self._sync_id = db.get_message_by_name(SYNC_MESSAGE).frame_id
         self._wanted = consume_only(bus, db, (*SENSOR_MESSAGES, SYNC_MESSAGE))

@@ -69,7 +69,8 @@ class PlantNode:
         self._ack_id = db.get_message_by_name(SYNC_ACK_MESSAGE).frame_id
         self._wanted = consume_only(bus, db, (*COMMAND_MESSAGES, SYNC_ACK_MESSAGE))
         self._bcm_tasks: dict[str, object] = {}
-        self._bcm_payload: dict[str, dict[str, float]] = {}
+        self._bcm_payload: dict[str, dict[str, float]] = {}   # on the wire, per BCM message
+        self._bcm_signals: dict[str, dict[str, float]] = {}   # the physical values behind it
         self._bcm_scale = 1.0
         self._trace = NodeTrace(trace_path, PLANT_TRACE_FIELDS)
 
@@ -226,7 +227,11 @@ class PlantNode:
 
     def _refresh_periodic(self, values: dict[str, float]) -> None:
         for name in PERIODIC_BY_BCM:
-            payload = self.codec.quantize(name, signals_from_fields(SENSOR_MESSAGES[name], values), clamp=True)
+            signals = signals_from_fields(SENSOR_MESSAGES[name], values)
+            if self._bcm_signals.get(name) == signals:
+                continue   # the common case every tick: nothing to encode
+            self._bcm_signals[name] = signals
+            payload = self.codec.quantize(name, signals, clamp=True)
             if self._bcm_payload.get(name) == payload:
                 continue
             self._bcm_payload[name] = payload
@@ -250,7 +255,7 @@ class PlantNode:
         stats = {"ticks": self.stats.ticks, "safe_state_ticks": self.stats.safe_state_ticks,
                  "startup_wait_s": self.stats.startup_wait_s, "finished": self.stats.finished,
                  "codec": self.codec.stats(), "receive": self.supervisor.stats(),
-                 "sent_by_bcm": list(PERIODIC_BY_BCM) if self._bcm_scale and self._bcm_payload else []}
+                 "sent_by_bcm": sorted(self._bcm_payload)}
         if clock is not None:
             stats.update(clock.timing_stats())
         return stats

@@ -7,7 +7,6 @@ unknown keys, missing keys and non-physical values with a one-line
 from __future__ import annotations
 
 import csv
-import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, fields
@@ -315,8 +314,3 @@ def _load_cell_table(path: Path, where: str) -> tuple[tuple[float, ...], tuple[f
     if any(value <= 0 for value in ocv + rint):
         raise ParameterError(f"{where}: {path.name} has non-positive OCV or resistance")
     return soc, ocv, rint
-
-
-def replace(params, **changes):
-    """dataclasses.replace, re-exported for callers that tweak a loaded parameter set."""
-    return dataclasses.replace(params, **changes)
