@@ -11,9 +11,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from hil.bus import BusSpec
-from hil.runner import RigOptions, run_in_process
-from hil.runsetup import load_run
+from hil.wire.bus import BusSpec
+from hil.run.runner import RigOptions, run_in_process
+from hil.run.runsetup import load_run
 
 
 def main() -> None:

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.bus import vcan_state
+from hil.wire.bus import vcan_state
 
 
 def main() -> None:

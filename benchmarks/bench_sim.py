@@ -10,10 +10,10 @@ import statistics
 import time
 
 from controller.params import load_controller
-from hil.codec import load_dbc
-from hil.plant_side import RunSettings
-from hil.signals import control_period_from_dbc
-from hil.sim import run_closed_loop
+from hil.wire.codec import load_dbc
+from hil.nodes.plant_side import RunSettings
+from hil.wire.signals import control_period_from_dbc
+from hil.run.sim import run_closed_loop
 from plant.params import load_vehicle
 from plant.scenarios import get_scenario
 from plant.sensors import SlipNoise

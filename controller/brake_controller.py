@@ -71,12 +71,12 @@ class ControllerOutput:
     slip_ref_rear: float = 0.0
     slip_front: float = 0.0           # slip the controller computed from the measurements
     slip_rear: float = 0.0
-    surface_front: float = 0.0
-    surface_rear: float = 0.0
+    sliding_front: float = 0.0
+    sliding_rear: float = 0.0
     u_state_front_nm: float = 0.0
     u_state_rear_nm: float = 0.0
-    u_surface_front_nm: float = 0.0
-    u_surface_rear_nm: float = 0.0
+    u_sliding_front_nm: float = 0.0
+    u_sliding_rear_nm: float = 0.0
     net_torque_front_nm: float = 0.0
     net_torque_rear_nm: float = 0.0
 
@@ -140,9 +140,9 @@ def step(meas: Measurements, state: ControllerState, params: ControllerParams) -
     output = _split_output(
         mode, meas, params, front.net_torque_nm, rear.net_torque_nm,
         slip_ref_front=reference.slip_ref, slip_ref_rear=reference.slip_ref,
-        slip_front=front.slip, slip_rear=rear.slip, surface_front=front.surface, surface_rear=rear.surface,
+        slip_front=front.slip, slip_rear=rear.slip, sliding_front=front.sliding, sliding_rear=rear.sliding,
         u_state_front_nm=front.u_state_nm, u_state_rear_nm=rear.u_state_nm,
-        u_surface_front_nm=front.u_surface_nm, u_surface_rear_nm=rear.u_surface_nm,
+        u_sliding_front_nm=front.u_sliding_nm, u_sliding_rear_nm=rear.u_sliding_nm,
     )
     return output, new_state
 

@@ -45,14 +45,14 @@ from plant.vehicle import axle_loads_n, explicit_acceleration_mps2, rolling_resi
 @dataclass(frozen=True)
 class AxleSmcTerms:
     slip: float           # lambda seen by the controller [-]
-    surface: float        # S = lambda_ref - lambda [-]
+    sliding: float        # sliding variable S = lambda_ref - lambda [-]
     u_state_nm: float     # u_SMC,x [N*m]
-    u_surface_nm: float   # u_SMC,S [N*m]
+    u_sliding_nm: float   # u_SMC,S [N*m]
 
     @property
     def net_torque_nm(self) -> float:
         """tau_n = u_SMC,x + u_SMC,S (Eq. 20) [N*m]."""
-        return self.u_state_nm + self.u_surface_nm
+        return self.u_state_nm + self.u_sliding_nm
 
 
 def saturation(value: float) -> float:
@@ -89,7 +89,7 @@ def axle_terms(*, speed_mps: float, omega_front_radps: float, omega_rear_radps: 
         inertia = model.axle_inertia_kgm2(axle)
         rolling = rolling_resistance_torque_nm(load, speed_mps, wheel, model.rolling_resistance)   # Eq. 8
         u_state = radius * mu * load + wheel.damping_nmspr * omega + rolling + inertia * omega * accel / speed  # Eq. 21
-        surface_value = slip_ref - slip                                                  # Eq. 16
-        u_surface = inertia * speed / radius * reaching_rate * saturation(surface_value / boundary_layer)  # Eq. 22
-        terms.append(AxleSmcTerms(slip, surface_value, u_state, u_surface))
+        sliding_value = slip_ref - slip                                                  # Eq. 16
+        u_sliding = inertia * speed / radius * reaching_rate * saturation(sliding_value / boundary_layer)  # Eq. 22
+        terms.append(AxleSmcTerms(slip, sliding_value, u_state, u_sliding))
     return terms[0], terms[1]

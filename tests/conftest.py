@@ -5,7 +5,7 @@ import itertools
 
 import pytest
 
-from hil.bus import BusSpec, open_bus, vcan_state
+from hil.wire.bus import BusSpec, open_bus, vcan_state
 
 _channels = itertools.count()
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hil.busload import compute_bus_load, format_bus_load
-from hil.codec import load_dbc
+from hil.wire.busload import compute_bus_load, format_bus_load
+from hil.wire.codec import load_dbc
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from hil.errors import HilError
-from hil.runsetup import SURFACES, add_scenario_arguments
+from hil.run.runsetup import SURFACES, add_scenario_arguments
 
 
 def register(subparsers) -> None:
@@ -25,9 +25,9 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hil.compare import compare
-    from hil.progress import Progress
-    from hil.report import format_comparison_table
+    from hil.run.compare import compare
+    from hil.run.progress import Progress
+    from hil.analysis.report import format_comparison_table
 
     surfaces = SURFACES if args.surface == "all" else (args.surface,)
     if args.surface != "all" and args.surface not in SURFACES:

@@ -22,12 +22,12 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from controller.params import DEFAULT_CONTROLLER_FILE, load_controller
-    from hil.bus import open_bus, resolve_bus
-    from hil.clock import node_clock
-    from hil.codec import load_dbc
-    from hil.ecu_node import EcuNode
+    from hil.wire.bus import open_bus, resolve_bus
+    from hil.run.clock import node_clock
+    from hil.wire.codec import load_dbc
+    from hil.nodes.ecu_node import EcuNode
     from hil.errors import HilError
-    from hil.signals import control_period_from_dbc
+    from hil.wire.signals import control_period_from_dbc
     from plant.params import ParameterError
 
     terminate_on_sigterm()

@@ -5,7 +5,7 @@ import argparse
 from pathlib import Path
 
 from hil.commands._node import add_node_arguments, check_time_scale, run_node, terminate_on_sigterm
-from hil.runsetup import add_scenario_arguments
+from hil.run.runsetup import add_scenario_arguments
 
 
 def register(subparsers) -> None:
@@ -18,10 +18,10 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hil.bus import open_bus, resolve_bus
-    from hil.clock import node_clock
-    from hil.plant_node import PlantNode
-    from hil.runsetup import load_plant_run
+    from hil.wire.bus import open_bus, resolve_bus
+    from hil.run.clock import node_clock
+    from hil.nodes.plant_node import PlantNode
+    from hil.run.runsetup import load_plant_run
 
     terminate_on_sigterm()
     scale = check_time_scale(args.time_scale)

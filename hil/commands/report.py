@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hil.report import build_report
+from hil.analysis.report import build_report
 
 
 def register(subparsers) -> None:

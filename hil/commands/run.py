@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from hil.commands._node import check_time_scale, terminate_on_sigterm
-from hil.runsetup import add_run_arguments, default_out_dir, finish_run, load_run
+from hil.run.runsetup import add_run_arguments, default_out_dir, finish_run, load_run
 
 
 def register(subparsers) -> None:
@@ -27,9 +27,9 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hil.bus import resolve_bus
-    from hil.progress import Progress
-    from hil.runner import RigOptions, run_in_process, run_processes
+    from hil.wire.bus import resolve_bus
+    from hil.run.progress import Progress
+    from hil.run.runner import RigOptions, run_in_process, run_processes
 
     terminate_on_sigterm()
     setup = load_run(args)

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from hil.errors import HilError
-from hil.runsetup import add_run_arguments, default_out_dir, finish_run, load_run
+from hil.run.runsetup import add_run_arguments, default_out_dir, finish_run, load_run
 
 
 def register(subparsers) -> None:
@@ -20,8 +20,8 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hil.progress import Progress
-    from hil.sim import run_closed_loop, write_run
+    from hil.run.progress import Progress
+    from hil.run.sim import run_closed_loop, write_run
 
     setup = load_run(args)
     out_dir = Path(args.out) if args.out else default_out_dir("sim", setup.settings)

@@ -25,7 +25,7 @@ def _ip(*words: str) -> subprocess.CompletedProcess:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hil.bus import vcan_state
+    from hil.wire.bus import vcan_state
 
     if os.geteuid() != 0:
         raise HilError(f"hil vcan {args.action} needs root (try: sudo hil vcan {args.action})")

@@ -15,10 +15,10 @@ from scipy.optimize import brentq, minimize_scalar
 
 from controller.brake_controller import Measurements, Mode
 from controller.params import DEFAULT_CONTROLLER_FILE, ControllerParams, load_controller
-from hil.codec import load_dbc
-from hil.runsetup import load_run
-from hil.signals import control_period_from_dbc
-from hil.sim import SimResult, run_closed_loop
+from hil.wire.codec import load_dbc
+from hil.run.runsetup import load_run
+from hil.wire.signals import control_period_from_dbc
+from hil.run.sim import SimResult, run_closed_loop
 from plant.params import DEFAULT_VEHICLE_FILE, SurfaceParams
 
 SURFACES = ("dry", "wet", "snow", "ice")
@@ -138,7 +138,7 @@ def cached_closed_loop(scenario: str, surface: str = "dry", law: str = "proposed
     return closed_loop(scenario, surface, law, seed=seed, disturbance_nm=disturbance_nm, noise=noise)
 
 
-def surface_rate_residual(result: SimResult, params: ControllerParams, axle: str):
+def sliding_rate_residual(result: SimResult, params: ControllerParams, axle: str):
     """Per tick k (both k and k+1 in SMC braking): V_k, S_k, measured (S_{k+1}-S_k)/T and the law's -k*sat(S_k/phi).
 
     k = eta/max(V, V_floor) for the proposed law, eta_trad for the traditional one, written out here.
@@ -146,7 +146,7 @@ def surface_rate_residual(result: SimResult, params: ControllerParams, axle: str
     trace = result.trace
     period = params.control_period_s
     speed = trace["speed_mps"]
-    surface = trace[f"surface_{axle}"]
+    sliding = trace[f"sliding_{axle}"]
     mode = trace["mode"]
     phi = params.smc.boundary_layer
     eta = params.smc.eta_mps2
@@ -155,8 +155,8 @@ def surface_rate_residual(result: SimResult, params: ControllerParams, axle: str
         rate = eta / np.maximum(speed, floor)
     else:
         rate = np.full_like(speed, eta / params.smc.traditional_gain_match_speed_mps)
-    measured = np.diff(surface) / period
-    commanded = -rate[:-1] * np.clip(surface[:-1] / phi, -1.0, 1.0)
+    measured = np.diff(sliding) / period
+    commanded = -rate[:-1] * np.clip(sliding[:-1] / phi, -1.0, 1.0)
     smc = float(int(Mode.SMC_BRAKING))
     ok = (mode[:-1] == smc) & (mode[1:] == smc)
-    return speed[:-1][ok], surface[:-1][ok], measured[ok], commanded[ok], np.nonzero(ok)[0]
+    return speed[:-1][ok], sliding[:-1][ok], measured[ok], commanded[ok], np.nonzero(ok)[0]

@@ -67,9 +67,9 @@ def test_smc_braking_command_is_consistent():
     assert out.slip_ref_front == out.slip_ref_rear == pytest.approx(-0.9 * lam_opt, abs=1e-8)   # full pedal, Eq. 15
     assert out.slip_front == pytest.approx(-0.04, abs=1e-12)
     assert out.slip_rear == pytest.approx(-0.08, abs=1e-12)
-    assert out.surface_front == pytest.approx(out.slip_ref_front + 0.04, abs=1e-12)
-    assert out.net_torque_front_nm == pytest.approx(out.u_state_front_nm + out.u_surface_front_nm)
-    assert out.net_torque_rear_nm == pytest.approx(out.u_state_rear_nm + out.u_surface_rear_nm)
+    assert out.sliding_front == pytest.approx(out.slip_ref_front + 0.04, abs=1e-12)
+    assert out.net_torque_front_nm == pytest.approx(out.u_state_front_nm + out.u_sliding_front_nm)
+    assert out.net_torque_rear_nm == pytest.approx(out.u_state_rear_nm + out.u_sliding_rear_nm)
     for net, motor, friction, omega_m in ((out.net_torque_front_nm, out.motor_torque_front_nm,
                                            out.friction_torque_front_nm, meas.motor_speed_front_radps),
                                           (out.net_torque_rear_nm, out.motor_torque_rear_nm,

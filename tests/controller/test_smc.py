@@ -18,7 +18,7 @@ import controller.brake_controller as brake_controller
 from controller import smc
 from controller.smc import axle_terms, reaching_rate_per_s, saturation
 from ecu_test_support import (SURFACES, closed_loop, ecu_params, indep_f1, indep_loads, indep_mu, indep_rolling_nm,
-                              surface_rate_residual)
+                              sliding_rate_residual)
 
 SLIP_FLOOR = 0.1
 
@@ -77,7 +77,7 @@ def test_net_torque_in_eq2_gives_the_reaching_law(speed, slip_f, slip_r, surface
         omega_dot = (terms.net_torque_nm - road - rolling - damping * omega) / inertia      # Eq. 2
         slip_dot = radius / speed * (omega_dot - omega * accel / speed)                     # d/dt Eq. 7 (braking)
         surface = slip_ref - slip
-        assert terms.surface == pytest.approx(surface, abs=1e-12)
+        assert terms.sliding == pytest.approx(surface, abs=1e-12)
         commanded = -k * max(-1.0, min(1.0, surface / phi))
         assert -slip_dot == pytest.approx(commanded, abs=1e-7 * max(1.0, k))
 
@@ -91,11 +91,11 @@ def test_surface_term_is_speed_independent_above_the_floor_only():
     for speed in (12.0, 20.0, 40.0):
         rate = reaching_rate_per_s("proposed", speed, eta, params.eta_traditional_per_s, floor)
         front, _ = _terms(params, speed, -0.05, -0.05, -0.15, rate)   # S = -0.1 = -phi: sat = -1
-        assert front.u_surface_nm == pytest.approx(-j_over_r * eta, rel=1e-12)
+        assert front.u_sliding_nm == pytest.approx(-j_over_r * eta, rel=1e-12)
     for speed in (2.0, 4.0):
         rate = reaching_rate_per_s("proposed", speed, eta, params.eta_traditional_per_s, floor)
         front, _ = _terms(params, speed, -0.05, -0.05, -0.15, rate)
-        assert front.u_surface_nm == pytest.approx(-j_over_r * eta * speed / floor, rel=1e-12)
+        assert front.u_sliding_nm == pytest.approx(-j_over_r * eta * speed / floor, rel=1e-12)
 
 
 def test_gain_floor_follows_the_dbc_period():
@@ -152,7 +152,7 @@ def _residual_excess(result, params, *, skip_until_inside: float | None = None, 
     """max over both axles of |measured - commanded| - tolerance (<= 0 means the law holds)."""
     worst = -math.inf
     for axle in ("front", "rear"):
-        speed, surface, measured, commanded, index = surface_rate_residual(result, params, axle)
+        speed, surface, measured, commanded, index = sliding_rate_residual(result, params, axle)
         keep = speed > min_speed
         if skip_until_inside is not None:
             inside = np.nonzero(np.abs(surface) < skip_until_inside * params.smc.boundary_layer)[0]
@@ -182,7 +182,7 @@ def _assert_net_torque_delivered(result, setup):
 def test_closed_loop_locked_recovery_follows_the_reaching_law(law, surface_name):
     result, setup = closed_loop("locked", surface_name, law, noise=False)
     _assert_net_torque_delivered(result, setup)
-    speed, surface, measured, commanded, _ = surface_rate_residual(result, setup.controller, "front")
+    speed, surface, measured, commanded, _ = sliding_rate_residual(result, setup.controller, "front")
     assert surface[0] > setup.controller.smc.boundary_layer   # starts outside the layer: reaching phase is checked
     assert _residual_excess(result, setup.controller) <= 0.0
 
@@ -193,7 +193,7 @@ def test_closed_loop_emergency_follows_the_reaching_law_once_near_the_peak(law):
     _assert_net_torque_delivered(result, setup)
     assert _residual_excess(result, setup.controller, skip_until_inside=0.3) <= 0.0
     # the skipped first ticks (steep tyre, lambda ~ 0) are where the ZOH deviation is large: measured < 25 %
-    speed, surface, measured, commanded, _ = surface_rate_residual(result, setup.controller, "front")
+    speed, surface, measured, commanded, _ = sliding_rate_residual(result, setup.controller, "front")
     assert measured[0] / commanded[0] == pytest.approx(0.81, abs=0.05)
 
 
@@ -216,7 +216,7 @@ def _printed_eq20(real):
 
 def _flipped_sign(real):
     def wrong(**kw):
-        return tuple(dataclasses.replace(t, u_surface_nm=-t.u_surface_nm) for t in real(**kw))
+        return tuple(dataclasses.replace(t, u_sliding_nm=-t.u_sliding_nm) for t in real(**kw))
     return wrong
 
 
@@ -245,7 +245,7 @@ def _surface_at(result, speed_mps):
     trace = result.trace
     i = int(np.argmin(np.abs(trace["speed_mps"] - speed_mps)))
     assert abs(trace["speed_mps"][i] - speed_mps) < 0.05 and trace["mode"][i] == 3
-    return trace["speed_mps"][i], trace["surface_front"][i], trace["surface_rear"][i]
+    return trace["speed_mps"][i], trace["sliding_front"][i], trace["sliding_rear"][i]
 
 
 @pytest.mark.parametrize("speed_mps", [25.0, 20.0, 12.0, 9.0, 6.0, 4.0, 3.0, 2.0])

@@ -5,7 +5,7 @@ import itertools
 from pathlib import Path
 
 from hil.cli import main
-from hil.runlog import read_summary, read_trace
+from hil.run.runlog import read_summary, read_trace
 
 _channel = itertools.count()
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hil.runlog import TRACE_COLUMNS
+from hil.run.runlog import TRACE_COLUMNS
 
 WHEEL_RADIUS_M = 0.35
 SLIP_OPT = -0.12
@@ -50,8 +50,8 @@ def braking_trace(v0_mps: float = 20.0, decel_mps2: float = 8.0, dt_s: float = 0
         "slip_meas_rear": slip_rear + 0.05 * SLIP_OPT * rng.standard_normal(t.size),
         "slip_ref_front": slip_ref,
         "slip_ref_rear": slip_ref,
-        "surface_front": slip_ref - slip_front,
-        "surface_rear": slip_ref - slip_rear,
+        "sliding_front": slip_ref - slip_front,
+        "sliding_rear": slip_ref - slip_rear,
         "u_smc_x_front_nm": np.where(moving, -1800.0, 0.0),
         "u_smc_x_rear_nm": np.where(moving, -1100.0, 0.0),
         "u_smc_s_front_nm": np.where(moving, -300.0 * np.exp(-t / 0.1), 0.0),

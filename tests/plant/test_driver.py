@@ -90,8 +90,8 @@ def us06_run():
     """`hil sim us06` (defaults: dry, proposed law, 5 % noise, seed 1), built through the CLI's own plumbing."""
     import argparse
 
-    from hil.runsetup import add_run_arguments, load_run
-    from hil.sim import run_closed_loop
+    from hil.run.runsetup import add_run_arguments, load_run
+    from hil.run.sim import run_closed_loop
 
     parser = argparse.ArgumentParser()
     add_run_arguments(parser)

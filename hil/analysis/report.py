@@ -1,0 +1,356 @@
+"""Markdown reports of a run folder (or of several runs side by side) and terminal tables.
+
+A run folder holds ``trace.csv`` and ``summary.json`` (see :mod:`hil.run.runlog`), and
+optionally ``timing.json`` ({"tick_latency_us": [...], "cycle_times_ms": {msg: [...]},
+"expected_cycle_ms": {msg: ms}}). ``summary["us06_cycle_csv"]`` may name a
+``time_s,speed_mph`` CSV of the whole US06 cycle (absolute, or relative to the run
+folder or the working directory). ``summary["max_abs_s_by_speed"]`` (written by
+`hil compare`) is a list of ``{"low_mps", "high_mps" (None = open), "max_abs_s"}``: the
+largest |S| while braking in each speed band; it is shown after the max slip error.
+``summary["frames"]`` is either flat (counter -> count) or per message (message ->
+{"sent", "received", "dropped", "rejected"}); per message, the terminal prints one total
+line (plus a line per message that lost frames) and report.md a table with a row per message.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from hil.errors import HilError
+from hil.analysis.figures import make_comparison_figures, make_figures, run_title
+from hil.run.runlog import TRACE_COLUMNS, read_summary, read_trace
+
+MPS_PER_MPH = 0.44704
+_FIGURE_KEYS = ("wheel_radius_m", "slip_opt", "motor_peak_torque_nm", "gear_ratio")
+_TIMING_KEYS = (
+    ("tick latency p50", "tick_latency_p50_us", "µs", 1.0, "{:.1f}"),
+    ("tick latency p99", "tick_latency_p99_us", "µs", 1.0, "{:.1f}"),
+    ("cycle jitter p99", "cycle_jitter_p99_us", "µs", 1.0, "{:.1f}"),
+    ("deadline misses", "deadline_misses", "", 1.0, "{:d}"),
+)
+# (label, summary key, unit, scale, format): the metrics of hil.analysis.metrics.summarize.
+_METRIC_ROWS = (
+    ("stopping distance", "stopping_distance_m", "m", 1.0, "{:.3f}"),
+    ("ideal stopping distance", "ideal_stopping_distance_m", "m", 1.0, "{:.3f}"),
+    ("distance ratio", "distance_ratio", "", 1.0, "{:.3f}"),
+    ("stop time", "stop_time_s", "s", 1.0, "{:.3f}"),
+    ("regenerated energy", "regen_energy_j", "kJ", 1e-3, "{:.2f}"),
+    ("friction energy", "friction_energy_j", "kJ", 1e-3, "{:.2f}"),
+    ("max slip error", "max_abs_slip_error", "", 1.0, "{:.4f}"),
+    ("time unstable", "time_unstable_s", "s", 1.0, "{:.3f}"),
+    ("recovery time", "recovery_time_s", "s", 1.0, "{:.3f}"),
+    ("friction used", "friction_used", "", 1.0, "{}"),
+    ("peak deceleration", "peak_decel_mps2", "m/s²", 1.0, "{:.2f}"),
+)
+_FIGURE_ORDER = ("speed", "slip", "smc_terms", "torques", "energy", "us06_cycle", "timing")
+_COMPARISON_FIGURES = ("compare_speed", "compare_slip", "compare_smc_terms", "compare_torques")
+_FRAME_COUNTERS = ("sent", "received", "dropped", "rejected")
+
+
+def build_report(run_dir: Path) -> Path:
+    """(Re)build the figures of ``run_dir`` and write ``run_dir/report.md``; returns its path."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise HilError(f"run folder not found: {run_dir}")
+    trace = load_trace(run_dir / "trace.csv")
+    summary = load_summary(run_dir / "summary.json")
+    timing = _load_timing(run_dir / "timing.json")
+    cycle = _load_us06(summary.get("us06_cycle_csv"), run_dir)
+    written = {path.stem for path in make_figures(run_dir, trace, summary, timing=timing, us06_cycle=cycle)}
+
+    lines = [f"# Run report: {run_title(summary)}", ""]
+    per_message = _per_message_frames(summary.get("frames"))
+    rows = _rows(summary, frames="none" if per_message else "full")
+    lines += _markdown_table(["quantity", "value"], [[label, f"{value} {unit}".rstrip()] for label, value, unit in rows])
+    if per_message:
+        lines += ["", "## frame counters", ""]
+        lines += _markdown_table(["message", *_FRAME_COUNTERS], _frame_table(per_message, total=True))
+    lines += [""] + _figure_links(run_dir, tuple(name for name in _FIGURE_ORDER if name in written))
+    path = run_dir / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def build_comparison_report(out_dir: Path, runs: dict[str, tuple[dict[str, np.ndarray], dict]]) -> Path:
+    """Write ``out_dir/report.md``: one table column per run and the overlaid figures."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    make_comparison_figures(out_dir, runs)
+    names = list(runs)
+    summaries = {name: summary for name, (_, summary) in runs.items()}
+    lines = [f"# Comparison: {' vs '.join(names)}", ""]
+    conditions = _common_conditions(list(summaries.values()))
+    if conditions:
+        lines += [conditions, ""]
+    lines += _markdown_table(["quantity", *names], _comparison_cells(summaries))
+    lines += [""] + _figure_links(out_dir, _COMPARISON_FIGURES)
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def build_grouped_comparison_report(
+    out_dir: Path, groups: dict[str, dict[str, tuple[dict[str, np.ndarray], dict]]]
+) -> Path:
+    """Several comparisons in one ``out_dir/report.md`` (e.g. group = surface, run = law).
+
+    One table with a column per (group, run), then per group its overlaid figures, written
+    to ``out_dir/<group>/``.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    columns = {f"{group} {name}": summary
+               for group, runs in groups.items() for name, (_, summary) in runs.items()}
+    names = list(next(iter(groups.values()), {}))
+    lines = [f"# Comparison: {' vs '.join(names)} on {', '.join(groups)}", ""]
+    conditions = _common_conditions(list(columns.values()))
+    if conditions:
+        lines += [conditions, ""]
+    lines += _markdown_table(["quantity", *columns], _comparison_cells(columns))
+    for group, runs in groups.items():
+        make_comparison_figures(out_dir / group, runs)
+        lines += ["", f"## {group}", ""]
+        lines += _figure_links(out_dir / group, _COMPARISON_FIGURES, prefix=f"{group}/", level=3)
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines).rstrip("\n") + "\n")
+    return path
+
+
+def format_summary_table(summary: dict) -> str:
+    """A short aligned plain-text table of the run's metrics, for the terminal.
+
+    Per-message frame counters are condensed to one total line, plus one line for each
+    message that dropped or rejected frames (or was received fewer times than sent).
+    """
+    per_message = _per_message_frames(summary.get("frames"))
+    rows = _rows(summary, frames="none" if per_message else "full")
+    label_w = max(len(label) for label, _, _ in rows)
+    value_w = max(len(value) for _, value, _ in rows)
+    lines = [f"{label.ljust(label_w)}  {value.rjust(value_w)} {unit}".rstrip() for label, value, unit in rows]
+    if per_message:
+        lines += _frame_lines(per_message)
+    return "\n".join(lines)
+
+
+def format_comparison_table(rows: dict[str, dict]) -> str:
+    """Aligned plain-text table with one column per run (``rows`` = run name -> summary)."""
+    return _text_table([["", *rows], *_comparison_cells(rows)], header=True)
+
+
+def summary_rows(summary: dict) -> list[tuple[str, str]]:
+    """(label, formatted value with unit) rows: metrics, then timing and frame counters if present."""
+    return [(label, f"{value} {unit}".rstrip()) for label, value, unit in _rows(summary)]
+
+
+def _rows(summary: dict, frames: str = "full") -> list[tuple[str, str, str]]:
+    """(label, value, unit) rows; ``frames`` = "full" (every counter, flattened) or "none"."""
+    rows = []
+    for label, key, unit, scale, fmt in _METRIC_ROWS:
+        rows.append((label, _format(summary.get(key), scale, fmt), unit))
+        if key == "max_abs_slip_error":
+            rows += _band_rows(summary.get("max_abs_s_by_speed"))
+    if summary.get("max_speed_error_mps") is not None:
+        rows.append(("max speed error", _format(summary["max_speed_error_mps"], 1.0, "{:.3f}"), "m/s"))
+    rows += [(label, _format(summary[key], scale, fmt), unit)
+             for label, key, unit, scale, fmt in _TIMING_KEYS if key in summary]
+    frames_value = summary.get("frames")
+    if isinstance(frames_value, dict) and frames == "full":
+        rows += [(f"frames {name}", str(value), "") for name, value in _flatten(frames_value)]
+    return [(label, value, "" if value == "—" else unit) for label, value, unit in rows]
+
+
+def _band_rows(bands) -> list[tuple[str, str, str]]:
+    """One row per speed band of ``summary["max_abs_s_by_speed"]`` (see the module docstring)."""
+    if not isinstance(bands, list):
+        return []
+    rows = []
+    for band in bands:
+        low, high = band.get("low_mps"), band.get("high_mps")
+        where = f"V > {low:g} m/s" if high is None else f"V {low:g}–{high:g} m/s"
+        rows.append((f"max |S|, {where}", _format(band.get("max_abs_s"), 1.0, "{:.4f}"), ""))
+    return rows
+
+
+def _per_message_frames(frames) -> dict[str, dict] | None:
+    """``frames`` if it maps every message to a dict of counters, else None."""
+    if isinstance(frames, dict) and frames and all(isinstance(value, dict) for value in frames.values()):
+        return frames
+    return None
+
+
+def _frame_table(per_message: dict[str, dict], *, total: bool) -> list[list[str]]:
+    rows = [[name, *(str(counts.get(key, 0)) for key in _FRAME_COUNTERS)] for name, counts in per_message.items()]
+    if total:
+        rows.append(["total", *(str(_frame_total(per_message, key)) for key in _FRAME_COUNTERS)])
+    return rows
+
+
+def _frame_total(per_message: dict[str, dict], key: str) -> int:
+    return sum(int(counts.get(key, 0) or 0) for counts in per_message.values())
+
+
+def _frame_lines(per_message: dict[str, dict]) -> list[str]:
+    """One total line, then a line for each message that lost frames (dropped, rejected, or not all received)."""
+    def counts_text(get) -> str:
+        return ", ".join(f"{get(key)} {key}" for key in _FRAME_COUNTERS)
+
+    lines = [f"frames: {counts_text(lambda key: _frame_total(per_message, key))} ({len(per_message)} messages)"]
+    for name, counts in per_message.items():
+        get = lambda key, counts=counts: int(counts.get(key, 0) or 0)  # noqa: E731
+        if get("dropped") or get("rejected") or get("received") < get("sent"):
+            lines.append(f"  {name}: {counts_text(get)}")
+    return lines
+
+
+def _common_conditions(summaries: list[dict]) -> str:
+    """'scenario emergency · seed 1 · ...': the run conditions every summary shares."""
+    def shared(key):
+        values = [summary.get(key) for summary in summaries]
+        return values[0] if values and all(value == values[0] for value in values) else None
+
+    parts = []
+    for label, key in (("scenario", "scenario"), ("surface", "surface"), ("seed", "seed")):
+        if shared(key) is not None:
+            parts.append(f"{label} {shared(key)}")
+    disturbance = shared("disturbance_nm")
+    if _is_number(disturbance):
+        parts.append(f"disturbance {float(disturbance):g} N·m per axle" if disturbance else "no disturbance")
+    noise = shared("noise")
+    if isinstance(noise, bool):
+        sigma = shared("noise_relative_sigma")
+        parts.append(f"slip noise {float(sigma) * 100:g} %" if noise and _is_number(sigma) else
+                     "slip noise on" if noise else "no slip noise")
+    return " · ".join(parts)
+
+
+def load_trace(path: Path) -> dict[str, np.ndarray]:
+    """Read ``trace.csv``; a missing or malformed file is a :class:`HilError` naming it."""
+    if not path.is_file():
+        raise HilError(f"{path}: no such file")
+    try:
+        trace = read_trace(path)
+    except (ValueError, StopIteration, OSError) as exc:
+        raise HilError(f"{path}: malformed trace ({exc})") from None
+    missing = [name for name in TRACE_COLUMNS if name not in trace]
+    if missing:
+        raise HilError(f"{path}: missing columns {', '.join(missing)}")
+    if len(trace["time_s"]) == 0:
+        raise HilError(f"{path}: trace has no rows")
+    return trace
+
+
+def load_summary(path: Path) -> dict:
+    """Read ``summary.json``; missing, not JSON, or lacking the figure keys -> :class:`HilError`."""
+    if not path.is_file():
+        raise HilError(f"{path}: no such file")
+    try:
+        summary = read_summary(path)
+    except (ValueError, OSError) as exc:
+        raise HilError(f"{path}: malformed summary ({exc})") from None
+    if not isinstance(summary, dict):
+        raise HilError(f"{path}: malformed summary (expected a JSON object)")
+    missing = [key for key in _FIGURE_KEYS if not _is_number(summary.get(key))]
+    if missing:
+        raise HilError(f"{path}: malformed summary (missing or non-numeric {', '.join(missing)})")
+    return summary
+
+
+def _load_timing(path: Path) -> dict | None:
+    if not path.is_file():
+        return None
+    try:
+        raw = json.loads(path.read_text())
+        return {
+            "tick_latency_us": np.asarray(raw.get("tick_latency_us", []), dtype=float),
+            "cycle_times_ms": {str(name): np.asarray(values, dtype=float)
+                               for name, values in dict(raw.get("cycle_times_ms", {})).items()},
+            "expected_cycle_ms": {str(name): float(value)
+                                  for name, value in dict(raw.get("expected_cycle_ms", {})).items()},
+            "wall_per_simulated_s": float(raw.get("wall_per_simulated_s", 1.0)),
+        }
+    except (ValueError, TypeError, AttributeError, OSError) as exc:
+        raise HilError(f"{path}: malformed timing ({exc})") from None
+
+
+def _load_us06(name, run_dir: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    if not name:
+        return None
+    candidate = Path(name)
+    if not candidate.is_absolute() and (run_dir / candidate).is_file():
+        candidate = run_dir / candidate
+    if not candidate.is_file():
+        raise HilError(f"{candidate}: no such file (us06_cycle_csv in summary.json)")
+    try:
+        with open(candidate, newline="") as handle:
+            rows = list(csv.DictReader(handle))
+        time_s = np.array([float(row["time_s"]) for row in rows])
+        speed_mps = np.array([float(row["speed_mph"]) for row in rows]) * MPS_PER_MPH
+    except (KeyError, ValueError, TypeError, OSError) as exc:
+        raise HilError(f"{candidate}: malformed drive cycle, need time_s,speed_mph ({exc})") from None
+    return time_s, speed_mps
+
+
+def _comparison_cells(summaries: dict[str, dict]) -> list[list[str]]:
+    per_run = [dict(summary_rows(summary)) for summary in summaries.values()]
+    labels: list[str] = []
+    for rows in per_run:
+        labels += [label for label in rows if label not in labels]
+    return [[label, *(rows.get(label, "—") for rows in per_run)] for label in labels]
+
+
+def _format(value, scale: float, fmt: str) -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if fmt == "{:d}" and _is_number(value):
+        return str(int(value))
+    if _is_number(value):
+        return fmt.format(float(value) * scale)
+    return str(value)
+
+
+def _is_number(value) -> bool:
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(float(value)))
+
+
+def _flatten(mapping: dict, prefix: str = "") -> list[tuple[str, object]]:
+    items = []
+    for key, value in mapping.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            items += _flatten(value, prefix=f"{name}.")
+        else:
+            items.append((name, value))
+    return items
+
+
+def _markdown_table(header: list[str], rows: list[list[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(str(cell).replace("|", "\\|") for cell in row) + " |" for row in rows]
+    return lines
+
+
+def _text_table(rows: list[list[str]], header: bool = False) -> str:
+    widths = [max(len(str(row[col])) for row in rows) for col in range(len(rows[0]))]
+    lines = []
+    for index, row in enumerate(rows):
+        cells = [str(row[0]).ljust(widths[0])] + [str(cell).rjust(w) for cell, w in zip(row[1:], widths[1:])]
+        lines.append("  ".join(cells).rstrip())
+        if header and index == 0:
+            lines.append("  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def _figure_links(folder: Path, names: tuple[str, ...], *, prefix: str = "", level: int = 2) -> list[str]:
+    """Headed image links to the figures that exist in ``folder`` (linked as ``prefix + name.png``)."""
+    lines = []
+    for name in names:
+        if (folder / f"{name}.png").is_file():
+            lines += [f"{'#' * level} {name.replace('_', ' ')}", "", f"![]({prefix}{name}.png)", ""]
+    return lines

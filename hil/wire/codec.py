@@ -1,0 +1,413 @@
+"""Wire codec for the rig bus: DBC loading, AUTOSAR E2E Profile 2, receive supervision.
+
+All bytes are produced and parsed by cantools (``strict=True``); nothing is hand-packed.
+The DBC (``dbc/brake_hil.dbc``) is the single source of truth for layouts, ranges,
+cycle times (``GenMsgCycleTime`` [ms]) and the E2E data IDs (``E2E_DataID``).
+
+E2E Profile 2 (as laid out in the DBC): byte 0 = ``<Msg>_CRC``, byte 1 bits 0..3 =
+``<Msg>_Counter``. The CRC is CRC8H2F (poly 0x2F, init 0xFF, xor-out 0xFF) over bytes
+1..DLC-1 followed by the data ID, computed by
+``cantools.autosar.end_to_end.apply_profile2_crc(payload, data_id)`` /
+``check_profile2_crc(payload, data_id)``. The data ID is passed as a plain ``int``
+read from the message's ``E2E_DataID`` attribute: cantools only attaches
+``Message.autosar.e2e`` for ARXML, so a DBC ``Message`` cannot carry it. One data ID
+per message is used for every counter value (i.e. a Profile 2 DataIDList whose 16
+entries are all equal).
+
+Nothing here reads a clock: every time-dependent call takes ``now_s`` [s].
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Iterable, Mapping
+
+import cantools
+from cantools.autosar.end_to_end import apply_profile2_crc, check_profile2_crc
+from cantools.database.can import Database, Message
+
+from hil.errors import HilError
+
+COUNTER_MODULUS = 16  # Profile 2 alive counter is 4 bit (AUTOSAR E2E spec, not a tunable)
+
+
+def default_dbc_path() -> Path:
+    """The repo's ``dbc/brake_hil.dbc``, resolved relative to the ``hil`` package."""
+    return Path(__file__).resolve().parents[2] / "dbc" / "brake_hil.dbc"
+
+
+def load_dbc(path: Path | str | None = None) -> Database:
+    """Load the rig DBC with ``strict=True``; any problem is one-line :class:`HilError`."""
+    dbc_path = Path(path) if path is not None else default_dbc_path()
+    if not dbc_path.is_file():
+        raise HilError(f"DBC file {dbc_path}: not found")
+    try:
+        db = cantools.database.load_file(dbc_path, database_format="dbc", strict=True)
+    except (cantools.database.Error, ValueError, OSError, UnicodeDecodeError) as exc:
+        detail = " ".join(str(exc).split()) or type(exc).__name__
+        raise HilError(f"DBC file {dbc_path}: {detail}") from exc
+    if not isinstance(db, Database) or not db.messages:
+        raise HilError(f"DBC file {dbc_path}: defines no messages")
+    return db
+
+
+def get_message(db: Database, message_name: str) -> Message:
+    try:
+        return db.get_message_by_name(message_name)
+    except KeyError:
+        raise HilError(f"unknown CAN message {message_name!r} (not in the DBC)") from None
+
+
+def cycle_time_s(db: Database, message_name: str) -> float:
+    """Cycle time [s] from the message's ``GenMsgCycleTime`` [ms]."""
+    message = get_message(db, message_name)
+    if not message.cycle_time:
+        raise HilError(f"CAN message {message_name} has no GenMsgCycleTime (event-driven)")
+    return message.cycle_time / 1000.0
+
+
+@dataclass(frozen=True)
+class E2eLayout:
+    """Profile 2 protection of one message, as declared in the DBC."""
+
+    data_id: int
+    crc_signal: str
+    counter_signal: str
+
+
+def e2e_layout(message: Message) -> E2eLayout | None:
+    """The message's E2E layout, or ``None`` for unprotected (rig-only) messages.
+
+    A message is protected iff it has ``<Msg>_CRC`` and ``<Msg>_Counter``; it must then
+    also set ``E2E_DataID`` explicitly (else :class:`HilError`).
+    """
+    crc_name, counter_name = f"{message.name}_CRC", f"{message.name}_Counter"
+    names = {signal.name for signal in message.signals}
+    attribute = message.dbc.attributes.get("E2E_DataID") if message.dbc else None
+    if crc_name not in names and counter_name not in names:
+        if attribute is not None:
+            raise HilError(f"CAN message {message.name} has E2E_DataID but no CRC/Counter signals")
+        return None
+    if crc_name not in names or counter_name not in names:
+        raise HilError(f"CAN message {message.name} needs both {crc_name} and {counter_name}")
+    if attribute is None:
+        raise HilError(f"CAN message {message.name} is E2E protected but sets no E2E_DataID")
+    crc = message.get_signal_by_name(crc_name)
+    counter = message.get_signal_by_name(counter_name)
+    if (crc.start, crc.length, counter.start, counter.length) != (0, 8, 8, 4):
+        raise HilError(f"CAN message {message.name}: CRC/Counter not at Profile 2 positions")
+    return E2eLayout(int(attribute.value), crc_name, counter_name)
+
+
+@dataclass(frozen=True)
+class DecodedFrame:
+    """One accepted frame: payload signals (CRC/Counter removed), in physical units."""
+
+    name: str
+    arbitration_id: int
+    signals: Mapping[str, float]
+    counter: int | None        # alive counter, None for unprotected messages
+    time_s: float              # receive time [s] as given by the caller
+    lost_frames: int           # frames skipped according to the counter (0 = continuous)
+    out_of_range: tuple[str, ...]  # signals decoded outside their DBC [min, max]
+
+
+@dataclass
+class RxCounters:
+    """Mutable per-message receive statistics (explicit codec state).
+
+    ``received`` counts accepted frames only; rejected ones are in ``rejected_crc``,
+    ``repeated`` (same counter twice) and ``malformed`` (wrong DLC / undecodable).
+    """
+
+    received: int = 0
+    rejected_crc: int = 0
+    counter_jumps: int = 0
+    repeated: int = 0
+    malformed: int = 0
+    out_of_range: int = 0
+
+
+class FrameCodec:
+    """Encode/decode rig frames with E2E Profile 2; holds tx/rx counter state explicitly.
+
+    One instance per node: it numbers what the node sends (alive counter per message,
+    starting at 0) and checks what the node receives.
+    """
+
+    def __init__(self, db: Database) -> None:
+        self.db = db
+        self._e2e: dict[str, E2eLayout | None] = {m.name: e2e_layout(m) for m in db.messages}
+        ids = [layout.data_id for layout in self._e2e.values() if layout is not None]
+        if len(ids) != len(set(ids)):
+            raise HilError("DBC: E2E_DataID values are not unique")
+        self._payload: dict[str, tuple[str, ...]] = {
+            m.name: tuple(
+                s.name for s in m.signals
+                if self._e2e[m.name] is None
+                or s.name not in (self._e2e[m.name].crc_signal, self._e2e[m.name].counter_signal)
+            )
+            for m in db.messages
+        }
+        self._messages: dict[str, Message] = {m.name: m for m in db.messages}
+        self._signals = {m.name: {sig.name: sig for sig in m.signals} for m in db.messages}
+        self._tx_counter: dict[str, int] = {}
+        self._rx_counter: dict[str, int] = {}
+        self.sent: dict[str, int] = {}
+        self.clamped: dict[str, int] = {}          # "Message.Signal" -> count
+        self.rx: dict[str, RxCounters] = {m.name: RxCounters() for m in db.messages}
+        self.unknown_ids: dict[int, int] = {}
+
+    def e2e(self, message_name: str) -> E2eLayout | None:
+        get_message(self.db, message_name)
+        return self._e2e[message_name]
+
+    def payload_signals(self, message_name: str) -> tuple[str, ...]:
+        get_message(self.db, message_name)
+        return self._payload[message_name]
+
+    def _message(self, message_name: str) -> Message:
+        message = self._messages.get(message_name)
+        return message if message is not None else get_message(self.db, message_name)
+
+    # ------------------------------------------------------------------ transmit
+    def _prepare(self, message: Message, signals: Mapping[str, float], clamp: bool) -> dict[str, float]:
+        expected = set(self._payload[message.name])
+        given = set(signals)
+        if given != expected:
+            parts = []
+            if expected - given:
+                parts.append("missing " + ", ".join(sorted(expected - given)))
+            if given - expected:
+                parts.append("unexpected " + ", ".join(sorted(given - expected)))
+            raise HilError(f"encode {message.name}: {'; '.join(parts)}")
+        values: dict[str, float] = {}
+        for name in self._payload[message.name]:
+            value = signals[name]
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
+                raise HilError(f"encode {message.name}: signal {name} is not a number ({value!r})")
+            if clamp:
+                signal = self._signals[message.name][name]
+                low, high = signal.minimum, signal.maximum
+                if low is not None and value < low:
+                    value = low
+                elif high is not None and value > high:
+                    value = high
+                else:
+                    values[name] = value
+                    continue
+                key = f"{message.name}.{name}"
+                self.clamped[key] = self.clamped.get(key, 0) + 1
+            values[name] = value
+        return values
+
+    def _encode_raw(self, message: Message, values: dict[str, float], counter: int) -> bytes:
+        layout = self._e2e[message.name]
+        full = dict(values)
+        if layout is not None:
+            full[layout.crc_signal] = 0
+            full[layout.counter_signal] = counter
+        try:
+            data = message.encode(full, scaling=True, padding=False, strict=True)
+        except (cantools.database.EncodeError, ValueError, KeyError, OverflowError) as exc:
+            raise HilError(f"encode {message.name}: {' '.join(str(exc).split())}") from exc
+        if layout is not None:
+            protected = apply_profile2_crc(data, layout.data_id)
+            if protected is None:
+                raise HilError(f"encode {message.name}: frame too short for E2E Profile 2")
+            data = protected
+        return bytes(data)
+
+    def encode(self, message_name: str, signals: Mapping[str, float], *,
+               clamp: bool = False, counter: int | None = None) -> tuple[int, bytes]:
+        """Encode ``signals`` (physical units, exactly the payload signals) to a frame.
+
+        Returns ``(arbitration_id, data)``. The alive counter and CRC are filled in;
+        the counter then advances mod 16. ``strict``: a value outside the DBC range
+        raises :class:`HilError` unless ``clamp=True``, which saturates it to the range
+        and counts it in :attr:`clamped` (senders of physics values use ``clamp=True``).
+        ``counter`` overrides the alive counter (fault injection); the sequence then
+        continues from it.
+        """
+        message = self._message(message_name)
+        values = self._prepare(message, signals, clamp)
+        layout = self._e2e[message_name]
+        value = 0
+        if layout is not None:
+            value = self._tx_counter.get(message_name, 0) if counter is None else counter
+            if not 0 <= value < COUNTER_MODULUS:
+                raise HilError(f"encode {message_name}: counter {value} outside 0..15")
+        data = self._encode_raw(message, values, value)
+        if layout is not None:
+            self._tx_counter[message_name] = (value + 1) % COUNTER_MODULUS
+        self.sent[message_name] = self.sent.get(message_name, 0) + 1
+        return message.frame_id, data
+
+    def quantize(self, message_name: str, signals: Mapping[str, float], *,
+                 clamp: bool = False) -> dict[str, float]:
+        """``decode(encode(signals))`` payload values: exactly the wire quantisation.
+
+        Same validation and ``clamp`` semantics (and clamp counting) as :meth:`encode`,
+        but touches no counter state, so the offline simulator can call it freely.
+        """
+        message = self._message(message_name)
+        data = self._encode_raw(message, self._prepare(message, signals, clamp), 0)
+        decoded = message.decode(data, decode_choices=False, scaling=True)
+        return {name: float(decoded[name]) for name in self._payload[message_name]}
+
+    # ------------------------------------------------------------------- receive
+    def decode(self, arbitration_id: int, data: bytes, now_s: float) -> DecodedFrame | None:
+        """Check and decode a received frame; ``None`` if it is rejected.
+
+        Order: unknown ID -> length -> CRC -> counter. A repeated counter rejects the
+        frame; a jump (> 1) is counted but the frame is accepted.
+        """
+        try:
+            message = self.db.get_message_by_frame_id(arbitration_id)
+        except KeyError:
+            self.unknown_ids[arbitration_id] = self.unknown_ids.get(arbitration_id, 0) + 1
+            return None
+        stats = self.rx[message.name]
+        payload = bytes(data)
+        if len(payload) != message.length:
+            stats.malformed += 1
+            return None
+        layout = self._e2e[message.name]
+        if layout is not None and not check_profile2_crc(payload, layout.data_id):
+            stats.rejected_crc += 1
+            return None
+        try:
+            decoded = message.decode(payload, decode_choices=False, scaling=True)
+        except (cantools.database.DecodeError, ValueError):
+            stats.malformed += 1
+            return None
+        counter: int | None = None
+        lost = 0
+        if layout is not None:
+            counter = int(decoded[layout.counter_signal])
+            last = self._rx_counter.get(message.name)
+            if last is not None:
+                delta = (counter - last) % COUNTER_MODULUS
+                if delta == 0:
+                    stats.repeated += 1
+                    return None
+                if delta > 1:
+                    stats.counter_jumps += 1
+                    lost = delta - 1
+            self._rx_counter[message.name] = counter
+        values = {name: float(decoded[name]) for name in self._payload[message.name]}
+        out_of_range = tuple(
+            name for name in self._payload[message.name]
+            if _outside(self._signals[message.name][name], values[name])
+        )
+        if out_of_range:
+            stats.out_of_range += 1
+        stats.received += 1
+        return DecodedFrame(message.name, arbitration_id, MappingProxyType(values), counter,
+                            now_s, lost, out_of_range)
+
+    def stats(self) -> dict:
+        """Plain-dict transmit/receive statistics (JSON-serialisable)."""
+        return {
+            "sent": dict(sorted(self.sent.items())),
+            "clamped": dict(sorted(self.clamped.items())),
+            "rx": {name: asdict(c) for name, c in sorted(self.rx.items()) if any(asdict(c).values())},
+            "unknown_ids": {f"0x{k:03X}": v for k, v in sorted(self.unknown_ids.items())},
+        }
+
+
+def _outside(signal, value: float) -> bool:
+    tolerance = abs(signal.scale) * 1e-6
+    return ((signal.minimum is not None and value < signal.minimum - tolerance)
+            or (signal.maximum is not None and value > signal.maximum + tolerance))
+
+
+@dataclass
+class _Track:
+    frame: DecodedFrame | None = None
+    stale: bool = True          # last observed state; starts stale (nothing received)
+    stale_events: int = 0
+
+
+class ReceiveSupervisor:
+    """Latest valid frame per message and its age against ``timeout_cycles`` x cycle time.
+
+    A message is stale when ``now_s - t_rx > timeout_cycles * GenMsgCycleTime`` (a frame
+    exactly at the boundary is still valid) or when nothing valid was received yet.
+    Default ``timeout_cycles = 3``: tolerates two consecutive lost frames. A
+    ``stale_event`` is counted on each observed valid -> stale transition, i.e. when
+    :meth:`is_stale` / :meth:`all_valid` (polled every control tick) first sees it.
+    """
+
+    def __init__(self, codec: FrameCodec, timeout_cycles: float = 3.0) -> None:
+        if not timeout_cycles > 0:
+            raise HilError(f"receive timeout must be > 0 cycles, got {timeout_cycles}")
+        self.codec = codec
+        self.timeout_cycles = timeout_cycles
+        self._tracks: dict[str, _Track] = {m.name: _Track() for m in codec.db.messages}
+        self._timeouts: dict[str, float] = {}
+
+    def receive(self, arbitration_id: int, data: bytes, now_s: float) -> DecodedFrame | None:
+        """Feed one received frame; returns it if accepted (then it is the latest)."""
+        frame = self.codec.decode(arbitration_id, data, now_s)
+        if frame is not None:
+            track = self._tracks[frame.name]
+            track.frame = frame
+            track.stale = False
+        return frame
+
+    def timeout_s(self, name: str) -> float:
+        timeout = self._timeouts.get(name)
+        if timeout is None:
+            timeout = self._timeouts[name] = self.timeout_cycles * cycle_time_s(self.codec.db, name)
+        return timeout
+
+    def age_s(self, name: str, now_s: float) -> float | None:
+        frame = self._track(name).frame
+        return None if frame is None else now_s - frame.time_s
+
+    def is_stale(self, name: str, now_s: float) -> bool:
+        track = self._track(name)
+        timeout = self.timeout_s(name)
+        stale = track.frame is None or (now_s - track.frame.time_s) > timeout
+        if stale and not track.stale:
+            track.stale_events += 1
+        track.stale = stale
+        return stale
+
+    def stale_names(self, names: Iterable[str], now_s: float) -> tuple[str, ...]:
+        """The given messages that are stale now (evaluates every one of them)."""
+        return tuple(name for name in names if self.is_stale(name, now_s))
+
+    def all_valid(self, names: Iterable[str], now_s: float) -> bool:
+        return not self.stale_names(names, now_s)
+
+    def latest(self, name: str) -> dict[str, float] | None:
+        """Signals of the latest accepted frame (a copy), ``None`` if none yet."""
+        frame = self._track(name).frame
+        return None if frame is None else dict(frame.signals)
+
+    def latest_frame(self, name: str) -> DecodedFrame | None:
+        return self._track(name).frame
+
+    def _track(self, name: str) -> _Track:
+        track = self._tracks.get(name)
+        if track is None:
+            get_message(self.codec.db, name)   # raises the one-line error for an unknown name
+        return track
+
+    def stats(self) -> dict:
+        """Per-message receive counters for summary.json (messages with any activity)."""
+        messages = {}
+        for name, track in sorted(self._tracks.items()):
+            entry = asdict(self.codec.rx[name])
+            entry["stale_events"] = track.stale_events
+            if any(entry.values()):
+                messages[name] = entry
+        return {
+            "timeout_cycles": self.timeout_cycles,
+            "messages": messages,
+            "unknown_ids": sum(self.codec.unknown_ids.values()),
+        }

@@ -1,0 +1,7 @@
+"""The rig tests' shared helpers (rig_testkit, synthetic_trace) live beside this file."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))

@@ -1,0 +1,143 @@
+"""The ECU node on a bus passed in: receive supervision, safe state, CRC rejection (virtual and vcan0)."""
+from __future__ import annotations
+
+import can
+import pytest
+
+from controller.brake_controller import Mode
+from controller.params import load_controller
+from hil.wire.codec import FrameCodec, load_dbc
+from hil.nodes.ecu_node import FAULT_CRC_ERROR, FAULT_INPUT_STALE, EcuNode
+from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, signals_from_fields
+from plant.params import load_vehicle
+
+DB = load_dbc()
+PERIOD = 0.002
+SENSORS = {
+    "wheel_speed_front_radps": 62.0, "wheel_speed_rear_radps": 61.0, "vehicle_speed_mps": 25.0,
+    "vehicle_accel_mps2": -9.0, "motor_speed_front_radps": 682.0, "motor_speed_rear_radps": 671.0,
+    "soc": 0.5, "battery_voltage_v": 360.0, "battery_current_a": -100.0, "charge_current_limit_a": 550.0,
+    "discharge_current_limit_a": 1500.0, "brake_pedal": 0.8, "accel_pedal": 0.0,
+}
+
+
+class SensorSide:
+    """Builds the plant's sensor frames for tick k on the DBC schedule."""
+
+    def __init__(self, values=SENSORS):
+        self.codec = FrameCodec(DB)
+        self.values = dict(values)
+        self.schedule = {name: round(DB.get_message_by_name(name).cycle_time / 1000 / PERIOD) for name in SENSOR_MESSAGES}
+
+    def frames(self, tick: int, skip=()) -> list[can.Message]:
+        out = []
+        for name, ticks in self.schedule.items():
+            if tick % ticks or name in skip:
+                continue
+            frame_id, data = self.codec.encode(name, signals_from_fields(SENSOR_MESSAGES[name], self.values))
+            out.append(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+        return out
+
+
+@pytest.fixture
+def ecu_and_listener(open_buses):
+    ecu_bus, listener = open_buses(2)
+    node = EcuNode(ecu_bus, DB, load_controller(PERIOD, "dry"))
+    yield node, listener
+    node.close()
+
+
+def received_commands(listener: can.BusABC) -> list[dict]:
+    """Decoded command frames the listener saw, in order."""
+    codec = FrameCodec(DB)
+    frames = []
+    while (message := listener.recv(timeout=0.2)) is not None:
+        frame = codec.decode(message.arbitration_id, bytes(message.data), 0.0)
+        if frame is not None and frame.name in COMMAND_MESSAGES:
+            frames.append((frame.name, dict(frame.signals)))
+    return frames
+
+
+def test_commands_reach_the_bus_and_decode(ecu_and_listener):
+    node, listener = ecu_and_listener
+    sensors = SensorSide()
+    output = node.control_tick(0, 0.0, sensors.frames(0))
+    assert output.mode == Mode.SMC_BRAKING
+    frames = dict(received_commands(listener))
+    assert set(frames) == set(COMMAND_MESSAGES)
+    assert frames["EBCM_MotorTorqueReq"]["MotorTorqueReqFront"] == pytest.approx(output.motor_torque_front_nm, abs=0.02)
+    assert frames["EBCM_FrictionBrakeReq"]["FrictionTorqueReqFront"] == pytest.approx(
+        output.friction_torque_front_nm, abs=0.25)
+
+
+def test_stale_wheel_speeds_enter_safe_state_within_three_cycles_and_leave_when_valid(ecu_and_listener):
+    node, listener = ecu_and_listener
+    sensors = SensorSide()
+    for tick in range(10):
+        assert node.control_tick(tick, tick * PERIOD, sensors.frames(tick)).mode == Mode.SMC_BRAKING
+    # WSS_WheelSpeeds (2 ms cycle) stops: its first missing frame is due at tick 10
+    modes = {}
+    for tick in range(10, 20):
+        modes[tick] = node.control_tick(tick, tick * PERIOD, sensors.frames(tick, skip=("WSS_WheelSpeeds",)))
+    assert modes[12].mode == Mode.SMC_BRAKING          # age 6 ms = exactly 3 cycles: still valid
+    assert modes[13].mode == Mode.SAFE_STATE           # 3 cycles after the first missing frame
+    safe = modes[13]
+    brakes = load_vehicle().friction_brake
+    assert safe.motor_torque_front_nm == safe.motor_torque_rear_nm == 0.0
+    assert safe.friction_torque_front_nm == pytest.approx(0.8 * brakes.pedal_torque_front_nm, abs=1.0)
+    assert safe.friction_torque_rear_nm == pytest.approx(0.8 * brakes.pedal_torque_rear_nm, abs=1.0)
+    assert node.stats.safe_state_entries == 1
+    recovered = node.control_tick(20, 20 * PERIOD, sensors.frames(20))
+    assert recovered.mode == Mode.SMC_BRAKING
+    assert node._fault_flags(stale=False) & FAULT_INPUT_STALE == 0
+
+
+def test_safe_state_is_reported_in_the_status_frame(ecu_and_listener):
+    node, listener = ecu_and_listener
+    sensors = SensorSide()
+    node.control_tick(0, 0.0, sensors.frames(0))
+    for tick in range(1, 31):   # BMS_Limits (100 ms) sent only at tick 0 -> stale after 300 ms; WSS stops at 1
+        node.control_tick(tick, tick * PERIOD, sensors.frames(tick, skip=("WSS_WheelSpeeds",)))
+    codec = FrameCodec(DB)
+    statuses = []
+    while (message := listener.recv(timeout=0.2)) is not None:
+        frame = codec.decode(message.arbitration_id, bytes(message.data), 0.0)
+        if frame is not None and frame.name == "EBCM_Status":
+            statuses.append(dict(frame.signals))
+    assert statuses[-1]["Mode"] == int(Mode.SAFE_STATE)
+    assert int(statuses[-1]["FaultFlags"]) & FAULT_INPUT_STALE
+
+
+def test_a_frame_with_a_bad_crc_never_changes_a_command(open_buses):
+    clean_bus, tampered_bus = open_buses(2)
+    clean = EcuNode(clean_bus, DB, load_controller(PERIOD, "dry"))
+    tampered = EcuNode(tampered_bus, DB, load_controller(PERIOD, "dry"))
+    sensors_clean, sensors_tampered = SensorSide(), SensorSide()
+    liar = SensorSide(dict(SENSORS, vehicle_speed_mps=3.0, wheel_speed_front_radps=1.0, brake_pedal=0.1))
+    outputs_clean, outputs_tampered = [], []
+    for tick in range(40):
+        outputs_clean.append(clean.control_tick(tick, tick * PERIOD, sensors_clean.frames(tick)))
+        frames = sensors_tampered.frames(tick)
+        for forged in liar.frames(tick):          # plausible values, counter in sequence, one byte flipped
+            data = bytearray(forged.data)
+            data[0] ^= 0x5A
+            frames.append(can.Message(arbitration_id=forged.arbitration_id, data=bytes(data), is_extended_id=False))
+        outputs_tampered.append(tampered.control_tick(tick, tick * PERIOD, frames))
+    assert outputs_tampered == outputs_clean
+    rejected = sum(counter.rejected_crc for counter in tampered.codec.rx.values())
+    assert rejected == sum(len(liar.frames(tick)) for tick in range(40))
+    clean.close()
+    tampered.close()
+
+
+def test_a_rejected_crc_raises_the_crc_fault_flag(ecu_and_listener):
+    node, _ = ecu_and_listener
+    sensors = SensorSide()
+    node.control_tick(1, PERIOD, sensors.frames(1))
+    assert node._fault_flags(stale=False) & FAULT_CRC_ERROR == 0
+    forged = sensors.frames(2)[0]
+    data = bytearray(forged.data)
+    data[3] ^= 0x01
+    node.control_tick(2, 2 * PERIOD, [can.Message(arbitration_id=forged.arbitration_id, data=bytes(data),
+                                                  is_extended_id=False)])
+    assert node._fault_flags(stale=False) & FAULT_CRC_ERROR

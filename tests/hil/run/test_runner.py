@@ -1,0 +1,74 @@
+"""`hil run` on python-can's virtual bus: lockstep reproduces `hil sim`, realtime stops the car,
+an interrupted run keeps its log."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import can
+import cantools
+import numpy as np
+import pytest
+
+from hil.wire.codec import default_dbc_path
+from rig_testkit import fresh_virtual_channel, run_cli
+
+
+@pytest.mark.parametrize("scenario", ["emergency", "locked"])
+def test_lockstep_bus_run_equals_quantized_sim_bit_for_bit(tmp_path, scenario):
+    bus_summary, bus_trace = run_cli(["run", scenario, "--bus", fresh_virtual_channel(), "--clock", "lockstep"],
+                                     tmp_path / "bus")
+    sim_summary, sim_trace = run_cli(["sim", scenario, "--quantize"], tmp_path / "simq")
+    plain_summary, _ = run_cli(["sim", scenario], tmp_path / "sim")
+    assert bus_summary["stopped"] and sim_summary["stopped"]
+    for name, column in sim_trace.items():
+        np.testing.assert_array_equal(bus_trace[name], column, err_msg=name)
+    assert bus_summary["stopping_distance_m"] == sim_summary["stopping_distance_m"]
+    # the wire quantisation (DBC resolutions) costs < 0.5 % of stopping distance against full precision
+    assert bus_summary["stopping_distance_m"] == pytest.approx(plain_summary["stopping_distance_m"], rel=0.005)
+
+
+@pytest.mark.slow
+def test_lockstep_us06_reproduces_sim(tmp_path):
+    bus_summary, _ = run_cli(["run", "us06", "--bus", fresh_virtual_channel(), "--clock", "lockstep"],
+                             tmp_path / "bus")
+    sim_summary, _ = run_cli(["sim", "us06"], tmp_path / "sim")
+    assert bus_summary["friction_used"] is False
+    assert bus_summary["stopping_distance_m"] == pytest.approx(sim_summary["stopping_distance_m"], rel=0.005)
+    assert bus_summary["max_speed_error_mps"] == pytest.approx(sim_summary["max_speed_error_mps"], abs=0.1)
+
+
+def test_realtime_on_the_virtual_bus_stops_the_car(tmp_path):
+    summary, trace = run_cli(["run", "emergency", "--bus", fresh_virtual_channel(), "--clock", "realtime"],
+                             tmp_path / "rt")
+    sim_summary, _ = run_cli(["sim", "emergency"], tmp_path / "sim")
+    assert summary["stopped"] is True
+    assert trace["speed_mps"][-1] <= 0.1
+    # one tick of transport delay and wall-clock jitter: close to, not equal to, the reference
+    assert summary["stopping_distance_m"] == pytest.approx(sim_summary["stopping_distance_m"], rel=0.03)
+    assert summary["tick_latency_p99_us"] is not None and summary["deadline_misses"] >= 0
+
+
+def test_sigterm_mid_run_keeps_every_logged_frame(tmp_path):
+    out = tmp_path / "interrupted"
+    process = subprocess.Popen([sys.executable, "-m", "hil", "run", "emergency", "--bus", "virtual",
+                                "--clock", "realtime", "--time-scale", "0.2", "--out", str(out), "--no-report",
+                                "--quiet"], stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    log = out / "bus.log"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not (log.exists() and log.stat().st_size > 20000):
+        time.sleep(0.1)
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=30)
+    assert process.returncode == 130, stderr
+    frames = list(can.LogReader(str(log)))
+    assert len(frames) > 200
+    db = cantools.database.load_file(default_dbc_path(), strict=True)
+    for frame in frames:
+        db.decode_message(frame.arbitration_id, frame.data)   # every frame logged so far decodes
+    lines = log.read_text().splitlines()
+    assert len(lines) == len(frames) and lines[-1].count("#") == 1   # the last line is complete
+    assert (out / "plant_trace.csv").read_text().count("\n") > 10
