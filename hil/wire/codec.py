@@ -34,8 +34,27 @@ COUNTER_MODULUS = 16  # Profile 2 alive counter is 4 bit (AUTOSAR E2E spec, not 
 
 
 def default_dbc_path() -> Path:
-    """The repo's ``dbc/brake_hil.dbc``, resolved relative to the ``hil`` package."""
-    return Path(__file__).resolve().parents[2] / "dbc" / "brake_hil.dbc"
+    """The rig's ``brake_hil.dbc``, shipped inside the package as ``hil.dbc`` (importlib.resources).
+
+    The build maps the package ``hil.dbc`` to the repository's top-level ``dbc/`` folder
+    (pyproject ``package-dir``). setuptools' editable finder cannot import a sub-package that
+    lies outside its parent and has no ``__init__.py``, so an editable install (and a bare
+    checkout) reads the same file from ``dbc/`` beside the ``hil`` package.
+    """
+    from importlib import resources
+
+    try:
+        shipped = resources.files("hil.dbc") / "brake_hil.dbc"
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parents[2] / "dbc" / "brake_hil.dbc"
+    if isinstance(shipped, Path):
+        return shipped
+    import atexit
+    import contextlib
+
+    extracted = contextlib.ExitStack()  # a zipped install: a temporary copy, removed at exit
+    atexit.register(extracted.close)
+    return extracted.enter_context(resources.as_file(shipped))
 
 
 def load_dbc(path: Path | str | None = None) -> Database:
