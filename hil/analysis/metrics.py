@@ -1,15 +1,58 @@
 """Summary figures of one run, computed from its trace (see :data:`hil.run.runlog.TRACE_COLUMNS`).
 
-Pure numpy: no bus, no clock, no files. Every value returned by :func:`summarize`
-is a plain ``float``/``bool``/``None`` so the result can go straight into
-``summary.json``.
+Pure numpy: no bus, no clock, no files. One small function per metric; :func:`summarize`
+composes them. Every value :func:`summarize` returns is a plain ``float``/``bool``/``None``
+so the result can go straight into ``summary.json``.
 
 Tick semantics: ``time_s`` is the start of a control tick; a tick lasts until the
 next row's ``time_s`` (the last tick lasts as long as the one before it).
+
+Definitions (the report prints them under its tables):
+
+- *stopped*: the run ends with V <= ``STOP_SPEED_MPS`` (0.1 m/s). *Stop time* and *stopping
+  distance* are where V falls to that speed for the last time (interpolated between ticks).
+- A *drive cycle* is a run whose driver follows a target speed (the trace's ``speed_ref_mps``
+  is finite somewhere, e.g. the US06 leg): it reports the *distance driven* and no stopping
+  distance, ideal or ratio (a cycle that starts at rest has no braking distance to compare).
+- *Distance ratio*: stopping distance / ideal stopping distance (both axles at the tyre-curve
+  peak the whole way, plus drag).
+- *Max slip error*: the largest absolute slip error |λ_ref − λ| over both axles (true slip, not
+  normalised), while the brake pedal is pressed, V > ``SLIP_CONTROL_MIN_SPEED_MPS`` (1 m/s) and
+  after the first ``SETTLE_TIME_S`` (0.2 s).
+- *Time unstable*: the time [s] either axle spends with |λ| > |λ_opt| (beyond the tyre-curve
+  peak), with V > 1 m/s and after the first 0.2 s.
+- *Recovery time*: only for a *locked start* (both axles at λ = −1 on the first tick, the
+  ``locked`` scenario): the time [s] until both axles' |λ| have first come inside the stable
+  region |λ| <= |λ_opt| (each axle's crossing interpolated; the later one). None otherwise.
+- *Friction energy*: all the energy [J] the friction brakes dissipated; the *moving* part is
+  the share while V > 0.1 m/s (a hold at standstill dissipates next to nothing).
+  *Friction used*: that moving part exceeds ``FRICTION_USED_MIN_ENERGY_J`` (1 J).
+- *Hand-over*: the first tick the controller enters ``LOW_SPEED_HOLD_MODE`` (mode 4,
+  pedal-only friction braking below 1 m/s) from another mode.
 """
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
+
+AXLES = ("front", "rear")
+STOP_SPEED_MPS = 0.1              # at or below: the vehicle counts as stopped [m/s]
+SETTLE_TIME_S = 0.2               # initial stretch (reaching phase) left out of the slip metrics [s]
+SLIP_CONTROL_MIN_SPEED_MPS = 1.0  # below: the ECU hands over to pedal-only braking; slip metrics end [m/s]
+FRICTION_USED_MIN_ENERGY_J = 1.0  # friction energy while moving above which "friction used" [J]
+LOCKED_SLIP_MAGNITUDE = 0.99      # |λ| at or above this on the first tick, both axles: a locked start [-]
+LOW_SPEED_HOLD_MODE = 4           # controller.brake_controller.Mode.LOW_SPEED_HOLD (trace column "mode")
+SPEED_BANDS_MPS: tuple[tuple[float, float | None], ...] = ((20.0, None), (10.0, 20.0), (5.0, 10.0), (1.0, 5.0))
+
+
+@dataclass(frozen=True)
+class Stop:
+    """Where the vehicle came to rest for the last time: time [s] and distance travelled [m]."""
+
+    time_s: float
+    distance_m: float
 
 
 def summarize(
@@ -17,102 +60,109 @@ def summarize(
     *,
     slip_opt: float,
     ideal_stopping_distance_m: float,
-    stop_speed_mps: float = 0.1,
-    settle_time_s: float = 0.2,
-    slip_error_min_speed_mps: float = 1.0,
+    stop_speed_mps: float = STOP_SPEED_MPS,
+    settle_time_s: float = SETTLE_TIME_S,
+    slip_error_min_speed_mps: float = SLIP_CONTROL_MIN_SPEED_MPS,
+    friction_used_min_energy_j: float = FRICTION_USED_MIN_ENERGY_J,
+    drive_cycle: bool | None = None,
+    locked_start: bool | None = None,
 ) -> dict:
-    """Summary metrics of one run.
+    """Summary metrics of one run (definitions in the module docstring).
 
-    ``slip_opt`` is the (negative, braking-side) optimal slip of the surface [-];
-    only its magnitude is used. ``stop_speed_mps`` [m/s] is the speed at or below
-    which the vehicle counts as stopped; ``settle_time_s`` [s] is the initial
-    stretch excluded from the slip-error and instability metrics;
-    ``slip_error_min_speed_mps`` [m/s] excludes the low-speed end, where slip is
-    ill-conditioned (Eq. 7 divides by V) and the ECU hands over to pedal-only friction
-    braking (wheels may lock there, as under any ABS below its cut-out speed): it bounds
-    both the slip error and the time-unstable metrics.
+    ``slip_opt`` is the (negative, braking-side) optimal slip of the surface [-]; only its
+    magnitude is used. ``stop_speed_mps`` [m/s] is the speed at or below which the vehicle
+    counts as stopped; ``settle_time_s`` [s] is the initial stretch excluded from the
+    slip-error and instability metrics; ``slip_error_min_speed_mps`` [m/s] excludes the
+    low-speed end, where slip is ill-conditioned (Eq. 7 divides by V) and the ECU hands over
+    to pedal-only friction braking (wheels may lock there, as under any ABS below its cut-out
+    speed). ``drive_cycle`` / ``locked_start``: None = decided from the trace
+    (:func:`is_drive_cycle`, :func:`is_locked_start`).
     """
     time_s = _column(trace, "time_s")
     if time_s.size == 0:
         raise ValueError("trace is empty")
+    cycle = is_drive_cycle(trace) if drive_cycle is None else bool(drive_cycle)
+    locked = is_locked_start(trace) if locked_start is None else bool(locked_start)
+    stop = final_stop(trace, stop_speed_mps)
+    braking_stop = None if cycle else stop
+    stopping_distance = None if braking_stop is None else braking_stop.distance_m
+    ideal = None if cycle else float(ideal_stopping_distance_m)
+    recovery = (recovery_times_s(trace, slip_opt) if locked else {axle: None for axle in AXLES})
+    moving_friction_j = friction_energy_j(trace, min_speed_mps=stop_speed_mps)
+    return {
+        "stopped": stop is not None,
+        "stop_time_s": None if braking_stop is None else braking_stop.time_s,
+        "stopping_distance_m": stopping_distance,
+        "ideal_stopping_distance_m": ideal,
+        "distance_ratio": distance_ratio(stopping_distance, ideal),
+        "drive_cycle": cycle,
+        "distance_driven_m": distance_driven_m(trace),
+        "regen_energy_j": regen_energy_j(trace),
+        "friction_energy_j": friction_energy_j(trace),
+        "friction_energy_moving_j": moving_friction_j,
+        "max_abs_slip_error": max_abs_slip_error(
+            trace, settle_time_s=settle_time_s, min_speed_mps=slip_error_min_speed_mps),
+        "time_unstable_s": time_unstable_s(
+            trace, slip_opt, settle_time_s=settle_time_s, min_speed_mps=slip_error_min_speed_mps),
+        "locked_start": locked,
+        "recovery_time_s": latest_or_none(recovery.values()),
+        "recovery_time_front_s": recovery["front"],
+        "recovery_time_rear_s": recovery["rear"],
+        "friction_used": moving_friction_j > friction_used_min_energy_j,
+        "max_speed_error_mps": max_speed_error_mps(trace),
+        "peak_decel_mps2": peak_decel_mps2(trace),
+        "handover_time_s": first_or_none(handover_times_s(trace)),
+        "duration_s": float(time_s[-1] - time_s[0]),
+    }
+
+
+# --- what kind of run ---------------------------------------------------------------------
+
+
+def is_drive_cycle(trace: dict[str, np.ndarray]) -> bool:
+    """True when the driver follows a target speed (``speed_ref_mps`` finite on some tick)."""
+    return bool(np.any(np.isfinite(_column(trace, "speed_ref_mps"))))
+
+
+def is_locked_start(trace: dict[str, np.ndarray], locked_slip: float = LOCKED_SLIP_MAGNITUDE) -> bool:
+    """True when both axles start locked: |λ| >= ``locked_slip`` on the first tick."""
+    first = [abs(float(_column(trace, f"slip_{axle}")[0])) for axle in AXLES]
+    return all(math.isfinite(value) and value >= locked_slip for value in first)
+
+
+# --- distance and time ------------------------------------------------------------------------
+
+
+def final_stop(trace: dict[str, np.ndarray], stop_speed_mps: float = STOP_SPEED_MPS) -> Stop | None:
+    """Where V falls to ``stop_speed_mps`` [m/s] for the last time (None if the run ends moving).
+
+    "Last time" so that a run starting from rest (the US06 leg) reports the stop at its end,
+    not at t = 0. Time and distance are interpolated between the two ticks around the crossing.
+    """
+    time_s = _column(trace, "time_s")
     speed = _column(trace, "speed_mps")
     distance = _column(trace, "distance_m")
-    slip_f = _column(trace, "slip_front")
-    slip_r = _column(trace, "slip_rear")
-    slip_ref_f = _column(trace, "slip_ref_front")
-    slip_ref_r = _column(trace, "slip_ref_rear")
-    brake = _column(trace, "brake_pedal")
-    limit = abs(float(slip_opt))
-    t0 = float(time_s[0])
-    dt = tick_durations_s(time_s)
-    settled = time_s >= t0 + settle_time_s
+    if not speed[-1] <= stop_speed_mps:
+        return None
+    moving = np.nonzero(~(speed <= stop_speed_mps))[0]
+    index = 0 if moving.size == 0 else int(moving[-1]) + 1
+    if index == 0:
+        return Stop(float(time_s[0]), float(distance[0]))
+    frac = _crossing_fraction(speed[index - 1], speed[index], stop_speed_mps)
+    return Stop(float(_lerp(time_s, index, frac)), float(_lerp(distance, index, frac)))
 
-    stop_index = _final_stop_index(speed, stop_speed_mps)
-    stopped = stop_index is not None
-    stop_time = stopping_distance = None
-    if stopped:
-        stop_time, stopping_distance = _interpolate_crossing(
-            time_s, distance, speed, stop_speed_mps, stop_index
-        )
-    distance_ratio = None
-    if stopping_distance is not None and ideal_stopping_distance_m > 0:
-        distance_ratio = stopping_distance / ideal_stopping_distance_m
 
-    # Battery power into the pack: P = -V_b * i_batt (i_batt < 0 when charging, Eq. 9-10).
-    charge_power_w = np.maximum(
-        0.0, -_column(trace, "battery_voltage_v") * _column(trace, "battery_current_a")
-    )
-    regen_energy = integrate_j(charge_power_w, time_s)
-    friction_energy = integrate_j(_column(trace, "friction_power_w"), time_s)
+def distance_ratio(stopping_distance_m: float | None, ideal_stopping_distance_m: float | None) -> float | None:
+    """Stopping distance over the ideal one [-]; None without a stop or without a positive ideal."""
+    if stopping_distance_m is None or ideal_stopping_distance_m is None or not ideal_stopping_distance_m > 0:
+        return None
+    return float(stopping_distance_m / ideal_stopping_distance_m)
 
-    error_mask = settled & (speed > slip_error_min_speed_mps) & (brake > 0.0)
-    errors = np.concatenate(
-        [np.abs(slip_ref_f - slip_f)[error_mask], np.abs(slip_ref_r - slip_r)[error_mask]]
-    )
-    errors = errors[np.isfinite(errors)]
-    max_slip_error = float(errors.max()) if errors.size else 0.0
 
-    worst_slip = np.fmax(np.abs(slip_f), np.abs(slip_r))
-    unstable = settled & (speed > slip_error_min_speed_mps) & (worst_slip > limit)
-    time_unstable = float(np.sum(dt[unstable]))
-
-    recovery_time = _recovery_time_s(time_s, worst_slip, limit)
-
-    # friction *braking*: torque while the car moves (a friction hold at standstill dissipates nothing)
-    moving = speed > stop_speed_mps
-    friction_used = bool(
-        np.any(moving & (_column(trace, "torque_friction_front_nm") > 1.0))
-        or np.any(moving & (_column(trace, "torque_friction_rear_nm") > 1.0))
-    )
-
-    speed_ref = _column(trace, "speed_ref_mps")
-    has_ref = np.isfinite(speed_ref)
-    max_speed_error = (
-        float(np.max(np.abs(speed[has_ref] - speed_ref[has_ref]))) if np.any(has_ref) else None
-    )
-
-    if time_s.size > 1:
-        accel = np.diff(speed) / np.where(np.diff(time_s) > 0, np.diff(time_s), np.inf)
-        peak_decel = float(max(0.0, np.nanmax(-accel)))
-    else:
-        peak_decel = 0.0
-
-    return {
-        "stopped": bool(stopped),
-        "stop_time_s": _opt_float(stop_time),
-        "stopping_distance_m": _opt_float(stopping_distance),
-        "ideal_stopping_distance_m": float(ideal_stopping_distance_m),
-        "distance_ratio": _opt_float(distance_ratio),
-        "regen_energy_j": regen_energy,
-        "friction_energy_j": friction_energy,
-        "max_abs_slip_error": max_slip_error,
-        "time_unstable_s": time_unstable,
-        "recovery_time_s": _opt_float(recovery_time),
-        "friction_used": friction_used,
-        "max_speed_error_mps": max_speed_error,
-        "peak_decel_mps2": peak_decel,
-        "duration_s": float(time_s[-1] - t0),
-    }
+def distance_driven_m(trace: dict[str, np.ndarray]) -> float:
+    """Distance travelled over the whole run [m]."""
+    distance = _column(trace, "distance_m")
+    return float(distance[-1] - distance[0])
 
 
 def tick_durations_s(time_s: np.ndarray) -> np.ndarray:
@@ -122,6 +172,27 @@ def tick_durations_s(time_s: np.ndarray) -> np.ndarray:
         return np.zeros_like(time_s)
     gaps = np.diff(time_s)
     return np.append(gaps, gaps[-1])
+
+
+# --- energy -------------------------------------------------------------------------------------
+
+
+def regen_energy_j(trace: dict[str, np.ndarray]) -> float:
+    """Energy into the battery [J]: ∫ max(0, −V_b·i_batt) dt (i_batt < 0 when charging, Eq. 9-10)."""
+    return integrate_j(charge_power_w(trace), _column(trace, "time_s"))
+
+
+def charge_power_w(trace: dict[str, np.ndarray]) -> np.ndarray:
+    """Power into the battery pack per tick [W] (>= 0; discharging counts as 0)."""
+    return np.maximum(0.0, -_column(trace, "battery_voltage_v") * _column(trace, "battery_current_a"))
+
+
+def friction_energy_j(trace: dict[str, np.ndarray], *, min_speed_mps: float | None = None) -> float:
+    """Energy dissipated by the friction brakes [J]; with ``min_speed_mps`` only while V > it."""
+    power = _column(trace, "friction_power_w")
+    if min_speed_mps is not None:
+        power = np.where(_column(trace, "speed_mps") > min_speed_mps, power, 0.0)
+    return integrate_j(power, _column(trace, "time_s"))
 
 
 def integrate_j(power_w: np.ndarray, time_s: np.ndarray) -> float:
@@ -137,51 +208,148 @@ def cumulative_energy_j(power_w: np.ndarray, time_s: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(steps)])
 
 
+# --- slip ---------------------------------------------------------------------------------------
+
+
+def slip_metric_mask(trace: dict[str, np.ndarray], *, settle_time_s: float = SETTLE_TIME_S,
+                     min_speed_mps: float = SLIP_CONTROL_MIN_SPEED_MPS) -> np.ndarray:
+    """Ticks the slip metrics count: after ``settle_time_s`` [s] and with V > ``min_speed_mps`` [m/s]."""
+    time_s = _column(trace, "time_s")
+    return (time_s >= time_s[0] + settle_time_s) & (_column(trace, "speed_mps") > min_speed_mps)
+
+
+def max_abs_slip_error(trace: dict[str, np.ndarray], *, settle_time_s: float = SETTLE_TIME_S,
+                       min_speed_mps: float = SLIP_CONTROL_MIN_SPEED_MPS) -> float:
+    """Largest |λ_ref − λ| [-] over both axles while braking (pedal > 0) in the slip-metric ticks; 0 if none."""
+    mask = slip_metric_mask(trace, settle_time_s=settle_time_s, min_speed_mps=min_speed_mps)
+    mask &= _column(trace, "brake_pedal") > 0.0
+    errors = np.concatenate([np.abs(_column(trace, f"slip_ref_{axle}") - _column(trace, f"slip_{axle}"))[mask]
+                             for axle in AXLES])
+    errors = errors[np.isfinite(errors)]
+    return float(errors.max()) if errors.size else 0.0
+
+
+def worst_abs_slip(trace: dict[str, np.ndarray]) -> np.ndarray:
+    """max(|λ_front|, |λ_rear|) per tick [-]."""
+    return np.fmax(*(np.abs(_column(trace, f"slip_{axle}")) for axle in AXLES))
+
+
+def time_unstable_s(trace: dict[str, np.ndarray], slip_opt: float, *, settle_time_s: float = SETTLE_TIME_S,
+                    min_speed_mps: float = SLIP_CONTROL_MIN_SPEED_MPS) -> float:
+    """Time [s] with either axle's |λ| > |λ_opt| in the slip-metric ticks."""
+    mask = slip_metric_mask(trace, settle_time_s=settle_time_s, min_speed_mps=min_speed_mps)
+    unstable = mask & (worst_abs_slip(trace) > abs(float(slip_opt)))
+    return float(np.sum(tick_durations_s(_column(trace, "time_s"))[unstable]))
+
+
+def recovery_times_s(trace: dict[str, np.ndarray], slip_opt: float) -> dict[str, float | None]:
+    """Per axle, the time from the start [s] until |λ| first falls to |λ_opt| (interpolated; None if never)."""
+    time_s = _column(trace, "time_s")
+    limit = abs(float(slip_opt))
+    times = {}
+    for axle in AXLES:
+        magnitude = np.abs(_column(trace, f"slip_{axle}"))
+        inside = np.nonzero(magnitude <= limit)[0]
+        if inside.size == 0:
+            times[axle] = None
+            continue
+        k = int(inside[0])
+        if k == 0:
+            times[axle] = 0.0
+            continue
+        before = magnitude[k - 1]
+        frac = 1.0 if not np.isfinite(before) else _crossing_fraction(before, magnitude[k], limit)
+        times[axle] = float(_lerp(time_s, k, frac) - time_s[0])
+    return times
+
+
+def max_abs_s_by_speed(
+    trace: dict[str, np.ndarray],
+    *,
+    bands_mps: tuple[tuple[float, float | None], ...] = SPEED_BANDS_MPS,
+    settle_time_s: float = SETTLE_TIME_S,
+) -> list[dict]:
+    """Largest |S| (Eq. 16, both axles, as the controller saw it) while braking, per speed band.
+
+    A band ``(low, high)`` holds the ticks with ``low < V <= high`` [m/s] (``high`` None: no upper
+    limit). "Braking": brake pedal > 0, after the first ``settle_time_s`` [s] (the reaching phase
+    from S(0), excluded as in :func:`summarize`). Returns ``[{"low_mps", "high_mps", "max_abs_s"}]``
+    in the order given; ``max_abs_s`` is None for a band the run never braked in.
+    """
+    time_s = _column(trace, "time_s")
+    speed = _column(trace, "speed_mps")
+    braking = _column(trace, "brake_pedal") > 0.0
+    if time_s.size:
+        braking &= time_s >= time_s[0] + settle_time_s
+    sliding = np.fmax(*(np.abs(_column(trace, f"sliding_{axle}")) for axle in AXLES))
+    bands = []
+    for low, high in bands_mps:
+        inside = braking & (speed > low) & (speed <= (math.inf if high is None else high))
+        values = sliding[inside]
+        values = values[np.isfinite(values)]
+        bands.append({"low_mps": float(low), "high_mps": None if high is None else float(high),
+                      "max_abs_s": float(values.max()) if values.size else None})
+    return bands
+
+
+# --- speed and mode -----------------------------------------------------------------------------
+
+
+def max_speed_error_mps(trace: dict[str, np.ndarray]) -> float | None:
+    """Largest |V − V_ref| [m/s] over the ticks with a target speed (None without one)."""
+    speed_ref = _column(trace, "speed_ref_mps")
+    has_ref = np.isfinite(speed_ref)
+    if not np.any(has_ref):
+        return None
+    return float(np.max(np.abs(_column(trace, "speed_mps")[has_ref] - speed_ref[has_ref])))
+
+
+def peak_decel_mps2(trace: dict[str, np.ndarray]) -> float:
+    """Largest tick-to-tick deceleration −ΔV/Δt [m/s²] (0 when the car never slows)."""
+    time_s = _column(trace, "time_s")
+    if time_s.size < 2:
+        return 0.0
+    gaps = np.diff(time_s)
+    accel = np.diff(_column(trace, "speed_mps")) / np.where(gaps > 0, gaps, np.inf)
+    return float(max(0.0, np.nanmax(-accel)))
+
+
+def handover_times_s(trace: dict[str, np.ndarray], mode: int = LOW_SPEED_HOLD_MODE) -> np.ndarray:
+    """Times [s] of the ticks where the controller enters ``mode`` from another one (not the first tick)."""
+    codes = _column(trace, "mode")
+    entering = np.nonzero((codes[1:] == mode) & (codes[:-1] != mode))[0] + 1
+    return _column(trace, "time_s")[entering]
+
+
+# --- helpers ------------------------------------------------------------------------------------
+
+
+def first_or_none(values) -> float | None:
+    values = list(values)
+    return float(values[0]) if values else None
+
+
+def latest_or_none(values) -> float | None:
+    """The largest value, or None if any is None (an axle that never got there)."""
+    values = list(values)
+    if not values or any(value is None for value in values):
+        return None
+    return float(max(values))
+
+
+def _crossing_fraction(before: float, after: float, level: float) -> float:
+    """Where between two samples a straight line from ``before`` to ``after`` reaches ``level`` (0..1)."""
+    if before == after:
+        return 1.0
+    return float(np.clip((before - level) / (before - after), 0.0, 1.0))
+
+
+def _lerp(values: np.ndarray, index: int, frac: float) -> float:
+    return float(values[index - 1] + frac * (values[index] - values[index - 1]))
+
+
 def _column(trace: dict[str, np.ndarray], name: str) -> np.ndarray:
     try:
         return np.asarray(trace[name], dtype=float)
     except KeyError:
         raise ValueError(f"trace has no column {name!r}") from None
-
-
-def _final_stop_index(speed: np.ndarray, stop_speed_mps: float) -> int | None:
-    """First index of the final stretch with speed <= stop speed (None if the run ends moving).
-
-    "Final stretch" so that a run starting from rest (the US06 leg) reports the stop
-    at its end, not at t = 0.
-    """
-    if not speed[-1] <= stop_speed_mps:
-        return None
-    moving = np.nonzero(~(speed <= stop_speed_mps))[0]
-    return 0 if moving.size == 0 else int(moving[-1]) + 1
-
-
-def _interpolate_crossing(
-    time_s: np.ndarray, distance: np.ndarray, speed: np.ndarray, level: float, index: int
-) -> tuple[float, float]:
-    """Time and distance where ``speed`` falls to ``level`` between rows index-1 and index."""
-    if index == 0:
-        return float(time_s[0]), float(distance[0])
-    v0, v1 = speed[index - 1], speed[index]
-    frac = 1.0 if v0 == v1 else float(np.clip((v0 - level) / (v0 - v1), 0.0, 1.0))
-    t = time_s[index - 1] + frac * (time_s[index] - time_s[index - 1])
-    d = distance[index - 1] + frac * (distance[index] - distance[index - 1])
-    return float(t), float(d)
-
-
-def _recovery_time_s(time_s: np.ndarray, worst_slip: np.ndarray, limit: float) -> float | None:
-    """Time from the start until max(|slip_f|, |slip_r|) first falls to ``limit`` (interpolated)."""
-    inside = np.nonzero(worst_slip <= limit)[0]
-    if inside.size == 0:
-        return None
-    k = int(inside[0])
-    if k == 0:
-        return 0.0
-    s0, s1 = worst_slip[k - 1], worst_slip[k]
-    frac = 1.0 if not np.isfinite(s0) or s0 == s1 else float(np.clip((s0 - limit) / (s0 - s1), 0, 1))
-    crossing = time_s[k - 1] + frac * (time_s[k] - time_s[k - 1])
-    return float(crossing - time_s[0])
-
-
-def _opt_float(value) -> float | None:
-    return None if value is None else float(value)

@@ -13,45 +13,14 @@ Figs 3 and 4).
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from controller.params import DEFAULT_CONTROLLER_FILE, LAWS
+from hil.analysis.metrics import max_abs_s_by_speed
 from plant.params import DEFAULT_VEHICLE_FILE
-
-
-def max_abs_s_by_speed(
-    trace: dict[str, np.ndarray],
-    *,
-    bands_mps: tuple[tuple[float, float | None], ...] = ((20.0, None), (10.0, 20.0), (5.0, 10.0), (1.0, 5.0)),
-    settle_time_s: float = 0.2,
-) -> list[dict]:
-    """Largest |S| (Eq. 16, both axles, as the controller saw it) while braking, per speed band.
-
-    A band ``(low, high)`` holds the ticks with ``low < V <= high`` [m/s] (``high`` None: no upper
-    limit). "Braking": brake pedal > 0, after the first ``settle_time_s`` [s] (the reaching phase
-    from S(0), excluded as in :func:`hil.analysis.metrics.summarize`). Returns
-    ``[{"low_mps", "high_mps", "max_abs_s"}]`` in the order given; ``max_abs_s`` is None for a band
-    the run never braked in.
-    """
-    time_s = np.asarray(trace["time_s"], dtype=float)
-    speed = np.asarray(trace["speed_mps"], dtype=float)
-    braking = (np.asarray(trace["brake_pedal"], dtype=float) > 0.0)
-    if time_s.size:
-        braking &= time_s >= time_s[0] + settle_time_s
-    sliding = np.fmax(np.abs(np.asarray(trace["sliding_front"], dtype=float)),
-                      np.abs(np.asarray(trace["sliding_rear"], dtype=float)))
-    bands = []
-    for low, high in bands_mps:
-        inside = braking & (speed > low) & (speed <= (math.inf if high is None else high))
-        values = sliding[inside]
-        values = values[np.isfinite(values)]
-        bands.append({"low_mps": float(low), "high_mps": None if high is None else float(high),
-                      "max_abs_s": float(values.max()) if values.size else None})
-    return bands
 
 
 def compare(
