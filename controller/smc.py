@@ -27,19 +27,21 @@ lambda_ref' is taken as zero, as in the paper ("the derivative of the reference 
 small"): a finite-difference estimate would turn every pedal step into a one-tick torque spike.
 
 Disturbance rejection: an unknown axle torque d adds -(r_w/(J_w*V))*d to S'. In the boundary
-layer the equilibrium is S = -phi*r_w*d/(J_w*V*k): -phi*r_w*d/(J_w*eta) for the proposed law (no
-V), but -phi*r_w*d/(J_w*V*eta) for the traditional one, which grows as the car slows.
+layer the sliding variable settles at S = -phi*r_w*d/(J_w*V*k): -phi*r_w*d/(J_w*eta) for the
+proposed law above V_floor (no V), but -phi*r_w*d/(J_w*V*eta) for the traditional one, which
+grows as the car slows.
 
-Sampled every T, the proposed gain eta/V is floored at V_floor = eta*T/phi (see
-ControllerParams.gain_speed_floor_mps), i.e. k = eta/max(V, V_floor).
+Sampled every T, the proposed gain eta/V is floored at V_floor = eta*T/(g_max*phi), i.e.
+k = eta/max(V, V_floor): the per-tick gain T*k/phi of the boundary layer stays <= g_max
+(smc.max_gain_per_tick; see ControllerParams.gain_speed_floor_mps).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from plant.params import VehicleParams, SurfaceParams
+from plant.equations import axle_loads_n, explicit_acceleration_mps2, rolling_resistance_torque_nm, slip_ratio
+from plant.params import SurfaceParams, VehicleParams
 from plant.tire import friction_coefficient
-from plant.vehicle import axle_loads_n, explicit_acceleration_mps2, rolling_resistance_torque_nm, slip_ratio
 
 
 @dataclass(frozen=True)

@@ -1,26 +1,26 @@
-"""Longitudinal two-axle vehicle model (Eq. 1-8, 12) and its integrator.
+"""Longitudinal two-axle vehicle model (Eq. 1-12) and its integrator.
 
 States: vehicle speed V [m/s], front and rear axle speeds omega_f, omega_r [rad/s], distance
-travelled [m] and battery state of charge [0..1].
-
-Corrections to the printed equations (derived, and checked in tests/plant):
-- Eq. 4: F_z,r = M/l_0 * (g*l_f + V'*h_c)  (the print has l_r; the loads must sum to M*g).
-- Eq. 12: substituting Eq. 3-5 into Eq. 1 gives
-      V' = (g*(l_r*mu_f + l_f*mu_r) - 0.5*l_0*rho*C_d*A*V|V|/M) / (l_0 + h_c*(mu_f - mu_r));
-  the print lacks g on the mu terms, 1/M on the drag term, and swaps l_f/l_r.
-Rolling resistance acts on the wheels (Eq. 2), not on the body (Eq. 1), as in the paper.
+travelled [m] and battery state of charge [0..1]. The algebra (Eq. 3-4, 7, 8, 12, with the
+corrections to the print) lives in :mod:`plant.equations`; this module integrates it.
 
 Integration. The wheel-slip dynamics are stiff at low speed: linearising Eq. 2 about a rolling
 wheel, d(omega')/d(omega) = -r_w^2 * F_z * mu'(lambda) / (J_w * V), a time constant
 J_w*V/(r_w^2*F_z*mu') that is ~4 ms at 27 m/s and ~0.15 ms at 1 m/s for this car. The model is
-advanced by classical RK4 with a substep h <= k * tau_min, where tau_min uses the steepest
-slope of the tyre curve (B*C*D) and the present axle loads. RK4's real-axis stability limit
-is h*|lambda| < 2.79; k = 1.5 keeps it stable with margin and its error in the slow modes at
-fourth order, and the cost (many substeps) is only paid in the last metres of a stop. This
-beats an implicit method here: the Jacobian changes sign across the tyre peak (the unstable
-branch) where implicit Euler would add artificial damping, and the explicit scheme keeps the
-friction-brake stick logic exact (below). The test in tests/plant/test_integration.py checks it
-against scipy's Radau at rtol 1e-9.
+advanced by classical RK4 with a substep h <= k * tau_min (k = 1.5). tau_min uses the steepest
+tyre slope the wheel can meet in the period: the slope of Eq. 6 at the point of the slip window
+(present slip +- 0.05, ``IntegratorSettings.slip_window_per_step``) nearest lambda = 0 (the slope
+is largest at 0 and falls off both ways), with the present axle loads and a 20 % margin; and the
+body mode when both wheels are stuck (g*mu'/V). The window is checked a posteriori: a period in
+which either slip moved by more than 0.05 is recomputed with the global bound B*C*D. RK4's
+real-axis stability limit is h*|lambda| < 2.79; k = 1.5 keeps it stable with margin and its error
+in the slow modes at fourth order, and the cost (many substeps) is only paid in the last metres
+of a stop. This beats an implicit method here: the Jacobian changes sign across the tyre peak
+(the unstable branch) where implicit Euler would add artificial damping, and the explicit scheme
+keeps the friction-brake stick logic exact (below). tests/plant/test_integration.py checks it
+against scipy's Radau (rtol 1e-10) over braking runs on dry road with the wheels rolling: from
+26.8 m/s, distance within 1e-7 relative and wheel speeds within 1e-4 of their range; from 8 m/s
+down to 0.5 m/s, distance within 1e-6 relative and wheel speeds within 3e-4 of their range.
 
 Friction brakes oppose rotation and never drive a wheel backwards: a wheel at omega = 0 stays
 locked while |other torques| <= tau_b (stick), and a substep that would carry a braked wheel
@@ -32,72 +32,10 @@ import math
 from dataclasses import dataclass
 
 from plant.battery import CellTable, electrical_power_w, operating_point, soc_rate_per_s
+from plant.equations import axle_loads_n, explicit_acceleration_mps2, saturating_tanh, slip_ratio
 from plant.motor import clamp_to_machine_envelope
-from plant.params import BodyParams, RollingResistanceParams, SurfaceParams, VehicleParams, WheelParams
+from plant.params import SurfaceParams, VehicleParams
 from plant.tire import friction_coefficient, friction_slope, max_slope
-
-
-# --- Eq. 7, 3-4, 8, 12 as pure functions ---------------------------------------------------------
-
-
-def slip_ratio(omega_radps: float, speed_mps: float, radius_m: float, speed_floor_mps: float) -> float:
-    """Longitudinal slip, Eq. 7: (omega*r - V) / max(|omega*r|, |V|, floor) [-].
-
-    The floor keeps the ratio finite at standstill (V -> 0 and omega -> 0): below it the
-    slip goes linearly to zero instead of to 0/0.
-    """
-    wheel_speed = omega_radps * radius_m
-    return (wheel_speed - speed_mps) / max(abs(wheel_speed), abs(speed_mps), speed_floor_mps)
-
-
-def axle_loads_n(acceleration_mps2: float, body: BodyParams) -> tuple[float, float]:
-    """(F_z,f, F_z,r) with longitudinal weight transfer, Eq. 3 and corrected Eq. 4 [N]."""
-    scale = body.mass_kg / body.wheelbase_m
-    transfer = acceleration_mps2 * body.cg_height_m
-    front = scale * (body.gravity_mps2 * body.cg_to_rear_axle_m - transfer)   # Eq. 3
-    rear = scale * (body.gravity_mps2 * body.cg_to_front_axle_m + transfer)   # Eq. 4 (corrected)
-    return front, rear
-
-
-def rolling_resistance_torque_nm(load_n: float, speed_mps: float, wheel: WheelParams,
-                                 rolling: RollingResistanceParams) -> float:
-    """tau_roll = F_z^alpha * P^beta * (a + b|V| + c V^2) * tanh(4V) * r_w, Eq. 8 [N*m]."""
-    if load_n <= 0.0:
-        return 0.0
-    speed = abs(speed_mps)
-    return (load_n ** rolling.load_exponent * wheel.tire_pressure_pa ** rolling.pressure_exponent
-            * (rolling.coefficient_a + rolling.coefficient_b_spm * speed + rolling.coefficient_c_s2pm2 * speed * speed)
-            * _tanh(4.0 * speed_mps) * wheel.loaded_radius_m)
-
-
-def _tanh(value: float) -> float:
-    """tanh, short-cut where it equals +-1 in double precision (|x| > 19.1)."""
-    if value > 19.1:
-        return 1.0
-    if value < -19.1:
-        return -1.0
-    return math.tanh(value)
-
-
-def explicit_acceleration_mps2(speed_mps: float, mu_front: float, mu_rear: float, body: BodyParams) -> float:
-    """V' = f_1(V, omega_f, omega_r), the explicit form of Eq. 1 with Eq. 3-5 (corrected Eq. 12)."""
-    l0 = body.wheelbase_m
-    numerator = (body.gravity_mps2 * (body.cg_to_rear_axle_m * mu_front + body.cg_to_front_axle_m * mu_rear)
-                 - l0 * body.drag_force_n(speed_mps) / body.mass_kg)
-    return numerator / (l0 + body.cg_height_m * (mu_front - mu_rear))
-
-
-def ideal_stopping_distance_m(initial_speed_mps: float, body: BodyParams, surface: SurfaceParams) -> float:
-    """Both axles at the tyre-curve peak the whole way, plus aerodynamic drag [m].
-
-    M*V' = -(mu_max*M*g + k*M*V^2) with k = rho*C_d*A/(2M) integrates to
-    x = ln(1 + k*V0^2/(mu_max*g)) / (2k). Rolling resistance acts on the wheels, not the body.
-    """
-    from plant.tire import peak_friction
-
-    mu_g = peak_friction(surface) * body.gravity_mps2
-    k = 0.5 * body.air_density_kgpm3 * body.drag_coefficient * body.frontal_area_m2 / body.mass_kg
-    return math.log1p(k * initial_speed_mps ** 2 / mu_g) / (2.0 * k)
 
 
 # --- state and inputs ----------------------------------------------------------------------------
@@ -156,39 +94,39 @@ class IntegratorSettings:
 
 @dataclass(frozen=True, slots=True)
 class _Constants:
-    """Flattened parameters of the hot derivative evaluation."""
+    """Flattened parameters of the hot derivative evaluation (SI units, as in plant.params)."""
 
-    slip_floor: float
-    r_f: float
-    r_r: float
-    j_f: float
-    j_r: float
-    b_f: float
-    b_r: float
-    g_f: float
-    g_r: float
-    b: float
-    c: float
-    e: float
-    mu_peak: float
-    drag_coefficient: float
-    g: float
-    l_f: float
-    l_r: float
-    l0: float
-    h: float
-    mass: float
-    load_scale: float
-    rr_a: float
-    rr_b: float
-    rr_c: float
-    rr_alpha: float
-    rr_pressure_f: float
-    rr_pressure_r: float
+    slip_floor_mps: float           # the floor in the Eq. 7 denominator
+    radius_front_m: float           # r_w
+    radius_rear_m: float
+    inertia_front_kgm2: float       # J_w of the axle (wheels + reflected rotor)
+    inertia_rear_kgm2: float
+    damping_front_nmspr: float      # b_w
+    damping_rear_nmspr: float
+    gear_front: float               # g_i, motor speed / axle speed
+    gear_rear: float
+    pacejka_b: float                # Eq. 6 stiffness B
+    pacejka_c: float                # Eq. 6 shape C
+    pacejka_e: float                # Eq. 6 curvature E
+    peak_mu: float                  # mu_scale * D
+    drag_factor_kgpm: float         # 0.5 * rho * C_d * A: drag force = factor * V|V|
+    gravity_mps2: float
+    cg_to_front_axle_m: float       # l_f
+    cg_to_rear_axle_m: float        # l_r
+    wheelbase_m: float              # l_0
+    cg_height_m: float              # h_c
+    mass_kg: float
+    load_scale_kgpm: float          # M / l_0 (Eq. 3-4)
+    rolling_a: float                # Eq. 8 a
+    rolling_b_spm: float            # Eq. 8 b
+    rolling_c_s2pm2: float          # Eq. 8 c
+    rolling_load_exponent: float    # Eq. 8 alpha
+    rolling_pressure_front: float   # P_tire^beta (Eq. 8)
+    rolling_pressure_rear: float
 
 
 class VehicleModel:
-    """The plant on one surface: pure functions of (state, inputs), no hidden mutable state."""
+    """The plant on one road surface: pure functions of (state, inputs), no hidden mutable state."""
 
     def __init__(self, vehicle: VehicleParams, surface: SurfaceParams,
                  settings: IntegratorSettings = IntegratorSettings()):
@@ -198,52 +136,55 @@ class VehicleModel:
         self.cells = CellTable.of(vehicle)
         body = vehicle.body
         self._body = body
-        self._r_f = vehicle.front_wheel.loaded_radius_m
-        self._r_r = vehicle.rear_wheel.loaded_radius_m
-        self._j_f = vehicle.axle_inertia_kgm2("front")
-        self._j_r = vehicle.axle_inertia_kgm2("rear")
-        self._b_f = vehicle.front_wheel.damping_nmspr
-        self._b_r = vehicle.rear_wheel.damping_nmspr
-        self._g_f = vehicle.front_motor.gear_ratio
-        self._g_r = vehicle.rear_motor.gear_ratio
+        self._radius_front_m = vehicle.front_wheel.loaded_radius_m
+        self._radius_rear_m = vehicle.rear_wheel.loaded_radius_m
+        self._inertia_front_kgm2 = vehicle.axle_inertia_kgm2("front")
+        self._inertia_rear_kgm2 = vehicle.axle_inertia_kgm2("rear")
+        self._gear_front = vehicle.front_motor.gear_ratio
+        self._gear_rear = vehicle.rear_motor.gear_ratio
         self._slope_max = max_slope(surface)
         rolling = vehicle.rolling_resistance
         self._c = _Constants(
-            slip_floor=settings.slip_speed_floor_mps, r_f=self._r_f, r_r=self._r_r, j_f=self._j_f, j_r=self._j_r,
-            b_f=self._b_f, b_r=self._b_r, g_f=self._g_f, g_r=self._g_r, b=surface.stiffness_b, c=surface.shape_c,
-            e=surface.curvature_e, mu_peak=surface.mu_scale * surface.peak_d,
-            drag_coefficient=0.5 * body.air_density_kgpm3 * body.drag_coefficient * body.frontal_area_m2,
-            g=body.gravity_mps2, l_f=body.cg_to_front_axle_m, l_r=body.cg_to_rear_axle_m, l0=body.wheelbase_m,
-            h=body.cg_height_m, mass=body.mass_kg, load_scale=body.mass_kg / body.wheelbase_m,
-            rr_a=rolling.coefficient_a, rr_b=rolling.coefficient_b_spm, rr_c=rolling.coefficient_c_s2pm2,
-            rr_alpha=rolling.load_exponent,
-            rr_pressure_f=vehicle.front_wheel.tire_pressure_pa ** rolling.pressure_exponent,
-            rr_pressure_r=vehicle.rear_wheel.tire_pressure_pa ** rolling.pressure_exponent)
+            slip_floor_mps=settings.slip_speed_floor_mps,
+            radius_front_m=self._radius_front_m, radius_rear_m=self._radius_rear_m,
+            inertia_front_kgm2=self._inertia_front_kgm2, inertia_rear_kgm2=self._inertia_rear_kgm2,
+            damping_front_nmspr=vehicle.front_wheel.damping_nmspr, damping_rear_nmspr=vehicle.rear_wheel.damping_nmspr,
+            gear_front=self._gear_front, gear_rear=self._gear_rear,
+            pacejka_b=surface.stiffness_b, pacejka_c=surface.shape_c, pacejka_e=surface.curvature_e,
+            peak_mu=surface.mu_scale * surface.peak_d,
+            drag_factor_kgpm=0.5 * body.air_density_kgpm3 * body.drag_coefficient * body.frontal_area_m2,
+            gravity_mps2=body.gravity_mps2, cg_to_front_axle_m=body.cg_to_front_axle_m,
+            cg_to_rear_axle_m=body.cg_to_rear_axle_m, wheelbase_m=body.wheelbase_m, cg_height_m=body.cg_height_m,
+            mass_kg=body.mass_kg, load_scale_kgpm=body.mass_kg / body.wheelbase_m,
+            rolling_a=rolling.coefficient_a, rolling_b_spm=rolling.coefficient_b_spm,
+            rolling_c_s2pm2=rolling.coefficient_c_s2pm2, rolling_load_exponent=rolling.load_exponent,
+            rolling_pressure_front=vehicle.front_wheel.tire_pressure_pa ** rolling.pressure_exponent,
+            rolling_pressure_rear=vehicle.rear_wheel.tire_pressure_pa ** rolling.pressure_exponent)
 
     # -- algebra ---------------------------------------------------------------------------------
 
     def delivered_motor_torques(self, state: PlantState, inputs: PlantInputs) -> tuple[float, float]:
         """The MCUs clamp the requests to peak torque and power at the present motor speed."""
-        front = clamp_to_machine_envelope(inputs.motor_torque_front_nm, self._g_f * state.omega_front_radps,
+        front = clamp_to_machine_envelope(inputs.motor_torque_front_nm, self._gear_front * state.omega_front_radps,
                                           self.vehicle.front_motor)
-        rear = clamp_to_machine_envelope(inputs.motor_torque_rear_nm, self._g_r * state.omega_rear_radps,
+        rear = clamp_to_machine_envelope(inputs.motor_torque_rear_nm, self._gear_rear * state.omega_rear_radps,
                                          self.vehicle.rear_motor)
         return front, rear
 
     def _forces(self, speed: float, omega_f: float, omega_r: float):
         floor = self.settings.slip_speed_floor_mps
-        slip_f = slip_ratio(omega_f, speed, self._r_f, floor)
-        slip_r = slip_ratio(omega_r, speed, self._r_r, floor)
-        mu_f = friction_coefficient(slip_f, self.surface)
+        slip_f = slip_ratio(omega_f, speed, self._radius_front_m, floor)                # Eq. 7
+        slip_r = slip_ratio(omega_r, speed, self._radius_rear_m, floor)
+        mu_f = friction_coefficient(slip_f, self.surface)                               # Eq. 6
         mu_r = friction_coefficient(slip_r, self.surface)
-        accel = explicit_acceleration_mps2(speed, mu_f, mu_r, self._body)      # Eq. 12
-        load_f, load_r = axle_loads_n(accel, self._body)                         # Eq. 3-4
-        return slip_f, slip_r, accel, load_f, load_r, mu_f * load_f, mu_r * load_r  # Eq. 5
+        accel = explicit_acceleration_mps2(speed, mu_f, mu_r, self._body)               # Eq. 12
+        load_f, load_r = axle_loads_n(accel, self._body)                                # Eq. 3-4
+        return slip_f, slip_r, accel, load_f, load_r, mu_f * load_f, mu_r * load_r      # Eq. 5
 
     def _battery(self, omega_f: float, omega_r: float, soc: float, motor_f: float, motor_r: float):
-        power = (electrical_power_w(motor_f, self._g_f * omega_f, self.vehicle.front_motor.efficiency)
-                 + electrical_power_w(motor_r, self._g_r * omega_r, self.vehicle.rear_motor.efficiency))  # Eq. 9
-        return operating_point(power, soc, self.vehicle.battery, self.cells)                           # Eq. 10
+        power = (electrical_power_w(motor_f, self._gear_front * omega_f, self.vehicle.front_motor.efficiency)
+                 + electrical_power_w(motor_r, self._gear_rear * omega_r, self.vehicle.rear_motor.efficiency))  # Eq. 9
+        return operating_point(power, soc, self.vehicle.battery, self.cells)                                   # Eq. 10
 
     def _derivatives(self, speed, omega_f, omega_r, motor_f, motor_r, inputs: PlantInputs,
                      direction_f: float | None = None, direction_r: float | None = None):
@@ -252,33 +193,41 @@ class VehicleModel:
         ``direction_*`` fixes the sense the friction brake opposes (+1, -1, or 0 = stuck) for
         the later RK4 stages of a substep; None decides it from omega (the first stage).
         """
-        # The same Eq. 7, 6, 12, 3-5, 8 and 2 as the module's pure functions (which the tests check
+        # The same Eq. 7, 6, 12, 3-5, 8 and 2 as plant.equations and plant.tire (which the tests check
         # against each other and against Radau), inlined with precomputed constants: this is the hot path.
         c = self._c
-        floor = c.slip_floor
-        wheel_f = omega_f * c.r_f
-        wheel_r = omega_r * c.r_r
+        floor = c.slip_floor_mps
+        wheel_f = omega_f * c.radius_front_m
+        wheel_r = omega_r * c.radius_rear_m
         abs_v = speed if speed >= 0.0 else -speed
         slip_f = (wheel_f - speed) / max(wheel_f if wheel_f >= 0.0 else -wheel_f, abs_v, floor)       # Eq. 7
         slip_r = (wheel_r - speed) / max(wheel_r if wheel_r >= 0.0 else -wheel_r, abs_v, floor)
-        b, e = c.b, c.e
-        bx = b * slip_f
-        mu_f = c.mu_peak * math.sin(c.c * math.atan(bx - e * (bx - math.atan(bx))))                     # Eq. 6
-        bx = b * slip_r
-        mu_r = c.mu_peak * math.sin(c.c * math.atan(bx - e * (bx - math.atan(bx))))
-        drag = c.drag_coefficient * speed * abs_v                                                      # 0.5 rho Cd A V|V|
-        accel = (c.g * (c.l_r * mu_f + c.l_f * mu_r) - c.l0 * drag / c.mass) / (c.l0 + c.h * (mu_f - mu_r))  # Eq. 12
-        transfer = accel * c.h
-        load_f = c.load_scale * (c.g * c.l_r - transfer)                                                # Eq. 3
-        load_r = c.load_scale * (c.g * c.l_f + transfer)                                                # Eq. 4
-        speed_term = (c.rr_a + c.rr_b * abs_v + c.rr_c * abs_v * abs_v) * _tanh(4.0 * speed)           # Eq. 8
-        roll_f = load_f ** c.rr_alpha * c.rr_pressure_f * speed_term * c.r_f if load_f > 0.0 else 0.0
-        roll_r = load_r ** c.rr_alpha * c.rr_pressure_r * speed_term * c.r_r if load_r > 0.0 else 0.0
+        pacejka_b, pacejka_c, pacejka_e, peak_mu = c.pacejka_b, c.pacejka_c, c.pacejka_e, c.peak_mu
+        bx = pacejka_b * slip_f
+        mu_f = peak_mu * math.sin(pacejka_c * math.atan(bx - pacejka_e * (bx - math.atan(bx))))       # Eq. 6
+        bx = pacejka_b * slip_r
+        mu_r = peak_mu * math.sin(pacejka_c * math.atan(bx - pacejka_e * (bx - math.atan(bx))))
+        gravity, l_f, l_r, l0 = c.gravity_mps2, c.cg_to_front_axle_m, c.cg_to_rear_axle_m, c.wheelbase_m
+        drag = c.drag_factor_kgpm * speed * abs_v                                                        # Eq. 1 drag
+        accel = ((gravity * (l_r * mu_f + l_f * mu_r) - l0 * drag / c.mass_kg)
+                 / (l0 + c.cg_height_m * (mu_f - mu_r)))                                                 # Eq. 12
+        transfer = accel * c.cg_height_m
+        load_f = c.load_scale_kgpm * (gravity * l_r - transfer)                                          # Eq. 3
+        load_r = c.load_scale_kgpm * (gravity * l_f + transfer)                                          # Eq. 4
+        speed_term = ((c.rolling_a + c.rolling_b_spm * abs_v + c.rolling_c_s2pm2 * abs_v * abs_v)
+                      * saturating_tanh(4.0 * speed))                                                    # Eq. 8
+        alpha = c.rolling_load_exponent
+        roll_f = load_f ** alpha * c.rolling_pressure_front * speed_term * c.radius_front_m if load_f > 0.0 else 0.0
+        roll_r = load_r ** alpha * c.rolling_pressure_rear * speed_term * c.radius_rear_m if load_r > 0.0 else 0.0
         # Eq. 2 without the friction brake: tau_m*g - r_w*F_x - tau_roll - b_w*omega (+ disturbance)
-        other_f = motor_f * c.g_f - c.r_f * mu_f * load_f - roll_f - c.b_f * omega_f + inputs.disturbance_front_nm
-        other_r = motor_r * c.g_r - c.r_r * mu_r * load_r - roll_r - c.b_r * omega_r + inputs.disturbance_rear_nm
-        domega_f = _braked_wheel_acceleration(omega_f, other_f, inputs.friction_torque_front_nm, c.j_f, direction_f)
-        domega_r = _braked_wheel_acceleration(omega_r, other_r, inputs.friction_torque_rear_nm, c.j_r, direction_r)
+        other_f = (motor_f * c.gear_front - c.radius_front_m * mu_f * load_f - roll_f
+                   - c.damping_front_nmspr * omega_f + inputs.disturbance_front_nm)
+        other_r = (motor_r * c.gear_rear - c.radius_rear_m * mu_r * load_r - roll_r
+                   - c.damping_rear_nmspr * omega_r + inputs.disturbance_rear_nm)
+        domega_f = _braked_wheel_acceleration(omega_f, other_f, inputs.friction_torque_front_nm,
+                                              c.inertia_front_kgm2, direction_f)
+        domega_r = _braked_wheel_acceleration(omega_r, other_r, inputs.friction_torque_rear_nm,
+                                              c.inertia_rear_kgm2, direction_r)
         return accel, domega_f, domega_r, speed
 
     def outputs(self, state: PlantState, inputs: PlantInputs) -> PlantOutputs:
@@ -308,8 +257,8 @@ class VehicleModel:
                                                                state.omega_rear_radps)
         tau = math.inf
         for slip, omega, radius, inertia, load in (
-                (slip_f, state.omega_front_radps, self._r_f, self._j_f, load_f),
-                (slip_r, state.omega_rear_radps, self._r_r, self._j_r, load_r)):
+                (slip_f, state.omega_front_radps, self._radius_front_m, self._inertia_front_kgm2, load_f),
+                (slip_r, state.omega_rear_radps, self._radius_rear_m, self._inertia_rear_kgm2, load_r)):
             slope = self._slope_max if slip_window is None else self._window_slope(slip, slip_window)
             speed_scale = max(abs(state.speed_mps), abs(omega * radius), floor)
             tau = min(tau, inertia * speed_scale / (radius * radius * max(load, 1.0) * 1.2 * slope))
@@ -331,10 +280,10 @@ class VehicleModel:
         window = self.settings.slip_window_per_step
         result = self._integrate(state, inputs, dt_s, self.substep_count(state, dt_s, window))
         floor = self.settings.slip_speed_floor_mps
-        moved = max(abs(slip_ratio(result.omega_front_radps, result.speed_mps, self._r_f, floor)
-                        - slip_ratio(state.omega_front_radps, state.speed_mps, self._r_f, floor)),
-                    abs(slip_ratio(result.omega_rear_radps, result.speed_mps, self._r_r, floor)
-                        - slip_ratio(state.omega_rear_radps, state.speed_mps, self._r_r, floor)))
+        moved = max(abs(slip_ratio(result.omega_front_radps, result.speed_mps, self._radius_front_m, floor)
+                        - slip_ratio(state.omega_front_radps, state.speed_mps, self._radius_front_m, floor)),
+                    abs(slip_ratio(result.omega_rear_radps, result.speed_mps, self._radius_rear_m, floor)
+                        - slip_ratio(state.omega_rear_radps, state.speed_mps, self._radius_rear_m, floor)))
         if moved > window:
             result = self._integrate(state, inputs, dt_s, self.substep_count(state, dt_s, None))
         return result

@@ -5,7 +5,7 @@ from controller.params import ControllerParams
 from hil.nodes.plant_side import RunSettings
 from plant.params import VehicleParams
 from plant.tire import optimal_slip, peak_friction
-from plant.vehicle import ideal_stopping_distance_m
+from plant.equations import ideal_stopping_distance_m
 
 
 def run_metadata(vehicle: VehicleParams, settings: RunSettings, controller: ControllerParams) -> dict:

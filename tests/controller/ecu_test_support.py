@@ -1,7 +1,7 @@
 """Shared helpers for the controller tests: parameters, measurements, an independent model, runs.
 
 The ``indep_*`` functions re-derive the paper's equations (Eq. 3-8, 12, corrected as in
-plant/vehicle.py) from the parameter values alone, so the controller is checked against an
+plant/equations.py) from the parameter values alone, so the controller is checked against an
 implementation it does not share code with.
 """
 from __future__ import annotations

@@ -76,13 +76,13 @@ def test_net_torque_in_eq2_gives_the_reaching_law(speed, slip_f, slip_r, surface
     for terms, slip, (omega, radius, inertia, damping, road, rolling) in zip((front, rear), (slip_f, slip_r), axles):
         omega_dot = (terms.net_torque_nm - road - rolling - damping * omega) / inertia      # Eq. 2
         slip_dot = radius / speed * (omega_dot - omega * accel / speed)                     # d/dt Eq. 7 (braking)
-        surface = slip_ref - slip
-        assert terms.sliding == pytest.approx(surface, abs=1e-12)
-        commanded = -k * max(-1.0, min(1.0, surface / phi))
+        sliding = slip_ref - slip                                                           # Eq. 16
+        assert terms.sliding == pytest.approx(sliding, abs=1e-12)
+        commanded = -k * max(-1.0, min(1.0, sliding / phi))
         assert -slip_dot == pytest.approx(commanded, abs=1e-7 * max(1.0, k))
 
 
-def test_surface_term_is_speed_independent_above_the_floor_only():
+def test_sliding_term_is_speed_independent_above_the_floor_only():
     """Eq. 22, proposed: u_SMC,S = (J_w/r_w)*eta*sat above V_floor, J_w*V/r_w*(eta/V_floor)*sat below."""
     params = ecu_params("dry")
     eta, floor = params.smc.eta_mps2, params.gain_speed_floor_mps
@@ -152,10 +152,10 @@ def _residual_excess(result, params, *, skip_until_inside: float | None = None, 
     """max over both axles of |measured - commanded| - tolerance (<= 0 means the law holds)."""
     worst = -math.inf
     for axle in ("front", "rear"):
-        speed, surface, measured, commanded, index = sliding_rate_residual(result, params, axle)
+        speed, sliding, measured, commanded, index = sliding_rate_residual(result, params, axle)
         keep = speed > min_speed
         if skip_until_inside is not None:
-            inside = np.nonzero(np.abs(surface) < skip_until_inside * params.smc.boundary_layer)[0]
+            inside = np.nonzero(np.abs(sliding) < skip_until_inside * params.smc.boundary_layer)[0]
             keep &= np.arange(len(speed)) >= inside[0]
         excess = np.abs(measured - commanded) - (REL_TOL * np.abs(commanded) + ABS_TOL_PER_S)
         worst = max(worst, float(excess[keep].max()))
@@ -182,8 +182,8 @@ def _assert_net_torque_delivered(result, setup):
 def test_closed_loop_locked_recovery_follows_the_reaching_law(law, surface_name):
     result, setup = closed_loop("locked", surface_name, law, noise=False)
     _assert_net_torque_delivered(result, setup)
-    speed, surface, measured, commanded, _ = sliding_rate_residual(result, setup.controller, "front")
-    assert surface[0] > setup.controller.smc.boundary_layer   # starts outside the layer: reaching phase is checked
+    speed, sliding, measured, commanded, _ = sliding_rate_residual(result, setup.controller, "front")
+    assert sliding[0] > setup.controller.smc.boundary_layer   # starts outside the layer: reaching phase is checked
     assert _residual_excess(result, setup.controller) <= 0.0
 
 
@@ -193,7 +193,7 @@ def test_closed_loop_emergency_follows_the_reaching_law_once_near_the_peak(law):
     _assert_net_torque_delivered(result, setup)
     assert _residual_excess(result, setup.controller, skip_until_inside=0.3) <= 0.0
     # the skipped first ticks (steep tyre, lambda ~ 0) are where the ZOH deviation is large: measured < 25 %
-    speed, surface, measured, commanded, _ = sliding_rate_residual(result, setup.controller, "front")
+    speed, sliding, measured, commanded, _ = sliding_rate_residual(result, setup.controller, "front")
     assert measured[0] / commanded[0] == pytest.approx(0.81, abs=0.05)
 
 
@@ -241,7 +241,7 @@ def disturbed_runs():
             for law in ("proposed", "traditional")}
 
 
-def _surface_at(result, speed_mps):
+def _sliding_at(result, speed_mps):
     trace = result.trace
     i = int(np.argmin(np.abs(trace["speed_mps"] - speed_mps)))
     assert abs(trace["speed_mps"][i] - speed_mps) < 0.05 and trace["mode"][i] == 3
@@ -254,7 +254,7 @@ def test_proposed_disturbance_equilibrium(disturbed_runs, speed_mps):
     vehicle, params = setup.vehicle, setup.controller
     r_w, j_w = vehicle.front_wheel.loaded_radius_m, vehicle.axle_inertia_kgm2("front")
     phi, eta, floor = params.smc.boundary_layer, params.smc.eta_mps2, params.gain_speed_floor_mps
-    speed, s_front, s_rear = _surface_at(result, speed_mps)
+    speed, s_front, s_rear = _sliding_at(result, speed_mps)
     if speed >= floor:
         expected = phi * r_w * abs(DISTURBANCE_NM) / (j_w * eta)                 # no V
     else:
@@ -271,7 +271,7 @@ def test_traditional_disturbance_equilibrium_grows_as_the_car_slows(disturbed_ru
     vehicle, params = setup.vehicle, setup.controller
     r_w, j_w = vehicle.front_wheel.loaded_radius_m, vehicle.axle_inertia_kgm2("front")
     eta_trad = params.smc.eta_mps2 / params.smc.traditional_gain_match_speed_mps
-    speed, s_front, s_rear = _surface_at(result, speed_mps)
+    speed, s_front, s_rear = _sliding_at(result, speed_mps)
     expected = params.smc.boundary_layer * r_w * abs(DISTURBANCE_NM) / (j_w * speed * eta_trad)
     assert 0.0 < expected < params.smc.boundary_layer
     assert s_front == pytest.approx(expected, rel=0.10)
@@ -280,9 +280,9 @@ def test_traditional_disturbance_equilibrium_grows_as_the_car_slows(disturbed_ru
 
 def test_proposed_equilibrium_is_flat_above_the_floor(disturbed_runs):
     result, _ = disturbed_runs["proposed"]
-    s_high = _surface_at(result, 25.0)[1]
-    s_low = _surface_at(result, 12.0)[1]      # just above V_floor = 11.4 m/s
+    s_high = _sliding_at(result, 25.0)[1]
+    s_low = _sliding_at(result, 12.0)[1]      # just above V_floor = 11.4 m/s
     assert s_low == pytest.approx(s_high, rel=0.01)
-    s_traditional_high = _surface_at(disturbed_runs["traditional"][0], 25.0)[1]
-    s_traditional_low = _surface_at(disturbed_runs["traditional"][0], 12.0)[1]
+    s_traditional_high = _sliding_at(disturbed_runs["traditional"][0], 25.0)[1]
+    s_traditional_low = _sliding_at(disturbed_runs["traditional"][0], 12.0)[1]
     assert s_traditional_low / s_traditional_high == pytest.approx(25.0 / 12.0, rel=0.05)

@@ -1,6 +1,6 @@
 """VehicleModel.step (RK4 with adaptive substeps, zero-order-hold inputs) against scipy's Radau.
 
-The reference integrates Eq. 1-8 written out here from the plant's pure functions (slip_ratio,
+The reference integrates Eq. 1-8 written out here from plant.equations (slip_ratio,
 friction_coefficient, axle_loads_n, explicit_acceleration_mps2, rolling_resistance_torque_nm; each
 cross-checked in test_vehicle.py / test_tire.py) piecewise per 2 ms control period with the same held
 inputs. Wheels stay rolling (omega > 0: no stick regime), so the friction brake is simply -tau_b.
@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from plant.equations import axle_loads_n, explicit_acceleration_mps2, rolling_resistance_torque_nm, slip_ratio
 from plant.tire import friction_coefficient
-from plant.vehicle import (PlantInputs, PlantState, VehicleModel, axle_loads_n, explicit_acceleration_mps2,
-                           rolling_resistance_torque_nm, slip_ratio)
+from plant.vehicle import PlantInputs, PlantState, VehicleModel
 from plant_testkit import shipped_vehicle
 
 PERIOD_S = 0.002

@@ -4,8 +4,8 @@ from __future__ import annotations
 import pytest
 
 from plant.driver import PiSpeedTracker, StepBrake
+from plant.equations import slip_ratio
 from plant.scenarios import ScenarioError, get_scenario, scenario_names
-from plant.vehicle import slip_ratio
 from plant_testkit import shipped_vehicle
 
 SIXTY_MPH = 60.0 * 0.44704

@@ -6,8 +6,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from plant.battery import charge_current_limit_a
+from plant.equations import slip_ratio
 from plant.sensors import SlipNoise, measure
-from plant.vehicle import PlantInputs, PlantState, VehicleModel, slip_ratio
+from plant.vehicle import PlantInputs, PlantState, VehicleModel
 from plant_testkit import shipped_vehicle
 
 VEHICLE = shipped_vehicle()
@@ -34,7 +35,7 @@ def _true_slips(state):
 
 @given(speed=st.floats(0.0, 45.0), wheel_f=st.floats(0.0, 50.0), wheel_r=st.floats(0.0, 50.0))
 def test_without_noise_the_ecu_sees_the_true_slip(speed, wheel_f, wheel_r):
-    # braking and traction alike (wheel surface speeds 0..50 m/s against V 0..45 m/s)
+    # braking and traction alike (wheel rim speeds omega*r 0..50 m/s against V 0..45 m/s)
     state = PlantState(speed, wheel_f / RADIUS, wheel_r / RADIUS, 0.0, 0.5)
     readings = _read(state, SlipNoise(enabled=False), np.random.default_rng(0))
     for seen, true in zip(_ecu_slips(state, readings), _true_slips(state)):

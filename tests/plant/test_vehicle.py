@@ -1,4 +1,4 @@
-"""plant.vehicle: Eq. 7 slip, Eq. 3-4 loads, Eq. 12 against the implicit Eq. 1+3-5, Eq. 8, stick logic."""
+"""plant.equations and plant.vehicle: Eq. 7 slip, Eq. 3-4 loads, Eq. 12 against the implicit Eq. 1+3-5, Eq. 8, stick logic."""
 from __future__ import annotations
 
 import math
@@ -8,9 +8,10 @@ from hypothesis import given, settings, strategies as st
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from plant.equations import (axle_loads_n, explicit_acceleration_mps2, ideal_stopping_distance_m,
+                             rolling_resistance_torque_nm, slip_ratio)
 from plant.tire import friction_coefficient, peak_friction
-from plant.vehicle import (PlantInputs, PlantState, VehicleModel, axle_loads_n, explicit_acceleration_mps2,
-                           ideal_stopping_distance_m, rolling_resistance_torque_nm, slip_ratio)
+from plant.vehicle import PlantInputs, PlantState, VehicleModel
 from plant_testkit import SURFACE_NAMES, shipped_vehicle
 
 VEHICLE = shipped_vehicle()

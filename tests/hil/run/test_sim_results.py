@@ -16,7 +16,7 @@ from controller.params import DEFAULT_CONTROLLER_FILE
 from hil.run.runsetup import load_run
 from hil.run.sim import run_closed_loop
 from plant.params import DEFAULT_VEHICLE_FILE
-from plant.vehicle import axle_loads_n
+from plant.equations import axle_loads_n
 
 SURFACES = ("dry", "wet", "snow", "ice")
 SMC = float(int(Mode.SMC_BRAKING))
