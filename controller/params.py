@@ -11,10 +11,10 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from plant.params import (PACKAGE_DIR as PLANT_DIR, ParameterError, SurfaceParams, VehicleParams, build_section,
-                          load_vehicle, read_toml)
+from plant.params import (ParameterError, SurfaceParams, VehicleParams, build_section, load_vehicle, read_toml,
+                          shipped_file, vehicle_file)
 
-DEFAULT_CONTROLLER_FILE = Path(__file__).resolve().parent / "brake_ecu.toml"
+DEFAULT_CONTROLLER_FILE = shipped_file(__package__, "brake_ecu.toml")  # inside the package (importlib.resources)
 LAWS = ("proposed", "traditional")
 
 
@@ -112,9 +112,6 @@ def load_controller(control_period_s: float, surface_name: str, path: Path | str
         raise ParameterError(f"{path}: {exc}") from None
     if not control_period_s > 0:
         raise ParameterError(f"control period must be positive, got {control_period_s!r}")
-    vehicle_path = Path(model_settings.vehicle_file)
-    if not vehicle_path.is_absolute():
-        vehicle_path = PLANT_DIR / "vehicles" / vehicle_path
-    model = load_vehicle(vehicle_path)
+    model = load_vehicle(vehicle_file(model_settings.vehicle_file))  # relative: shipped in plant/vehicles/
     return ControllerParams(chosen, smc, low, model_settings, model, model.surface(surface_name), surface_name,
                             control_period_s)

@@ -3,18 +3,53 @@
 Every section of the vehicle file maps to one dataclass below. Loading rejects
 unknown keys, missing keys and non-physical values with a one-line
 :class:`ParameterError` naming the offending key (``vehicle.mass_kg``).
+
+The shipped data files (``plant/vehicles/*.toml``, ``plant/data/*.csv``) live inside the
+package and are located with :mod:`importlib.resources`, so the defaults work from any
+working directory and from an installed wheel as well as from the checkout.
 """
 from __future__ import annotations
 
+import atexit
 import csv
 import math
 import tomllib
+from contextlib import ExitStack
 from dataclasses import dataclass, fields
-from pathlib import Path
+from importlib import resources
+from pathlib import Path, PurePosixPath
 from typing import Any, Mapping
 
-PACKAGE_DIR = Path(__file__).resolve().parent
-DEFAULT_VEHICLE_FILE = PACKAGE_DIR / "vehicles" / "lyriq_awd.toml"
+_EXTRACTED = ExitStack()  # temporary copies of resources from a zipped install, removed at exit
+atexit.register(_EXTRACTED.close)
+
+
+def shipped_file(package: str, name: str | Path = "") -> Path:
+    """Real file-system path of ``name`` (``/``-separated, relative) shipped inside ``package``.
+
+    Located with ``importlib.resources.files``; an unpacked install (wheel, editable, checkout)
+    gives the file in place, a zipped one a temporary copy (``as_file``) kept until exit.
+    """
+    resource = resources.files(package)
+    for part in PurePosixPath(name).parts:
+        resource = resource / part
+    if isinstance(resource, Path):
+        return resource
+    return _EXTRACTED.enter_context(resources.as_file(resource))
+
+
+def vehicle_file(name: str | Path) -> Path:
+    """A vehicle TOML shipped in ``plant/vehicles/`` (an absolute ``name`` is returned as is)."""
+    return Path(name) if Path(name).is_absolute() else shipped_file(__package__, PurePosixPath("vehicles", name))
+
+
+def data_file(name: str | Path) -> Path:
+    """A data file shipped in ``plant/data/`` (cell tables, drive cycles)."""
+    return shipped_file(__package__, PurePosixPath("data", name))
+
+
+PACKAGE_DIR = Path(__file__).resolve().parent  # the unpacked package; prefer vehicle_file()/data_file()
+DEFAULT_VEHICLE_FILE = vehicle_file("lyriq_awd.toml")
 
 
 class ParameterError(ValueError):
@@ -223,16 +258,21 @@ def _check_value(value: Any, type_name: Any, rule: str, where: str):
 # --- loading ------------------------------------------------------------------------------------
 
 
-def read_toml(path: Path) -> dict:
-    """Parse a TOML file, turning I/O and syntax errors into one-line ParameterErrors."""
+def read_toml(path: Path | str) -> dict:
+    """Parse a TOML file; a missing file, a directory, unreadable or non-TOML content is a one-line ParameterError."""
     path = Path(path)
     try:
         with open(path, "rb") as handle:
             return tomllib.load(handle)
     except FileNotFoundError:
-        raise ParameterError(f"{path}: parameter file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"{path}: malformed TOML: {exc}") from None
+        raise ParameterError(f"{path}: not found") from None
+    except IsADirectoryError:
+        raise ParameterError(f"{path}: is a directory (expected a TOML file)") from None
+    except OSError as exc:
+        raise ParameterError(f"{path}: cannot read: {exc.strerror or type(exc).__name__}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        detail = " ".join(str(exc).split())
+        raise ParameterError(f"{path}: not a TOML file: {detail}") from None
 
 
 _TOP_LEVEL = ("name", "body", "front_wheel", "rear_wheel", "rolling_resistance", "front_motor",
@@ -243,11 +283,14 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE_FILE) -> VehicleParams:
     """Load and validate a vehicle TOML file (see ``plant/vehicles/lyriq_awd.toml``)."""
     path = Path(path)
     data = read_toml(path)
-    return vehicle_from_dict(data, source=str(path), data_dir=PACKAGE_DIR / "data")
+    return vehicle_from_dict(data, source=str(path))
 
 
-def vehicle_from_dict(data: dict, *, source: str = "<dict>", data_dir: Path = PACKAGE_DIR / "data") -> VehicleParams:
-    """Validate an already-parsed vehicle table; errors name ``source: key``."""
+def vehicle_from_dict(data: dict, *, source: str = "<dict>", data_dir: Path | str | None = None) -> VehicleParams:
+    """Validate an already-parsed vehicle table; errors name ``source: key``.
+
+    ``battery.cell_table`` is looked up in ``data_dir``, by default the shipped ``plant/data/``.
+    """
     try:
         for key in data:
             if key not in _TOP_LEVEL:
@@ -266,7 +309,8 @@ def vehicle_from_dict(data: dict, *, source: str = "<dict>", data_dir: Path = PA
         surfaces = {key: build_section(SurfaceParams, value, f"surfaces.{key}") for key, value in surfaces_table.items()}
         for key, surface in surfaces.items():
             _check_tyre_curve(surface, f"surfaces.{key}")
-        soc, ocv, rint = _load_cell_table(data_dir / battery.cell_table, "battery.cell_table")
+        cell_table = data_file(battery.cell_table) if data_dir is None else Path(data_dir) / battery.cell_table
+        soc, ocv, rint = _load_cell_table(cell_table, "battery.cell_table")
         return VehicleParams(
             name=name,
             body=body,
@@ -303,6 +347,10 @@ def _load_cell_table(path: Path, where: str) -> tuple[tuple[float, ...], tuple[f
             rows = list(csv.DictReader(handle))
     except FileNotFoundError:
         raise ParameterError(f"{where}: cell table {path} not found") from None
+    except OSError as exc:
+        raise ParameterError(f"{where}: cell table {path}: {exc.strerror or type(exc).__name__}") from None
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"{where}: cell table {path}: not a text CSV ({exc.reason})") from None
     try:
         soc = tuple(float(row["soc"]) for row in rows)
         ocv = tuple(float(row["ocv_V"]) for row in rows)

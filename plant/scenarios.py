@@ -14,10 +14,10 @@ from pathlib import Path
 from typing import Union
 
 from plant.driver import MPH_TO_MPS, PiSpeedTracker, SpeedTrace, StepBrake
-from plant.params import PACKAGE_DIR, VehicleParams
+from plant.params import VehicleParams, data_file
 from plant.vehicle import PlantState
 
-US06_CSV = PACKAGE_DIR / "data" / "us06.csv"
+US06_CSV = data_file("us06.csv")  # shipped in plant/data/ (importlib.resources)
 
 
 class ScenarioError(ValueError):

@@ -6,8 +6,11 @@ import math
 
 import pytest
 
-from plant.params import (BodyParams, ParameterError, SurfaceParams, load_vehicle,
-                          vehicle_from_dict)
+from importlib import resources
+from pathlib import Path
+
+from plant.params import (DEFAULT_VEHICLE_FILE, BodyParams, ParameterError, SurfaceParams, data_file, load_vehicle,
+                          read_toml, vehicle_file, vehicle_from_dict)
 from plant_testkit import SURFACE_NAMES, shipped_raw, shipped_toml_text, shipped_vehicle, toml_with
 
 SECTIONS = ("body", "front_wheel", "rear_wheel", "rolling_resistance", "front_motor", "rear_motor", "battery",
@@ -144,12 +147,66 @@ def test_zero_damping_and_negative_curvature_are_allowed(tmp_path):
 
 def test_malformed_toml_is_one_line(tmp_path):
     message = _error_from_text(tmp_path, shipped_toml_text().replace("mass_kg = 2650.0", "mass_kg = = 2650.0"))
-    assert "malformed TOML" in message and "vehicle.toml" in message
+    assert message.startswith(f"{tmp_path / 'vehicle.toml'}: not a TOML file: ") and "line" in message
 
 
 def test_missing_file_is_a_parameter_error(tmp_path):
-    with pytest.raises(ParameterError, match="not found"):
+    with pytest.raises(ParameterError) as info:
         load_vehicle(tmp_path / "nope.toml")
+    assert str(info.value) == f"{tmp_path / 'nope.toml'}: not found"
+
+
+def test_directory_is_a_one_line_parameter_error(tmp_path):
+    """``--vehicle DIR`` / ``--controller-config DIR``: one line naming the path, no traceback."""
+    with pytest.raises(ParameterError) as info:
+        load_vehicle(tmp_path)
+    message = str(info.value)
+    assert message.startswith(f"{tmp_path}: is a directory") and "\n" not in message
+
+
+@pytest.mark.parametrize("content, fragment", [
+    (b"\xff\xfe\x00\x00 binary", "not a TOML file: "),               # not UTF-8
+    (b"PK\x03\x04 not toml at all", "not a TOML file: "),             # a zip, say
+    (b"[body]\nmass_kg = 1\n[body]\nmass_kg = 2\n", "not a TOML file: "),  # duplicate table
+    (b"key = 'unterminated\n", "not a TOML file: "),
+])
+def test_read_toml_rejects_non_toml_content_in_one_line(tmp_path, content, fragment):
+    path = tmp_path / "params.toml"
+    path.write_bytes(content)
+    with pytest.raises(ParameterError) as info:
+        read_toml(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}: {fragment}") and len(message) > len(f"{path}: {fragment}")
+    assert "\n" not in message
+
+
+def test_read_toml_accepts_str_paths_and_returns_the_table(tmp_path):
+    path = tmp_path / "ok.toml"
+    path.write_text("a = 1\n[b]\nc = 'd'\n")
+    assert read_toml(str(path)) == {"a": 1, "b": {"c": "d"}}
+
+
+# --- shipped files, located through importlib.resources ------------------------------------------
+
+
+def test_shipped_files_are_package_resources():
+    vehicles = resources.files("plant") / "vehicles"
+    assert DEFAULT_VEHICLE_FILE == Path(str(vehicles / "lyriq_awd.toml")) and DEFAULT_VEHICLE_FILE.is_file()
+    assert vehicle_file("lyriq_awd.toml") == DEFAULT_VEHICLE_FILE
+    assert data_file("us06.csv") == Path(str(resources.files("plant") / "data" / "us06.csv"))
+    for name in ("us06.csv", "ecm_100Ah_cell_25C.csv", "README.md"):
+        assert data_file(name).is_file(), name
+
+
+def test_vehicle_file_keeps_absolute_paths_and_nests_relative_ones(tmp_path):
+    assert vehicle_file(tmp_path / "mine.toml") == tmp_path / "mine.toml"
+    assert vehicle_file("variants/mine.toml") == DEFAULT_VEHICLE_FILE.parent / "variants" / "mine.toml"
+
+
+def test_default_cell_table_is_the_shipped_one_whatever_the_working_directory(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    vehicle = vehicle_from_dict(shipped_raw())
+    assert vehicle.cell_soc == shipped_vehicle().cell_soc and len(vehicle.cell_soc) == 21
 
 
 def test_missing_cell_table_names_the_key(tmp_path):
