@@ -1,18 +1,30 @@
 """Wire codec for the rig bus: DBC loading, AUTOSAR E2E Profile 2, receive supervision.
 
-All bytes are produced and parsed by cantools (``strict=True``); nothing is hand-packed.
 The DBC (``dbc/brake_hil.dbc``) is the single source of truth for layouts, ranges,
-cycle times (``GenMsgCycleTime`` [ms]) and the E2E data IDs (``E2E_DataID``).
+cycle times (``GenMsgCycleTime`` [ms]) and the E2E data IDs (``E2E_DataID``); nothing
+here is laid out by hand per message.
+
+Two codecs with one behaviour:
+
+* default: :class:`FrameCodec` compiles, per message, an encoder and a decoder from
+  cantools' model of the message (:mod:`hil.wire.fastcodec`): about 1 us per frame
+  instead of ~25 us. Bytes, decoded values and every accept/reject decision equal the
+  reference codec's (``tests/hil/wire/test_codec_equivalence.py``).
+* ``FrameCodec(db, reference=True)``: the reference codec, cantools end to end:
+  ``Message.encode(..., strict=True)`` / ``Message.decode`` and
+  ``cantools.autosar.end_to_end.apply_profile2_crc`` / ``check_profile2_crc``. Also used
+  for any message the generator does not cover (multiplexed, float-typed signals).
 
 E2E Profile 2 (as laid out in the DBC): byte 0 = ``<Msg>_CRC``, byte 1 bits 0..3 =
 ``<Msg>_Counter``. The CRC is CRC8H2F (poly 0x2F, init 0xFF, xor-out 0xFF) over bytes
-1..DLC-1 followed by the data ID, computed by
-``cantools.autosar.end_to_end.apply_profile2_crc(payload, data_id)`` /
-``check_profile2_crc(payload, data_id)``. The data ID is passed as a plain ``int``
-read from the message's ``E2E_DataID`` attribute: cantools only attaches
-``Message.autosar.e2e`` for ARXML, so a DBC ``Message`` cannot carry it. One data ID
-per message is used for every counter value (i.e. a Profile 2 DataIDList whose 16
-entries are all equal).
+1..DLC-1 followed by the data ID. The data ID is a plain ``int`` read from the message's
+``E2E_DataID`` attribute: cantools only attaches ``Message.autosar.e2e`` for ARXML, so a
+DBC ``Message`` cannot carry it. One data ID per message is used for every counter value
+(i.e. a Profile 2 DataIDList whose 16 entries are all equal).
+
+:func:`load_dbc` records the file it read on the returned database (attribute
+:data:`DBC_PATH_ATTRIBUTE`, read back with :func:`dbc_path`), so DBC errors raised later
+(unknown message, missing cycle time, bad E2E layout) read ``DBC file <path>: ...``.
 
 Nothing here reads a clock: every time-dependent call takes ``now_s`` [s].
 """
@@ -27,10 +39,15 @@ from typing import Iterable, Mapping
 import cantools
 from cantools.autosar.end_to_end import apply_profile2_crc, check_profile2_crc
 from cantools.database.can import Database, Message
+from cantools.database.conversion import IdentityConversion
 
 from hil.errors import HilError
+from hil.wire.fastcodec import CompiledMessage, check_number, compile_message, signal_set_error
 
 COUNTER_MODULUS = 16  # Profile 2 alive counter is 4 bit (AUTOSAR E2E spec, not a tunable)
+
+# Name of the attribute load_dbc sets on the cantools Database: the Path it was read from.
+DBC_PATH_ATTRIBUTE = "hil_dbc_path"
 
 
 def default_dbc_path() -> Path:
@@ -58,32 +75,50 @@ def default_dbc_path() -> Path:
 
 
 def load_dbc(path: Path | str | None = None) -> Database:
-    """Load the rig DBC with ``strict=True``; any problem is one-line :class:`HilError`."""
-    dbc_path = Path(path) if path is not None else default_dbc_path()
-    if not dbc_path.is_file():
-        raise HilError(f"DBC file {dbc_path}: not found")
+    """Load the rig DBC with ``strict=True``; any problem is one-line :class:`HilError`.
+
+    The returned database remembers its file (:func:`dbc_path`) for later error messages.
+    """
+    dbc_path_ = Path(path) if path is not None else default_dbc_path()
+    if dbc_path_.is_dir():
+        raise HilError(f"DBC file {dbc_path_}: is a directory")
+    if not dbc_path_.is_file():
+        raise HilError(f"DBC file {dbc_path_}: not found")
     try:
-        db = cantools.database.load_file(dbc_path, database_format="dbc", strict=True)
+        db = cantools.database.load_file(dbc_path_, database_format="dbc", strict=True)
     except (cantools.database.Error, ValueError, OSError, UnicodeDecodeError) as exc:
         detail = " ".join(str(exc).split()) or type(exc).__name__
-        raise HilError(f"DBC file {dbc_path}: {detail}") from exc
+        raise HilError(f"DBC file {dbc_path_}: {detail}") from exc
     if not isinstance(db, Database) or not db.messages:
-        raise HilError(f"DBC file {dbc_path}: defines no messages")
+        raise HilError(f"DBC file {dbc_path_}: defines no messages")
+    setattr(db, DBC_PATH_ATTRIBUTE, dbc_path_)
     return db
+
+
+def dbc_path(db: Database) -> Path | None:
+    """The file ``db`` was loaded from by :func:`load_dbc` (``None`` for other databases)."""
+    return getattr(db, DBC_PATH_ATTRIBUTE, None)
+
+
+def dbc_label(db: Database) -> str:
+    """``DBC file <path>`` (or just ``DBC``): the prefix of every error about ``db``."""
+    path = dbc_path(db)
+    return "DBC" if path is None else f"DBC file {path}"
 
 
 def get_message(db: Database, message_name: str) -> Message:
     try:
         return db.get_message_by_name(message_name)
     except KeyError:
-        raise HilError(f"unknown CAN message {message_name!r} (not in the DBC)") from None
+        raise HilError(f"{dbc_label(db)}: unknown CAN message {message_name!r}") from None
 
 
 def cycle_time_s(db: Database, message_name: str) -> float:
     """Cycle time [s] from the message's ``GenMsgCycleTime`` [ms]."""
     message = get_message(db, message_name)
     if not message.cycle_time:
-        raise HilError(f"CAN message {message_name} has no GenMsgCycleTime (event-driven)")
+        raise HilError(f"{dbc_label(db)}: CAN message {message_name} has no GenMsgCycleTime "
+                       "(event-driven)")
     return message.cycle_time / 1000.0
 
 
@@ -96,11 +131,17 @@ class E2eLayout:
     counter_signal: str
 
 
+# (start, length) of CRC and Counter per byte order: byte 0, and byte 1 bits 0..3. A
+# Motorola (big-endian) signal's start is its most significant bit.
+_PROFILE2_POSITIONS = {"little_endian": (0, 8, 8, 4), "big_endian": (7, 8, 11, 4)}
+
+
 def e2e_layout(message: Message) -> E2eLayout | None:
     """The message's E2E layout, or ``None`` for unprotected (rig-only) messages.
 
     A message is protected iff it has ``<Msg>_CRC`` and ``<Msg>_Counter``; it must then
-    also set ``E2E_DataID`` explicitly (else :class:`HilError`).
+    also set ``E2E_DataID`` explicitly (0..255, else :class:`HilError`), and both signals
+    must be plain unsigned raw fields (scale 1, offset 0) at the Profile 2 positions.
     """
     crc_name, counter_name = f"{message.name}_CRC", f"{message.name}_Counter"
     names = {signal.name for signal in message.signals}
@@ -113,14 +154,24 @@ def e2e_layout(message: Message) -> E2eLayout | None:
         raise HilError(f"CAN message {message.name} needs both {crc_name} and {counter_name}")
     if attribute is None:
         raise HilError(f"CAN message {message.name} is E2E protected but sets no E2E_DataID")
+    data_id = int(attribute.value)
+    if not 0 <= data_id <= 0xFF:
+        raise HilError(f"CAN message {message.name}: E2E_DataID {data_id} is not a byte (0..255)")
     crc = message.get_signal_by_name(crc_name)
     counter = message.get_signal_by_name(counter_name)
-    if (crc.start, crc.length, counter.start, counter.length) != (0, 8, 8, 4):
+    if (crc.byte_order != counter.byte_order
+            or (crc.start, crc.length, counter.start, counter.length)
+            != _PROFILE2_POSITIONS[crc.byte_order]):
         raise HilError(f"CAN message {message.name}: CRC/Counter not at Profile 2 positions")
-    return E2eLayout(int(attribute.value), crc_name, counter_name)
+    for signal in (crc, counter):
+        conversion = getattr(signal.conversion, "_conversion", signal.conversion)
+        if signal.is_signed or signal.conversion.is_float or not isinstance(conversion, IdentityConversion):
+            raise HilError(f"CAN message {message.name}: {signal.name} must be an unsigned raw "
+                           "field (scale 1, offset 0)")
+    return E2eLayout(data_id, crc_name, counter_name)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class DecodedFrame:
     """One accepted frame: payload signals (CRC/Counter removed), in physical units."""
 
@@ -131,6 +182,20 @@ class DecodedFrame:
     time_s: float              # receive time [s] as given by the caller
     lost_frames: int           # frames skipped according to the counter (0 = continuous)
     out_of_range: tuple[str, ...]  # signals decoded outside their DBC [min, max]
+
+    def __init__(self, name: str, arbitration_id: int, signals: Mapping[str, float],
+                 counter: int | None, time_s: float, lost_frames: int,
+                 out_of_range: tuple[str, ...]) -> None:
+        # Same fields as the generated frozen __init__, which spends ~1 us (as much as a
+        # whole fast decode) in seven object.__setattr__ calls; still frozen afterwards.
+        fields = self.__dict__
+        fields["name"] = name
+        fields["arbitration_id"] = arbitration_id
+        fields["signals"] = signals
+        fields["counter"] = counter
+        fields["time_s"] = time_s
+        fields["lost_frames"] = lost_frames
+        fields["out_of_range"] = out_of_range
 
 
 @dataclass
@@ -153,15 +218,23 @@ class FrameCodec:
     """Encode/decode rig frames with E2E Profile 2; holds tx/rx counter state explicitly.
 
     One instance per node: it numbers what the node sends (alive counter per message,
-    starting at 0) and checks what the node receives.
+    starting at 0) and checks what the node receives. ``reference=True`` runs every
+    message through cantools (the reference codec) instead of the generated one.
     """
 
-    def __init__(self, db: Database) -> None:
+    def __init__(self, db: Database, *, reference: bool = False) -> None:
         self.db = db
-        self._e2e: dict[str, E2eLayout | None] = {m.name: e2e_layout(m) for m in db.messages}
+        self.reference = reference
+        label = dbc_label(db)
+        self._e2e: dict[str, E2eLayout | None] = {}
+        for message in db.messages:
+            try:
+                self._e2e[message.name] = e2e_layout(message)
+            except HilError as exc:
+                raise HilError(f"{label}: {exc}") from None
         ids = [layout.data_id for layout in self._e2e.values() if layout is not None]
         if len(ids) != len(set(ids)):
-            raise HilError("DBC: E2E_DataID values are not unique")
+            raise HilError(f"{label}: E2E_DataID values are not unique")
         self._payload: dict[str, tuple[str, ...]] = {
             m.name: tuple(
                 s.name for s in m.signals
@@ -172,6 +245,18 @@ class FrameCodec:
         }
         self._messages: dict[str, Message] = {m.name: m for m in db.messages}
         self._signals = {m.name: {sig.name: sig for sig in m.signals} for m in db.messages}
+        # Generated codecs by name, and by the frame ids cantools resolves to that very
+        # message (other ids take the cantools lookup, so resolution stays cantools').
+        self._fast: dict[str, CompiledMessage] = {}
+        if not reference:
+            for message in db.messages:
+                compiled = compile_message(message, self._e2e[message.name])
+                if compiled is not None:
+                    self._fast[message.name] = compiled
+        self._by_id: dict[int, CompiledMessage] = {
+            compiled.frame_id: compiled for name, compiled in self._fast.items()
+            if _resolves_to(db, compiled.frame_id, self._messages[name])
+        }
         self._tx_counter: dict[str, int] = {}
         self._rx_counter: dict[str, int] = {}
         self.sent: dict[str, int] = {}
@@ -193,20 +278,12 @@ class FrameCodec:
 
     # ------------------------------------------------------------------ transmit
     def _prepare(self, message: Message, signals: Mapping[str, float], clamp: bool) -> dict[str, float]:
-        expected = set(self._payload[message.name])
-        given = set(signals)
-        if given != expected:
-            parts = []
-            if expected - given:
-                parts.append("missing " + ", ".join(sorted(expected - given)))
-            if given - expected:
-                parts.append("unexpected " + ", ".join(sorted(given - expected)))
-            raise HilError(f"encode {message.name}: {'; '.join(parts)}")
+        expected = self._payload[message.name]
+        if set(signals) != set(expected):
+            raise signal_set_error(message.name, expected, signals)
         values: dict[str, float] = {}
-        for name in self._payload[message.name]:
-            value = signals[name]
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
-                raise HilError(f"encode {message.name}: signal {name} is not a number ({value!r})")
+        for name in expected:
+            value = check_number(message.name, name, signals[name])
             if clamp:
                 signal = self._signals[message.name][name]
                 low, high = signal.minimum, signal.maximum
@@ -223,6 +300,7 @@ class FrameCodec:
         return values
 
     def _encode_raw(self, message: Message, values: dict[str, float], counter: int) -> bytes:
+        """Reference encoder: cantools strict encode, then cantools' Profile 2 CRC."""
         layout = self._e2e[message.name]
         full = dict(values)
         if layout is not None:
@@ -239,6 +317,13 @@ class FrameCodec:
             data = protected
         return bytes(data)
 
+    def _encode_fast(self, compiled: CompiledMessage, signals: Mapping[str, float], clamp: bool,
+                     counter: int) -> bytes:
+        try:
+            return compiled.encode(signals, counter, clamp, self.clamped)
+        except (ValueError, OverflowError) as exc:
+            raise HilError(f"encode {compiled.name}: {' '.join(str(exc).split())}") from exc
+
     def encode(self, message_name: str, signals: Mapping[str, float], *,
                clamp: bool = False, counter: int | None = None) -> tuple[int, bytes]:
         """Encode ``signals`` (physical units, exactly the payload signals) to a frame.
@@ -250,6 +335,28 @@ class FrameCodec:
         ``counter`` overrides the alive counter (fault injection); the sequence then
         continues from it.
         """
+        compiled = self._fast.get(message_name)
+        if compiled is None:
+            return self._encode_reference(message_name, signals, clamp, counter)
+        layout = self._e2e[message_name]
+        value = 0
+        if layout is not None:
+            value = self._tx_counter.get(message_name, 0) if counter is None else counter
+            if not 0 <= value < COUNTER_MODULUS:
+                # the reference checks (and clamp-counts) the signals before the counter
+                self._prepare(self._messages[message_name], signals, clamp)
+                raise HilError(f"encode {message_name}: counter {value} outside 0..15")
+        try:
+            data = compiled.encode(signals, value, clamp, self.clamped)
+        except (ValueError, OverflowError) as exc:
+            raise HilError(f"encode {message_name}: {' '.join(str(exc).split())}") from exc
+        if layout is not None:
+            self._tx_counter[message_name] = (value + 1) % COUNTER_MODULUS
+        self.sent[message_name] = self.sent.get(message_name, 0) + 1
+        return compiled.frame_id, data
+
+    def _encode_reference(self, message_name: str, signals: Mapping[str, float], clamp: bool,
+                          counter: int | None) -> tuple[int, bytes]:
         message = self._message(message_name)
         values = self._prepare(message, signals, clamp)
         layout = self._e2e[message_name]
@@ -271,6 +378,10 @@ class FrameCodec:
         Same validation and ``clamp`` semantics (and clamp counting) as :meth:`encode`,
         but touches no counter state, so the offline simulator can call it freely.
         """
+        compiled = self._fast.get(message_name)
+        if compiled is not None:
+            values, _, _ = compiled.decode(self._encode_fast(compiled, signals, clamp, 0))
+            return values
         message = self._message(message_name)
         data = self._encode_raw(message, self._prepare(message, signals, clamp), 0)
         decoded = message.decode(data, decode_choices=False, scaling=True)
@@ -283,11 +394,49 @@ class FrameCodec:
         Order: unknown ID -> length -> CRC -> counter. A repeated counter rejects the
         frame; a jump (> 1) is counted but the frame is accepted.
         """
-        try:
-            message = self.db.get_message_by_frame_id(arbitration_id)
-        except KeyError:
-            self.unknown_ids[arbitration_id] = self.unknown_ids.get(arbitration_id, 0) + 1
+        compiled = self._by_id.get(arbitration_id)
+        if compiled is None:
+            try:
+                message = self.db.get_message_by_frame_id(arbitration_id)
+            except KeyError:
+                self.unknown_ids[arbitration_id] = self.unknown_ids.get(arbitration_id, 0) + 1
+                return None
+            compiled = self._fast.get(message.name)
+            if compiled is None:
+                return self._decode_reference(message, arbitration_id, data, now_s)
+        name = compiled.name
+        if data.__class__ is not bytes:
+            data = bytes(data)
+        if len(data) != compiled.length:
+            self.rx[name].malformed += 1
             return None
+        result = compiled.decode(data)
+        if result is None:
+            self.rx[name].rejected_crc += 1
+            return None
+        values, counter, out_of_range = result
+        lost = 0
+        if counter is not None:
+            last = self._rx_counter.get(name)
+            if last is not None:
+                delta = (counter - last) % COUNTER_MODULUS
+                if delta == 0:
+                    self.rx[name].repeated += 1
+                    return None
+                if delta > 1:
+                    self.rx[name].counter_jumps += 1
+                    lost = delta - 1
+            self._rx_counter[name] = counter
+        stats = self.rx[name]
+        if out_of_range:
+            stats.out_of_range += 1
+        stats.received += 1
+        return DecodedFrame(name, arbitration_id, MappingProxyType(values), counter, now_s, lost,
+                            out_of_range)
+
+    def _decode_reference(self, message: Message, arbitration_id: int, data: bytes,
+                          now_s: float) -> DecodedFrame | None:
+        """Reference decoder: cantools' Profile 2 check and ``Message.decode``."""
         stats = self.rx[message.name]
         payload = bytes(data)
         if len(payload) != message.length:
@@ -337,6 +486,14 @@ class FrameCodec:
         }
 
 
+def _resolves_to(db: Database, frame_id: int, message: Message) -> bool:
+    """Whether cantools' ``get_message_by_frame_id(frame_id)`` gives exactly ``message``."""
+    try:
+        return db.get_message_by_frame_id(frame_id) is message
+    except KeyError:
+        return False
+
+
 def _outside(signal, value: float) -> bool:
     tolerance = abs(signal.scale) * 1e-6
     return ((signal.minimum is not None and value < signal.minimum - tolerance)
@@ -382,10 +539,6 @@ class ReceiveSupervisor:
         if timeout is None:
             timeout = self._timeouts[name] = self.timeout_cycles * cycle_time_s(self.codec.db, name)
         return timeout
-
-    def age_s(self, name: str, now_s: float) -> float | None:
-        frame = self._track(name).frame
-        return None if frame is None else now_s - frame.time_s
 
     def is_stale(self, name: str, now_s: float) -> bool:
         track = self._track(name)
