@@ -27,6 +27,9 @@ Definitions (the report prints them under its tables):
 - *Friction energy*: all the energy [J] the friction brakes dissipated; the *moving* part is
   the share while V > 0.1 m/s (a hold at standstill dissipates next to nothing).
   *Friction used*: that moving part exceeds ``FRICTION_USED_MIN_ENERGY_J`` (1 J).
+- *Rear/front net torque ratio*: mean rear net torque request over mean front, over the ticks
+  in SMC braking (mode 3) with V > ``TORQUE_RATIO_MIN_SPEED_MPS`` (5 m/s) after the first 0.2 s
+  (with equal slip on both axles it follows the axle loads; the paper's Fig. 5). None without such ticks.
 - *Hand-over*: the first tick the controller enters ``LOW_SPEED_HOLD_MODE`` (mode 4,
   pedal-only friction braking below 1 m/s) from another mode.
 """
@@ -44,6 +47,8 @@ SLIP_CONTROL_MIN_SPEED_MPS = 1.0  # below: the ECU hands over to pedal-only brak
 FRICTION_USED_MIN_ENERGY_J = 1.0  # friction energy while moving above which "friction used" [J]
 LOCKED_SLIP_MAGNITUDE = 0.99      # |λ| at or above this on the first tick, both axles: a locked start [-]
 LOW_SPEED_HOLD_MODE = 4           # controller.brake_controller.Mode.LOW_SPEED_HOLD (trace column "mode")
+SMC_BRAKING_MODE = 3              # controller.brake_controller.Mode.SMC_BRAKING
+TORQUE_RATIO_MIN_SPEED_MPS = 5.0  # the rear/front torque ratio averages SMC braking above this speed [m/s]
 SPEED_BANDS_MPS: tuple[tuple[float, float | None], ...] = ((20.0, None), (10.0, 20.0), (5.0, 10.0), (1.0, 5.0))
 
 
@@ -111,6 +116,7 @@ def summarize(
         "friction_used": moving_friction_j > friction_used_min_energy_j,
         "max_speed_error_mps": max_speed_error_mps(trace),
         "peak_decel_mps2": peak_decel_mps2(trace),
+        "net_torque_ratio_rear_front": net_torque_ratio_rear_front(trace, settle_time_s=settle_time_s),
         "handover_time_s": first_or_none(handover_times_s(trace)),
         "duration_s": float(time_s[-1] - time_s[0]),
     }
@@ -312,6 +318,19 @@ def peak_decel_mps2(trace: dict[str, np.ndarray]) -> float:
     gaps = np.diff(time_s)
     accel = np.diff(_column(trace, "speed_mps")) / np.where(gaps > 0, gaps, np.inf)
     return float(max(0.0, np.nanmax(-accel)))
+
+
+def net_torque_ratio_rear_front(trace: dict[str, np.ndarray], *, settle_time_s: float = SETTLE_TIME_S,
+                                min_speed_mps: float = TORQUE_RATIO_MIN_SPEED_MPS) -> float | None:
+    """Mean rear over mean front net torque request [-] in SMC braking above ``min_speed_mps`` [m/s]."""
+    time_s = _column(trace, "time_s")
+    window = ((_column(trace, "mode") == SMC_BRAKING_MODE) & (_column(trace, "speed_mps") > min_speed_mps)
+              & (time_s >= time_s[0] + settle_time_s))
+    if not np.any(window):
+        return None
+    front = float(np.mean(_column(trace, "torque_net_front_nm")[window]))
+    rear = float(np.mean(_column(trace, "torque_net_rear_nm")[window]))
+    return rear / front if front != 0.0 else None
 
 
 def handover_times_s(trace: dict[str, np.ndarray], mode: int = LOW_SPEED_HOLD_MODE) -> np.ndarray:

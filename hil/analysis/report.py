@@ -21,9 +21,13 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import HilError
-from hil.analysis.figures import make_comparison_figures, make_figures, run_title
+from hil.analysis import metrics
+from hil.analysis.figures import (COMPARISON_FIGURE_NAMES, FIGURE_NAMES, figure_caption, make_comparison_figures,
+                                  make_figures, run_title)
 from hil.run.runlog import TRACE_COLUMNS, read_summary, read_trace
 
+PAPER_TITLE = ("Sliding Mode Wheel Slip Control for Regenerative Braking of an All Wheel Drive "
+               "Electric Vehicle")
 MPS_PER_MPH = 0.44704
 _FIGURE_KEYS = ("wheel_radius_m", "slip_opt", "motor_peak_torque_nm", "gear_ratio")
 _TIMING_KEYS = (
@@ -33,22 +37,71 @@ _TIMING_KEYS = (
     ("deadline misses", "deadline_misses", "", 1.0, "{:d}"),
 )
 # (label, summary key, unit, scale, format): the metrics of hil.analysis.metrics.summarize.
-_METRIC_ROWS = (
+_STOP_ROWS = (
     ("stopping distance", "stopping_distance_m", "m", 1.0, "{:.3f}"),
     ("ideal stopping distance", "ideal_stopping_distance_m", "m", 1.0, "{:.3f}"),
     ("distance ratio", "distance_ratio", "", 1.0, "{:.3f}"),
     ("stop time", "stop_time_s", "s", 1.0, "{:.3f}"),
+)
+_DRIVE_CYCLE_ROWS = (
+    ("distance driven", "distance_driven_m", "m", 1.0, "{:.1f}"),
+)
+_METRIC_ROWS = (
     ("regenerated energy", "regen_energy_j", "kJ", 1e-3, "{:.2f}"),
     ("friction energy", "friction_energy_j", "kJ", 1e-3, "{:.2f}"),
+    ("friction energy while moving", "friction_energy_moving_j", "kJ", 1e-3, "{:.2f}"),
     ("max slip error", "max_abs_slip_error", "", 1.0, "{:.4f}"),
     ("time unstable", "time_unstable_s", "s", 1.0, "{:.3f}"),
     ("recovery time", "recovery_time_s", "s", 1.0, "{:.3f}"),
     ("friction used", "friction_used", "", 1.0, "{}"),
     ("peak deceleration", "peak_decel_mps2", "m/s²", 1.0, "{:.2f}"),
+    ("rear/front net torque ratio", "net_torque_ratio_rear_front", "", 1.0, "{:.3f}"),
 )
-_FIGURE_ORDER = ("speed", "slip", "smc_terms", "torques", "energy", "us06_cycle", "timing")
-_COMPARISON_FIGURES = ("compare_speed", "compare_slip", "compare_smc_terms", "compare_torques")
+_OPTIONAL_KEYS = ("friction_energy_moving_j", "net_torque_ratio_rear_front")   # rows only when the summary has them
 _FRAME_COUNTERS = ("sent", "received", "dropped", "rejected")
+_MISSING = "—"
+
+
+def _definitions() -> dict[str, str]:
+    """label -> what the metric means (printed under the tables that show it)."""
+    stop_v = f"{metrics.STOP_SPEED_MPS:g} m/s"
+    min_v = f"{metrics.SLIP_CONTROL_MIN_SPEED_MPS:g} m/s"
+    settle = f"{metrics.SETTLE_TIME_S:g} s"
+    counted = f"counted while V > {min_v} (below it the ECU hands over to the pedal-only hold) and after the first {settle}"
+    return {
+        "stopping distance": f"distance travelled until V last falls to {stop_v} (interpolated between ticks).",
+        "ideal stopping distance": "both axles at the tyre-curve peak the whole way, plus drag, from the same "
+                                   "vehicle and surface parameters.",
+        "distance ratio": "stopping distance / ideal stopping distance.",
+        "stop time": f"time until V last falls to {stop_v}.",
+        "distance driven": "distance travelled over the whole drive cycle.",
+        "regenerated energy": "energy into the battery, ∫ max(0, −V_b·i_batt) dt.",
+        "friction energy": "all the energy the friction brakes dissipated, including any hold at standstill.",
+        "friction energy while moving": f"the part of the friction energy dissipated while V > {stop_v}.",
+        "max slip error": "the largest absolute slip error |λ_ref − λ| over both axles (true slip, not normalised; "
+                          f"the slip figures are normalised by |λ_opt|), while the brake pedal is pressed, {counted}.",
+        "max |S|": "the largest |S| = |λ_ref − λ_meas| over both axles in each speed band while the brake pedal is "
+                   f"pressed, after the first {settle}.",
+        "time unstable": "time with either axle beyond the tyre-curve peak (|λ| > |λ_opt|, outside the stable "
+                         f"region), {counted}.",
+        "recovery time": "only for a locked start (both axles at λ = −1, the `locked` scenario): the time until "
+                         "both axles' |λ| have first come inside the stable region |λ| ≤ |λ_opt| (the later axle); "
+                         "— for any other start.",
+        "friction used": f"yes when the friction brakes dissipated more than {metrics.FRICTION_USED_MIN_ENERGY_J:g} J "
+                         f"while V > {stop_v} (friction energy while moving); a hold at standstill does not count.",
+        "peak deceleration": "the largest tick-to-tick −ΔV/Δt.",
+        "rear/front net torque ratio": "mean rear over mean front net torque request during SMC braking above "
+                                       f"{metrics.TORQUE_RATIO_MIN_SPEED_MPS:g} m/s after the first {settle} "
+                                       "(with equal slip on both axles it follows the axle loads).",
+        "max speed error": "the largest |V − V_target| against the driver's target speed.",
+        "tick latency": "the ECU's wall-clock time per control tick for decode + control + encode "
+                        "(50th / 99th percentile).",
+        "cycle jitter p99": "99th percentile of |wake-up time − deadline| of the ECU's control ticks against its "
+                            "wall-clock schedule.",
+        "deadline misses": "control ticks (ECU + plant) that started more than half a wall-clock period late.",
+        "frames": "per message: sent by its node; received, dropped (counter jumps) and rejected (bad CRC, "
+                  "repeated counter, malformed) at its receiver.",
+    }
 
 
 def build_report(run_dir: Path) -> Path:
@@ -57,21 +110,27 @@ def build_report(run_dir: Path) -> Path:
     if not run_dir.is_dir():
         raise HilError(f"run folder not found: {run_dir}")
     trace = load_trace(run_dir / "trace.csv")
-    summary = load_summary(run_dir / "summary.json")
+    summary = with_trace_metrics(load_summary(run_dir / "summary.json"), trace)
     timing = _load_timing(run_dir / "timing.json")
     cycle = _load_us06(summary.get("us06_cycle_csv"), run_dir)
     written = {path.stem for path in make_figures(run_dir, trace, summary, timing=timing, us06_cycle=cycle)}
 
-    lines = [f"# Run report: {run_title(summary)}", ""]
+    lines = [f"# Run report: {run_title(summary)}", "", _paper_line(summary.get("controller")), ""]
+    lines += ["## Run conditions", ""]
+    lines += _markdown_table(["condition", "value"], [[label, value] for label, value in condition_rows(summary)])
     per_message = _per_message_frames(summary.get("frames"))
     rows = _rows(summary, frames="none" if per_message else "full")
+    lines += ["", "## Metrics", ""]
     lines += _markdown_table(["quantity", "value"], [[label, f"{value} {unit}".rstrip()] for label, value, unit in rows])
+    lines += [""] + _definition_lines([label for label, _, _ in rows])
     if per_message:
         lines += ["", "## frame counters", ""]
         lines += _markdown_table(["message", *_FRAME_COUNTERS], _frame_table(per_message, total=True))
-    lines += [""] + _figure_links(run_dir, tuple(name for name in _FIGURE_ORDER if name in written))
+        lines += ["", f"- **frames**: {_definitions()['frames']}"]
+    names = tuple(name for name in FIGURE_NAMES if name in written)
+    lines += ["", "## Figures", ""] + _figure_links(run_dir, names, summary, level=3)
     path = run_dir / "report.md"
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text("\n".join(lines).rstrip("\n") + "\n")
     return path
 
 
@@ -82,14 +141,16 @@ def build_comparison_report(out_dir: Path, runs: dict[str, tuple[dict[str, np.nd
     make_comparison_figures(out_dir, runs)
     names = list(runs)
     summaries = {name: summary for name, (_, summary) in runs.items()}
-    lines = [f"# Comparison: {' vs '.join(names)}", ""]
-    conditions = _common_conditions(list(summaries.values()))
-    if conditions:
-        lines += [conditions, ""]
-    lines += _markdown_table(["quantity", *names], _comparison_cells(summaries))
-    lines += [""] + _figure_links(out_dir, _COMPARISON_FIGURES)
+    lines = [f"# Comparison: {' vs '.join(names)}", ""] + _comparison_preamble(summaries)
+    lines += ["## Metrics", ""]
+    cells = _comparison_cells(summaries)
+    lines += _markdown_table(["quantity", *names], cells)
+    lines += [""] + _definition_lines([row[0] for row in cells])
+    first = next(iter(summaries.values()), {})
+    lines += ["", "## Figures", ""] + _figure_links(out_dir, COMPARISON_FIGURE_NAMES, first, run_names=tuple(names),
+                                                    level=3)
     path = out_dir / "report.md"
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text("\n".join(lines).rstrip("\n") + "\n")
     return path
 
 
@@ -106,15 +167,17 @@ def build_grouped_comparison_report(
     columns = {f"{group} {name}": summary
                for group, runs in groups.items() for name, (_, summary) in runs.items()}
     names = list(next(iter(groups.values()), {}))
-    lines = [f"# Comparison: {' vs '.join(names)} on {', '.join(groups)}", ""]
-    conditions = _common_conditions(list(columns.values()))
-    if conditions:
-        lines += [conditions, ""]
-    lines += _markdown_table(["quantity", *columns], _comparison_cells(columns))
+    lines = [f"# Comparison: {' vs '.join(names)} on {', '.join(groups)}", ""] + _comparison_preamble(columns)
+    lines += ["## Metrics", ""]
+    cells = _comparison_cells(columns)
+    lines += _markdown_table(["quantity", *columns], cells)
+    lines += [""] + _definition_lines([row[0] for row in cells])
     for group, runs in groups.items():
         make_comparison_figures(out_dir / group, runs)
+        first = next(iter(runs.values()))[1] if runs else {}
         lines += ["", f"## {group}", ""]
-        lines += _figure_links(out_dir / group, _COMPARISON_FIGURES, prefix=f"{group}/", level=3)
+        lines += _figure_links(out_dir / group, COMPARISON_FIGURE_NAMES, first, run_names=tuple(runs),
+                               prefix=f"{group}/", level=3)
     path = out_dir / "report.md"
     path.write_text("\n".join(lines).rstrip("\n") + "\n")
     return path
@@ -146,13 +209,89 @@ def summary_rows(summary: dict) -> list[tuple[str, str]]:
     return [(label, f"{value} {unit}".rstrip()) for label, value, unit in _rows(summary)]
 
 
+def condition_rows(summary: dict) -> list[tuple[str, str]]:
+    """(label, value) rows of the run conditions for the report header; "—" where the summary has no value."""
+    noise = summary.get("noise")
+    sigma = summary.get("noise_relative_sigma")
+    if noise is True:
+        noise_text = f"on, relative σ {float(sigma) * 100:g} % of the slip" if _is_number(sigma) else "on"
+    else:
+        noise_text = "off" if noise is False else _MISSING
+    disturbance = summary.get("disturbance_nm")
+    if _is_number(disturbance):
+        disturbance_text = f"{float(disturbance):g} N·m per axle" if disturbance else "none"
+    else:
+        disturbance_text = _MISSING
+    time_scale = summary.get("time_scale")
+    versions = summary.get("versions")
+    if isinstance(versions, dict) and versions:
+        versions_text = ", ".join(f"{name} {version}" for name, version in versions.items())
+    else:
+        versions_text = _MISSING
+    rows = [
+        ("scenario", _text(summary.get("scenario"))),
+        ("law", _text(summary.get("controller"))),
+        ("surface", _text(summary.get("surface"))),
+        ("seed", _text(summary.get("seed"))),
+        ("bus", _text(summary["bus"]) if summary.get("bus") is not None else "none (hil sim)"),
+        ("clock", _text(summary.get("clock"))),
+        ("time scale", f"{float(time_scale):g}" if _is_number(time_scale) else _MISSING),
+        ("noise", noise_text),
+        ("disturbance", disturbance_text),
+        ("DBC", _text(summary.get("dbc"))),
+        ("codec", _text(summary.get("codec"))),
+        ("versions", versions_text),
+    ]
+    if isinstance(summary.get("quantized"), bool):
+        rows.append(("signals quantised to the DBC", "yes" if summary["quantized"] else "no"))
+    return rows
+
+
+def with_trace_metrics(summary: dict, trace: dict[str, np.ndarray]) -> dict:
+    """``summary`` plus the metrics it lacks, computed from ``trace`` (a run folder written before a
+    metric existed); the values the summary has are kept as recorded."""
+    ideal = summary.get("ideal_stopping_distance_m")
+    computed = metrics.summarize(trace, slip_opt=float(summary["slip_opt"]),
+                                 ideal_stopping_distance_m=float(ideal) if _is_number(ideal) else 0.0)
+    return {**computed, **summary}
+
+
+def is_drive_cycle(summary: dict) -> bool:
+    """The summary's own ``drive_cycle``; for older summaries, a US06 window means a drive cycle."""
+    if isinstance(summary.get("drive_cycle"), bool):
+        return summary["drive_cycle"]
+    return summary.get("window_start_s") is not None or bool(summary.get("us06_cycle_csv"))
+
+
+def is_locked_start(summary: dict) -> bool:
+    """The summary's own ``locked_start``; for older summaries, the ``locked`` scenario."""
+    if isinstance(summary.get("locked_start"), bool):
+        return summary["locked_start"]
+    return summary.get("scenario") == "locked"
+
+
 def _rows(summary: dict, frames: str = "full") -> list[tuple[str, str, str]]:
-    """(label, value, unit) rows; ``frames`` = "full" (every counter, flattened) or "none"."""
+    """(label, value, unit) rows; ``frames`` = "full" (every counter, flattened) or "none".
+
+    A stop shows its stopping distance, ideal and ratio; a drive cycle the distance driven.
+    The recovery time is "—" unless the run started locked.
+    """
     rows = []
-    for label, key, unit, scale, fmt in _METRIC_ROWS:
+    for label, key, unit, scale, fmt in (_DRIVE_CYCLE_ROWS if is_drive_cycle(summary) else _STOP_ROWS):
         rows.append((label, _format(summary.get(key), scale, fmt), unit))
+    for label, key, unit, scale, fmt in _METRIC_ROWS:
+        if key in _OPTIONAL_KEYS and key not in summary:
+            continue
+        value = summary.get(key)
+        if key == "recovery_time_s" and not is_locked_start(summary):
+            value = None
+        rows.append((label, _format(value, scale, fmt), unit))
         if key == "max_abs_slip_error":
             rows += _band_rows(summary.get("max_abs_s_by_speed"))
+        if key == "recovery_time_s" and value is not None:
+            front, rear = summary.get("recovery_time_front_s"), summary.get("recovery_time_rear_s")
+            if _is_number(front) and _is_number(rear):
+                rows.append(("recovery time front / rear", f"{front:.3f} / {rear:.3f}", "s"))
     if summary.get("max_speed_error_mps") is not None:
         rows.append(("max speed error", _format(summary["max_speed_error_mps"], 1.0, "{:.3f}"), "m/s"))
     rows += [(label, _format(summary[key], scale, fmt), unit)
@@ -160,7 +299,64 @@ def _rows(summary: dict, frames: str = "full") -> list[tuple[str, str, str]]:
     frames_value = summary.get("frames")
     if isinstance(frames_value, dict) and frames == "full":
         rows += [(f"frames {name}", str(value), "") for name, value in _flatten(frames_value)]
-    return [(label, value, "" if value == "—" else unit) for label, value, unit in rows]
+    return [(label, value, "" if value == _MISSING else unit) for label, value, unit in rows]
+
+
+def _definition_lines(labels: list[str]) -> list[str]:
+    """A bullet per metric shown (in table order): what it means."""
+    definitions = _definitions()
+    lines, seen = [], set()
+    for label in labels:
+        matches = [name for name in definitions
+                   if label == name or label.startswith(name + " ") or label.startswith(name + ",")]
+        key = max(matches, key=len) if matches else None   # "friction energy while moving" before "friction energy"
+        if key is None and label.startswith("frames "):
+            key = "frames"
+        if key is None or key in seen:
+            continue
+        seen.add(key)
+        lines.append(f"- **{key}**: {definitions[key]}")
+    return ["Definitions:", ""] + lines if lines else []
+
+
+def _paper_line(law) -> str:
+    laws = {"proposed": "the proposed law, Ṡ = −(η/V)·sat(S/φ), Eq. 17",
+            "traditional": "the traditional law, Ṡ = −η·sat(S/φ), Eq. 18"}
+    which = f" ({laws[law]})" if law in laws else ""
+    return (f"Controller: the sliding-mode wheel-slip controller of “{PAPER_TITLE}”{which}; slip is "
+            "normalised by |λ_opt| in the figures, torques by τ_peak·G.")
+
+
+def _comparison_preamble(summaries: dict[str, dict]) -> list[str]:
+    """The paper line, the shared conditions (one line and a table) and the both-laws disturbance sentence."""
+    lines = [f"Controllers: the sliding-mode wheel-slip laws of “{PAPER_TITLE}” "
+             "(proposed: Ṡ = −(η/V)·sat(S/φ), Eq. 17; traditional: Ṡ = −η·sat(S/φ), Eq. 18), "
+             "run one after the other on the same plant.", ""]
+    conditions = _common_conditions(list(summaries.values()))
+    if conditions:
+        lines += [conditions, ""]
+    lines += [_disturbance_sentence(summaries), ""]
+    lines += ["## Run conditions", ""]
+    per_run = [dict(condition_rows(summary)) for summary in summaries.values()]
+    rows = []
+    for label in (per_run[0] if per_run else {}):
+        values = [conditions_of.get(label, _MISSING) for conditions_of in per_run]
+        rows.append([label, " / ".join(dict.fromkeys(values))])   # differing values in run order
+    lines += _markdown_table(["condition", "value"], rows) + [""]
+    return lines
+
+
+def _disturbance_sentence(summaries: dict[str, dict]) -> str:
+    values = [summary.get("disturbance_nm") for summary in summaries.values()]
+    names = " and ".join(summaries) if len(summaries) <= 2 else ", ".join(summaries)
+    if values and all(_is_number(value) for value in values) and len(set(values)) == 1:
+        if float(values[0]):
+            return (f"The disturbance, an unknown torque of {float(values[0]):g} N·m on each axle that the "
+                    f"controller does not model, was applied to both laws ({names}), with the same scenario, "
+                    "surface, seed and slip noise.")
+        return f"No disturbance was applied to either law ({names}); same scenario, surface, seed and slip noise."
+    return "The runs differ in their disturbance: " + "; ".join(
+        f"{name}: {_text(value)} N·m" for name, value in zip(summaries, values)) + "."
 
 
 def _band_rows(bands) -> list[tuple[str, str, str]]:
@@ -347,10 +543,18 @@ def _text_table(rows: list[list[str]], header: bool = False) -> str:
     return "\n".join(lines)
 
 
-def _figure_links(folder: Path, names: tuple[str, ...], *, prefix: str = "", level: int = 2) -> list[str]:
-    """Headed image links to the figures that exist in ``folder`` (linked as ``prefix + name.png``)."""
+def _figure_links(folder: Path, names: tuple[str, ...], summary: dict, *, run_names: tuple[str, ...] = (),
+                  prefix: str = "", level: int = 2) -> list[str]:
+    """Headed image links to the figures that exist in ``folder`` (linked as ``prefix + name.png``),
+    each followed by its caption (:func:`hil.analysis.figures.figure_caption`)."""
     lines = []
     for name in names:
         if (folder / f"{name}.png").is_file():
-            lines += [f"{'#' * level} {name.replace('_', ' ')}", "", f"![]({prefix}{name}.png)", ""]
+            caption = figure_caption(name, summary, run_names)
+            lines += [f"{'#' * level} {name.replace('_', ' ')}", "", f"![]({prefix}{name}.png)", "",
+                      f"*Figure ({name.replace('_', ' ')}).* {caption}", ""]
     return lines
+
+
+def _text(value) -> str:
+    return _MISSING if value is None or value == "" else str(value)

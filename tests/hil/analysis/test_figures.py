@@ -5,11 +5,15 @@ import numpy as np
 import pytest
 from matplotlib import image as mpimg
 
-from hil.analysis.figures import make_comparison_figures, make_figures
-from synthetic_trace import braking_trace, run_summary
+import matplotlib.pyplot as plt
+
+from hil.analysis.figures import (BOUNDARY_LAYER_GID, COMPARISON_FIGURE_NAMES, FIGURE_NAMES, HANDOVER_GID,
+                                  compare_slip_figure, figure_caption, make_comparison_figures, make_figures,
+                                  slip_figure, sliding_figure, smc_figure, speed_figure, torque_figure)
+from synthetic_trace import BOUNDARY_LAYER, HANDOVER_TIME_S, braking_trace, run_summary
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-BASE_FIGURES = {"speed.png", "slip.png", "smc_terms.png", "torques.png", "energy.png"}
+BASE_FIGURES = {"speed.png", "slip.png", "sliding.png", "smc_terms.png", "torques.png", "energy.png"}
 
 
 def _timing():
@@ -83,3 +87,103 @@ def test_comparison_figures(tmp_path):
                                          "compare_smc_terms.png", "compare_torques.png"}
     for path in written:
         _assert_readable_png(path)
+
+
+def _lines(fig, gid):
+    return [line for ax in fig.axes for line in ax.get_lines() if line.get_gid() == gid]
+
+
+def _two_laws():
+    return {"proposed": (braking_trace(decel_mps2=8.0), run_summary()),
+            "traditional": (braking_trace(decel_mps2=6.0, duration_s=3.5), run_summary(controller="traditional"))}
+
+
+@pytest.mark.parametrize("phi", [BOUNDARY_LAYER, 0.035])
+def test_sliding_figure_draws_plus_minus_phi_from_the_summary(phi):
+    fig = sliding_figure({"": (braking_trace(), run_summary(boundary_layer=phi))}, "t")
+    try:
+        levels = sorted(float(line.get_ydata()[0]) for line in _lines(fig, BOUNDARY_LAYER_GID))
+        assert levels == pytest.approx([-phi, phi])
+        for line in _lines(fig, BOUNDARY_LAYER_GID):
+            assert len(set(np.asarray(line.get_ydata(), dtype=float))) == 1   # horizontal
+        labels = [line.get_label() for line in fig.axes[0].get_lines()]
+        assert "S_front" in labels and "S_rear" in labels
+    finally:
+        plt.close(fig)
+
+
+def test_sliding_figure_without_phi_draws_no_boundary_lines():
+    summary = run_summary()
+    del summary["boundary_layer"]
+    fig = sliding_figure({"": (braking_trace(), summary)}, "t")
+    try:
+        assert _lines(fig, BOUNDARY_LAYER_GID) == []
+    finally:
+        plt.close(fig)
+
+
+def test_speed_and_slip_figures_mark_the_handover_to_low_speed_hold():
+    trace, summary = braking_trace(), run_summary()
+    for fig in (speed_figure(trace, summary, "t"), slip_figure({"": (trace, summary)}, "t")):
+        try:
+            marks = _lines(fig, HANDOVER_GID)
+            assert len(marks) == 1
+            assert float(marks[0].get_xdata()[0]) == pytest.approx(HANDOVER_TIME_S)
+        finally:
+            plt.close(fig)
+    trace["mode"][:] = 3.0                                  # never handed over: no mark
+    fig = speed_figure(trace, summary, "t")
+    try:
+        assert _lines(fig, HANDOVER_GID) == []
+    finally:
+        plt.close(fig)
+
+
+def test_torque_axes_print_the_normalisation_and_friction_is_negative():
+    summary = run_summary(motor_peak_torque_nm=440.0, gear_ratio=11.0)
+    fig = torque_figure({"": (braking_trace(), summary)}, "t")
+    try:
+        assert "4840 N·m" in fig.get_supylabel() and "440 N·m × 11" in fig.get_supylabel()
+        friction = fig.axes[2].get_lines()
+        values = np.concatenate([np.asarray(line.get_ydata(), dtype=float) for line in friction
+                                 if line.get_label() in ("front", "rear")])
+        assert values.max() <= 0.0 and values.min() == pytest.approx(-600.0 / 4840.0)   # −τ_b / τ_peak·G
+        motor = np.asarray(fig.axes[1].get_lines()[0].get_ydata(), dtype=float)
+        assert motor.min() == pytest.approx(-150.0 * 11.0 / 4840.0)                   # τ_m·G / τ_peak·G
+    finally:
+        plt.close(fig)
+    fig = smc_figure({"": (braking_trace(), summary)}, "t")
+    try:
+        assert "4840 N·m" in fig.get_supylabel()
+    finally:
+        plt.close(fig)
+
+
+def test_compare_slip_shows_each_laws_reference_the_stable_band_and_s_with_phi():
+    fig = compare_slip_figure(_two_laws(), "t")
+    try:
+        slip_ax, sliding_ax = fig.axes[:2]
+        labels = [line.get_label() for line in slip_ax.get_lines()]
+        for law in ("proposed", "traditional"):
+            assert f"{law}: λ_front" in labels and f"{law}: λ_ref,front" in labels
+        assert any("stable region" in patch.get_label() for patch in slip_ax.patches)
+        s_labels = [line.get_label() for line in sliding_ax.get_lines()]
+        assert {"proposed: S_front", "traditional: S_rear"} <= set(s_labels)
+        assert sorted(float(line.get_ydata()[0]) for line in _lines(fig, BOUNDARY_LAYER_GID)) == \
+            pytest.approx([-BOUNDARY_LAYER, BOUNDARY_LAYER])
+        assert len(_lines(fig, HANDOVER_GID)) == 4          # each law, on both panels
+    finally:
+        plt.close(fig)
+
+
+def test_every_figure_has_a_caption_saying_what_it_shows():
+    summary = run_summary(motor_peak_torque_nm=440.0, gear_ratio=11.0)
+    captions = {name: figure_caption(name, summary) for name in FIGURE_NAMES + COMPARISON_FIGURE_NAMES}
+    for name, caption in captions.items():
+        assert len(caption) > 60 and caption != name.replace("_", " "), name
+    assert len(set(captions.values())) == len(captions)
+    assert "±φ = ±0.1" in captions["sliding"] and "±φ = ±0.1" in captions["compare_slip"]
+    for name in ("torques", "smc_terms", "compare_torques", "compare_smc_terms"):
+        assert "4840 N·m" in captions[name] and "negative brakes" in captions[name], name
+    for name in ("speed", "slip", "sliding", "compare_speed", "compare_slip"):
+        assert "hand-over" in captions[name], name

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import re
 import uuid
 
@@ -16,7 +17,7 @@ from matplotlib import image as mpimg
 from hil.cli import main
 from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES
 
-BASE_FIGURES = {"speed.png", "slip.png", "smc_terms.png", "torques.png", "energy.png"}
+BASE_FIGURES = {"speed.png", "slip.png", "sliding.png", "smc_terms.png", "torques.png", "energy.png"}
 FIGURE_PX = (700, 1000)  # rows, columns: hil.analysis.figures FIGURE_SIZE_IN at FIGURE_DPI
 
 
@@ -53,7 +54,22 @@ def test_sim_writes_every_figure_readable_and_linked(tmp_path, scenario, extra):
     assert pngs == BASE_FIGURES | extra
     for name in pngs:
         _assert_readable_png(out / name)
-    assert _linked_pngs((out / "report.md").read_text()) == pngs
+    text = (out / "report.md").read_text()
+    assert _linked_pngs(text) == pngs
+    summary = json.loads((out / "summary.json").read_text())
+    if scenario == "locked":
+        assert summary["locked_start"] is True and 0.0 < summary["recovery_time_s"] < 0.2
+        assert re.search(r"^\| recovery time \| 0\.1\d\d s \|$", text, re.M)
+    else:
+        assert summary["recovery_time_s"] is None
+        assert "| recovery time | — |" in text
+    if scenario == "us06":
+        assert summary["drive_cycle"] is True and summary["stopping_distance_m"] is None
+        assert "stopping distance" not in text and "stopping distance" not in stdout
+        assert re.search(r"^\| distance driven \| 3\d\d\.\d m \|$", text, re.M)
+        assert summary["friction_used"] is False and summary["friction_energy_moving_j"] <= 1.0
+    else:
+        assert summary["drive_cycle"] is False and summary["stopping_distance_m"] > 0
 
 
 def test_sim_figures_differ_between_scenarios(tmp_path):
