@@ -1,9 +1,13 @@
 """The rig DBC: strict load, attributes, E2E layout, ranges that cover the physics."""
 from __future__ import annotations
 
+import re
+
+import cantools
 import pytest
 
-from hil.wire.codec import FrameCodec, cycle_time_s, default_dbc_path, load_dbc
+from hil.wire.codec import (FrameCodec, ReceiveSupervisor, cycle_time_s, dbc_path, default_dbc_path,
+                            get_message, load_dbc)
 from hil.errors import HilError
 
 DB = load_dbc()
@@ -65,15 +69,29 @@ def test_every_signal_has_unit_comment_and_representable_range():
             assert signal.maximum - 1e-9 <= raw_high * signal.scale, signal.name
 
 
+def _choices(message: str, signal: str) -> dict[int, str]:
+    choices = DB.get_message_by_name(message).get_signal_by_name(signal).choices
+    return {int(k): str(v) for k, v in choices.items()}
+
+
 def test_value_tables():
-    mode = DB.get_message_by_name("EBCM_Status").get_signal_by_name("Mode")
-    assert {int(k): str(v) for k, v in mode.choices.items()} == {
-        0: "Init", 1: "Standby", 2: "Traction", 3: "SmcBraking", 4: "LowSpeedHold", 5: "SafeState"}
-    run_state = DB.get_message_by_name("RIG_Sync").get_signal_by_name("RunState")
-    assert {int(k): str(v) for k, v in run_state.choices.items()} == {0: "Idle", 1: "Run", 2: "Stop"}
+    assert _choices("EBCM_Status", "Mode") == {
+        0: "INIT", 1: "STANDBY", 2: "TRACTION", 3: "SMC_BRAKING", 4: "LOW_SPEED_HOLD", 5: "SAFE_STATE"}
+    assert _choices("RIG_Sync", "RunState") == {0: "Idle", 1: "Run", 2: "Stop"}
+    assert _choices("EBCM_SyncAck", "AckTick") == {0xFFFFFFFF: "Ready"}
     flags = DB.get_message_by_name("EBCM_Status").get_signal_by_name("FaultFlags").comment
-    for bit in ("bit0 InputStale", "bit1 CrcError", "bit2 CounterJump", "bit3 InputOutOfRange"):
-        assert bit in flags
+    table = _choices("EBCM_Status", "FaultFlags")
+    for bit, name in enumerate(("InputStale", "CrcError", "CounterJump", "InputOutOfRange")):
+        assert f"bit{bit} {name}" in flags and table[1 << bit] == name
+    assert len(table) == 4
+
+
+def test_value_tables_stay_inside_the_ranges():
+    """Strict encode skips the range check for VAL_ values; the rig's tables never need that."""
+    for message in DB.messages:
+        for signal in message.signals:
+            for value in signal.choices or {}:
+                assert signal.minimum <= value <= signal.maximum, (message.name, signal.name, value)
 
 
 @pytest.mark.parametrize("name, signals", [
@@ -115,3 +133,47 @@ def test_default_path_and_errors_name_the_file(tmp_path):
     with pytest.raises(HilError) as info:
         load_dbc(broken)
     assert "broken.dbc" in str(info.value) and "\n" not in str(info.value)
+
+
+def test_dbc_remembers_its_file_and_errors_name_it():
+    path = default_dbc_path()
+    db = load_dbc(path)
+    assert dbc_path(db) == path
+    with pytest.raises(HilError, match=rf"^DBC file {re.escape(str(path))}: unknown CAN message 'NoSuchFrame'$"):
+        get_message(db, "NoSuchFrame")
+    with pytest.raises(HilError, match=rf"^DBC file {re.escape(str(path))}: CAN message RIG_Sync has no GenMsgCycleTime"):
+        cycle_time_s(db, "RIG_Sync")
+    with pytest.raises(HilError, match=rf"^DBC file {re.escape(str(path))}: unknown CAN message 'NoSuchFrame'$"):
+        FrameCodec(db).encode("NoSuchFrame", {})
+    with pytest.raises(HilError, match=rf"^DBC file {re.escape(str(path))}: unknown CAN message 'NoSuchFrame'$"):
+        ReceiveSupervisor(FrameCodec(db)).is_stale("NoSuchFrame", 0.0)
+
+
+def test_database_not_from_load_dbc_says_dbc():
+    db = cantools.database.load_file(default_dbc_path(), database_format="dbc", strict=True)
+    assert dbc_path(db) is None
+    with pytest.raises(HilError, match=r"^DBC: unknown CAN message 'NoSuchFrame'$"):
+        get_message(db, "NoSuchFrame")
+
+
+def test_directory_as_dbc_is_reported_as_directory(tmp_path):
+    with pytest.raises(HilError, match=rf"^DBC file {re.escape(str(tmp_path))}: is a directory$"):
+        load_dbc(tmp_path)
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ('BA_ "E2E_DataID" BO_ 161 18;', 'BA_ "E2E_DataID" BO_ 161 17;', "E2E_DataID values are not unique"),
+    ('BA_ "E2E_DataID" BO_ 161 18;', "", "EBCM_FrictionBrakeReq is E2E protected but sets no E2E_DataID"),
+    (" SG_ EBCM_FrictionBrakeReq_Counter : 8|4@1+ (1,0)", " SG_ EBCM_FrictionBrakeReq_Counter : 8|4@1+ (2,0)",
+     "EBCM_FrictionBrakeReq_Counter must be an unsigned raw field"),
+    (" SG_ EBCM_FrictionBrakeReq_CRC : 0|8@1+", " SG_ EBCM_FrictionBrakeReq_CRC : 7|8@0+",
+     "CRC/Counter not at Profile 2 positions"),
+])
+def test_e2e_layout_errors_name_the_file(tmp_path, old, new, message):
+    text = default_dbc_path().read_text()
+    assert old in text
+    path = tmp_path / "edited.dbc"
+    path.write_text(text.replace(old, new))
+    with pytest.raises(HilError) as info:
+        FrameCodec(load_dbc(path))
+    assert str(info.value).startswith(f"DBC file {path}: ") and message in str(info.value)
