@@ -62,10 +62,11 @@ def test_every_message_has_a_golden_frame():
     assert set(GOLDEN) == {m.name for m in DB.messages}
 
 
+@pytest.mark.parametrize("reference", [False, True], ids=["fast", "reference"])
 @pytest.mark.parametrize("name", sorted(GOLDEN))
-def test_golden_frame(name):
+def test_golden_frame(name, reference):
     signals, expected_hex = GOLDEN[name]
-    codec = FrameCodec(DB)
+    codec = FrameCodec(DB, reference=reference)
     frame_id, data = codec.encode(name, signals)
     assert frame_id == DB.get_message_by_name(name).frame_id
     assert data.hex() == expected_hex
@@ -229,3 +230,27 @@ def test_in_range_signals_round_trip_within_half_lsb(case):
     for signal_name, value in values.items():
         half_lsb = message.get_signal_by_name(signal_name).scale / 2
         assert abs(frame.signals[signal_name] - value) <= half_lsb * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("reference", [False, True], ids=["fast", "reference"])
+def test_both_codecs_report_range_errors_alike(reference):
+    codec = FrameCodec(DB, reference=reference)
+    with pytest.raises(HilError) as info:
+        codec.encode("DRV_Pedals", {"BrakePedal": 1.0 + 2e-9, "AccelPedal": 0.0})
+    assert str(info.value) == ('encode DRV_Pedals: Expected signal "BrakePedal" value smaller than or '
+                               'equal to 1 in message "DRV_Pedals", but got 1.000000002.')
+    # within cantools' tolerance (|scale| * 1e-6) the value is accepted and rounds to the maximum
+    _, data = codec.encode("DRV_Pedals", {"BrakePedal": 1.0 + 9e-10, "AccelPedal": 0.0})
+    assert codec.decode(0x120, data, 0.0).signals["BrakePedal"] == 1.0
+    with pytest.raises(HilError, match="cannot convert float infinity to integer"):
+        codec.encode("DRV_Pedals", {"BrakePedal": float("inf"), "AccelPedal": 0.0})
+    with pytest.raises(HilError, match="counter 16 outside 0..15"):
+        codec.encode("DRV_Pedals", {"BrakePedal": 0.0, "AccelPedal": 0.0}, counter=16)
+
+
+def test_decode_accepts_bytearray_and_memoryview():
+    codec = FrameCodec(DB)
+    frame_id, data = codec.encode(WHEELS, WHEEL_SIGNALS)
+    assert codec.decode(frame_id, bytearray(data), 0.0).signals == WHEEL_SIGNALS
+    frame_id, data = codec.encode(WHEELS, WHEEL_SIGNALS)
+    assert codec.decode(frame_id, memoryview(data), 0.0).signals == WHEEL_SIGNALS
