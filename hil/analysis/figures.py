@@ -232,7 +232,7 @@ def smc_figure(runs, title):
                 colour = colour if single else _run_colour(index)
                 ls = style if single else _AXLE_STYLE[axle]
                 lw = 1.5 if (single and term == "x") else 1.2
-                label = f"u_SMC,{term.upper()} {axle}" if single else f"{name}: {axle}"
+                label = f"u_SMC,{'x' if term == 'x' else 'S'} {axle}" if single else f"{name}: {axle}"
                 ax.plot(t, _col(trace, f"u_smc_{term}_{axle}_nm") / scale, color=colour, ls=ls or "-", lw=lw,
                         label=label)
     fig.supylabel(_torque_unit(next(iter(runs.values()))[1]), fontsize=9)

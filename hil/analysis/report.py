@@ -10,6 +10,14 @@ largest |S| while braking in each speed band; it is shown after the max slip err
 ``summary["frames"]`` is either flat (counter -> count) or per message (message ->
 {"sent", "received", "dropped", "rejected"}); per message, the terminal prints one total
 line (plus a line per message that lost frames) and report.md a table with a row per message.
+
+A report.md has: the title, the paper cited by its full title (:data:`PAPER_TITLE`), the run
+conditions (scenario, law, surface, seed, bus, clock, time scale, noise, disturbance, DBC, codec,
+versions; "—" where the summary has no value, "none (hil sim)" for a run without a bus), the
+metrics table with a definition of each metric under it, and every figure with its caption. A stop
+reports stopping distance, ideal and ratio; a drive cycle the distance driven; the recovery time
+is "—" unless the run started locked. Metrics an older summary lacks are computed from the trace.
+A comparison report also says that the disturbance was applied to every law compared.
 """
 from __future__ import annotations
 
