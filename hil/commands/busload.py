@@ -11,9 +11,10 @@ from hil.wire.codec import load_dbc
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "busload", help="print the worst-case CAN bus load of the DBC schedule",
-        description=__doc__.splitlines()[0].strip("`"))
+        description="Worst-case load of the DBC's periodic schedule: every frame at its GenMsgCycleTime, with "
+                    "worst-case bit stuffing, at the DBC's bit rate.")
     parser.add_argument("--dbc", type=Path, default=None,
-                        help="DBC file (default: the repo's dbc/brake_hil.dbc)")
+                        help="DBC file (default: the packaged brake_hil.dbc)")
     parser.set_defaults(func=run)
 
 

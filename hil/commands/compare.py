@@ -6,34 +6,38 @@ import sys
 import time
 from pathlib import Path
 
+from hil.commands._options import SURFACES, OutDir, add_output_arguments, add_parser, add_scenario_arguments
 from hil.errors import HilError
-from hil.run.runsetup import SURFACES, add_scenario_arguments
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "compare", help="proposed vs traditional law on the same scenario, seed and disturbance",
+    parser = add_parser(
+        subparsers, "compare", help="proposed vs traditional law on the same scenario, seed and disturbance",
         description="Run `hil sim` with the proposed and the traditional sliding-mode law on the same scenario, "
-                    "surface, noise seed and disturbance; write a run folder per law, overlaid figures and a "
-                    "report.md with the metrics side by side. --surface all runs both laws on "
-                    f"{', '.join(SURFACES)}.")
+                    "surface, noise seed and disturbance (applied to both laws); write a run folder per law, "
+                    "overlaid figures and a report.md with the metrics side by side. --surface all runs both laws "
+                    f"on {', '.join(SURFACES)}.")
     add_scenario_arguments(parser, with_controller=False)
-    parser.add_argument("--out", default=None, metavar="DIR",
-                        help="comparison folder (default runs/compare-<scenario>-<surface>-<time>)")
+    add_output_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from hil.run.compare import compare
-    from hil.run.progress import Progress
     from hil.analysis.report import format_comparison_table
+    from hil.run.compare import compare
+    from hil.run.config import RunConfig
+    from hil.run.progress import Progress
 
     surfaces = SURFACES if args.surface == "all" else (args.surface,)
     if args.surface != "all" and args.surface not in SURFACES:
         raise HilError(f"unknown surface {args.surface!r} (known: {', '.join(SURFACES)}, all)")
-    out_dir = Path(args.out) if args.out else (
-        Path("runs") / f"compare-{args.scenario}-{args.surface}-{time.strftime('%Y%m%d-%H%M%S')}")
+    config = RunConfig.from_args(argparse.Namespace(**{**vars(args), "surface": surfaces[0]}))
+    for surface in surfaces:   # every file and name checked before anything is written
+        config.replace(surface=surface).load()
+    out = OutDir(Path(args.out) if args.out else (
+        Path("runs") / f"compare-{args.scenario}-{args.surface}-{time.strftime('%Y%m%d-%H%M%S')}"), force=args.force)
+    out.prepare()
     progress: list[Progress] = []
 
     def on_run(surface: str, law: str):
@@ -45,18 +49,20 @@ def run(args: argparse.Namespace) -> int:
         return progress[-1].update
 
     try:
-        summaries = compare(args.scenario, surfaces, args.seed, args.disturbance, not args.no_noise, out_dir,
-                            vehicle_file=args.vehicle, controller_file=args.controller_config, dbc=args.dbc,
-                            on_run=on_run)
+        summaries = compare(config, surfaces, out.path, on_run=on_run)
     except KeyboardInterrupt:
-        raise HilError(f"interrupted; {out_dir} is incomplete") from None
+        out.failed()
+        raise HilError("interrupted before the comparison finished; nothing kept") from None
+    except BaseException:
+        out.failed()
+        raise
     finally:
         _close(progress)
     for surface, by_law in summaries.items():
         if len(summaries) > 1:
             print(f"\n{surface}:")
         print(format_comparison_table(by_law))
-    print(f"report: {out_dir / 'report.md'}")
+    print(f"report: {out.path / 'report.md'}")
     return 0
 
 

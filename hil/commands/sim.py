@@ -2,17 +2,16 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
+from hil.commands._options import OutDir, add_parser, add_run_arguments, finish_run, progress_line
 from hil.errors import HilError
-from hil.run.runsetup import add_run_arguments, default_out_dir, finish_run, load_run
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("sim", help="closed loop with no bus: the reference run",
-                                   description="Run a scenario through the plant and controller step functions "
-                                               "with no bus, on the DBC's schedule, and write a run folder.")
+    parser = add_parser(subparsers, "sim", help="closed loop with no bus: the reference run",
+                        description="Run a scenario through the rig's tick (the plant and ECU cores of the bus "
+                                    "nodes) with no bus, on the DBC's schedule, and write a run folder.")
     add_run_arguments(parser)
     parser.add_argument("--quantize", action="store_true",
                         help="pass every signal through its DBC encoding, exactly as on the wire")
@@ -20,19 +19,23 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hil.run.progress import Progress
-    from hil.run.sim import run_closed_loop, write_run
+    from hil.run.config import RunConfig
+    from hil.run.sim import simulate
 
-    setup = load_run(args)
-    out_dir = Path(args.out) if args.out else default_out_dir("sim", setup.settings)
-    progress = Progress(sys.stderr, enabled=not args.quiet and sys.stderr.isatty())
+    config = RunConfig.from_args(args)
+    setup = config.load()
+    out = OutDir(Path(args.out) if args.out else config.default_out_dir("sim", setup.controller.law), force=args.force)
+    out.prepare()
+    progress = progress_line(args.quiet)
     try:
-        result = run_closed_loop(setup.vehicle, setup.controller, setup.settings, setup.db,
-                                 quantize=args.quantize, on_tick=progress.update)
+        result = simulate(config, setup=setup, on_tick=progress.update)
     except KeyboardInterrupt:
+        out.failed()
         raise HilError("interrupted before the run finished; nothing written") from None
+    except BaseException:
+        out.failed()
+        raise
     finally:
         progress.close()
-    write_run(out_dir, result)
-    finish_run(out_dir, result.summary, report=not args.no_report)
+    finish_run(result, out.path, report=not args.no_report)
     return 0

@@ -1,35 +1,122 @@
-"""The ECU half of the closed loop, shared by `hil sim` and the brake-ECU node.
+"""The ECU's side of the tick core: ``EcuCore.compute(tick, now_s, frames) -> frames`` (opendbc's way).
 
-:class:`EcuSide` owns the controller state and its sampled view of the inputs. This module
-never imports the plant's dynamics (the controller may use the plant's pure model functions
-with its own parameter copy, see controller/params.py).
+:meth:`EcuCore.compute` decodes and supervises the received frames, steps the controller (or
+holds the safe state) and encodes the command frames plus, in rotation, one status frame. It
+never sends: the caller (the direct loop of :mod:`hil.nodes.tick` or the ECU node) does.
+
+Supervision, like a production gateway: every input message must be valid (CRC, counter) and
+fresh within ``timeout_cycles`` x its DBC cycle time; otherwise SAFE_STATE (no regen, friction
+braking from the last valid pedal alone), reported in EBCM_Status.Mode/FaultFlags and left as
+soon as every input is valid again. CRC, counter and range faults raise their FaultFlags bit for
+one status cycle. This module never imports the plant's dynamics (the controller uses the
+plant's pure model functions with its own parameter copy, see controller/params.py).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
-from controller.brake_controller import ControllerOutput, ControllerState, Measurements, step as controller_step
+from controller.brake_controller import ControllerOutput, ControllerState, Measurements, safe_state_output
+from controller.brake_controller import step as controller_step
 from controller.params import ControllerParams
+from hil.errors import HilError
+from hil.wire.codec import ReceiveSupervisor, cycle_time_s, get_message
+from hil.wire.protocol import ProtocolConstants
+from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES, fields_from_signals, signals_from_fields
+
+Frame = tuple[int, bytes]
 
 
-@dataclass
-class EcuSide:
-    """Controller state plus its sampled view of the inputs."""
+class EcuCore:
+    """Controller state, receive supervision and the frames of one tick; no bus, no clock."""
 
-    params: ControllerParams
-    state: ControllerState = field(default_factory=ControllerState)
-    view: dict[str, float] = field(default_factory=dict)
+    def __init__(self, db, params: ControllerParams, codec, timeout_cycles: float = 3.0):
+        self.params = params
+        self.codec = codec
+        self.protocol = ProtocolConstants.from_dbc(db)
+        self.supervisor = ReceiveSupervisor(codec, timeout_cycles)
+        self.state = ControllerState()
+        self.inputs = tuple(SENSOR_MESSAGES)
+        self.input_ids = frozenset(get_message(db, name).frame_id for name in SENSOR_MESSAGES)
+        period = params.control_period_s
+        self._status_names = tuple(STATUS_MESSAGES)
+        self.status_ticks = max(1, round(cycle_time_s(db, self._status_names[0]) / period))
+        if any(round(cycle_time_s(db, name) / period) != self.status_ticks for name in self._status_names) \
+                or self.status_ticks < len(self._status_names):
+            raise HilError("DBC: the EBCM status frames must share one cycle time of at least "
+                           f"{len(self._status_names)} control periods")
+        self.output: ControllerOutput | None = None
+        self.fault_flags = 0
+        self.in_safe_state = False
+        self.ticks = 0
+        self.safe_state_ticks = 0
+        self.safe_state_entries = 0
+        self._sticky_faults = 0
+        self._seen = (0, 0, 0)   # CRC rejections, counter jumps, out-of-range inputs already flagged
 
-    def update_inputs(self, values: dict[str, float]) -> None:
-        self.view.update(values)
+    def compute(self, tick: int, now_s: float, frames) -> list[Frame]:
+        """Ingest ``frames`` received since the last tick at simulated time ``now_s`` [s]; the frames to send."""
+        for arbitration_id, data in frames:
+            if arbitration_id in self.input_ids:
+                self.supervisor.receive(arbitration_id, data, now_s)
+        stale = bool(self.supervisor.stale_names(self.inputs, now_s))
+        if stale:
+            pedals = self.supervisor.latest_frame("DRV_Pedals")
+            output = safe_state_output(pedals.signals["BrakePedal"] if pedals else 0.0, self.params)
+            if not self.in_safe_state:
+                self.safe_state_entries += 1
+            self.in_safe_state = True
+            self.safe_state_ticks += 1
+        else:
+            self.in_safe_state = False
+            output, self.state = controller_step(self._measurements(), self.state, self.params)
+        self.output = output
+        self.ticks += 1
+        out = [self.codec.encode(name, signals_from_fields(mapping, output), clamp=True)
+               for name, mapping in COMMAND_MESSAGES.items()]
+        self.fault_flags = self._fault_flags(stale)
+        status = self._status_frame(tick, output, self.fault_flags)
+        if status is not None:
+            out.append(status)
+        return out
 
-    def measurements(self) -> Measurements:
-        return Measurements(**self.view)
+    def _measurements(self) -> Measurements:
+        values: dict[str, float] = {}
+        for name, mapping in SENSOR_MESSAGES.items():
+            values.update(fields_from_signals(mapping, self.supervisor.latest_frame(name).signals))
+        return Measurements(**values)
 
-    def tick(self) -> ControllerOutput:
-        output, self.state = controller_step(self.measurements(), self.state, self.params)
-        return output
+    def _fault_flags(self, stale: bool) -> int:
+        counters = self.codec.rx.values()
+        seen = (sum(entry.rejected_crc for entry in counters), sum(entry.counter_jumps for entry in counters),
+                sum(entry.out_of_range for entry in counters))
+        protocol = self.protocol
+        for now, before, bit in zip(seen, self._seen, (protocol.fault_crc_error, protocol.fault_counter_jump,
+                                                       protocol.fault_out_of_range)):
+            if now > before:
+                self._sticky_faults |= bit
+        self._seen = seen
+        return self._sticky_faults | (protocol.fault_input_stale if stale else 0)
 
+    def _status_frame(self, tick: int, output: ControllerOutput, faults: int) -> Frame | None:
+        """The inspection frames go out one per tick in rotation (each at its DBC cycle), to even the load."""
+        phase = tick % self.status_ticks
+        if phase >= len(self._status_names):
+            return None
+        name = self._status_names[phase]
+        signals = signals_from_fields(STATUS_MESSAGES[name], output)
+        if name == "EBCM_Status":
+            signals["Mode"] = float(int(output.mode))
+            signals["FaultFlags"] = float(faults)
+            self._sticky_faults = 0   # reported: event flags restart for the next status cycle
+        return self.codec.encode(name, signals, clamp=True)
+
+    def row(self) -> dict[str, float]:
+        """The controller's trace columns of the last computed tick."""
+        return controller_trace_columns(self.output)
+
+    def stats(self) -> dict:
+        """Tick, safe-state and frame counters for the ECU's stats file."""
+        return {"ticks": self.ticks, "safe_state_ticks": self.safe_state_ticks,
+                "safe_state_entries": self.safe_state_entries, "codec": self.codec.stats(),
+                "receive": self.supervisor.stats()}
 
 
 def controller_trace_columns(command: ControllerOutput) -> dict[str, float]:

@@ -1,9 +1,12 @@
-"""The plant half of the closed loop, shared by `hil sim` and the plant-emulator node.
+"""The plant half of a tick, shared by `hil sim`, the single-thread lockstep and the plant node.
 
 :class:`PlantSide` owns the plant state, the driver, the sensor noise and the hold-last
 commands. It advances in control ticks of ``control_period_s`` (the DBC cycle time of the
-command frames). Sensor messages are sampled on the DBC schedule: message m is refreshed at
-tick k when k % (cycle_m / T) == 0, in the simulator and in the lockstep bus run alike.
+command frames). :class:`PlantCore` is the plant's side of the tick core (the order of a tick is
+documented once, in :mod:`hil.nodes.tick`): :meth:`PlantCore.sense` turns the sensor values into
+the frames due on this tick (:func:`sensor_frames`: message m is due at tick k when
+k % (cycle_m / T) == 0), :meth:`PlantCore.receive` + :meth:`PlantCore.apply` turn the received
+command frames into plant inputs (:func:`command_inputs`). Frames are ``(arbitration_id, bytes)``.
 This module never imports the controller: the plant node shares only the DBC with the ECU.
 """
 from __future__ import annotations
@@ -13,13 +16,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hil.wire.codec import cycle_time_s
-from hil.wire.signals import SENSOR_MESSAGES
+from hil.wire.codec import ReceiveSupervisor, cycle_time_s, get_message
+from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, fields_from_signals, signals_from_fields
 from plant.driver import PedalCommand
 from plant.params import VehicleParams
 from plant.scenarios import Scenario
 from plant.sensors import SensorReadings, SlipNoise, measure
 from plant.vehicle import PlantInputs, PlantOutputs, PlantState, VehicleModel
+
+Frame = tuple[int, bytes]   # (arbitration_id, payload): what the tick core hands to and takes from a bus
 
 
 @dataclass(frozen=True)
@@ -28,7 +33,6 @@ class RunSettings:
 
     scenario: Scenario
     surface_name: str
-    law: str
     seed: int
     disturbance_nm: float     # unknown constant axle torque on each axle, positive = driving
     noise: SlipNoise
@@ -60,9 +64,25 @@ def sensor_fields(readings: SensorReadings, pedals: PedalCommand) -> dict[str, f
     return values
 
 
-def due_messages(tick: int, schedule: dict[str, int]) -> list[str]:
-    """Sensor messages whose cycle falls on this tick."""
-    return [name for name, ticks in schedule.items() if tick % ticks == 0]
+def sensor_frames(tick: int, values: dict[str, float], schedule: dict[str, int], codec,
+                  skip: tuple[str, ...] = ()) -> list[Frame]:
+    """The sensor frames due on ``tick`` (DBC schedule), encoded from the measurement ``values``.
+
+    Physical values are clamped to their DBC range on the way out (a sensor saturates); ``skip``
+    names messages another sender owns (the broadcast manager's periodic ``BMS_Limits``).
+    """
+    return [codec.encode(name, signals_from_fields(SENSOR_MESSAGES[name], values), clamp=True)
+            for name, ticks in schedule.items() if tick % ticks == 0 and name not in skip]
+
+
+def command_inputs(supervisor: ReceiveSupervisor, now_s: float) -> dict[str, float] | None:
+    """The plant inputs the latest valid command frames ask for, or None if any is stale (safe state)."""
+    if supervisor.stale_names(COMMAND_MESSAGES, now_s):
+        return None
+    values: dict[str, float] = {}
+    for name, mapping in COMMAND_MESSAGES.items():
+        values.update(fields_from_signals(mapping, supervisor.latest_frame(name).signals))
+    return values
 
 
 class PlantSide:
@@ -91,21 +111,26 @@ class PlantSide:
         return PlantInputs(0.0, 0.0, brake_pedal * brakes.pedal_torque_front_nm,
                            brake_pedal * brakes.pedal_torque_rear_nm, disturbance, disturbance)
 
-    def sense(self) -> tuple[SensorReadings, PedalCommand, PlantOutputs]:
-        """Sensor readings and driver pedals at the start of the present tick (advances the driver)."""
+    def sense(self) -> tuple[SensorReadings, PedalCommand]:
+        """Sensor readings and driver pedals at the start of the present tick (advances the driver).
+
+        The sensors see the instant just before this tick's commands take effect: the battery
+        current is the one of the inputs still held from the last tick.
+        """
         outputs = self.model.outputs(self.state, self.inputs)
         readings = measure(self.state, outputs, self.vehicle, self.settings.noise, self.rng,
                            self.model.settings.slip_speed_floor_mps)
         pedals, self.driver_state = self.settings.scenario.driver.command(
             self.time_s, self.state.speed_mps, self.driver_state, self.settings.control_period_s)
         self.last_pedals = pedals
-        return readings, pedals, outputs
+        return readings, pedals
 
-    def apply_commands(self, motor_front_nm: float, motor_rear_nm: float, friction_front_nm: float,
-                       friction_rear_nm: float) -> None:
+    def apply_commands(self, commands: dict[str, float]) -> None:
+        """Hold the commanded torques (fields of COMMAND_MESSAGES) for the coming period."""
         disturbance = self.settings.disturbance_nm
-        self.inputs = PlantInputs(motor_front_nm, motor_rear_nm, max(friction_front_nm, 0.0),
-                                  max(friction_rear_nm, 0.0), disturbance, disturbance)
+        self.inputs = PlantInputs(commands["motor_torque_front_nm"], commands["motor_torque_rear_nm"],
+                                  max(commands["friction_torque_front_nm"], 0.0),
+                                  max(commands["friction_torque_rear_nm"], 0.0), disturbance, disturbance)
 
     def apply_safe_state(self) -> None:
         self.inputs = self.safe_inputs(self.last_pedals.brake_pedal)
@@ -121,6 +146,78 @@ class PlantSide:
         return (scenario.stop_at_standstill and self.state.speed_mps <= scenario.standstill_speed_mps
                 and self.last_pedals.brake_pedal > 0.0)
 
+
+class PlantCore:
+    """The plant's side of the tick core: sense -> due frames; command frames -> inputs; row; advance.
+
+    Pure of I/O: frames go in and out as ``(arbitration_id, bytes)``; the caller (the direct loop of
+    :mod:`hil.nodes.tick` or the plant node) moves them. ``codec`` numbers what the plant sends and
+    checks what it receives (a :class:`hil.wire.codec.FrameCodec`, or :class:`hil.wire.exact.ExactCodec`
+    for the full-precision `hil sim`).
+    """
+
+    def __init__(self, vehicle: VehicleParams, settings: RunSettings, db, codec, timeout_cycles: float = 3.0):
+        self.side = PlantSide(vehicle, settings)
+        self.codec = codec
+        self.supervisor = ReceiveSupervisor(codec, timeout_cycles)
+        self.schedule = sensor_schedule(db, settings.control_period_s)
+        self.command_ids = frozenset(get_message(db, name).frame_id for name in COMMAND_MESSAGES)
+        self.values: dict[str, float] = {}
+        self.readings: SensorReadings | None = None
+        self.pedals: PedalCommand | None = None
+        self.commands_valid = False
+        self.safe_state_ticks = 0
+
+    @property
+    def tick(self) -> int:
+        return self.side.tick
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time of the present tick, tick x T [s]."""
+        return self.side.time_s
+
+    def sense(self, skip: tuple[str, ...] = ()) -> list[Frame]:
+        """Step 1 of a tick: sample the sensors and return the frames due now."""
+        self.readings, self.pedals = self.side.sense()
+        self.values = sensor_fields(self.readings, self.pedals)
+        return sensor_frames(self.side.tick, self.values, self.schedule, self.codec, skip)
+
+    def receive(self, frames) -> None:
+        """Feed received frames (any IDs; only the command frames are the plant's) to its supervisor."""
+        now_s = self.side.time_s
+        for arbitration_id, data in frames:
+            if arbitration_id in self.command_ids:
+                self.supervisor.receive(arbitration_id, data, now_s)
+
+    def apply(self) -> bool:
+        """Step 3: hold the latest valid commands, or the plant's safe state if any is stale."""
+        commands = command_inputs(self.supervisor, self.side.time_s)
+        self.commands_valid = commands is not None
+        if commands is None:
+            self.side.apply_safe_state()
+            self.safe_state_ticks += 1
+        else:
+            self.side.apply_commands(commands)
+        return self.commands_valid
+
+    def row(self) -> dict[str, float]:
+        """Step 4: the plant's trace columns of this instant, with the inputs just applied."""
+        side = self.side
+        outputs = side.model.outputs(side.state, side.inputs)
+        return plant_trace_columns(side.time_s, side.state, outputs, self.readings, self.pedals, side.inputs)
+
+    def finished(self) -> bool:
+        return self.side.finished()
+
+    def stats(self) -> dict:
+        """Safe-state and frame counters for the plant's stats file."""
+        return {"safe_state_ticks": self.safe_state_ticks, "codec": self.codec.stats(),
+                "receive": self.supervisor.stats()}
+
+    def advance(self) -> None:
+        """Step 5: integrate the plant over one control period with the held inputs."""
+        self.side.advance()
 
 
 def plant_trace_columns(time_s: float, plant_state: PlantState, outputs: PlantOutputs, readings: SensorReadings,

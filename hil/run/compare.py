@@ -1,6 +1,6 @@
 """`hil compare`: the proposed and the traditional sliding-mode law on the same scenario, side by side.
 
-Each law runs through :func:`hil.run.sim.run_closed_loop` (no bus) with the same scenario, surface,
+Each law runs through :func:`hil.run.sim.simulate` (no bus) with the same scenario, surface,
 noise seed and disturbance, into a full run folder of its own (trace.csv, summary.json, report).
 The comparison folder gets the overlaid figures and a ``report.md`` with a column per run. With
 several surfaces each gets its own subfolder: ``<surface>/<law>/`` and ``<surface>/compare_*.png``.
@@ -12,61 +12,47 @@ Figs 3 and 4).
 """
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from controller.params import DEFAULT_CONTROLLER_FILE, LAWS
 from hil.analysis.metrics import max_abs_s_by_speed
-from plant.params import DEFAULT_VEHICLE_FILE
+from hil.run.config import RunConfig
+
+LAWS = ("proposed", "traditional")
 
 
 def compare(
-    scenario: str,
+    config: RunConfig,
     surfaces: tuple[str, ...],
-    seed: int,
-    disturbance_nm: float,
-    noise: bool,
     out_dir: Path,
     *,
     laws: tuple[str, ...] = LAWS,
-    vehicle_file: str = str(DEFAULT_VEHICLE_FILE),
-    controller_file: str = str(DEFAULT_CONTROLLER_FILE),
-    dbc: str | None = None,
     on_run: Callable[[str, str], Callable[[float, float, float], None] | None] | None = None,
 ) -> dict[str, dict[str, dict]]:
-    """Run every law on every surface and write the comparison folder; returns {surface: {law: summary}}.
+    """Run every law on every surface of ``config``'s scenario; write the comparison folder.
 
-    One surface: ``out_dir/<law>/`` and the overlaid figures and report.md in ``out_dir``. Several:
-    ``out_dir/<surface>/<law>/``, the figures in ``out_dir/<surface>/`` and one ``out_dir/report.md``.
-    Every scenario/surface/parameter file is checked before anything runs (HilError on bad input).
-    ``on_run(surface, law)`` may return a per-tick callback ``(t [s], V [m/s], distance [m])``.
+    Returns {surface: {law: summary}}. One surface: ``out_dir/<law>/`` and the overlaid figures and
+    report.md in ``out_dir``. Several: ``out_dir/<surface>/<law>/``, the figures in
+    ``out_dir/<surface>/`` and one ``out_dir/report.md``. Every scenario/surface/parameter file is
+    checked before anything runs (HilError on bad input). ``on_run(surface, law)`` may return a
+    per-tick callback ``(t [s], V [m/s], distance [m])``.
     """
-    from hil.analysis.report import build_comparison_report, build_grouped_comparison_report, build_report
-    from hil.run.runsetup import load_run
-    from hil.run.sim import run_closed_loop, write_run
+    from hil.analysis.report import build_comparison_report, build_grouped_comparison_report
+    from hil.run.sim import simulate
 
     out_dir = Path(out_dir)
-    setups = {}
-    for surface in surfaces:
-        args = argparse.Namespace(scenario=scenario, controller=None, surface=surface, seed=seed,
-                                  disturbance=disturbance_nm, no_noise=not noise, vehicle=vehicle_file,
-                                  controller_config=controller_file, dbc=dbc)
-        setups[surface] = {law: load_run(args, law=law) for law in laws}
-
+    setups = {surface: {law: config.replace(surface=surface, law=law).load() for law in laws} for surface in surfaces}
     grouped = len(surfaces) > 1
     groups: dict[str, dict[str, tuple[dict[str, np.ndarray], dict]]] = {}
     for surface, by_law in setups.items():
         groups[surface] = {}
         for law, setup in by_law.items():
             on_tick = on_run(surface, law) if on_run is not None else None
-            result = run_closed_loop(setup.vehicle, setup.controller, setup.settings, setup.db, on_tick=on_tick)
+            result = simulate(setup.config, setup=setup, on_tick=on_tick)
             result.summary["max_abs_s_by_speed"] = max_abs_s_by_speed(result.trace)
-            run_dir = out_dir / surface / law if grouped else out_dir / law
-            write_run(run_dir, result)
-            build_report(run_dir)
+            result.report(out_dir / surface / law if grouped else out_dir / law)
             groups[surface][law] = (result.trace, result.summary)
 
     if grouped:

@@ -1,26 +1,41 @@
 """Run metadata: the summary keys that describe a run (the report reads them for titles and scaling)."""
 from __future__ import annotations
 
-from controller.params import ControllerParams
-from hil.nodes.plant_side import RunSettings
-from plant.params import VehicleParams
+import platform
+from importlib import metadata as package_metadata
+
 from plant.tire import optimal_slip, peak_friction
 from plant.equations import ideal_stopping_distance_m
 
 
-def run_metadata(vehicle: VehicleParams, settings: RunSettings, controller: ControllerParams) -> dict:
-    """The summary keys that describe a run (the report reads them for titles and normalisation)."""
+def versions() -> dict[str, str]:
+    """The versions a run was made with (for the report header)."""
+    found = {"python": platform.python_version()}
+    for package in ("brake-hil", "python-can", "cantools", "numpy"):
+        try:
+            found[package] = package_metadata.version(package)
+        except package_metadata.PackageNotFoundError:
+            found[package] = "not installed"
+    return found
+
+
+def run_metadata(setup) -> dict:
+    """The summary keys that describe a run (``setup``: a :class:`hil.run.config.RunSetup`)."""
+    vehicle, settings, controller, config = setup.vehicle, setup.settings, setup.controller, setup.config
     surface = vehicle.surface(settings.surface_name)
     scenario = settings.scenario
     return {
         "scenario": scenario.name,
-        "controller": settings.law,
+        "controller": controller.law,
         "surface": settings.surface_name,
         "seed": settings.seed,
         "noise": settings.noise.enabled,
         "noise_relative_sigma": settings.noise.relative_sigma,
         "disturbance_nm": settings.disturbance_nm,
         "control_period_s": settings.control_period_s,
+        "dbc": str(getattr(setup.db, "path", None) or config.dbc_file or "brake_hil.dbc (packaged)"),
+        "codec": config.codec,
+        "versions": versions(),
         "initial_speed_mps": scenario.initial_speed_mps,
         "slip_opt": -optimal_slip(surface),
         "mu_peak": peak_friction(surface),
@@ -37,12 +52,12 @@ def run_metadata(vehicle: VehicleParams, settings: RunSettings, controller: Cont
     }
 
 
-def run_summary(vehicle: VehicleParams, settings: RunSettings, controller: ControllerParams, trace) -> dict:
+def run_summary(setup, trace) -> dict:
     """The metadata plus the summary figures of a trace (the same keys for `hil sim` and `hil run`)."""
     from hil.analysis.metrics import summarize
 
-    summary = run_metadata(vehicle, settings, controller)
-    surface = vehicle.surface(settings.surface_name)
-    ideal = ideal_stopping_distance_m(settings.scenario.initial_speed_mps, vehicle.body, surface)
+    summary = run_metadata(setup)
+    surface = setup.vehicle.surface(setup.settings.surface_name)
+    ideal = ideal_stopping_distance_m(setup.settings.scenario.initial_speed_mps, setup.vehicle.body, surface)
     summary.update(summarize(trace, slip_opt=summary["slip_opt"], ideal_stopping_distance_m=ideal))
     return summary

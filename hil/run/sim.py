@@ -1,85 +1,68 @@
 """`hil sim`: the closed loop with no bus, the reference every bus run is judged against.
 
-The same plant and controller step functions as the bus nodes, on the same DBC schedule (each
-sensor message is sampled at its GenMsgCycleTime, the controller runs at the command frames'
-cycle time). With ``quantize=True`` every value also passes through the DBC encoding, exactly as
-on the wire, so a lockstep bus run must reproduce it bit for bit.
+It runs the rig's one tick (:mod:`hil.nodes.tick`) by direct calls: the same plant and ECU cores
+as the bus nodes, on the same DBC schedule (each sensor message at its GenMsgCycleTime, the
+controller at the command frames' cycle time), with frames passed as ``(id, bytes)``. With
+``quantize`` they are the real DBC frames (resolution, range clamp, E2E), exactly as on the wire,
+so the lockstep bus runs reproduce it bit for bit; without it the frames carry full-precision
+doubles (:class:`hil.wire.exact.ExactCodec`).
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from controller.params import ControllerParams
-from hil.nodes.ecu_side import EcuSide, controller_trace_columns
-from hil.wire.codec import FrameCodec
+from hil.nodes.ecu_side import EcuCore
+from hil.nodes.plant_side import PlantCore
+from hil.nodes.tick import FramesHook, run_ticks
+from hil.run.config import RunConfig, RunSetup
 from hil.run.metadata import run_summary
-from hil.nodes.plant_side import PlantSide, RunSettings, due_messages, plant_trace_columns, sensor_fields, sensor_schedule
-from hil.run.runlog import TRACE_COLUMNS
-from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, fields_from_signals, signals_from_fields
-from plant.params import VehicleParams
+from hil.run.result import RunResult
+
+
+def simulate(config: RunConfig, *, setup: RunSetup | None = None,
+             on_tick: Callable[[float, float, float], None] | None = None,
+             on_frames: FramesHook | None = None) -> RunResult:
+    """Run ``config``'s scenario to its end condition by direct calls, one thread; the result.
+
+    ``on_frames`` sees every frame of every tick (the single-thread lockstep's bus logger).
+    """
+    setup = setup if setup is not None else config.load()
+    run = run_cores(setup, exact=not config.quantize and on_frames is None, on_tick=on_tick, on_frames=on_frames)
+    summary = run_summary(setup, run.trace)
+    summary["quantized"] = not run.exact
+    summary["loop_wall_s"] = run.loop_wall_s
+    if not run.exact:
+        clamped: dict[str, int] = {}
+        for codec in (run.plant.codec, run.ecu.codec):
+            for key, count in codec.clamped.items():
+                clamped[key] = clamped.get(key, 0) + count
+        summary["clamped_signals"] = dict(sorted(clamped.items()))
+    return RunResult(run.trace, summary)
 
 
 @dataclass
-class SimResult:
+class CoreRun:
     trace: dict[str, np.ndarray]
-    summary: dict
+    plant: PlantCore
+    ecu: EcuCore
+    exact: bool
+    loop_wall_s: float    # wall time of the tick loop alone [s]
 
 
-def run_closed_loop(vehicle: VehicleParams, controller: ControllerParams, settings: RunSettings, db, *,
-                    quantize: bool = False, on_tick: Callable[[float, float, float], None] | None = None) -> SimResult:
-    """Run one scenario to its end condition and summarise it."""
-    schedule = sensor_schedule(db, settings.control_period_s)
-    codec = FrameCodec(db)
-    plant = PlantSide(vehicle, settings)
-    ecu = EcuSide(controller)
-    rows: list[dict[str, float]] = []
-    while True:
-        readings, pedals, outputs = plant.sense()
-        values = sensor_fields(readings, pedals)
-        for message in due_messages(plant.tick, schedule):
-            mapping = SENSOR_MESSAGES[message]
-            signals = signals_from_fields(mapping, values)
-            if quantize:
-                signals = codec.quantize(message, signals, clamp=True)
-            ecu.update_inputs(fields_from_signals(mapping, signals))
-        command = ecu.tick()
-        applied = _command_values(command, codec if quantize else None)
-        plant.apply_commands(*applied)
-        row = plant_trace_columns(plant.time_s, plant.state, outputs, readings, pedals, plant.inputs)
-        row.update(controller_trace_columns(command))
-        rows.append(row)
-        if on_tick is not None:
-            on_tick(plant.time_s, plant.state.speed_mps, plant.state.distance_m)
-        if plant.finished():
-            break
-        plant.advance()
-    trace = {name: np.array([row[name] for row in rows], dtype=float) for name in TRACE_COLUMNS}
-    summary = run_summary(vehicle, settings, controller, trace)
-    summary["quantized"] = quantize
-    if quantize:
-        summary["clamped_signals"] = dict(codec.clamped)
-    return SimResult(trace, summary)
+def build_cores(setup: RunSetup, *, exact: bool) -> tuple[PlantCore, EcuCore]:
+    """The plant and the ECU cores of a run, each with its own codec (each node numbers what it sends)."""
+    plant = PlantCore(setup.vehicle, setup.settings, setup.db, setup.config.make_codec(setup.db, exact=exact))
+    ecu = EcuCore(setup.db, setup.controller, setup.config.make_codec(setup.db, exact=exact))
+    return plant, ecu
 
 
-def _command_values(command, codec: FrameCodec | None) -> tuple[float, float, float, float]:
-    """(motor front, motor rear, friction front, friction rear), through the wire encoding if asked."""
-    values: dict[str, float] = {}
-    for message, mapping in COMMAND_MESSAGES.items():
-        signals = signals_from_fields(mapping, command)
-        if codec is not None:
-            signals = codec.quantize(message, signals, clamp=True)
-        values.update(fields_from_signals(mapping, signals))
-    return (values["motor_torque_front_nm"], values["motor_torque_rear_nm"],
-            values["friction_torque_front_nm"], values["friction_torque_rear_nm"])
-
-
-def write_run(out_dir: Path, result: SimResult) -> None:
-    from hil.run.runlog import write_summary, write_trace
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_trace(out_dir / "trace.csv", result.trace)
-    write_summary(out_dir / "summary.json", result.summary)
+def run_cores(setup: RunSetup, *, exact: bool, on_tick=None, on_frames: FramesHook | None = None) -> CoreRun:
+    """Build the cores and run the ticks by direct calls, one thread."""
+    plant, ecu = build_cores(setup, exact=exact)
+    started = time.perf_counter()
+    trace = run_ticks(plant, ecu, on_frames=on_frames, on_tick=on_tick)
+    return CoreRun(trace, plant, ecu, exact, time.perf_counter() - started)

@@ -6,7 +6,6 @@ implementation it does not share code with.
 """
 from __future__ import annotations
 
-import argparse
 import math
 from functools import lru_cache
 
@@ -14,12 +13,13 @@ import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
 from controller.brake_controller import Measurements, Mode
-from controller.params import DEFAULT_CONTROLLER_FILE, ControllerParams, load_controller
+from controller.params import ControllerParams, load_controller
 from hil.wire.codec import load_dbc
-from hil.run.runsetup import load_run
+from hil.run.config import RunConfig
+from hil.run.result import RunResult
+from hil.run.sim import simulate
 from hil.wire.signals import control_period_from_dbc
-from hil.run.sim import SimResult, run_closed_loop
-from plant.params import DEFAULT_VEHICLE_FILE, SurfaceParams
+from plant.params import SurfaceParams
 
 SURFACES = ("dry", "wet", "snow", "ice")
 
@@ -124,12 +124,10 @@ def braking_measurements(params: ControllerParams, *, speed_mps: float = 20.0, s
 
 def closed_loop(scenario: str, surface: str = "dry", law: str = "proposed", *, seed: int = 1,
                 disturbance_nm: float = 0.0, noise: bool = True):
-    """One `hil sim` run built exactly as the CLI builds it; returns (SimResult, RunSetup)."""
-    args = argparse.Namespace(scenario=scenario, surface=surface, seed=seed, disturbance=disturbance_nm,
-                              no_noise=not noise, vehicle=str(DEFAULT_VEHICLE_FILE),
-                              controller_config=str(DEFAULT_CONTROLLER_FILE), dbc=None, controller=law)
-    setup = load_run(args)
-    return run_closed_loop(setup.vehicle, setup.controller, setup.settings, setup.db), setup
+    """One `hil sim` run built exactly as the CLI builds it; returns (RunResult, RunSetup)."""
+    config = RunConfig(scenario, law=law, surface=surface, seed=seed, disturbance_nm=disturbance_nm, noise=noise)
+    setup = config.load()
+    return simulate(config, setup=setup), setup
 
 
 @lru_cache(maxsize=32)
@@ -138,7 +136,7 @@ def cached_closed_loop(scenario: str, surface: str = "dry", law: str = "proposed
     return closed_loop(scenario, surface, law, seed=seed, disturbance_nm=disturbance_nm, noise=noise)
 
 
-def sliding_rate_residual(result: SimResult, params: ControllerParams, axle: str):
+def sliding_rate_residual(result: RunResult, params: ControllerParams, axle: str):
     """Per tick k (both k and k+1 in SMC braking): V_k, S_k, measured (S_{k+1}-S_k)/T and the law's -k*sat(S_k/phi).
 
     k = eta/max(V, V_floor) for the proposed law, eta_trad for the traditional one, written out here.

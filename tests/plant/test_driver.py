@@ -90,14 +90,16 @@ def us06_run():
     """`hil sim us06` (defaults: dry, proposed law, 5 % noise, seed 1), built through the CLI's own plumbing."""
     import argparse
 
-    from hil.run.runsetup import add_run_arguments, load_run
-    from hil.run.sim import run_closed_loop
+    from hil.commands._options import add_run_arguments
+    from hil.run.config import RunConfig
+    from hil.run.sim import simulate
 
     parser = argparse.ArgumentParser()
     add_run_arguments(parser)
-    setup = load_run(parser.parse_args(["us06"]))
+    config = RunConfig.from_args(parser.parse_args(["us06"]))
+    setup = config.load()
     assert setup.settings.surface_name == "dry" and setup.settings.noise.enabled and setup.settings.seed == 1
-    return run_closed_loop(setup.vehicle, setup.controller, setup.settings, setup.db)
+    return simulate(config, setup=setup)
 
 
 @pytest.mark.slow

@@ -6,13 +6,17 @@ import pytest
 
 from controller.brake_controller import Mode
 from controller.params import load_controller
+from hil.nodes.ecu_node import EcuNode
+from hil.nodes.plant_side import sensor_frames, sensor_schedule
 from hil.wire.codec import FrameCodec, load_dbc
-from hil.nodes.ecu_node import FAULT_CRC_ERROR, FAULT_INPUT_STALE, EcuNode
-from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, signals_from_fields
+from hil.wire.protocol import ProtocolConstants
+from hil.wire.signals import COMMAND_MESSAGES
 from plant.params import load_vehicle
 
 DB = load_dbc()
 PERIOD = 0.002
+PROTOCOL = ProtocolConstants.from_dbc(DB)
+FAULT_CRC_ERROR, FAULT_INPUT_STALE = PROTOCOL.fault_crc_error, PROTOCOL.fault_input_stale
 SENSORS = {
     "wheel_speed_front_radps": 62.0, "wheel_speed_rear_radps": 61.0, "vehicle_speed_mps": 25.0,
     "vehicle_accel_mps2": -9.0, "motor_speed_front_radps": 682.0, "motor_speed_rear_radps": 671.0,
@@ -22,21 +26,16 @@ SENSORS = {
 
 
 class SensorSide:
-    """Builds the plant's sensor frames for tick k on the DBC schedule."""
+    """The plant's sensor frames for tick k on the DBC schedule (the tick core's own sensor_frames)."""
 
     def __init__(self, values=SENSORS):
         self.codec = FrameCodec(DB)
         self.values = dict(values)
-        self.schedule = {name: round(DB.get_message_by_name(name).cycle_time / 1000 / PERIOD) for name in SENSOR_MESSAGES}
+        self.schedule = sensor_schedule(DB, PERIOD)
 
     def frames(self, tick: int, skip=()) -> list[can.Message]:
-        out = []
-        for name, ticks in self.schedule.items():
-            if tick % ticks or name in skip:
-                continue
-            frame_id, data = self.codec.encode(name, signals_from_fields(SENSOR_MESSAGES[name], self.values))
-            out.append(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
-        return out
+        return [can.Message(arbitration_id=frame_id, data=data, is_extended_id=False)
+                for frame_id, data in sensor_frames(tick, self.values, self.schedule, self.codec, skip)]
 
 
 @pytest.fixture
@@ -86,10 +85,10 @@ def test_stale_wheel_speeds_enter_safe_state_within_three_cycles_and_leave_when_
     assert safe.motor_torque_front_nm == safe.motor_torque_rear_nm == 0.0
     assert safe.friction_torque_front_nm == pytest.approx(0.8 * brakes.pedal_torque_front_nm, abs=1.0)
     assert safe.friction_torque_rear_nm == pytest.approx(0.8 * brakes.pedal_torque_rear_nm, abs=1.0)
-    assert node.stats.safe_state_entries == 1
+    assert node.core.safe_state_entries == 1
     recovered = node.control_tick(20, 20 * PERIOD, sensors.frames(20))
     assert recovered.mode == Mode.SMC_BRAKING
-    assert node._fault_flags(stale=False) & FAULT_INPUT_STALE == 0
+    assert node.core.fault_flags & FAULT_INPUT_STALE == 0
 
 
 def test_safe_state_is_reported_in_the_status_frame(ecu_and_listener):
@@ -134,10 +133,10 @@ def test_a_rejected_crc_raises_the_crc_fault_flag(ecu_and_listener):
     node, _ = ecu_and_listener
     sensors = SensorSide()
     node.control_tick(1, PERIOD, sensors.frames(1))
-    assert node._fault_flags(stale=False) & FAULT_CRC_ERROR == 0
+    assert node.core.fault_flags & FAULT_CRC_ERROR == 0
     forged = sensors.frames(2)[0]
     data = bytearray(forged.data)
     data[3] ^= 0x01
     node.control_tick(2, 2 * PERIOD, [can.Message(arbitration_id=forged.arbitration_id, data=bytes(data),
                                                   is_extended_id=False)])
-    assert node._fault_flags(stale=False) & FAULT_CRC_ERROR
+    assert node.core.fault_flags & FAULT_CRC_ERROR

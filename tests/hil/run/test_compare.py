@@ -9,8 +9,8 @@ import pytest
 from matplotlib import image as mpimg
 
 from hil.cli import main
-from hil.run.compare import max_abs_s_by_speed
-from hil.run.runsetup import SURFACES
+from hil.analysis.metrics import max_abs_s_by_speed
+from hil.commands._options import SURFACES
 from synthetic_trace import braking_trace
 
 LAWS = ("proposed", "traditional")

@@ -5,17 +5,14 @@ cached per module; the slow ones (snow/ice stops, second seeds, US06) are marked
 """
 from __future__ import annotations
 
-import argparse
 from functools import lru_cache
 
 import numpy as np
 import pytest
 
 from controller.brake_controller import Mode
-from controller.params import DEFAULT_CONTROLLER_FILE
-from hil.run.runsetup import load_run
-from hil.run.sim import run_closed_loop
-from plant.params import DEFAULT_VEHICLE_FILE
+from hil.run.config import RunConfig
+from hil.run.sim import simulate
 from plant.equations import axle_loads_n
 
 SURFACES = ("dry", "wet", "snow", "ice")
@@ -27,11 +24,9 @@ slow = pytest.mark.slow
 @lru_cache(maxsize=32)
 def _run(scenario: str, surface: str = "dry", law: str = "proposed", seed: int = 1, disturbance_nm: float = 0.0,
          noise: bool = True):
-    args = argparse.Namespace(scenario=scenario, surface=surface, seed=seed, disturbance=disturbance_nm,
-                              no_noise=not noise, vehicle=str(DEFAULT_VEHICLE_FILE),
-                              controller_config=str(DEFAULT_CONTROLLER_FILE), dbc=None, controller=law)
-    setup = load_run(args)
-    return run_closed_loop(setup.vehicle, setup.controller, setup.settings, setup.db), setup
+    config = RunConfig(scenario, law=law, surface=surface, seed=seed, disturbance_nm=disturbance_nm, noise=noise)
+    setup = config.load()
+    return simulate(config, setup=setup), setup
 
 
 def _param(surface, seed, *marks):

@@ -80,7 +80,7 @@ def test_virtual_buses_of_one_channel_see_each_other():
 @pytest.mark.parametrize("args, fragment", [
     (["sim", "nosuch"], "unknown scenario 'nosuch' (known: emergency, us06, locked)"),
     (["sim", "emergency", "--surface", "mud"], "unknown surface 'mud'"),
-    (["run", "emergency", "--bus", "virtual", "--time-scale", "0"], "--time-scale must be positive"),
+    (["run", "emergency", "--bus", "virtual", "--time-scale", "0"], "--time-scale must be in"),
 ])
 def test_bad_input_is_one_line(capsys, tmp_path, args, fragment):
     assert main(args + ["--out", str(tmp_path / "x"), "--no-report", "--quiet"]) == 2

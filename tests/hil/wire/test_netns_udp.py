@@ -70,7 +70,7 @@ def test_when_one_process_dies_the_run_stops_the_other_and_says_which(tmp_path, 
     ecu_pid = None
     while time.monotonic() < deadline and ecu_pid is None:
         if (out / "ecu_trace.csv").exists() and (out / "plant_trace.csv").exists():
-            found = subprocess.run(["pgrep", "-f", "--", f"-m hil ecu .*--out {out}"], capture_output=True, text=True)
+            found = subprocess.run(["pgrep", "-f", "--", f"-m hil ecu .*--out[= ]{out}"], capture_output=True, text=True)
             ecu_pid = int(found.stdout.split()[0]) if found.stdout.strip() else None
         time.sleep(0.2)
     assert ecu_pid is not None, "the ECU process never started"
@@ -79,6 +79,6 @@ def test_when_one_process_dies_the_run_stops_the_other_and_says_which(tmp_path, 
     _, stderr = runner.communicate(timeout=120)
     assert runner.returncode == 2
     assert stderr.strip().splitlines()[-1].startswith("hil: error: ecu process failed (exit -9)")
-    leftover = subprocess.run(["pgrep", "-f", "--", f"-m hil plant .*--out {out}"], capture_output=True, text=True)
+    leftover = subprocess.run(["pgrep", "-f", "--", f"-m hil plant .*--out[= ]{out}"], capture_output=True, text=True)
     assert leftover.stdout.strip() == "", "the plant process was not stopped"
     assert (out / "bus.log").stat().st_size > 0      # the log survives the failure

@@ -1,0 +1,142 @@
+"""The options the scenario-running subcommands share, the output folder, and the end of a run.
+
+Nothing heavy is imported at module level: `hil ecu` must not load the plant's scenarios (nor
+`hil plant` the controller) just to build its parser.
+"""
+from __future__ import annotations
+
+import argparse
+import re
+import shutil
+import sys
+from pathlib import Path
+
+from hil.errors import HilError
+
+SURFACES = ("dry", "wet", "snow", "ice")   # the packaged vehicle file's road surfaces (help text)
+CODEC_HELP = ("frame codec: 'fast' (derived from the DBC when it loads) or 'reference' (cantools' strict "
+              "encode/decode and E2E, to cross-check the fast path); default fast")
+# What a run writes into its folder; --force clears exactly these before a rerun.
+RUN_FILES = ("bus.log", "trace.csv", "summary.json", "timing.json", "report.md", "ecu_trace.csv", "plant_trace.csv",
+             "ecu_stats.json", "plant_stats.json", "ecu.stderr", "plant.stderr", "interrupted.txt", "*.png")
+# argparse takes "-1e9" for an option; numbers like these are values (so --disturbance -300 works as written)
+NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-inf$|^-nan$", re.IGNORECASE)
+
+
+def add_parser(subparsers, name: str, **kwargs) -> argparse.ArgumentParser:
+    """A subcommand parser that reads negative numbers (also -1e9, -inf) as option values."""
+    parser = subparsers.add_parser(name, **kwargs)
+    parser._negative_number_matcher = NEGATIVE_NUMBER
+    return parser
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser, *, with_controller: bool = True) -> None:
+    from plant.scenarios import scenario_names
+
+    parser.add_argument("scenario", help=f"scenario: {', '.join(scenario_names())}")
+    if with_controller:
+        parser.add_argument("--controller", default=None, choices=("proposed", "traditional"),
+                            help="sliding-mode law (default: the controller file's, 'proposed')")
+    add_surface_argument(parser)
+    parser.add_argument("--seed", type=int, default=1, help="seed of the slip-feedback noise, >= 0 (default 1)")
+    parser.add_argument("--disturbance", type=float, default=0.0, metavar="NM",
+                        help="unknown constant torque on each axle in the plant, positive = driving, "
+                             "in [-5000, 5000] N*m (default 0)")
+    parser.add_argument("--no-noise", action="store_true", help="switch off the 5 %% slip-feedback noise")
+    parser.add_argument("--vehicle", default=None, metavar="TOML",
+                        help="plant vehicle parameters (default: the packaged lyriq_awd.toml)")
+    parser.add_argument("--controller-config", default=None, metavar="TOML",
+                        help="controller parameters (default: the packaged brake_ecu.toml)")
+    add_wire_arguments(parser)
+
+
+def add_surface_argument(parser: argparse.ArgumentParser, help_text: str = "road surface") -> None:
+    parser.add_argument("--surface", default="dry", help=f"{help_text}: {', '.join(SURFACES)} (default dry)")
+
+
+def add_wire_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--dbc", default=None, metavar="FILE", help="the DBC (default: the packaged brake_hil.dbc)")
+    parser.add_argument("--codec", choices=("fast", "reference"), default="fast", help=CODEC_HELP)
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    add_scenario_arguments(parser)
+    add_output_arguments(parser)
+    parser.add_argument("--no-report", action="store_true", help="skip the figures and report.md")
+    parser.add_argument("--quiet", action="store_true", help="no progress line")
+
+
+def add_output_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", default=None, metavar="DIR",
+                        help="run folder (default runs/<kind>-<scenario>-<law>-<surface>-<time>); must be new or "
+                             "empty unless --force")
+    parser.add_argument("--force", action="store_true", help="reuse a non-empty --out: clear the files a run writes")
+
+
+class OutDir:
+    """The run folder: checked before any work starts; removed again if the run fails.
+
+    ``prepare()`` refuses a path that is a file or under one, that cannot be created, or a folder
+    holding anything (without ``force``; with it, the files a run writes are cleared and nothing
+    else is touched). ``failed()`` removes what this run created; ``interrupted(reason)`` keeps the
+    folder (every log flushed) and marks it with ``interrupted.txt``, which `hil report` reads.
+    """
+
+    def __init__(self, path: Path, *, force: bool = False):
+        self.path = Path(path)
+        self.force = force
+        self.created = False
+
+    def prepare(self) -> Path:
+        path = self.path
+        for parent in [path, *path.parents]:
+            if parent.exists() and not parent.is_dir():
+                where = "exists and is not a directory" if parent == path else f"is under {parent}, which is a file"
+                raise HilError(f"--out {path}: {where}")
+        if path.is_dir() and any(path.iterdir()):
+            if not self.force:
+                raise HilError(f"--out {path}: not empty (choose a new folder, or --force to replace the run there)")
+            for pattern in RUN_FILES:
+                for item in path.glob(pattern):
+                    if item.is_file():
+                        item.unlink()
+        if not path.exists():
+            try:
+                path.mkdir(parents=True)
+            except OSError as exc:
+                raise HilError(f"--out {path}: cannot create it ({exc.strerror or exc})") from None
+            self.created = True
+        probe = path / ".hil-write-test"
+        try:
+            probe.write_text("")
+            probe.unlink()
+        except OSError as exc:
+            self.failed()
+            raise HilError(f"--out {path}: not writable ({exc.strerror or exc})") from None
+        return path
+
+    def failed(self) -> None:
+        if self.created:
+            shutil.rmtree(self.path, ignore_errors=True)
+        self.created = False
+
+    def interrupted(self, reason: str) -> None:
+        if self.path.is_dir():
+            (self.path / "interrupted.txt").write_text(reason + "\n")
+
+
+def finish_run(result, out: Path, *, report: bool) -> None:
+    """Write the run folder, print the summary table and build the report (unless asked not to)."""
+    from hil.analysis.report import format_summary_table
+
+    result.write(out)
+    print(format_summary_table(result.summary))
+    if report:
+        print(f"report: {result.report()}")
+    print(f"run folder: {out}")
+
+
+def progress_line(quiet: bool):
+    from hil.run.progress import Progress
+
+    return Progress(sys.stderr, enabled=not quiet and sys.stderr.isatty())

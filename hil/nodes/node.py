@@ -1,0 +1,120 @@
+"""The template of a rig node on a bus (python-can's ``BusABC`` is the model).
+
+:class:`Node` owns what every node does the same way: the bus connection and the IDs it consumes,
+start-up, the stop event, ``gc.freeze`` before a realtime loop, the node's own trace, its stats,
+close and flush. The ECU and the plant fill in the hooks:
+
+- ``_lockstep(stop, startup_timeout_s)``: the whole lockstep exchange (the plant is the master);
+- ``_startup(clock, stop, timeout_s)``: before a realtime loop, until the peer is there;
+- ``_tick(tick, clock) -> bool``: one realtime tick; True when the run has ended;
+- ``_finish()``: on every way out (the plant sends RunState=Stop and stops its periodic tasks);
+- ``_stats() -> dict``: the node's own figures for its stats file.
+
+The tick itself is not here: it is the tick core's (:mod:`hil.nodes.tick`); a node only moves
+its frames between the core and the bus.
+"""
+from __future__ import annotations
+
+import gc
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Callable
+
+import can
+
+from hil.nodes.trace import NodeTrace
+from hil.wire.bus import consume_only, send_frame
+
+Frame = tuple[int, bytes]
+
+
+class Node:
+    who = "node"
+    trace_fields: tuple[str, ...] = ()
+
+    def __init__(self, bus: can.BusABC, db, consumes: tuple[str, ...], *, trace_path: Path | None = None,
+                 notice: Callable[[str], None] | None = None):
+        self.bus = bus
+        self.db = db
+        self._wanted = consume_only(bus, db, consumes)
+        self._trace = NodeTrace(trace_path, self.trace_fields)
+        self._notice = notice
+        self._noticed: set[str] = set()
+        self.startup_wait_s = 0.0
+
+    # -- the template ------------------------------------------------------------------------------
+
+    def run(self, clock=None, stop: threading.Event | None = None, startup_timeout_s: float = 120.0) -> None:
+        """Lockstep without a clock, realtime on ``clock``'s deadlines, until the run ends or ``stop``."""
+        try:
+            if clock is None:
+                self._lockstep(stop, startup_timeout_s)
+                return
+            started = time.monotonic()
+            self._startup(clock, stop, startup_timeout_s)
+            self.startup_wait_s = time.monotonic() - started
+            gc.freeze()   # start-up objects leave the collector's view: shorter, rarer pauses in the loop
+            while stop is None or not stop.is_set():
+                if self._tick(clock.wait_next(), clock):
+                    return
+        finally:
+            self._finish()
+
+    def stats_dict(self, clock=None) -> dict:
+        stats = {"startup_wait_s": self.startup_wait_s, **self._stats()}
+        if clock is not None:
+            stats.update(clock.timing_stats())
+        return stats
+
+    def close(self) -> None:
+        """Flush and close the node's trace (idempotent; on every way out)."""
+        self._trace.close()
+
+    # -- pieces the hooks use ----------------------------------------------------------------------
+
+    def say_once(self, key: str, text: str) -> None:
+        """Tell the user something once (e.g. that the node waits for its peer)."""
+        if self._notice is not None and key not in self._noticed:
+            self._noticed.add(key)
+            self._notice(text)
+
+    def send(self, frames) -> None:
+        for arbitration_id, data in frames:
+            send_frame(self.bus, arbitration_id, data, self.who)
+
+    def frames_of(self, messages) -> list[Frame]:
+        """``(id, bytes)`` of the received messages this node consumes (udp_multicast also loops a
+        node's own frames back; error and remote frames carry no data)."""
+        wanted = self._wanted
+        return [(m.arbitration_id, bytes(m.data)) for m in messages
+                if m.arbitration_id in wanted and not (m.is_error_frame or m.is_remote_frame)]
+
+    def write_trace_row(self, row: list) -> None:
+        if self._trace.enabled:
+            self._trace.write(row)
+
+    # -- hooks -------------------------------------------------------------------------------------
+
+    def _lockstep(self, stop, startup_timeout_s: float) -> None:
+        raise NotImplementedError
+
+    def _startup(self, clock, stop, timeout_s: float) -> None:
+        raise NotImplementedError
+
+    def _tick(self, tick: int, clock) -> bool:
+        raise NotImplementedError
+
+    def _finish(self) -> None:
+        """Nothing to undo by default."""
+
+    def _stats(self) -> dict:
+        return {}
+
+
+def stderr_notice(who: str) -> Callable[[str], None]:
+    """A node's notices for a person at a terminal: one line on stderr, prefixed with the node."""
+    def notice(text: str) -> None:
+        print(f"hil {who}: {text}", file=sys.stderr, flush=True)
+    return notice

@@ -1,0 +1,70 @@
+"""The per-tick trace contract: the columns of ``trace.csv`` and a node's own CSV log.
+
+The trace columns are the contract between the run loops (`hil sim`, `hil run`), the summary
+metrics and the report. All values are SI; slips are dimensionless, pedals are 0..1, SOC is 0..1.
+A row describes one instant t_k (see :mod:`hil.nodes.tick` for the order within a tick).
+"""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+TRACE_COLUMNS: tuple[str, ...] = (
+    "time_s",                    # simulated time at the start of the control tick [s]
+    "speed_mps",                 # vehicle speed V [m/s]
+    "omega_front_radps",         # front axle speed [rad/s]
+    "omega_rear_radps",          # rear axle speed [rad/s]
+    "slip_front",                # true slip, Eq. 7 [-]
+    "slip_rear",
+    "slip_meas_front",           # slip the controller saw (with sensor noise) [-]
+    "slip_meas_rear",
+    "slip_ref_front",            # lambda_ref, Eq. 13-15 [-] (0 when not braking)
+    "slip_ref_rear",
+    "sliding_front",             # sliding variable S = lambda_ref - lambda_meas, Eq. 16 [-]
+    "sliding_rear",
+    "u_smc_x_front_nm",          # state-dependent term, Eq. 21 [N*m at the axle]
+    "u_smc_x_rear_nm",
+    "u_smc_s_front_nm",          # sliding-variable term, Eq. 22 [N*m at the axle]
+    "u_smc_s_rear_nm",
+    "torque_net_front_nm",       # requested net axle torque tau_n [N*m]
+    "torque_net_rear_nm",
+    "torque_motor_front_nm",     # motor shaft torque command tau_m [N*m] (x gear = at the axle)
+    "torque_motor_rear_nm",
+    "torque_friction_front_nm",  # friction brake torque command tau_b [N*m] (>= 0)
+    "torque_friction_rear_nm",
+    "brake_pedal",               # u_b [0..1]
+    "accel_pedal",               # accelerator pedal [0..1]
+    "speed_ref_mps",             # driver's target speed [m/s] (NaN when the scenario has none)
+    "soc",                       # battery state of charge zeta [0..1]
+    "battery_voltage_v",         # V_b, Eq. 10 [V]
+    "battery_current_a",         # i_batt, Eq. 9 [A] (negative = charging)
+    "friction_power_w",          # power dissipated by the friction brakes [W] (>= 0)
+    "distance_m",                # distance travelled [m]
+    "mode",                      # controller mode code (see controller.brake_controller.Mode)
+)
+
+
+class NodeTrace:
+    """A node's own per-tick CSV log (``ecu_trace.csv``, ``plant_trace.csv``); None path = no file."""
+
+    def __init__(self, path: Path | None, header: tuple[str, ...]):
+        self._file = open(path, "w", newline="") if path else None
+        self._writer = csv.writer(self._file) if self._file else None
+        if self._writer:
+            self._writer.writerow(header)
+
+    @property
+    def enabled(self) -> bool:
+        return self._writer is not None
+
+    def write(self, row: list) -> None:
+        if self._writer:
+            self._writer.writerow(row)
+
+    def close(self) -> None:
+        """Flush and close (idempotent): called on every way out of a node's loop."""
+        if self._file:
+            self._file.flush()
+            self._file.close()
+            self._file = None
+            self._writer = None

@@ -1,0 +1,189 @@
+"""What defines a run: :class:`RunConfig` (typed, frozen, validated once) and the loaded setups.
+
+The CLI builds a config with :meth:`RunConfig.from_args`; the rig starts node processes with
+:meth:`RunConfig.to_argv`; library code, tests and benchmarks build one directly::
+
+    from hil.run.config import RunConfig
+    from hil.run.sim import simulate
+    result = simulate(RunConfig("emergency", surface="wet", disturbance_nm=-300.0))
+    result.report("runs/wet")          # trace.csv, summary.json, figures, report.md
+
+Nothing here imports the controller or the plant's integrator at module level: `hil plant` loads
+only :meth:`RunConfig.load_plant`, `hil ecu` only :meth:`RunConfig.load_controller`.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+from hil.errors import HilError
+
+CLOCKS = ("lockstep", "realtime")
+CODECS = ("fast", "reference")
+# Physical range of the unknown axle torque: the peak motor torque at the axle is
+# 440 N*m x 11 = 4840 N*m, so +-5000 N*m covers any disturbance the drivetrain can meet.
+DISTURBANCE_RANGE_NM = (-5000.0, 5000.0)
+TIME_SCALE_RANGE = (1e-4, 100.0)   # simulated per wall time; K < 1 is slow motion for slow hardware
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """One closed-loop run: scenario, road, controller, noise, bus and clock, and the files."""
+
+    scenario: str = "emergency"
+    law: str | None = None               # "proposed" / "traditional"; None: the controller file's law
+    surface: str = "dry"                 # the road surface (the vehicle file's surfaces)
+    seed: int = 1                        # seed of the slip-feedback noise
+    noise: bool = True                   # the paper's 5 % slip-feedback noise
+    disturbance_nm: float = 0.0          # unknown constant torque on each axle, positive = driving [N*m]
+    vehicle_file: str | None = None      # plant vehicle TOML; None: the packaged LYRIQ-like car
+    controller_file: str | None = None   # controller TOML; None: the packaged brake_ecu.toml
+    dbc_file: str | None = None          # the wire contract; None: the packaged brake_hil.dbc
+    codec: str = "fast"                  # "fast" (derived from the DBC) or "reference" (cantools, strict)
+    quantize: bool = False               # `hil sim`: pass every value through its DBC encoding
+    bus: str | None = None               # python-can spec ("socketcan:vcan0", "virtual", "udp_multicast")
+    clock: str | None = None             # "lockstep" / "realtime"; None: lockstep on virtual, else realtime
+    time_scale: float = 1.0              # realtime: simulated time per wall time
+    startup_timeout_s: float = 120.0     # how long a node waits for its peer [s of wall time]
+
+    def __post_init__(self) -> None:
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2 ** 63:
+            raise HilError(f"--seed must be an integer in 0..2^63-1, got {self.seed!r}")
+        low, high = DISTURBANCE_RANGE_NM
+        if not (math.isfinite(self.disturbance_nm) and low <= self.disturbance_nm <= high):
+            raise HilError(f"--disturbance must be a finite axle torque in [{low:g}, {high:g}] N*m "
+                           f"(the peak motor torque at the axle is 4840 N*m), got {self.disturbance_nm!r}")
+        low, high = TIME_SCALE_RANGE
+        if not (math.isfinite(self.time_scale) and low <= self.time_scale <= high):
+            raise HilError(f"--time-scale must be in [{low:g}, {high:g}], got {self.time_scale!r}")
+        if not (math.isfinite(self.startup_timeout_s) and self.startup_timeout_s > 0):
+            raise HilError(f"--startup-timeout must be a positive number of seconds, got {self.startup_timeout_s!r}")
+        if self.clock is not None and self.clock not in CLOCKS:
+            raise HilError(f"--clock must be one of {', '.join(CLOCKS)}, got {self.clock!r}")
+        if self.codec not in CODECS:
+            raise HilError(f"--codec must be one of {', '.join(CODECS)}, got {self.codec!r}")
+
+    # -- the command line ------------------------------------------------------------------------
+
+    @classmethod
+    def from_args(cls, args) -> "RunConfig":
+        """From parsed CLI arguments (any subcommand: options it lacks keep their defaults)."""
+        names = {"scenario": "scenario", "law": "controller", "surface": "surface", "seed": "seed",
+                 "disturbance_nm": "disturbance", "vehicle_file": "vehicle", "controller_file": "controller_config",
+                 "dbc_file": "dbc", "codec": "codec", "quantize": "quantize", "bus": "bus", "clock": "clock",
+                 "time_scale": "time_scale", "startup_timeout_s": "startup_timeout"}
+        values = {field: getattr(args, option) for field, option in names.items()
+                  if getattr(args, option, None) is not None}
+        if getattr(args, "no_noise", False):
+            values["noise"] = False
+        for key in ("vehicle_file", "controller_file", "dbc_file"):
+            if key in values:
+                values[key] = str(values[key])
+        return cls(**values)
+
+    def to_argv(self, kind: str, out_dir: Path | None = None) -> list[str]:
+        """The `hil ecu` / `hil plant` arguments that start one node of this run."""
+        argv = [kind]
+        if kind == "plant":
+            argv.append(self.scenario)
+        options = {"--surface": self.surface, "--codec": self.codec, "--bus": self.bus, "--clock": self.clock,
+                   "--time-scale": repr(self.time_scale), "--startup-timeout": repr(self.startup_timeout_s),
+                   "--dbc": self.dbc_file}
+        if kind == "plant":
+            options.update({"--seed": str(self.seed), "--disturbance": repr(self.disturbance_nm),
+                            "--vehicle": self.vehicle_file})
+        else:
+            options.update({"--controller": self.law, "--controller-config": self.controller_file})
+        if out_dir is not None:
+            options["--out"] = str(out_dir)
+        for option, value in options.items():
+            if value is not None:
+                argv.append(f"{option}={value}")
+        if kind == "plant" and not self.noise:
+            argv.append("--no-noise")
+        return argv
+
+    def replace(self, **changes) -> "RunConfig":
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        values.update(changes)
+        return RunConfig(**values)
+
+    # -- loading (one-line errors for every bad file or name) --------------------------------------
+
+    def load_dbc(self):
+        from hil.wire.codec import load_dbc
+
+        return load_dbc(self.dbc_file)
+
+    def make_codec(self, db, *, exact: bool = False):
+        """A node's codec: the fast codec derived from the DBC, cantools' (``codec="reference"``), or the
+        full-precision :class:`hil.wire.exact.ExactCodec` of an unquantised `hil sim` (``exact``)."""
+        if exact:
+            from hil.wire.exact import ExactCodec
+
+            return ExactCodec(db)
+        from hil.wire.codec import FrameCodec
+
+        return FrameCodec(db, reference=self.codec == "reference")
+
+    def load_plant(self, db=None) -> "PlantSetup":
+        """The plant's side: vehicle, scenario and run settings (never imports the controller)."""
+        from hil.nodes.plant_side import RunSettings
+        from hil.wire.signals import control_period_from_dbc
+        from plant.params import DEFAULT_VEHICLE_FILE, ParameterError, load_vehicle
+        from plant.scenarios import ScenarioError, get_scenario
+        from plant.sensors import SlipNoise
+
+        db = self.load_dbc() if db is None else db
+        period = control_period_from_dbc(db)
+        try:
+            scenario = get_scenario(self.scenario)
+            vehicle = load_vehicle(self.vehicle_file or DEFAULT_VEHICLE_FILE)
+            vehicle.surface(self.surface)
+        except (ScenarioError, ParameterError) as exc:
+            raise HilError(str(exc)) from None
+        settings = RunSettings(scenario, self.surface, self.seed, self.disturbance_nm,
+                               SlipNoise(enabled=self.noise), period)
+        return PlantSetup(vehicle, settings, db)
+
+    def load_controller(self, db=None):
+        """The ECU's side: the controller parameters (never imports the plant's integrator)."""
+        from controller.params import DEFAULT_CONTROLLER_FILE, load_controller
+        from hil.wire.signals import control_period_from_dbc
+        from plant.params import ParameterError
+
+        db = self.load_dbc() if db is None else db
+        try:
+            return load_controller(control_period_from_dbc(db), self.surface,
+                                   self.controller_file or DEFAULT_CONTROLLER_FILE, law=self.law)
+        except ParameterError as exc:
+            raise HilError(str(exc)) from None
+
+    def load(self) -> "RunSetup":
+        """Both sides, on one DBC."""
+        db = self.load_dbc()
+        controller = self.load_controller(db)
+        plant = self.load_plant(db)
+        return RunSetup(self, plant.vehicle, controller, plant.settings, db)
+
+    def default_out_dir(self, kind: str, law: str) -> Path:
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        return Path("runs") / f"{kind}-{self.scenario}-{law}-{self.surface}-{stamp}"
+
+
+@dataclass(frozen=True)
+class PlantSetup:
+    vehicle: object      # plant.params.VehicleParams
+    settings: object     # hil.nodes.plant_side.RunSettings
+    db: object
+
+
+@dataclass(frozen=True)
+class RunSetup:
+    config: RunConfig
+    vehicle: object      # plant.params.VehicleParams
+    controller: object   # controller.params.ControllerParams
+    settings: object     # hil.nodes.plant_side.RunSettings
+    db: object

@@ -1,0 +1,79 @@
+"""The rig's bus logger (HIL_RIG): every frame into ``bus.log`` (candump -L format), flushed on stop.
+
+It is also the receiver of the EBCM's status frames, which it checks (CRC, counters) as the nodes
+check theirs, and it counts every frame on the bus per arbitration ID: the "sent" figure of every
+message in a bus run's summary is what the logger saw on the wire.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import can
+
+from hil.wire.codec import FrameCodec
+from hil.wire.signals import STATUS_MESSAGES
+
+
+class BusLogger(can.Listener):
+    """Log frames to a candump-format file.
+
+    Three ways to feed it: ``threaded`` (a python-can Notifier thread reads its own bus connection:
+    realtime runs and separate processes), :meth:`drain` (the owner polls its bus connection), or
+    :meth:`log_frames` (the single-thread lockstep hands it the tick's frames with the simulated
+    time as their timestamp; then ``bus`` may be None).
+    """
+
+    def __init__(self, bus: can.BusABC | None, path: Path, db, *, threaded: bool = True,
+                 watch_id: int | None = None, channel: str = "brake-hil"):
+        self.bus = bus
+        self.codec = FrameCodec(db)
+        self._checked = frozenset(db.get_message_by_name(name).frame_id for name in STATUS_MESSAGES)
+        self.writer = can.Logger(str(path))
+        self.channel = channel
+        self.count = 0
+        self.watch_id = watch_id
+        self.watched: can.Message | None = None     # latest frame with ``watch_id`` (for progress)
+        self.first_timestamp: float | None = None
+        self.timestamps: dict[int, list[float]] = {}   # per arbitration ID, for the cycle-time figures
+        self.notifier = can.Notifier(bus, [self], timeout=0.05) if threaded and bus is not None else None
+
+    def on_message_received(self, msg: can.Message) -> None:
+        self.writer.on_message_received(msg)
+        self.count += 1
+        if self.first_timestamp is None:
+            self.first_timestamp = msg.timestamp
+        self.timestamps.setdefault(msg.arbitration_id, []).append(msg.timestamp)
+        if msg.arbitration_id in self._checked:
+            self.codec.decode(msg.arbitration_id, bytes(msg.data), msg.timestamp)
+        if msg.arbitration_id == self.watch_id:
+            self.watched = msg
+
+    def log_frames(self, time_s: float, *groups) -> None:
+        """Log ``(arbitration_id, bytes)`` frames of one tick, stamped with simulated time ``time_s`` [s]."""
+        for frames in groups:
+            for arbitration_id, data in frames:
+                self.on_message_received(can.Message(timestamp=time_s, arbitration_id=arbitration_id, data=data,
+                                                     is_extended_id=False, channel=self.channel))
+
+    def on_frames(self, time_s: float, sensor, commands) -> None:
+        """The tick core's ``on_frames`` hook."""
+        self.log_frames(time_s, sensor, commands)
+
+    def drain(self) -> None:
+        while (message := self.bus.recv(timeout=0.0)) is not None:
+            self.on_message_received(message)
+
+    def frames_on_bus(self, db) -> dict[str, int]:
+        """Frames logged per message name."""
+        return {message.name: len(self.timestamps.get(message.frame_id, ())) for message in db.messages}
+
+    def stop(self) -> None:
+        """Listener protocol (the Notifier calls it on its own stop): the file is closed by :meth:`close`."""
+
+    def close(self) -> None:
+        if self.notifier is not None:
+            self.notifier.stop()
+            self.notifier = None
+        if self.bus is not None:
+            self.drain()
+        self.writer.stop()
