@@ -1,8 +1,8 @@
 """Packaging: the wheel carries every data file inside its packages, and runs from any directory.
 
-The slow test builds the wheel from a copy of this checkout (nothing is written into the
-checkout), installs it with ``--no-deps`` into a fresh venv and runs ``hil sim`` and ``hil run``
-with a temporary directory as the working directory.
+The last two tests (about 15 s together, not marked slow) build the wheel from a copy of this
+checkout (nothing is written into the checkout), install it with ``--no-deps`` into a fresh venv
+and run ``hil sim`` and ``hil run`` with a temporary directory as the working directory.
 
 The venv sees this interpreter's dependencies through a ``.pth`` file listing its site-packages
 directories, not through ``--system-site-packages``: that would also execute the ``.pth`` hook of
@@ -75,7 +75,7 @@ def test_dbc_folder_is_the_hil_dbc_package_with_every_dbc():
     assert sorted(REPO.joinpath("dbc").glob("*.dbc")), "the repository keeps its DBC in dbc/"
 
 
-# --- build, install, run (slow) -------------------------------------------------------------------
+# --- build, install, run -------------------------------------------------------------------------
 
 
 def _clean_env(tmp: Path) -> dict[str, str]:
@@ -139,7 +139,6 @@ def installed(tmp_path_factory):
     return python, site, wheel
 
 
-@pytest.mark.slow
 def test_wheel_holds_every_data_file_inside_its_package(installed):
     _python, _site, wheel = installed
     with zipfile.ZipFile(wheel) as archive:
@@ -153,7 +152,6 @@ def test_wheel_holds_every_data_file_inside_its_package(installed):
     assert not [name for name in names if name.split("/")[0] not in CODE_PACKAGES and ".dist-info/" not in name]
 
 
-@pytest.mark.slow
 def test_installed_wheel_runs_sim_and_run_from_outside_the_checkout(installed, tmp_path):
     python, site, _wheel = installed
     env = _clean_env(tmp_path)
