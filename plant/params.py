@@ -33,8 +33,8 @@ def shipped_file(package: str, name: str | Path = "") -> Path:
     resource = resources.files(package)
     for part in PurePosixPath(name).parts:
         resource = resource / part
-    if isinstance(resource, Path):
-        return resource
+    if isinstance(resource, Path) or not resource.is_file():  # a missing file: the caller reports "not found"
+        return Path(str(resource))
     return _EXTRACTED.enter_context(resources.as_file(resource))
 
 
