@@ -1,7 +1,8 @@
-"""Benchmark: lockstep `hil run emergency` on python-can's virtual bus, times faster than real time
-(target >= 10x). Both nodes and the logger run in this process, as `hil run` does on `virtual`.
+"""Benchmark: lockstep `hil run emergency --bus virtual` (one thread, frames through the real codec and
+the bus logger) against `hil sim emergency`, measured in the same run. Prints figures; asserts nothing.
 
-Prints figures; asserts nothing. Run: python benchmarks/bench_lockstep.py [--runs N]
+Targets: >= 15x real time for the loop, and >= 0.7x the speed of `hil sim`.
+Run: python3 benchmarks/bench_lockstep.py [--runs N] [--codec fast|reference]
 """
 from __future__ import annotations
 
@@ -11,40 +12,45 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench_sim import describe, measure_sim
+from hil.run.busrun import run_on_bus
+from hil.run.config import RunConfig
 from hil.wire.bus import BusSpec
-from hil.run.runner import RigOptions, run_in_process
-from hil.run.runsetup import load_run
+
+
+def measure_lockstep(config: RunConfig, runs: int) -> dict:
+    setup = config.load()
+    loops, cpus, walls, result = [], [], [], None
+    for index in range(runs):
+        with tempfile.TemporaryDirectory() as folder:
+            wall0, cpu0 = time.perf_counter(), time.process_time()
+            result = run_on_bus(setup, BusSpec("virtual", f"bench-{index}", "bench"), "lockstep", Path(folder))
+            result.write(folder)
+            cpus.append(time.process_time() - cpu0)
+            walls.append(time.perf_counter() - wall0)
+            loops.append(result.summary["loop_wall_s"])
+    return {"simulated_s": result.summary["duration_s"], "ticks": len(result.trace["time_s"]),
+            "loop_wall_s": statistics.median(loops), "cpu_s": statistics.median(cpus),
+            "wall_s": statistics.median(walls), "frames": result.summary["logged_frames"]}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--scenario", default="emergency")
+    parser.add_argument("--codec", choices=("fast", "reference"), default="fast")
     args = parser.parse_args()
-    namespace = argparse.Namespace(scenario=args.scenario, controller=None, surface="dry", seed=1, disturbance=0.0,
-                                   no_noise=False, vehicle=str(Path("plant/vehicles/lyriq_awd.toml")),
-                                   controller_config=str(Path("controller/brake_ecu.toml")), dbc=None)
-    setup = load_run(namespace)
-    walls, cpus, loops, simulated, ticks = [], [], [], 0.0, 0
-    for index in range(args.runs):
-        with tempfile.TemporaryDirectory() as folder:
-            options = RigOptions(BusSpec("virtual", f"bench-{index}", "bench"), "lockstep", 1.0, Path(folder))
-            wall0, cpu0 = time.perf_counter(), time.process_time()
-            summary = run_in_process(setup, options)
-            cpus.append(time.process_time() - cpu0)
-            walls.append(time.perf_counter() - wall0)
-            simulated = summary["duration_s"]
-            loops.append(summary["loop_wall_s"])
-            ticks = summary["frames"]["EBCM_MotorTorqueReq"]["sent"]
-    wall, cpu = statistics.median(walls), statistics.median(cpus)
-    print(f"lockstep hil run {args.scenario} on virtual: {simulated:.3f} s simulated, {ticks} ticks")
-    print(f"  wall {wall:.3f} s (median of {args.runs}) -> {simulated / wall:.1f}x real time, "
-          f"{wall / ticks * 1e6:.0f} us per tick (both nodes + logger, incl. run-folder writing)")
-    loop = statistics.median(loops)
-    print(f"  the lockstep loop alone (no start-up, no run-folder writing): {loop:.3f} s -> "
-          f"{simulated / loop:.1f}x real time, {loop / ticks * 1e6:.0f} us per tick")
-    print(f"  cpu  {cpu:.3f} s -> {simulated / cpu:.1f}x real time")
-    print("  target: >= 10x real time")
+    config = RunConfig(args.scenario, codec=args.codec)
+    sim = measure_sim(config, args.runs)
+    lockstep = measure_lockstep(config, args.runs)
+    print(describe(f"hil sim {args.scenario}, median of {args.runs}", sim))
+    print(describe(f"lockstep hil run {args.scenario} --bus virtual ({args.codec} codec, {lockstep['frames']} frames "
+                   f"logged), median of {args.runs}", lockstep))
+    simulated = lockstep["simulated_s"]
+    print(f"  including start-up and writing the run folder: {simulated / lockstep['wall_s']:.1f}x real time")
+    ratio = (simulated / lockstep["loop_wall_s"]) / (sim["simulated_s"] / sim["loop_wall_s"])
+    print(f"  lockstep speed / hil sim speed = {ratio:.2f} (target >= 0.7); lockstep loop "
+          f"{simulated / lockstep['loop_wall_s']:.1f}x real time (target >= 15x)")
 
 
 if __name__ == "__main__":

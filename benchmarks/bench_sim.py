@@ -1,7 +1,7 @@
-"""Benchmark: how many times faster than real time `hil sim emergency` runs (target >= 20x).
+"""Benchmark: `hil sim emergency` (no bus), times faster than real time. Prints figures; asserts nothing.
 
-Prints wall-clock and CPU-time figures (median of N runs); not a test, nothing is asserted.
-Run: python benchmarks/bench_sim.py [--runs N] [--scenario emergency]
+The figure is the tick loop alone (``loop_wall_s``: no start-up, no run folder), median of N runs,
+in wall time and in this process's CPU time. Run: python3 benchmarks/bench_sim.py [--runs N]
 """
 from __future__ import annotations
 
@@ -9,14 +9,28 @@ import argparse
 import statistics
 import time
 
-from controller.params import load_controller
-from hil.wire.codec import load_dbc
-from hil.nodes.plant_side import RunSettings
-from hil.wire.signals import control_period_from_dbc
-from hil.run.sim import run_closed_loop
-from plant.params import load_vehicle
-from plant.scenarios import get_scenario
-from plant.sensors import SlipNoise
+from hil.run.config import RunConfig
+from hil.run.sim import simulate
+
+
+def measure_sim(config: RunConfig, runs: int) -> dict:
+    """Median loop wall time, CPU time and the simulated duration of ``runs`` `hil sim` runs."""
+    setup = config.load()
+    loops, cpus, result = [], [], None
+    for _ in range(runs):
+        cpu0 = time.process_time()
+        result = simulate(config, setup=setup)
+        cpus.append(time.process_time() - cpu0)
+        loops.append(result.summary["loop_wall_s"])
+    return {"simulated_s": result.summary["duration_s"], "ticks": len(result.trace["time_s"]),
+            "loop_wall_s": statistics.median(loops), "cpu_s": statistics.median(cpus)}
+
+
+def describe(name: str, figures: dict) -> str:
+    simulated, loop, ticks = figures["simulated_s"], figures["loop_wall_s"], figures["ticks"]
+    return (f"{name}: {simulated:.3f} s simulated in {loop * 1e3:.1f} ms of loop wall time -> "
+            f"{simulated / loop:.1f}x real time ({loop / ticks * 1e6:.0f} us per tick); "
+            f"CPU {simulated / figures['cpu_s']:.1f}x")
 
 
 def main() -> None:
@@ -25,24 +39,9 @@ def main() -> None:
     parser.add_argument("--scenario", default="emergency")
     parser.add_argument("--surface", default="dry")
     args = parser.parse_args()
-    db = load_dbc()
-    period = control_period_from_dbc(db)
-    vehicle = load_vehicle()
-    controller = load_controller(period, args.surface)
-    settings = RunSettings(get_scenario(args.scenario), args.surface, controller.law, 1, 0.0, SlipNoise(), period)
-    walls, cpus, simulated = [], [], 0.0
-    for _ in range(args.runs):
-        wall0, cpu0 = time.perf_counter(), time.process_time()
-        result = run_closed_loop(vehicle, controller, settings, db)
-        cpus.append(time.process_time() - cpu0)
-        walls.append(time.perf_counter() - wall0)
-        simulated = float(result.trace["time_s"][-1])
-    wall, cpu = statistics.median(walls), statistics.median(cpus)
-    print(f"hil sim {args.scenario} ({args.surface}): {simulated:.3f} s simulated, {len(result.trace['time_s'])} ticks "
-          f"of {period * 1e3:g} ms")
-    print(f"  wall {wall * 1e3:.1f} ms (median of {args.runs}) -> {simulated / wall:.1f}x real time")
-    print(f"  cpu  {cpu * 1e3:.1f} ms -> {simulated / cpu:.1f}x real time; per tick {cpu / len(result.trace['time_s']) * 1e6:.1f} us")
-    print("  target: >= 20x real time")
+    figures = measure_sim(RunConfig(args.scenario, surface=args.surface), args.runs)
+    print(describe(f"hil sim {args.scenario} ({args.surface}), median of {args.runs}", figures))
+    print("  target: not slower than 22x real time (the previous figure)")
 
 
 if __name__ == "__main__":

@@ -89,7 +89,7 @@ class EcuCore:
                 sum(entry.out_of_range for entry in counters))
         protocol = self.protocol
         for now, before, bit in zip(seen, self._seen, (protocol.fault_crc_error, protocol.fault_counter_jump,
-                                                       protocol.fault_out_of_range)):
+                                                       protocol.fault_input_out_of_range)):
             if now > before:
                 self._sticky_faults |= bit
         self._seen = seen
