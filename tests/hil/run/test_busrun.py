@@ -1,5 +1,6 @@
-"""`hil run` on python-can's virtual bus: lockstep reproduces `hil sim`, realtime stops the car,
-an interrupted run keeps its log."""
+"""`hil run` on python-can's virtual bus: the single-thread lockstep reproduces `hil sim --quantize`
+bit for bit (and the reference codec the fast one), realtime stops the car, an interrupted run keeps
+its log."""
 from __future__ import annotations
 
 import os
@@ -37,7 +38,8 @@ def test_lockstep_us06_reproduces_sim(tmp_path):
                              tmp_path / "bus")
     sim_summary, _ = run_cli(["sim", "us06"], tmp_path / "sim")
     assert bus_summary["friction_used"] is False
-    assert bus_summary["stopping_distance_m"] == pytest.approx(sim_summary["stopping_distance_m"], rel=0.005)
+    assert bus_summary["stopping_distance_m"] is None    # a drive cycle reports the distance driven
+    assert bus_summary["distance_driven_m"] == pytest.approx(sim_summary["distance_driven_m"], rel=0.005)
     assert bus_summary["max_speed_error_mps"] == pytest.approx(sim_summary["max_speed_error_mps"], abs=0.1)
 
 
@@ -72,3 +74,35 @@ def test_sigterm_mid_run_keeps_every_logged_frame(tmp_path):
     lines = log.read_text().splitlines()
     assert len(lines) == len(frames) and lines[-1].count("#") == 1   # the last line is complete
     assert (out / "plant_trace.csv").read_text().count("\n") > 10
+
+
+def test_the_reference_codec_runs_the_whole_rig_bit_for_bit_like_the_fast_one(tmp_path):
+    fast_summary, fast_trace = run_cli(["run", "emergency", "--bus", fresh_virtual_channel(), "--clock", "lockstep"],
+                                       tmp_path / "fast")
+    ref_summary, ref_trace = run_cli(["run", "emergency", "--bus", fresh_virtual_channel(), "--clock", "lockstep",
+                                      "--codec", "reference"], tmp_path / "reference")
+    assert (fast_summary["codec"], ref_summary["codec"]) == ("fast", "reference")
+    for name, column in fast_trace.items():
+        np.testing.assert_array_equal(ref_trace[name], column, err_msg=name)
+    def frames(folder):   # the two runs use different virtual channels: compare time, ID and bytes
+        return [(m.timestamp, m.arbitration_id, bytes(m.data)) for m in can.LogReader(str(tmp_path / folder / "bus.log"))]
+    assert frames("fast") == frames("reference")
+    assert ref_summary["frames"] == fast_summary["frames"]
+
+
+def test_single_thread_lockstep_logs_every_frame_at_simulated_time(tmp_path):
+    summary, trace = run_cli(["run", "emergency", "--bus", fresh_virtual_channel(), "--clock", "lockstep"],
+                             tmp_path / "run")
+    frames = list(can.LogReader(str(tmp_path / "run" / "bus.log")))
+    assert summary["loop"] == "single-thread" and summary["log_time_base"] == "simulated"
+    assert len(frames) == summary["logged_frames"] == sum(entry["sent"] for entry in summary["frames"].values())
+    ticks = len(trace["time_s"])
+    db = cantools.database.load_file(default_dbc_path(), strict=True)
+    for name, entry in summary["frames"].items():
+        # every frame the sender put on the wire was accepted by its receiver, none lost
+        assert entry["received"] == entry["sent"] and entry["dropped"] == entry["rejected"] == 0, name
+        cycle_ticks = round(db.get_message_by_name(name).cycle_time / 1000 / summary["control_period_s"])
+        assert entry["sent"] == -(-ticks // cycle_ticks) or name.startswith("EBCM_S"), name
+    stamps = sorted({frame.timestamp for frame in frames})
+    assert stamps[0] == 0.0 and stamps[-1] == pytest.approx(trace["time_s"][-1])
+    assert summary["cycle_time_median_ms"]["WSS_WheelSpeeds"] == pytest.approx(2.0)
