@@ -214,6 +214,22 @@ class RxCounters:
     out_of_range: int = 0
 
 
+class _FastState:
+    """One message on the generated codec: its functions and its tx/rx state, kept together
+    so that the hot path does one dict lookup per frame (by name on transmit, id on receive)."""
+
+    __slots__ = ("name", "frame_id", "length", "protected", "encode", "decode", "stats",
+                 "next_counter", "last_counter")
+
+    def __init__(self, compiled: CompiledMessage, protected: bool, stats: RxCounters) -> None:
+        self.name, self.frame_id, self.length = compiled.name, compiled.frame_id, compiled.length
+        self.protected = protected
+        self.encode, self.decode = compiled.encode, compiled.decode
+        self.stats = stats
+        self.next_counter = 0                   # alive counter of the next transmission
+        self.last_counter: int | None = None    # alive counter last accepted
+
+
 class FrameCodec:
     """Encode/decode rig frames with E2E Profile 2; holds tx/rx counter state explicitly.
 
@@ -245,24 +261,31 @@ class FrameCodec:
         }
         self._messages: dict[str, Message] = {m.name: m for m in db.messages}
         self._signals = {m.name: {sig.name: sig for sig in m.signals} for m in db.messages}
-        # Generated codecs by name, and by the frame ids cantools resolves to that very
-        # message (other ids take the cantools lookup, so resolution stays cantools').
-        self._fast: dict[str, CompiledMessage] = {}
-        if not reference:
-            for message in db.messages:
-                compiled = compile_message(message, self._e2e[message.name])
-                if compiled is not None:
-                    self._fast[message.name] = compiled
-        self._by_id: dict[int, CompiledMessage] = {
-            compiled.frame_id: compiled for name, compiled in self._fast.items()
-            if _resolves_to(db, compiled.frame_id, self._messages[name])
-        }
-        self._tx_counter: dict[str, int] = {}
+        self._tx_counter: dict[str, int] = {}      # reference-path state
         self._rx_counter: dict[str, int] = {}
         self.sent: dict[str, int] = {}
         self.clamped: dict[str, int] = {}          # "Message.Signal" -> count
         self.rx: dict[str, RxCounters] = {m.name: RxCounters() for m in db.messages}
         self.unknown_ids: dict[int, int] = {}
+        # Generated codecs by name, and by the frame ids cantools resolves to that very
+        # message (other ids take the cantools lookup, so resolution stays cantools').
+        self._fast: dict[str, CompiledMessage] = {}
+        self._state: dict[str, _FastState] = {}
+        if not reference:
+            for message in db.messages:
+                compiled = compile_message(message, self._e2e[message.name])
+                if compiled is not None:
+                    self._fast[message.name] = compiled
+                    self._state[message.name] = _FastState(
+                        compiled, self._e2e[message.name] is not None, self.rx[message.name])
+        self._by_id: dict[int, _FastState] = {
+            state.frame_id: state for name, state in self._state.items()
+            if _resolves_to(db, state.frame_id, self._messages[name])
+        }
+
+    def generated_messages(self) -> tuple[str, ...]:
+        """Messages on the generated codec (the rest, or all with ``reference=True``, use cantools)."""
+        return tuple(self._state)
 
     def e2e(self, message_name: str) -> E2eLayout | None:
         get_message(self.db, message_name)
@@ -335,25 +358,25 @@ class FrameCodec:
         ``counter`` overrides the alive counter (fault injection); the sequence then
         continues from it.
         """
-        compiled = self._fast.get(message_name)
-        if compiled is None:
+        state = self._state.get(message_name)
+        if state is None:
             return self._encode_reference(message_name, signals, clamp, counter)
-        layout = self._e2e[message_name]
         value = 0
-        if layout is not None:
-            value = self._tx_counter.get(message_name, 0) if counter is None else counter
+        if state.protected:
+            value = state.next_counter if counter is None else counter
             if not 0 <= value < COUNTER_MODULUS:
                 # the reference checks (and clamp-counts) the signals before the counter
                 self._prepare(self._messages[message_name], signals, clamp)
                 raise HilError(f"encode {message_name}: counter {value} outside 0..15")
         try:
-            data = compiled.encode(signals, value, clamp, self.clamped)
+            data = state.encode(signals, value, clamp, self.clamped)
         except (ValueError, OverflowError) as exc:
             raise HilError(f"encode {message_name}: {' '.join(str(exc).split())}") from exc
-        if layout is not None:
-            self._tx_counter[message_name] = (value + 1) % COUNTER_MODULUS
-        self.sent[message_name] = self.sent.get(message_name, 0) + 1
-        return compiled.frame_id, data
+        if state.protected:
+            state.next_counter = (value + 1) % COUNTER_MODULUS
+        sent = self.sent
+        sent[message_name] = sent.get(message_name, 0) + 1
+        return state.frame_id, data
 
     def _encode_reference(self, message_name: str, signals: Mapping[str, float], clamp: bool,
                           counter: int | None) -> tuple[int, bytes]:
@@ -394,44 +417,43 @@ class FrameCodec:
         Order: unknown ID -> length -> CRC -> counter. A repeated counter rejects the
         frame; a jump (> 1) is counted but the frame is accepted.
         """
-        compiled = self._by_id.get(arbitration_id)
-        if compiled is None:
+        state = self._by_id.get(arbitration_id)
+        if state is None:
             try:
                 message = self.db.get_message_by_frame_id(arbitration_id)
             except KeyError:
                 self.unknown_ids[arbitration_id] = self.unknown_ids.get(arbitration_id, 0) + 1
                 return None
-            compiled = self._fast.get(message.name)
-            if compiled is None:
+            state = self._state.get(message.name)
+            if state is None:
                 return self._decode_reference(message, arbitration_id, data, now_s)
-        name = compiled.name
         if data.__class__ is not bytes:
             data = bytes(data)
-        if len(data) != compiled.length:
-            self.rx[name].malformed += 1
+        stats = state.stats
+        if len(data) != state.length:
+            stats.malformed += 1
             return None
-        result = compiled.decode(data)
+        result = state.decode(data)
         if result is None:
-            self.rx[name].rejected_crc += 1
+            stats.rejected_crc += 1
             return None
         values, counter, out_of_range = result
         lost = 0
         if counter is not None:
-            last = self._rx_counter.get(name)
+            last = state.last_counter
             if last is not None:
                 delta = (counter - last) % COUNTER_MODULUS
-                if delta == 0:
-                    self.rx[name].repeated += 1
-                    return None
-                if delta > 1:
-                    self.rx[name].counter_jumps += 1
+                if delta != 1:
+                    if delta == 0:
+                        stats.repeated += 1
+                        return None
+                    stats.counter_jumps += 1
                     lost = delta - 1
-            self._rx_counter[name] = counter
-        stats = self.rx[name]
+            state.last_counter = counter
         if out_of_range:
             stats.out_of_range += 1
         stats.received += 1
-        return DecodedFrame(name, arbitration_id, MappingProxyType(values), counter, now_s, lost,
+        return DecodedFrame(state.name, arbitration_id, MappingProxyType(values), counter, now_s, lost,
                             out_of_range)
 
     def _decode_reference(self, message: Message, arbitration_id: int, data: bytes,

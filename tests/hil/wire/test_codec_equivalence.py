@@ -33,7 +33,7 @@ from cantools.database import EncodeError
 
 from hil.errors import HilError
 from hil.wire.codec import FrameCodec, load_dbc
-from hil.wire.fastcodec import CRC8H2F_TABLE, profile2_crc
+from hil.wire.fastcodec import CRC8H2F_TABLE, compile_message, profile2_crc
 
 REPO_DBC_DIR = Path(__file__).resolve().parents[3] / "dbc"
 DBC_FILES = sorted(REPO_DBC_DIR.glob("*.dbc"))
@@ -179,7 +179,7 @@ class MessageCase:
         self.message = message
         self.layout = codec.e2e(message.name)
         self.payload = codec.payload_signals(message.name)
-        self.compiled = codec._fast[message.name]
+        self.compiled = compile_message(message, self.layout)
         self.generators = [ValueGenerator(message.get_signal_by_name(name)) for name in self.payload]
 
     def reference_encode(self, values: dict, counter: int) -> bytes | None:
@@ -265,7 +265,7 @@ def run_decode_frames(case: MessageCase, frames: int, rng: np.random.Generator) 
 
 def _cases(db) -> list[MessageCase]:
     codec = FrameCodec(db)
-    missing = [m.name for m in db.messages if m.name not in codec._fast]
+    missing = [m.name for m in db.messages if m.name not in codec.generated_messages()]
     assert not missing, f"messages left to cantools: {missing}"
     return [MessageCase(db, codec, message) for message in db.messages]
 
@@ -418,6 +418,8 @@ def _api_stream(db, steps: int, seed: int):
                 frame_id = int(rng.integers(0, 0x7FF))
             elif tamper < 0.23:
                 data = bytearray(data)
+            elif tamper < 0.26:
+                frame_id |= 0x80000000      # cantools' extended-id lookup, not the fast table
             now_s = step * 1e-3
             results = [_frame_view(c.decode(frame_id, data, now_s)) for c in (fast, reference)]
         assert results[0] == results[1], (step, name, results)
@@ -438,5 +440,18 @@ def test_frame_codec_api_matches_reference_codec_on_synthetic_layouts(synthetic_
 
 def test_reference_switch_uses_cantools_only():
     db = load_dbc(DBC_FILES[0])
-    assert FrameCodec(db, reference=True)._fast == {}
-    assert set(FrameCodec(db)._fast) == {m.name for m in db.messages}
+    assert FrameCodec(db, reference=True).generated_messages() == ()
+    assert set(FrameCodec(db).generated_messages()) == {m.name for m in db.messages}
+
+
+def test_frame_id_resolution_is_cantools(synthetic_db):
+    """Ids outside the fast table (extended flag, unknown) resolve exactly as cantools does."""
+    fast, reference = FrameCodec(synthetic_db), FrameCodec(synthetic_db, reference=True)
+    signals = {"Neg": 1.5, "Big64": 7, "Signed64": -3, "Odd13": 100.5, "Choice": 15, "Last": 12}
+    frame_id, data = fast.encode("FdFrame", signals)
+    assert (frame_id, data) == reference.encode("FdFrame", signals)
+    for arbitration_id in (frame_id, frame_id | 0x80000000, frame_id & 0x7FF, 0x12345):
+        assert _frame_view(fast.decode(arbitration_id, data, 0.0)) == \
+            _frame_view(reference.decode(arbitration_id, data, 0.0))
+    assert fast.stats() == reference.stats()
+    assert fast.stats()["rx"]["FdFrame"]["repeated"] == 1
