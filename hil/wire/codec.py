@@ -269,13 +269,11 @@ class FrameCodec:
         self.unknown_ids: dict[int, int] = {}
         # Generated codecs by name, and by the frame ids cantools resolves to that very
         # message (other ids take the cantools lookup, so resolution stays cantools').
-        self._fast: dict[str, CompiledMessage] = {}
         self._state: dict[str, _FastState] = {}
         if not reference:
             for message in db.messages:
                 compiled = compile_message(message, self._e2e[message.name])
                 if compiled is not None:
-                    self._fast[message.name] = compiled
                     self._state[message.name] = _FastState(
                         compiled, self._e2e[message.name] is not None, self.rx[message.name])
         self._by_id: dict[int, _FastState] = {
@@ -332,20 +330,13 @@ class FrameCodec:
         try:
             data = message.encode(full, scaling=True, padding=False, strict=True)
         except (cantools.database.EncodeError, ValueError, KeyError, OverflowError) as exc:
-            raise HilError(f"encode {message.name}: {' '.join(str(exc).split())}") from exc
+            raise _encode_error(message.name, exc) from exc
         if layout is not None:
             protected = apply_profile2_crc(data, layout.data_id)
             if protected is None:
                 raise HilError(f"encode {message.name}: frame too short for E2E Profile 2")
             data = protected
         return bytes(data)
-
-    def _encode_fast(self, compiled: CompiledMessage, signals: Mapping[str, float], clamp: bool,
-                     counter: int) -> bytes:
-        try:
-            return compiled.encode(signals, counter, clamp, self.clamped)
-        except (ValueError, OverflowError) as exc:
-            raise HilError(f"encode {compiled.name}: {' '.join(str(exc).split())}") from exc
 
     def encode(self, message_name: str, signals: Mapping[str, float], *,
                clamp: bool = False, counter: int | None = None) -> tuple[int, bytes]:
@@ -371,7 +362,7 @@ class FrameCodec:
         try:
             data = state.encode(signals, value, clamp, self.clamped)
         except (ValueError, OverflowError) as exc:
-            raise HilError(f"encode {message_name}: {' '.join(str(exc).split())}") from exc
+            raise _encode_error(message_name, exc) from exc
         if state.protected:
             state.next_counter = (value + 1) % COUNTER_MODULUS
         sent = self.sent
@@ -401,9 +392,13 @@ class FrameCodec:
         Same validation and ``clamp`` semantics (and clamp counting) as :meth:`encode`,
         but touches no counter state, so the offline simulator can call it freely.
         """
-        compiled = self._fast.get(message_name)
-        if compiled is not None:
-            values, _, _ = compiled.decode(self._encode_fast(compiled, signals, clamp, 0))
+        state = self._state.get(message_name)
+        if state is not None:
+            try:
+                data = state.encode(signals, 0, clamp, self.clamped)
+            except (ValueError, OverflowError) as exc:
+                raise _encode_error(message_name, exc) from exc
+            values, _, _ = state.decode(data)
             return values
         message = self._message(message_name)
         data = self._encode_raw(message, self._prepare(message, signals, clamp), 0)
@@ -506,6 +501,11 @@ class FrameCodec:
             "rx": {name: asdict(c) for name, c in sorted(self.rx.items()) if any(asdict(c).values())},
             "unknown_ids": {f"0x{k:03X}": v for k, v in sorted(self.unknown_ids.items())},
         }
+
+
+def _encode_error(message_name: str, exc: Exception) -> HilError:
+    """One-line encode error with the underlying (cantools or arithmetic) message."""
+    return HilError(f"encode {message_name}: {' '.join(str(exc).split())}")
 
 
 def _resolves_to(db: Database, frame_id: int, message: Message) -> bool:

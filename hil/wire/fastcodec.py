@@ -242,7 +242,7 @@ def _raw_statements(src: _Source, signal, value: str, raw: str) -> list[str]:
     return [f"{raw} = round({shifted} / {scale})"]
 
 
-def _crc_lines(src: _Source, table: str, data: str, length: int, data_id: int, target: str) -> list[str]:
+def _crc_lines(table: str, data: str, length: int, data_id: int, target: str) -> list[str]:
     """Unrolled CRC8H2F over ``data[1:length]`` then the data ID; result (xor-out) in ``target``."""
     lines, expression, depth = [], "255", 0
     for position in range(1, length):
@@ -255,143 +255,162 @@ def _crc_lines(src: _Source, table: str, data: str, length: int, data_id: int, t
     return lines
 
 
+@dataclass
+class _Plan:
+    """What the generated code needs of one message, derived from cantools' model only."""
+
+    message: Message
+    layout: "E2eLayout | None"
+    fields: list[_Field]
+    payload: list[_Field]                 # the caller's signals (all but CRC/Counter)
+    value: dict[str, str]                 # physical value expression per signal
+    raw: dict[str, str]                   # raw value expression per signal
+    views: list[str]                      # integer views used for packing: "be", "le"
+    view: str                             # byte order of the packed integer: "big"/"little"
+
+    @classmethod
+    def of(cls, message: Message, layout: "E2eLayout | None") -> _Plan:
+        fields = _fields(message)
+        # E2E signals: CRC encoded as 0, Counter as the alive counter; the E2E layout
+        # guarantees both are identity conversions, so the raw value is the value.
+        special = {} if layout is None else {layout.crc_signal: ("0", "0"),
+                                             layout.counter_signal: ("counter", "_rc")}
+        value = {f.name: special.get(f.name, (f"v{f.index}",))[0] for f in fields}
+        raw = {f.name: special.get(f.name, (None, f"r{f.index}"))[1] for f in fields}
+        views = sorted({f.view for f in fields} or {"le"})
+        view = "little" if views == ["le"] else "big"    # mixed orders pack in the big view
+        return cls(message, layout, fields, [f for f in fields if f.name not in special],
+                   value, raw, views, view)
+
+    def is_crc(self, field: _Field) -> bool:
+        return self.layout is not None and field.name == self.layout.crc_signal
+
+    def is_counter(self, field: _Field) -> bool:
+        return self.layout is not None and field.name == self.layout.counter_signal
+
+
 def compile_message(message: Message, layout: "E2eLayout | None") -> CompiledMessage | None:
     """Generate and compile the encoder/decoder of ``message``; ``None`` if unsupported."""
     if unsupported_reason(message) is not None:
         return None
-    length = message.length
-    fields = _fields(message)
-    # E2E signals: (physical value, raw value); the E2E layout guarantees identity conversions.
-    special = {} if layout is None else {layout.crc_signal: ("0", "0"),
-                                         layout.counter_signal: ("counter", "_rc")}
-    payload = [f for f in fields if f.name not in special]
-    payload_names = tuple(f.name for f in payload)
-    var = {f.name: f"v{f.index}" for f in fields}
+    plan = _Plan.of(message, layout)
+    payload_names = tuple(f.name for f in plan.payload)
     src = _Source()
-    src.namespace.update(HilError=HilError, _T=CRC8H2F_TABLE, _check=check_number,
-                         _set_error=signal_set_error, _names=payload_names, _msg=message.name)
-    views = {f.view for f in fields} or {"le"}
-    mixed = len(views) == 2
-    view = "big" if views == {"be"} or mixed else "little"
+    src.namespace.update(_T=CRC8H2F_TABLE, _check=check_number, _set_error=signal_set_error,
+                         _names=payload_names, _msg=message.name)
+    _write_encoder(src, plan)
+    src.add(0, "")
+    _write_decoder(src, plan)
+    source = "\n".join(src.lines) + "\n"
+    filename = f"<fastcodec {message.name}>"
+    linecache.cache[filename] = (len(source), None, source.splitlines(True), filename)
+    exec(compile(source, filename, "exec"), src.namespace)
+    return CompiledMessage(message.name, message.frame_id, message.length, payload_names,
+                           src.namespace["encode"], src.namespace["decode"], source)
 
-    # ------------------------------------------------------------------ encoder
+
+def _write_encoder(src: _Source, plan: _Plan) -> None:
+    """``encode(signals, counter, clamp, clamped) -> bytes`` with FrameCodec's strict rules."""
+    name, length = plan.message.name, plan.message.length
     src.add(0, "def encode(signals, counter, clamp, clamped):")
-    src.add(1, f"if len(signals) != {len(payload)}:")
+    src.add(1, f"if len(signals) != {len(plan.payload)}:")
     src.add(2, "raise _set_error(_msg, _names, signals)")
-    if payload:
+    if plan.payload:
         src.add(1, "try:")
-        for f in payload:
-            src.add(2, f"{var[f.name]} = signals[{f.name!r}]")
+        for f in plan.payload:
+            src.add(2, f"{plan.value[f.name]} = signals[{f.name!r}]")
         src.add(1, "except KeyError:")
         src.add(2, "raise _set_error(_msg, _names, signals) from None")
     # Phase 1, per payload signal in order: type/NaN check, then (clamp=True) saturation
     # to [minimum, maximum] without tolerance, counted per "Message.Signal".
-    for clamping in (True, False):
+    for clamping in (True, False) if plan.payload else ():
         src.add(1, "if clamp:" if clamping else "else:")
-        body = False
-        for f in payload:
-            v = var[f.name]
+        for f in plan.payload:
+            v = plan.value[f.name]
             src.add(2, f"if {v}.__class__ is not float:")
             src.add(3, f"{v} = _check(_msg, {f.name!r}, {v})")
             src.add(2, f"elif {v} != {v}:")
             src.add(3, f"_check(_msg, {f.name!r}, {v})")
-            body = True
-            if clamping:
-                key = f"{message.name}.{f.name}"
-                branches = []
-                if f.signal.minimum is not None:
-                    branches.append(("<", src.const(f.signal.minimum, "min")))
-                if f.signal.maximum is not None:
-                    branches.append((">", src.const(f.signal.maximum, "max")))
-                for number, (op, bound) in enumerate(branches):
-                    src.add(2, f"{'if' if number == 0 else 'elif'} {v} {op} {bound}:")
-                    src.add(3, f"{v} = {bound}")
-                    src.add(3, f"clamped[{key!r}] = clamped.get({key!r}, 0) + 1")
-        if not body:
-            src.add(2, "pass")
-    if layout is not None:
+            if not clamping:
+                continue
+            key = f"{name}.{f.name}"
+            bounds = [(op, bound) for op, bound in (("<", f.signal.minimum), (">", f.signal.maximum))
+                      if bound is not None]
+            for number, (op, bound) in enumerate(bounds):
+                literal = src.const(bound, "bound")
+                src.add(2, f"{'if' if number == 0 else 'elif'} {v} {op} {literal}:")
+                src.add(3, f"{v} = {literal}")
+                src.add(3, f"clamped[{key!r}] = clamped.get({key!r}, 0) + 1")
+    if plan.layout is not None:
         src.add(1, "_rc = counter if counter.__class__ is int else round(counter)")
     # Phase 2, every signal in the message's order: raw value, then the strict range check.
-    range_errors: dict[str, Any] = {}
-    raws = {f.name: f"r{f.index}" for f in fields}
-    for f in fields:
-        signal, raw = f.signal, f"r{f.index}"
-        if f.name in special:
-            value, raw_value = special[f.name]
-            raws[f.name] = raw_value
-        else:
-            value = var[f.name]
-            for line in _raw_statements(src, signal, value, raw):
+    for f in plan.fields:
+        value = plan.value[f.name]
+        if not (plan.is_crc(f) or plan.is_counter(f)):
+            for line in _raw_statements(src, f.signal, value, plan.raw[f.name]):
                 src.add(1, line)
-        low, high = _range_thresholds(signal)
-        if f.name == (layout.crc_signal if layout else None):
-            low_ok = low is None or not 0 < low
-            high_ok = high is None or not 0 > high
-            if low_ok and high_ok:
-                continue
-        if f.name == (layout.counter_signal if layout else None):
-            if (low is None or low <= 0) and (high is None or high >= 15):
-                continue
-        tests = []
-        if low is not None:
-            tests.append(f"{value} < {src.const(low, 'lo')}")
-        if high is not None:
-            tests.append(f"{value} > {src.const(high, 'hi')}")
+        low, high = _range_thresholds(f.signal)
+        if plan.is_crc(f) and (low is None or low <= 0) and (high is None or high >= 0):
+            continue                                   # 0 always passes
+        if plan.is_counter(f) and (low is None or low <= 0) and (high is None or high >= 15):
+            continue                                   # 0..15 always pass
+        tests = [f"{value} {op} {src.const(bound, 'limit')}"
+                 for op, bound in (("<", low), (">", high)) if bound is not None]
         if not tests:
             continue
         condition = " or ".join(tests)
-        if signal.conversion.choices:
-            choices = src.const(frozenset(signal.conversion.choices), "choices")
-            condition = f"({condition}) and {raws[f.name]} not in {choices}"
-        error = f"_range_error_{f.index}"
-        range_errors[error] = signal
+        if f.signal.conversion.choices:
+            choices = src.const(frozenset(f.signal.conversion.choices), "choices")
+            condition = f"({condition}) and {plan.raw[f.name]} not in {choices}"
+        error = src.const(_range_error_factory(name, f.signal), "range_error")
         src.add(1, f"if {condition}:")
         src.add(2, f"raise {error}({value})")
     # Phase 3: raw values must fit their bit fields (where the DBC range does not ensure it).
-    for f in fields:
-        if f.name in special or _fits_without_check(f.signal):
+    for f in plan.payload:
+        if _fits_without_check(f.signal):
             continue
         raw_min, raw_max = _raw_limits(f.signal)
-        src.add(1, f"if not {raw_min} <= r{f.index} <= {raw_max}:")
-        src.add(2, f"raise OverflowError('signal {f.name}: raw value ' + str(r{f.index}) + "
+        raw = plan.raw[f.name]
+        src.add(1, f"if not {raw_min} <= {raw} <= {raw_max}:")
+        src.add(2, f"raise OverflowError('signal {f.name}: raw value ' + str({raw}) + "
                    f"' does not fit in {f.signal.length} bits')")
-    # Phase 4: pack into integer view(s), then bytes; E2E CRC into byte 0.
-    for wanted in sorted(views):
+    # Phase 4: pack into the integer view(s), then bytes; E2E CRC into byte 0.
+    for wanted in plan.views:
         terms = []
-        for f in fields:
-            if f.view != wanted:
+        for f in plan.fields:
+            raw = plan.raw[f.name]
+            if f.view != wanted or raw == "0":         # the CRC byte is filled in below
                 continue
-            raw = raws[f.name]
-            if raw == "0":
-                continue            # the CRC byte, filled in below
             if f.signal.is_signed:
                 raw = f"({raw} & {f.mask})"
             terms.append(f"{raw} << {f.shift}" if f.shift else raw)
         src.add(1, f"_x{wanted} = " + (" | ".join(terms) if terms else "0"))
-    if mixed:
+    if len(plan.views) == 2:
         src.add(1, f"_x = _xbe | int.from_bytes(_xle.to_bytes({length}, 'little'), 'big')")
     else:
-        src.add(1, f"_x = _x{'be' if view == 'big' else 'le'}")
-    if layout is None:
-        src.add(1, f"return _x.to_bytes({length}, {view!r})")
-    else:
-        src.add(1, f"_b = _x.to_bytes({length}, {view!r})")
-        for line in _crc_lines(src, "_T", "_b", length, layout.data_id, "_c"):
-            src.add(1, line)
-        crc_term = "_c" if view == "little" else f"_c << {8 * (length - 1)}"
-        src.add(1, f"return (_x | {crc_term}).to_bytes({length}, {view!r})")
+        src.add(1, f"_x = _x{plan.views[0]}")
+    if plan.layout is None:
+        src.add(1, f"return _x.to_bytes({length}, {plan.view!r})")
+        return
+    src.add(1, f"_b = _x.to_bytes({length}, {plan.view!r})")
+    for line in _crc_lines("_T", "_b", length, plan.layout.data_id, "_c"):
+        src.add(1, line)
+    crc = "_c" if plan.view == "little" else f"_c << {8 * (length - 1)}"
+    src.add(1, f"return (_x | {crc}).to_bytes({length}, {plan.view!r})")
 
-    # ------------------------------------------------------------------ decoder
-    src.add(0, "")
+
+def _write_decoder(src: _Source, plan: _Plan) -> None:
+    """``decode(data) -> (values, counter, out_of_range) | None`` (None: CRC mismatch)."""
+    length = plan.message.length
     src.add(0, "def decode(d):")
-    if layout is not None:
-        for line in _crc_lines(src, "_T", "d", length, layout.data_id, "_c"):
+    if plan.layout is not None:
+        for line in _crc_lines("_T", "d", length, plan.layout.data_id, "_c"):
             src.add(1, line)
         src.add(1, "if _c != d[0]:")
         src.add(2, "return None")
-    wanted_views = {f.view for f in payload} | (
-        {f.view for f in fields if layout and f.name == layout.counter_signal})
-    for wanted in sorted(wanted_views):
+    counter_field = next((f for f in plan.fields if plan.is_counter(f)), None)
+    used = plan.payload + ([counter_field] if counter_field else [])
+    for wanted in sorted({f.view for f in used}):
         src.add(1, f"_x{wanted} = int.from_bytes(d, {'little' if wanted == 'le' else 'big'!r})")
 
     def extract(f: _Field) -> str:
@@ -401,38 +420,27 @@ def compile_message(message: Message, layout: "E2eLayout | None") -> CompiledMes
             shifted = f"{shifted} & {f.mask}"
         if f.signal.is_signed:
             sign = 1 << (f.signal.length - 1)
-            return f"(({shifted}) ^ {sign}) - {sign}"
-        return shifted
+            return f"((({shifted}) ^ {sign}) - {sign})"
+        return f"({shifted})"
 
-    oor_checks = []
-    for f in payload:
-        src.add(1, f"{var[f.name]} = {_decoded_expression(src, f.signal, '(' + extract(f) + ')')}")
-        check = _out_of_range_check(src, f.signal, var[f.name])
+    checks = []
+    for f in plan.payload:
+        v = plan.value[f.name]
+        src.add(1, f"{v} = {_decoded_expression(src, f.signal, extract(f))}")
+        check = _out_of_range_check(src, f.signal, v)
         if check:
-            oor_checks.append((f.name, check))
-    counter = "None"
-    if layout is not None:
-        counter_field = next(f for f in fields if f.name == layout.counter_signal)
-        counter = f"({extract(counter_field)})"
-    values = "{" + ", ".join(f"{f.name!r}: {var[f.name]}" for f in payload) + "}"
-    if oor_checks:
-        src.add(1, "if " + " or ".join(check for _, check in oor_checks) + ":")
-        names = ", ".join(f"({name!r}, {check})" for name, check in oor_checks)
-        src.add(2, f"_oor = tuple(name for name, bad in ({names},) if bad)")
-        src.add(1, "else:")
-        src.add(2, "_oor = ()")
-        src.add(1, f"return {values}, {counter}, _oor")
-    else:
+            checks.append((f.name, check))
+    counter = extract(counter_field) if counter_field else "None"
+    values = "{" + ", ".join(f"{f.name!r}: {plan.value[f.name]}" for f in plan.payload) + "}"
+    if not checks:
         src.add(1, f"return {values}, {counter}, ()")
-
-    source = "\n".join(src.lines) + "\n"
-    for error, signal in range_errors.items():
-        src.namespace[error] = _range_error_factory(message.name, signal)
-    filename = f"<fastcodec {message.name}>"
-    linecache.cache[filename] = (len(source), None, source.splitlines(True), filename)
-    exec(compile(source, filename, "exec"), src.namespace)
-    return CompiledMessage(message.name, message.frame_id, length, payload_names,
-                           src.namespace["encode"], src.namespace["decode"], source)
+        return
+    src.add(1, "if " + " or ".join(check for _, check in checks) + ":")
+    flagged = ", ".join(f"({name!r}, {check})" for name, check in checks)
+    src.add(2, f"_oor = tuple(name for name, bad in ({flagged},) if bad)")
+    src.add(1, "else:")
+    src.add(2, "_oor = ()")
+    src.add(1, f"return {values}, {counter}, _oor")
 
 
 def _out_of_range_check(src: _Source, signal, value: str) -> str | None:
