@@ -20,7 +20,20 @@ of a stop. This beats an implicit method here: the Jacobian changes sign across 
 keeps the friction-brake stick logic exact (below). tests/plant/test_integration.py checks it
 against scipy's Radau (rtol 1e-10) over braking runs on dry road with the wheels rolling: from
 26.8 m/s, distance within 1e-7 relative and wheel speeds within 1e-4 of their range; from 8 m/s
-down to 0.5 m/s, distance within 1e-6 relative and wheel speeds within 3e-4 of their range.
+down to 0.5 m/s, distance within 1e-6 relative and wheel speeds within 3e-4 of their range; and
+regen alone spinning slow wheels down into the regen fade on every surface, wheel speeds within
+1e-3 rad/s in the period that enters the fade band and 1e-4 rad/s after it.
+
+Motor torque. The request is held over the control period, but what the motor controllers
+deliver (plant.motor.delivered_torque_nm: peak torque and power, and regen only against forward
+rotation, faded out linearly below the fade speed and none at or below zero) is evaluated in every
+RK4 stage at that stage's motor speed. In the fade band the regen torque acts as a damper of
+g^2*tau_peak/omega_fade at the axle, time constant J_w*omega_fade/(g^2*tau_peak) (~0.3 ms here), so
+a period in which a regenerating motor starts, or any stage dips, below the fade speed is sized
+(or recomputed) with that time constant too. A wheel the ECU still asks to regenerate after it
+has stopped (the ECU sees the motor speed in a frame up to 10 ms old) therefore settles at the
+small forward speed where the faded regen balances the road torque instead of being motored
+backwards, and one also held by its friction brake sticks at zero.
 
 Friction brakes oppose rotation and never drive a wheel backwards: a wheel at omega = 0 stays
 locked while |other torques| <= tau_b (stick), and a substep that would carry a braked wheel
@@ -33,7 +46,7 @@ from dataclasses import dataclass
 
 from plant.battery import CellTable, electrical_power_w, operating_point, soc_rate_per_s
 from plant.equations import axle_loads_n, explicit_acceleration_mps2, saturating_tanh, slip_ratio
-from plant.motor import clamp_to_machine_envelope
+from plant.motor import delivered_torque_nm
 from plant.params import SurfaceParams, VehicleParams
 from plant.tire import friction_coefficient, friction_slope, max_slope
 
@@ -54,7 +67,7 @@ class PlantState:
 class PlantInputs:
     """What acts on the plant during one control period (held constant over it)."""
 
-    motor_torque_front_nm: float     # motor shaft torque request (the MCU clamps it to its envelope)
+    motor_torque_front_nm: float     # motor shaft torque request (the MCU delivers delivered_torque_nm of it)
     motor_torque_rear_nm: float
     friction_torque_front_nm: float  # friction brake axle torque request (>= 0)
     friction_torque_rear_nm: float
@@ -76,7 +89,7 @@ class PlantOutputs:
     battery_current_a: float
     battery_voltage_v: float
     friction_power_w: float
-    motor_torque_front_nm: float     # delivered (clamped) shaft torques
+    motor_torque_front_nm: float     # delivered shaft torques at this state (plant.motor.delivered_torque_nm)
     motor_torque_rear_nm: float
     friction_torque_front_nm: float  # applied friction torque magnitude (<= request when stuck)
     friction_torque_rear_nm: float
@@ -86,7 +99,7 @@ class PlantOutputs:
 class IntegratorSettings:
     """Numerical settings of :class:`VehicleModel` (not physics)."""
 
-    substep_factor: float = 1.5          # h <= factor * fastest wheel-slip time constant
+    substep_factor: float = 1.5          # h <= factor * fastest time constant (wheel slip, regen fade)
     slip_speed_floor_mps: float = 0.5    # the floor in the Eq. 7 denominator
     max_substeps: int = 20000
     slip_window_per_step: float = 0.05   # slips assumed reachable within one control period (checked)
@@ -105,6 +118,12 @@ class _Constants:
     damping_rear_nmspr: float
     gear_front: float               # g_i, motor speed / axle speed
     gear_rear: float
+    peak_torque_front_nm: float     # motor envelope and regen fade (plant.motor.delivered_torque_nm)
+    peak_torque_rear_nm: float
+    peak_power_front_w: float
+    peak_power_rear_w: float
+    regen_fade_front_radps: float
+    regen_fade_rear_radps: float
     pacejka_b: float                # Eq. 6 stiffness B
     pacejka_c: float                # Eq. 6 shape C
     pacejka_e: float                # Eq. 6 curvature E
@@ -150,6 +169,10 @@ class VehicleModel:
             inertia_front_kgm2=self._inertia_front_kgm2, inertia_rear_kgm2=self._inertia_rear_kgm2,
             damping_front_nmspr=vehicle.front_wheel.damping_nmspr, damping_rear_nmspr=vehicle.rear_wheel.damping_nmspr,
             gear_front=self._gear_front, gear_rear=self._gear_rear,
+            peak_torque_front_nm=vehicle.front_motor.peak_torque_nm, peak_torque_rear_nm=vehicle.rear_motor.peak_torque_nm,
+            peak_power_front_w=vehicle.front_motor.peak_power_w, peak_power_rear_w=vehicle.rear_motor.peak_power_w,
+            regen_fade_front_radps=vehicle.front_motor.regen_fade_speed_radps,
+            regen_fade_rear_radps=vehicle.rear_motor.regen_fade_speed_radps,
             pacejka_b=surface.stiffness_b, pacejka_c=surface.shape_c, pacejka_e=surface.curvature_e,
             peak_mu=surface.mu_scale * surface.peak_d,
             drag_factor_kgpm=0.5 * body.air_density_kgpm3 * body.drag_coefficient * body.frontal_area_m2,
@@ -164,11 +187,12 @@ class VehicleModel:
     # -- algebra ---------------------------------------------------------------------------------
 
     def delivered_motor_torques(self, state: PlantState, inputs: PlantInputs) -> tuple[float, float]:
-        """The MCUs clamp the requests to peak torque and power at the present motor speed."""
-        front = clamp_to_machine_envelope(inputs.motor_torque_front_nm, self._gear_front * state.omega_front_radps,
-                                          self.vehicle.front_motor)
-        rear = clamp_to_machine_envelope(inputs.motor_torque_rear_nm, self._gear_rear * state.omega_rear_radps,
-                                         self.vehicle.rear_motor)
+        """What the MCUs deliver at ``state``: the requests within peak torque and power, and regen
+        only against forward rotation (faded out below the fade speed, none at or below zero)."""
+        front = delivered_torque_nm(inputs.motor_torque_front_nm, self._gear_front * state.omega_front_radps,
+                                    self.vehicle.front_motor)
+        rear = delivered_torque_nm(inputs.motor_torque_rear_nm, self._gear_rear * state.omega_rear_radps,
+                                   self.vehicle.rear_motor)
         return front, rear
 
     def _forces(self, speed: float, omega_f: float, omega_r: float):
@@ -186,16 +210,45 @@ class VehicleModel:
                  + electrical_power_w(motor_r, self._gear_rear * omega_r, self.vehicle.rear_motor.efficiency))  # Eq. 9
         return operating_point(power, soc, self.vehicle.battery, self.cells)                                   # Eq. 10
 
-    def _derivatives(self, speed, omega_f, omega_r, motor_f, motor_r, inputs: PlantInputs,
+    def _derivatives(self, speed, omega_f, omega_r, inputs: PlantInputs,
                      direction_f: float | None = None, direction_r: float | None = None):
         """(V', omega_f', omega_r', x') of Eq. 12, 2 and the distance.
 
-        ``direction_*`` fixes the sense the friction brake opposes (+1, -1, or 0 = stuck) for
-        the later RK4 stages of a substep; None decides it from omega (the first stage).
+        The motor torques are what the MCUs deliver at this stage's motor speeds (the request is
+        held over the period, the envelope and the regen fade are not). ``direction_*`` fixes the
+        sense the friction brake opposes (+1, -1, or 0 = stuck) for the later RK4 stages of a
+        substep; None decides it from omega (the first stage).
         """
-        # The same Eq. 7, 6, 12, 3-5, 8 and 2 as plant.equations and plant.tire (which the tests check
-        # against each other and against Radau), inlined with precomputed constants: this is the hot path.
+        # The same Eq. 7, 6, 12, 3-5, 8 and 2 as plant.equations, plant.tire and plant.motor (which the
+        # tests check against each other and against Radau), inlined with precomputed constants: this
+        # is the hot path.
         c = self._c
+        # plant.motor.delivered_torque_nm at this stage's motor speeds: the envelope, and regen only
+        # against forward rotation, faded out below the fade speed (none at or below zero)
+        motor_f = inputs.motor_torque_front_nm
+        if motor_f != 0.0:
+            motor_speed = c.gear_front * omega_f
+            limit = c.peak_torque_front_nm
+            if motor_speed * limit > c.peak_power_front_w or -motor_speed * limit > c.peak_power_front_w:
+                limit = c.peak_power_front_w / (motor_speed if motor_speed >= 0.0 else -motor_speed)
+            if motor_f < 0.0:
+                limit = 0.0 if motor_speed <= 0.0 else (
+                    limit * motor_speed / c.regen_fade_front_radps if motor_speed < c.regen_fade_front_radps else limit)
+                motor_f = motor_f if motor_f >= -limit else -limit
+            elif motor_f > limit:
+                motor_f = limit
+        motor_r = inputs.motor_torque_rear_nm
+        if motor_r != 0.0:
+            motor_speed = c.gear_rear * omega_r
+            limit = c.peak_torque_rear_nm
+            if motor_speed * limit > c.peak_power_rear_w or -motor_speed * limit > c.peak_power_rear_w:
+                limit = c.peak_power_rear_w / (motor_speed if motor_speed >= 0.0 else -motor_speed)
+            if motor_r < 0.0:
+                limit = 0.0 if motor_speed <= 0.0 else (
+                    limit * motor_speed / c.regen_fade_rear_radps if motor_speed < c.regen_fade_rear_radps else limit)
+                motor_r = motor_r if motor_r >= -limit else -limit
+            elif motor_r > limit:
+                motor_r = limit
         floor = c.slip_floor_mps
         wheel_f = omega_f * c.radius_front_m
         wheel_r = omega_r * c.radius_rear_m
@@ -244,13 +297,16 @@ class VehicleModel:
 
     # -- integration -----------------------------------------------------------------------------
 
-    def substep_count(self, state: PlantState, dt_s: float, slip_window: float | None = None) -> int:
-        """Number of RK4 substeps for one period: h <= factor * the fastest wheel-slip time constant.
+    def substep_count(self, state: PlantState, dt_s: float, slip_window: float | None = None,
+                      regen_fade: tuple[bool, bool] = (False, False)) -> int:
+        """Number of RK4 substeps for one period: h <= factor * the fastest time constant.
 
-        The time constant J*V/(r^2*F_z*|mu'|) uses the steepest tyre slope the wheel can meet this
-        period: over slips within ``slip_window`` of the present one (the slope is largest at
-        lambda = 0 and falls off both ways, so that is the slope at the window's point nearest 0).
-        ``None`` takes the global maximum B*C*D. :meth:`step` checks the window a posteriori.
+        The wheel-slip time constant J*V/(r^2*F_z*|mu'|) uses the steepest tyre slope the wheel can
+        meet this period: over slips within ``slip_window`` of the present one (the slope is largest
+        at lambda = 0 and falls off both ways, so that is the slope at the window's point nearest 0).
+        ``None`` takes the global maximum B*C*D. ``regen_fade`` (front, rear) adds the regen fade of
+        an axle whose motor regenerates below its fade speed this period (:meth:`_fade_time_constant_s`).
+        :meth:`step` checks both a posteriori.
         """
         floor = self.settings.slip_speed_floor_mps
         slip_f, slip_r, _, load_f, load_r, _, _ = self._forces(state.speed_mps, state.omega_front_radps,
@@ -264,8 +320,25 @@ class VehicleModel:
             tau = min(tau, inertia * speed_scale / (radius * radius * max(load, 1.0) * 1.2 * slope))
         # the body mode when both wheels are stuck: dV'/dV ~ g*mu'/max(V, floor)
         tau = min(tau, max(abs(state.speed_mps), floor) / (self._body.gravity_mps2 * self._slope_max))
+        for axle, fading in zip(("front", "rear"), regen_fade):
+            if fading:
+                tau = min(tau, self._fade_time_constant_s(axle))
         count = math.ceil(dt_s / (self.settings.substep_factor * tau))
         return max(1, min(count, self.settings.max_substeps))
+
+    def _fade_time_constant_s(self, axle: str) -> float:
+        """J_w*omega_fade/(g^2*tau_peak): in the fade band the delivered regen torque is
+        -tau_peak*g*omega/omega_fade, a damper of g^2*tau_peak/omega_fade at the axle [s]."""
+        motor = self.vehicle.front_motor if axle == "front" else self.vehicle.rear_motor
+        return (self.vehicle.axle_inertia_kgm2(axle) * motor.regen_fade_speed_radps
+                / (motor.gear_ratio ** 2 * motor.peak_torque_nm))
+
+    def _regen_fades(self, inputs: PlantInputs, lowest_omega_front_radps: float,
+                     lowest_omega_rear_radps: float) -> tuple[bool, bool]:
+        """(front, rear): the motor is asked to regenerate and its speed was below the fade speed."""
+        c = self._c
+        return (inputs.motor_torque_front_nm < 0.0 and c.gear_front * lowest_omega_front_radps < c.regen_fade_front_radps,
+                inputs.motor_torque_rear_nm < 0.0 and c.gear_rear * lowest_omega_rear_radps < c.regen_fade_rear_radps)
 
     def _window_slope(self, slip: float, window: float) -> float:
         nearest_zero = 0.0 if abs(slip) <= window else slip - math.copysign(window, slip)
@@ -274,21 +347,36 @@ class VehicleModel:
     def step(self, state: PlantState, inputs: PlantInputs, dt_s: float) -> PlantState:
         """Advance the plant by one control period ``dt_s`` with the inputs held (zero-order hold).
 
-        Substeps are sized for the slips within ``slip_window_per_step`` of the present ones; a
-        period whose slips move further than that is recomputed with the global bound B*C*D.
+        Substeps are sized for the slips within ``slip_window_per_step`` of the present ones and for
+        the regen fade of a motor that starts the period below its fade speed. Checked a posteriori:
+        a period whose slips moved further than the window is recomputed with the global bound
+        B*C*D, one in which a regenerating motor dropped below its fade speed with the fade's time
+        constant too.
         """
         window = self.settings.slip_window_per_step
-        result = self._integrate(state, inputs, dt_s, self.substep_count(state, dt_s, window))
         floor = self.settings.slip_speed_floor_mps
-        moved = max(abs(slip_ratio(result.omega_front_radps, result.speed_mps, self._radius_front_m, floor)
-                        - slip_ratio(state.omega_front_radps, state.speed_mps, self._radius_front_m, floor)),
-                    abs(slip_ratio(result.omega_rear_radps, result.speed_mps, self._radius_rear_m, floor)
-                        - slip_ratio(state.omega_rear_radps, state.speed_mps, self._radius_rear_m, floor)))
-        if moved > window:
-            result = self._integrate(state, inputs, dt_s, self.substep_count(state, dt_s, None))
-        return result
+        fades = self._regen_fades(inputs, state.omega_front_radps, state.omega_rear_radps)
+        global_slope = False
+        count = self.substep_count(state, dt_s, window, fades)
+        while True:
+            result, lowest_f, lowest_r = self._integrate(state, inputs, dt_s, count)
+            moved = max(abs(slip_ratio(result.omega_front_radps, result.speed_mps, self._radius_front_m, floor)
+                            - slip_ratio(state.omega_front_radps, state.speed_mps, self._radius_front_m, floor)),
+                        abs(slip_ratio(result.omega_rear_radps, result.speed_mps, self._radius_rear_m, floor)
+                            - slip_ratio(state.omega_rear_radps, state.speed_mps, self._radius_rear_m, floor)))
+            reached = self._regen_fades(inputs, lowest_f, lowest_r)
+            checked = (global_slope or moved > window, (fades[0] or reached[0], fades[1] or reached[1]))
+            if checked == (global_slope, fades):
+                return result
+            global_slope, fades = checked
+            needed = self.substep_count(state, dt_s, None if global_slope else window, fades)
+            if needed <= count:
+                return result
+            count = needed
 
-    def _integrate(self, state: PlantState, inputs: PlantInputs, dt_s: float, count: int) -> PlantState:
+    def _integrate(self, state: PlantState, inputs: PlantInputs, dt_s: float,
+                   count: int) -> tuple[PlantState, float, float]:
+        """``count`` RK4 substeps; also the lowest front and rear axle speeds of any stage or substep end."""
         motor_f, motor_r = self.delivered_motor_torques(state, inputs)
         h = dt_s / count
         speed, omega_f, omega_r, distance, soc = (state.speed_mps, state.omega_front_radps, state.omega_rear_radps,
@@ -297,19 +385,23 @@ class VehicleModel:
         battery_params = self.vehicle.battery
         # SOC moves ~1e-5 per control period: its rate (Eq. 9-11) is taken once per period, at its start
         soc += dt_s * soc_rate_per_s(self._battery(omega_f, omega_r, soc, motor_f, motor_r).current_a, battery_params)
+        half, sixth = 0.5 * h, h / 6.0
+        lowest_f, lowest_r = omega_f, omega_r
         for _ in range(count):
-            k1 = derivatives(speed, omega_f, omega_r, motor_f, motor_r, inputs)
+            k1 = derivatives(speed, omega_f, omega_r, inputs)
             # the brake's sense is decided once per substep (from omega, or from k1 at a stuck wheel),
             # so stages that dip below zero cannot flip it and cancel each other out
             dir_f = _brake_direction(omega_f, k1[1])
             dir_r = _brake_direction(omega_r, k1[2])
-            k2 = derivatives(speed + 0.5 * h * k1[0], omega_f + 0.5 * h * k1[1], omega_r + 0.5 * h * k1[2],
-                             motor_f, motor_r, inputs, dir_f, dir_r)
-            k3 = derivatives(speed + 0.5 * h * k2[0], omega_f + 0.5 * h * k2[1], omega_r + 0.5 * h * k2[2],
-                             motor_f, motor_r, inputs, dir_f, dir_r)
-            k4 = derivatives(speed + h * k3[0], omega_f + h * k3[1], omega_r + h * k3[2], motor_f, motor_r, inputs,
-                             dir_f, dir_r)
-            sixth = h / 6.0
+            stage2_f, stage2_r = omega_f + half * k1[1], omega_r + half * k1[2]
+            k2 = derivatives(speed + half * k1[0], stage2_f, stage2_r, inputs, dir_f, dir_r)
+            stage3_f, stage3_r = omega_f + half * k2[1], omega_r + half * k2[2]
+            k3 = derivatives(speed + half * k2[0], stage3_f, stage3_r, inputs, dir_f, dir_r)
+            stage4_f, stage4_r = omega_f + h * k3[1], omega_r + h * k3[2]
+            k4 = derivatives(speed + h * k3[0], stage4_f, stage4_r, inputs, dir_f, dir_r)
+            # the lowest axle speeds any stage saw: step() checks them against the regen fade band
+            lowest_f = min(lowest_f, stage2_f, stage3_f, stage4_f)
+            lowest_r = min(lowest_r, stage2_r, stage3_r, stage4_r)
             new_speed = speed + sixth * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
             new_omega_f = omega_f + sixth * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
             new_omega_r = omega_r + sixth * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
@@ -317,7 +409,11 @@ class VehicleModel:
             omega_f = _stick_at_zero(omega_f, new_omega_f, inputs.friction_torque_front_nm)
             omega_r = _stick_at_zero(omega_r, new_omega_r, inputs.friction_torque_rear_nm)
             speed = new_speed if new_speed > 0.0 else 0.0   # the model does not reverse
-        return PlantState(speed, omega_f, omega_r, distance, soc)
+            if omega_f < lowest_f:
+                lowest_f = omega_f
+            if omega_r < lowest_r:
+                lowest_r = omega_r
+        return PlantState(speed, omega_f, omega_r, distance, soc), lowest_f, lowest_r
 
 
 def _brake_direction(omega: float, acceleration: float) -> float:

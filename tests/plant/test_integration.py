@@ -4,12 +4,17 @@ The reference integrates Eq. 1-8 written out here from plant.equations (slip_rat
 friction_coefficient, axle_loads_n, explicit_acceleration_mps2, rolling_resistance_torque_nm; each
 cross-checked in test_vehicle.py / test_tire.py) piecewise per 2 ms control period with the same held
 inputs. Wheels stay rolling (omega > 0: no stick regime), so the friction brake is simply -tau_b.
+The motor torque is what the MCU delivers at the instantaneous motor speed (plant.motor.delivered_torque_nm:
+the envelope, and regen faded out below the fade speed).
 
 Measured (2 ms period, Radau rtol 1e-10):
 - dry, 26.8 m/s, ~-0.1 slip for 2.5 s then 0.5 s coast: distance error 2e-10 relative, wheel speed
   error <= 1.4e-5 of the range, speed error <= 8e-6 m/s.
 - dry, 8 m/s down to 0.5 m/s at ~-0.08 slip: distance error 5e-9 relative, wheel speed error
   <= 3.3e-5 of the range.
+- regen alone (no friction brake) at full motor torque on slow wheels at 2 m/s, every surface: the
+  wheels spin down into the regen fade and settle where the faded regen balances the road torque;
+  wheel speed error <= 4.4e-4 rad/s in the period that enters the fade band, <= 1.5e-5 rad/s after.
 """
 from __future__ import annotations
 
@@ -20,6 +25,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from plant.equations import axle_loads_n, explicit_acceleration_mps2, rolling_resistance_torque_nm, slip_ratio
+from plant.motor import delivered_torque_nm
 from plant.tire import friction_coefficient
 from plant.vehicle import PlantInputs, PlantState, VehicleModel
 from plant_testkit import shipped_vehicle
@@ -36,6 +42,7 @@ class Reference:
         self.radius = (vehicle.front_wheel.loaded_radius_m, vehicle.rear_wheel.loaded_radius_m)
         self.inertia = (vehicle.axle_inertia_kgm2("front"), vehicle.axle_inertia_kgm2("rear"))
         self.gear = (vehicle.front_motor.gear_ratio, vehicle.rear_motor.gear_ratio)
+        self.motors = (vehicle.front_motor, vehicle.rear_motor)
         self.wheels = (vehicle.front_wheel, vehicle.rear_wheel)
 
     def rhs(self, _t, y, inputs):
@@ -47,7 +54,8 @@ class Reference:
         domega = []
         for i in (0, 1):
             roll = rolling_resistance_torque_nm(loads[i], speed, self.wheels[i], self.v.rolling_resistance)  # Eq. 8
-            torque = (motor[i] * self.gear[i] - brake[i] - self.radius[i] * mu[i] * loads[i] - roll
+            delivered = delivered_torque_nm(motor[i], self.gear[i] * omegas[i], self.motors[i])
+            torque = (delivered * self.gear[i] - brake[i] - self.radius[i] * mu[i] * loads[i] - roll
                       - self.wheels[i].damping_nmspr * omegas[i])                          # Eq. 2, 5
             domega.append(torque / self.inertia[i])
         return [accel, domega[0], domega[1], speed]
@@ -150,3 +158,40 @@ def test_substeps_grow_as_the_car_slows():
     fast = model.substep_count(PlantState(27.0, 27.0 / 0.37, 27.0 / 0.37, 0.0, 0.5), PERIOD_S)
     slow = model.substep_count(PlantState(0.5, 0.5 / 0.37, 0.5 / 0.37, 0.0, 0.5), PERIOD_S)
     assert fast >= 1 and slow > 10 * fast
+
+
+
+def _regen_into_the_fade(surface_name, speed0, omega0, duration_s):
+    """Full regen request on both motors, no friction brake: (plant rows, reference rows, vehicle)."""
+    vehicle = shipped_vehicle()
+    model = VehicleModel(vehicle, vehicle.surface(surface_name))
+    ref = Reference(vehicle, vehicle.surface(surface_name), model.settings.slip_speed_floor_mps)
+    state = PlantState(speed0, omega0, omega0, 0.0, 0.5)
+    y = np.array([state.speed_mps, state.omega_front_radps, state.omega_rear_radps, 0.0])
+    held = (-vehicle.front_motor.peak_torque_nm, -vehicle.rear_motor.peak_torque_nm, 0.0, 0.0)
+    plant_rows, ref_rows = [], []
+    for tick in range(round(duration_s / PERIOD_S)):
+        state = model.step(state, PlantInputs(*held), PERIOD_S)
+        solution = solve_ivp(ref.rhs, (tick * PERIOD_S, (tick + 1) * PERIOD_S), y, method="Radau", rtol=1e-10,
+                             atol=[1e-10, 1e-9, 1e-9, 1e-10], args=(held,))
+        assert solution.success
+        y = solution.y[:, -1]
+        plant_rows.append((state.speed_mps, state.omega_front_radps, state.omega_rear_radps, state.distance_m))
+        ref_rows.append(tuple(y))
+    return np.array(plant_rows), np.array(ref_rows), vehicle
+
+
+@pytest.mark.parametrize("surface_name", ["dry", "wet", "snow", "ice"])
+def test_rk4_matches_radau_as_regen_alone_stops_a_wheel_in_the_fade(surface_name):
+    # 2 m/s, axles at 0.45 rad/s (motors at ~2x the fade speed), full regen and no friction brake: the
+    # regen fades as the wheels slow and they settle where it balances the road torque, turning forwards.
+    # measured: wheel speeds within 4.4e-4 rad/s in the period that enters the band (the kink of the
+    # fade inside a substep), 1.5e-5 rad/s after it; V within 7e-8 m/s; distance 1.2e-8 relative
+    plant_rows, ref_rows, vehicle = _regen_into_the_fade(surface_name, 2.0, 0.45, 0.1)
+    fade_axle_radps = vehicle.rear_motor.regen_fade_speed_radps / vehicle.rear_motor.gear_ratio
+    assert 0.0 < ref_rows[-1, 2] < fade_axle_radps and 0.0 < plant_rows[-1, 2] < fade_axle_radps
+    assert ref_rows[:, 1:3].min() > 0.0 and plant_rows[:, 1:3].min() > 0.0
+    wheel_error = np.max(np.abs(plant_rows[:, 1:3] - ref_rows[:, 1:3]), axis=1)
+    assert wheel_error.max() < 1e-3 and wheel_error[3:].max() < 1e-4
+    assert np.max(np.abs(plant_rows[:, 0] - ref_rows[:, 0])) < 1e-6
+    assert plant_rows[-1, 3] == pytest.approx(ref_rows[-1, 3], rel=1e-7)

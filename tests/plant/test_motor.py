@@ -1,10 +1,10 @@
-"""plant.motor: the regen/drive torque envelope (peak torque, peak power, battery share) and the MCU clamp."""
+"""plant.motor: the regen/drive torque envelope (peak torque, peak power, battery share), the MCU clamp and what it delivers."""
 from __future__ import annotations
 
 import pytest
 from hypothesis import given, strategies as st
 
-from plant.motor import clamp_to_machine_envelope, drive_torque_limit_nm, regen_torque_limit_nm
+from plant.motor import clamp_to_machine_envelope, delivered_torque_nm, drive_torque_limit_nm, regen_torque_limit_nm
 from plant_testkit import shipped_vehicle
 
 MOTOR = shipped_vehicle().front_motor
@@ -117,3 +117,50 @@ def test_plant_delivers_the_clamped_torque():
     front, rear = model.delivered_motor_torques(state, PlantInputs(-440.0, 100.0, 0.0, 0.0))
     assert front == pytest.approx(-PEAK_W / (11.0 * omega_axle), rel=1e-12)
     assert rear == 100.0
+
+
+# --- what the MCU delivers: the envelope, and regen only against forward rotation -------------------
+
+
+@pytest.mark.parametrize("speed", [0.0, -EPS, -0.5, -300.0])
+@pytest.mark.parametrize("request_nm", [-PEAK_NM, -10.0, -EPS])
+def test_no_regen_torque_is_delivered_at_or_below_zero_speed(speed, request_nm):
+    """A regen request at a stopped or backwards-turning motor delivers nothing (it would drive it backwards)."""
+    assert delivered_torque_nm(request_nm, speed, MOTOR) == 0.0
+
+
+@pytest.mark.parametrize("fraction", [EPS, 0.1, 0.5, 1 - EPS])
+def test_delivered_regen_fades_linearly_below_the_fade_speed(fraction):
+    assert delivered_torque_nm(-PEAK_NM, FADE * fraction, MOTOR) == pytest.approx(-PEAK_NM * fraction, rel=1e-9)
+    assert delivered_torque_nm(-1e4, FADE * fraction, MOTOR) == pytest.approx(-PEAK_NM * fraction, rel=1e-9)
+    small = 0.5 * PEAK_NM * fraction          # inside the faded limit: passes untouched
+    assert delivered_torque_nm(-small, FADE * fraction, MOTOR) == -small
+
+
+@pytest.mark.parametrize("speed", [0.0, 0.5 * FADE, -50.0])
+def test_motoring_torque_is_not_faded(speed):
+    assert delivered_torque_nm(100.0, speed, MOTOR) == 100.0
+    assert delivered_torque_nm(1e4, speed, MOTOR) == PEAK_NM
+
+
+@given(request_nm=st.floats(-2e3, 2e3), speed=st.floats(-2000.0, 2000.0))
+def test_delivered_is_the_clamp_wherever_regen_is_possible(request_nm, speed):
+    delivered = delivered_torque_nm(request_nm, speed, MOTOR)
+    clamped = clamp_to_machine_envelope(request_nm, speed, MOTOR)
+    if request_nm >= 0.0 or speed >= FADE:
+        assert delivered == clamped
+    else:
+        assert clamped <= delivered <= 0.0   # the fade only ever takes regen away
+        assert delivered >= regen_torque_limit_nm(speed, MOTOR, HUGE_SHARE)
+
+
+def test_plant_delivers_no_regen_at_a_stopped_or_backwards_wheel():
+    from plant.vehicle import PlantInputs, PlantState, VehicleModel
+
+    vehicle = shipped_vehicle()
+    model = VehicleModel(vehicle, vehicle.surface("ice"))
+    inputs = PlantInputs(-440.0, -254.5, 0.0, 0.0)
+    assert model.delivered_motor_torques(PlantState(1.0, 0.0, -0.2, 0.0, 0.5), inputs) == (0.0, 0.0)
+    omega = 0.5 * FADE / vehicle.front_motor.gear_ratio          # half the fade speed at the motor
+    front, rear = model.delivered_motor_torques(PlantState(1.0, omega, omega, 0.0, 0.5), inputs)
+    assert front == pytest.approx(-0.5 * PEAK_NM, rel=1e-12) and rear == pytest.approx(-0.5 * PEAK_NM, rel=1e-12)

@@ -230,3 +230,27 @@ def test_vehicle_speed_never_goes_negative_and_stays_at_rest():
     assert all(s.omega_front_radps == 0.0 and s.omega_rear_radps == 0.0 for s in states)
     assert states[-1].distance_m - states[-50].distance_m < 1e-12   # no creeping once stopped
     assert 0.0 < states[-1].distance_m < 0.3 ** 2 / (2 * 0.85 * G)
+
+
+# Regression: the MCUs used to deliver a regen request at any motor speed, so the ECU's request
+# (planned on a motor speed up to 10 ms old) motored stopped wheels backwards. This is the locked-
+# wheel run on ice at t = 25.256 s, when LOW_SPEED_HOLD asks the pedal torque motor-first: the rear
+# axle reached -3.65 rad/s under -254.5 N*m of motor torque and no friction brake.
+def test_stale_regen_request_cannot_turn_a_stopped_wheel_backwards():
+    model = VehicleModel(VEHICLE, VEHICLE.surface("ice"))
+    state = PlantState(0.999, 1.734, 1.727, 0.0, 0.5)
+    held = PlantInputs(-440.0, -254.5455, 960.0, 0.0)    # what the ECU held for the next 5-7 ticks
+    states = _run(model, state, held, 20)
+    fronts = [s.omega_front_radps for s in states]
+    rears = [s.omega_rear_radps for s in states]
+    assert min(fronts) >= 0.0 and min(rears) >= 0.0
+    # the road torque on ice is below the front brake: the front locks at exactly zero and stays there
+    assert fronts.index(0.0) < 5 and all(value == 0.0 for value in fronts[fronts.index(0.0):])
+    # the rear has no friction brake: the faded regen holds it at the small speed where it balances the
+    # road torque, inside the fade band and turning forwards
+    fade_axle_radps = VEHICLE.rear_motor.regen_fade_speed_radps / VEHICLE.rear_motor.gear_ratio
+    assert all(0.0 < value < fade_axle_radps for value in rears[5:])
+    assert max(rears[5:]) - min(rears[5:]) < 1e-3 * fade_axle_radps
+    # and the motor delivers (almost) no torque there: what it cannot deliver it does not
+    delivered_rear = model.delivered_motor_torques(states[-1], held)[1]
+    assert -254.5455 < delivered_rear < 0.0 and abs(delivered_rear) < 0.2 * 254.5455
