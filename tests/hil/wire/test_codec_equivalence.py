@@ -13,7 +13,7 @@ quarters of them with a valid E2E CRC. Floats are compared bit for bit.
 
 A synthetic DBC (written to a temporary folder) adds what the rig DBC lacks: Motorola and
 mixed byte order, offsets, integer and negative scales, VAL_ entries outside the range,
-open ranges, 64-bit signals, a 64-byte CAN FD frame and an extended identifier.
+open ranges, 64-bit signals (with integer scale: cantools' exact divmod path for big ints), a 64-byte CAN FD frame and an extended identifier.
 
 The stateful API (clamp counting, error texts, alive counters, stats) is compared between
 ``FrameCodec(db)`` and ``FrameCodec(db, reference=True)``.
@@ -71,6 +71,7 @@ BO_ 2566844926 FdFrame: 64 N
  SG_ Big64 : 64|64@1+ (1,0) [0|18446744073709551615] "-" N
  SG_ Signed64 : 128|64@1- (1,0) [-9223372036854775808|9223372036854775807] "-" N
  SG_ Odd13 : 200|13@1- (0.5,100) [0|0] "-" N
+ SG_ Scaled64 : 256|64@1+ (2,1) [1|36893488147419103231] "-" N
  SG_ Choice : 480|4@1+ (1,0) [0|9] "-" N
  SG_ Last : 504|8@1+ (2,0) [0|500] "-" N
 
@@ -447,7 +448,8 @@ def test_reference_switch_uses_cantools_only():
 def test_frame_id_resolution_is_cantools(synthetic_db):
     """Ids outside the fast table (extended flag, unknown) resolve exactly as cantools does."""
     fast, reference = FrameCodec(synthetic_db), FrameCodec(synthetic_db, reference=True)
-    signals = {"Neg": 1.5, "Big64": 7, "Signed64": -3, "Odd13": 100.5, "Choice": 15, "Last": 12}
+    signals = {"Neg": 1.5, "Big64": 7, "Signed64": -3, "Odd13": 100.5, "Choice": 15, "Last": 12,
+               "Scaled64": 2 ** 60 + 3}
     frame_id, data = fast.encode("FdFrame", signals)
     assert (frame_id, data) == reference.encode("FdFrame", signals)
     for arbitration_id in (frame_id, frame_id | 0x80000000, frame_id & 0x7FF, 0x12345):
