@@ -69,7 +69,7 @@ def frame_counters(plant_stats: dict, ecu_stats: dict, logger) -> dict:
             "receiver": "ecu" if name in SENSOR_MESSAGES else ("plant" if name in COMMAND_MESSAGES else "rig"),
             "sent": on_bus.get(name, 0),
             "received": rx.get("received", 0),
-            "dropped": rx.get("lost_frames", rx.get("counter_jumps", 0)),
+            "dropped": rx.get("lost_frames", 0),
             "rejected": rx.get("rejected_crc", 0) + rx.get("repeated", 0) + rx.get("malformed", 0),
         }
     return counters

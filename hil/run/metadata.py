@@ -57,7 +57,9 @@ def run_summary(setup, trace) -> dict:
     from hil.analysis.metrics import summarize
 
     summary = run_metadata(setup)
+    scenario = setup.settings.scenario
     surface = setup.vehicle.surface(setup.settings.surface_name)
-    ideal = ideal_stopping_distance_m(setup.settings.scenario.initial_speed_mps, setup.vehicle.body, surface)
-    summary.update(summarize(trace, slip_opt=summary["slip_opt"], ideal_stopping_distance_m=ideal))
+    ideal = ideal_stopping_distance_m(scenario.initial_speed_mps, setup.vehicle.body, surface)
+    summary.update(summarize(trace, slip_opt=summary["slip_opt"], ideal_stopping_distance_m=ideal,
+                             drive_cycle=scenario.cycle_csv is not None, locked_start=scenario.initial_slip <= -1.0))
     return summary

@@ -204,11 +204,14 @@ class RxCounters:
 
     ``received`` counts accepted frames only; rejected ones are in ``rejected_crc``,
     ``repeated`` (same counter twice) and ``malformed`` (wrong DLC / undecodable).
+    ``counter_jumps`` counts the events where the alive counter skipped, ``lost_frames`` the
+    frames it skipped (a jump from 3 to 6 is one event and two lost frames).
     """
 
     received: int = 0
     rejected_crc: int = 0
     counter_jumps: int = 0
+    lost_frames: int = 0
     repeated: int = 0
     malformed: int = 0
     out_of_range: int = 0
@@ -444,6 +447,7 @@ class FrameCodec:
                         return None
                     stats.counter_jumps += 1
                     lost = delta - 1
+                    stats.lost_frames += lost
             state.last_counter = counter
         if out_of_range:
             stats.out_of_range += 1
@@ -481,6 +485,7 @@ class FrameCodec:
                 if delta > 1:
                     stats.counter_jumps += 1
                     lost = delta - 1
+                    stats.lost_frames += lost
             self._rx_counter[message.name] = counter
         values = {name: float(decoded[name]) for name in self._payload[message.name]}
         out_of_range = tuple(

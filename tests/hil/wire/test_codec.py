@@ -122,7 +122,13 @@ def test_counter_jump_counted_frame_accepted():
     codec.encode(WHEELS, WHEEL_SIGNALS)                       # lost on the bus
     frame = supervisor.receive(*codec.encode(WHEELS, WHEEL_SIGNALS), now_s=0.02)
     assert frame is not None and frame.lost_frames == 2
-    assert supervisor.stats()["messages"][WHEELS]["counter_jumps"] == 1
+    stats = supervisor.stats()["messages"][WHEELS]
+    assert stats["counter_jumps"] == 1 and stats["lost_frames"] == 2   # one event, two frames
+    for _ in range(3):
+        codec.encode(WHEELS, WHEEL_SIGNALS)                   # three more lost
+    supervisor.receive(*codec.encode(WHEELS, WHEEL_SIGNALS), now_s=0.04)
+    stats = supervisor.stats()["messages"][WHEELS]
+    assert stats["counter_jumps"] == 2 and stats["lost_frames"] == 5
 
 
 def test_repeated_counter_rejected():
