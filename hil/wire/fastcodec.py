@@ -289,10 +289,35 @@ class _Plan:
         return self.layout is not None and field.name == self.layout.counter_signal
 
 
+# Generated codecs by everything the generator reads (see _model_key): the functions hold no
+# state, so every FrameCodec built on the same DBC shares them instead of compiling again.
+_COMPILED: dict[tuple, CompiledMessage] = {}
+
+
 def compile_message(message: Message, layout: "E2eLayout | None") -> CompiledMessage | None:
-    """Generate and compile the encoder/decoder of ``message``; ``None`` if unsupported."""
+    """The generated encoder/decoder of ``message`` (compiled once per model); ``None`` if unsupported."""
     if unsupported_reason(message) is not None:
         return None
+    key = _model_key(message, layout)
+    compiled = _COMPILED.get(key)
+    if compiled is None:
+        compiled = _COMPILED[key] = _compile(message, layout)
+    return compiled
+
+
+def _model_key(message: Message, layout: "E2eLayout | None") -> tuple:
+    """Every input of the generator: equal keys generate identical code."""
+    def signal_key(signal) -> tuple:
+        base = _base_conversion(signal)
+        return (signal.name, signal.start, signal.length, signal.byte_order, signal.is_signed,
+                type(base).__name__, repr(base.scale), repr(base.offset), repr(signal.conversion.scale),
+                repr(signal.minimum), repr(signal.maximum),
+                tuple(sorted(signal.conversion.choices or ())))
+    return (message.name, message.frame_id, message.length, layout,
+            tuple(signal_key(signal) for signal in message.signals))
+
+
+def _compile(message: Message, layout: "E2eLayout | None") -> CompiledMessage:
     plan = _Plan.of(message, layout)
     payload_names = tuple(f.name for f in plan.payload)
     src = _Source()
@@ -302,7 +327,7 @@ def compile_message(message: Message, layout: "E2eLayout | None") -> CompiledMes
     src.add(0, "")
     _write_decoder(src, plan)
     source = "\n".join(src.lines) + "\n"
-    filename = f"<fastcodec {message.name}>"
+    filename = f"<fastcodec {message.name} #{len(_COMPILED)}>"     # unique per model, for tracebacks
     linecache.cache[filename] = (len(source), None, source.splitlines(True), filename)
     exec(compile(source, filename, "exec"), src.namespace)
     return CompiledMessage(message.name, message.frame_id, message.length, payload_names,
