@@ -101,7 +101,7 @@ def main() -> None:
     fast = measure(db, False, args.frames, args.repeats)
     reference = measure(db, True, max(1, args.frames // 10), args.repeats)
     print(f"wire codec, {len(db.messages)} messages, Python {platform.python_version()}, "
-          f"median of {args.repeats} repeats (thread CPU time); FrameCodec(db) build {build_ms:.1f} ms")
+          f"median of {args.repeats} repeats (thread CPU time); first FrameCodec(db), compiling, {build_ms:.1f} ms")
     print(f"{'us per frame':<16}{'fast':>10}{'reference':>12}{'speed-up':>10}")
     for key in ("encode", "decode", "encode+decode"):
         print(f"{key:<16}{fast[key]:>10.2f}{reference[key]:>12.2f}{reference[key] / fast[key]:>9.1f}x")

@@ -39,7 +39,6 @@ from typing import Iterable, Mapping
 import cantools
 from cantools.autosar.end_to_end import apply_profile2_crc, check_profile2_crc
 from cantools.database.can import Database, Message
-from cantools.database.conversion import IdentityConversion
 
 from hil.errors import HilError
 from hil.wire.fastcodec import CompiledMessage, check_number, compile_message, signal_set_error
@@ -164,8 +163,7 @@ def e2e_layout(message: Message) -> E2eLayout | None:
             != _PROFILE2_POSITIONS[crc.byte_order]):
         raise HilError(f"CAN message {message.name}: CRC/Counter not at Profile 2 positions")
     for signal in (crc, counter):
-        conversion = getattr(signal.conversion, "_conversion", signal.conversion)
-        if signal.is_signed or signal.conversion.is_float or not isinstance(conversion, IdentityConversion):
+        if signal.is_signed or signal.conversion.is_float or signal.scale != 1 or signal.offset != 0:
             raise HilError(f"CAN message {message.name}: {signal.name} must be an unsigned raw "
                            "field (scale 1, offset 0)")
     return E2eLayout(data_id, crc_name, counter_name)

@@ -40,9 +40,14 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable, Mapping
 
 from cantools.database.can import Message
-from cantools.database.conversion import (IdentityConversion, LinearConversion,
-                                          LinearIntegerConversion)
 from cantools.database.utils import start_bit
+
+try:
+    from cantools.database.conversion import (IdentityConversion, LinearConversion,
+                                              LinearIntegerConversion)
+    _CONVERSIONS: tuple[type, ...] = (IdentityConversion, LinearIntegerConversion, LinearConversion)
+except ImportError:     # a cantools without conversion classes: every message stays on cantools
+    _CONVERSIONS = ()
 
 from hil.errors import HilError
 
@@ -121,8 +126,7 @@ def unsupported_reason(message: Message) -> str | None:
             return f"float signal {signal.name}"
         if signal.length > 64:
             return f"signal {signal.name} longer than 64 bits"
-        if not isinstance(_base_conversion(signal),
-                          (IdentityConversion, LinearIntegerConversion, LinearConversion)):
+        if not isinstance(_base_conversion(signal), _CONVERSIONS):
             return f"signal {signal.name} has conversion {type(signal.conversion).__name__}"
     return None
 
