@@ -47,7 +47,7 @@ from dataclasses import dataclass
 from plant.battery import CellTable, electrical_power_w, operating_point, soc_rate_per_s
 from plant.equations import axle_loads_n, explicit_acceleration_mps2, saturating_tanh, slip_ratio
 from plant.motor import delivered_torque_nm
-from plant.params import SurfaceParams, VehicleParams
+from plant.params import MotorParams, SurfaceParams, VehicleParams
 from plant.tire import friction_coefficient, friction_slope, max_slope
 
 
@@ -118,10 +118,8 @@ class _Constants:
     damping_rear_nmspr: float
     gear_front: float               # g_i, motor speed / axle speed
     gear_rear: float
-    peak_torque_front_nm: float     # motor envelope and regen fade (plant.motor.delivered_torque_nm)
-    peak_torque_rear_nm: float
-    peak_power_front_w: float
-    peak_power_rear_w: float
+    front_motor: MotorParams        # envelope and regen fade (plant.motor.delivered_torque_nm)
+    rear_motor: MotorParams
     regen_fade_front_radps: float
     regen_fade_rear_radps: float
     pacejka_b: float                # Eq. 6 stiffness B
@@ -169,8 +167,7 @@ class VehicleModel:
             inertia_front_kgm2=self._inertia_front_kgm2, inertia_rear_kgm2=self._inertia_rear_kgm2,
             damping_front_nmspr=vehicle.front_wheel.damping_nmspr, damping_rear_nmspr=vehicle.rear_wheel.damping_nmspr,
             gear_front=self._gear_front, gear_rear=self._gear_rear,
-            peak_torque_front_nm=vehicle.front_motor.peak_torque_nm, peak_torque_rear_nm=vehicle.rear_motor.peak_torque_nm,
-            peak_power_front_w=vehicle.front_motor.peak_power_w, peak_power_rear_w=vehicle.rear_motor.peak_power_w,
+            front_motor=vehicle.front_motor, rear_motor=vehicle.rear_motor,
             regen_fade_front_radps=vehicle.front_motor.regen_fade_speed_radps,
             regen_fade_rear_radps=vehicle.rear_motor.regen_fade_speed_radps,
             pacejka_b=surface.stiffness_b, pacejka_c=surface.shape_c, pacejka_e=surface.curvature_e,
@@ -210,68 +207,51 @@ class VehicleModel:
                  + electrical_power_w(motor_r, self._gear_rear * omega_r, self.vehicle.rear_motor.efficiency))  # Eq. 9
         return operating_point(power, soc, self.vehicle.battery, self.cells)                                   # Eq. 10
 
-    def _derivatives(self, speed, omega_f, omega_r, inputs: PlantInputs,
+    def _derivatives(self, speed, omega_f, omega_r, inputs: PlantInputs, bands: tuple,
                      direction_f: float | None = None, direction_r: float | None = None):
         """(V', omega_f', omega_r', x') of Eq. 12, 2 and the distance.
 
         The motor torques are what the MCUs deliver at this stage's motor speeds (the request is
-        held over the period, the envelope and the regen fade are not). ``direction_*`` fixes the
-        sense the friction brake opposes (+1, -1, or 0 = stuck) for the later RK4 stages of a
-        substep; None decides it from omega (the first stage).
+        held over the period, the envelope and the regen fade are not); ``bands`` is
+        :func:`_pass_band` of both axles. ``direction_*`` fixes the sense the friction brake opposes
+        (+1, -1, or 0 = stuck) for the later RK4 stages of a substep; None decides it from omega
+        (the first stage).
         """
         # The same Eq. 7, 6, 12, 3-5, 8 and 2 as plant.equations, plant.tire and plant.motor (which the
         # tests check against each other and against Radau), inlined with precomputed constants: this
         # is the hot path.
         c = self._c
-        # plant.motor.delivered_torque_nm at this stage's motor speeds: the envelope, and regen only
-        # against forward rotation, faded out below the fade speed (none at or below zero)
-        motor_f = inputs.motor_torque_front_nm
-        if motor_f != 0.0:
-            motor_speed = c.gear_front * omega_f
-            limit = c.peak_torque_front_nm
-            if motor_speed * limit > c.peak_power_front_w or -motor_speed * limit > c.peak_power_front_w:
-                limit = c.peak_power_front_w / (motor_speed if motor_speed >= 0.0 else -motor_speed)
-            if motor_f < 0.0:
-                limit = 0.0 if motor_speed <= 0.0 else (
-                    limit * motor_speed / c.regen_fade_front_radps if motor_speed < c.regen_fade_front_radps else limit)
-                motor_f = motor_f if motor_f >= -limit else -limit
-            elif motor_f > limit:
-                motor_f = limit
-        motor_r = inputs.motor_torque_rear_nm
-        if motor_r != 0.0:
-            motor_speed = c.gear_rear * omega_r
-            limit = c.peak_torque_rear_nm
-            if motor_speed * limit > c.peak_power_rear_w or -motor_speed * limit > c.peak_power_rear_w:
-                limit = c.peak_power_rear_w / (motor_speed if motor_speed >= 0.0 else -motor_speed)
-            if motor_r < 0.0:
-                limit = 0.0 if motor_speed <= 0.0 else (
-                    limit * motor_speed / c.regen_fade_rear_radps if motor_speed < c.regen_fade_rear_radps else limit)
-                motor_r = motor_r if motor_r >= -limit else -limit
-            elif motor_r > limit:
-                motor_r = limit
+        # the motor torques the MCUs deliver at this stage's motor speeds: the request itself inside
+        # its pass band (precomputed per period), plant.motor.delivered_torque_nm outside it
+        request_f, low_f, high_f, request_r, low_r, high_r = bands
+        motor_f = request_f if low_f <= omega_f <= high_f else delivered_torque_nm(
+            request_f, c.gear_front * omega_f, c.front_motor)
+        motor_r = request_r if low_r <= omega_r <= high_r else delivered_torque_nm(
+            request_r, c.gear_rear * omega_r, c.rear_motor)
         floor = c.slip_floor_mps
         wheel_f = omega_f * c.radius_front_m
         wheel_r = omega_r * c.radius_rear_m
         abs_v = speed if speed >= 0.0 else -speed
         slip_f = (wheel_f - speed) / max(wheel_f if wheel_f >= 0.0 else -wheel_f, abs_v, floor)       # Eq. 7
         slip_r = (wheel_r - speed) / max(wheel_r if wheel_r >= 0.0 else -wheel_r, abs_v, floor)
-        pacejka_b, pacejka_c, pacejka_e, peak_mu = c.pacejka_b, c.pacejka_c, c.pacejka_e, c.peak_mu
+        pacejka_b, pacejka_e = c.pacejka_b, c.pacejka_e
         bx = pacejka_b * slip_f
-        mu_f = peak_mu * math.sin(pacejka_c * math.atan(bx - pacejka_e * (bx - math.atan(bx))))       # Eq. 6
+        mu_f = c.peak_mu * math.sin(c.pacejka_c * math.atan(bx - pacejka_e * (bx - math.atan(bx))))   # Eq. 6
         bx = pacejka_b * slip_r
-        mu_r = peak_mu * math.sin(pacejka_c * math.atan(bx - pacejka_e * (bx - math.atan(bx))))
-        gravity, l_f, l_r, l0 = c.gravity_mps2, c.cg_to_front_axle_m, c.cg_to_rear_axle_m, c.wheelbase_m
+        mu_r = c.peak_mu * math.sin(c.pacejka_c * math.atan(bx - pacejka_e * (bx - math.atan(bx))))
         drag = c.drag_factor_kgpm * speed * abs_v                                                        # Eq. 1 drag
-        accel = ((gravity * (l_r * mu_f + l_f * mu_r) - l0 * drag / c.mass_kg)
-                 / (l0 + c.cg_height_m * (mu_f - mu_r)))                                                 # Eq. 12
+        accel = ((c.gravity_mps2 * (c.cg_to_rear_axle_m * mu_f + c.cg_to_front_axle_m * mu_r)
+                  - c.wheelbase_m * drag / c.mass_kg)
+                 / (c.wheelbase_m + c.cg_height_m * (mu_f - mu_r)))                                      # Eq. 12
         transfer = accel * c.cg_height_m
-        load_f = c.load_scale_kgpm * (gravity * l_r - transfer)                                          # Eq. 3
-        load_r = c.load_scale_kgpm * (gravity * l_f + transfer)                                          # Eq. 4
+        load_f = c.load_scale_kgpm * (c.gravity_mps2 * c.cg_to_rear_axle_m - transfer)                   # Eq. 3
+        load_r = c.load_scale_kgpm * (c.gravity_mps2 * c.cg_to_front_axle_m + transfer)                  # Eq. 4
         speed_term = ((c.rolling_a + c.rolling_b_spm * abs_v + c.rolling_c_s2pm2 * abs_v * abs_v)
                       * saturating_tanh(4.0 * speed))                                                    # Eq. 8
-        alpha = c.rolling_load_exponent
-        roll_f = load_f ** alpha * c.rolling_pressure_front * speed_term * c.radius_front_m if load_f > 0.0 else 0.0
-        roll_r = load_r ** alpha * c.rolling_pressure_rear * speed_term * c.radius_rear_m if load_r > 0.0 else 0.0
+        roll_f = (load_f ** c.rolling_load_exponent * c.rolling_pressure_front * speed_term * c.radius_front_m
+                  if load_f > 0.0 else 0.0)
+        roll_r = (load_r ** c.rolling_load_exponent * c.rolling_pressure_rear * speed_term * c.radius_rear_m
+                  if load_r > 0.0 else 0.0)
         # Eq. 2 without the friction brake: tau_m*g - r_w*F_x - tau_roll - b_w*omega (+ disturbance)
         other_f = (motor_f * c.gear_front - c.radius_front_m * mu_f * load_f - roll_f
                    - c.damping_front_nmspr * omega_f + inputs.disturbance_front_nm)
@@ -293,6 +273,19 @@ class VehicleModel:
         brake_r = inputs.friction_torque_rear_nm
         friction_power = brake_f * abs(state.omega_front_radps) + brake_r * abs(state.omega_rear_radps)
         return PlantOutputs(slip_f, slip_r, accel, load_f, load_r, force_f, force_r, battery.current_a,
+                            battery.voltage_v, friction_power, motor_f, motor_r, brake_f, brake_r)
+
+    def outputs_under(self, state: PlantState, inputs: PlantInputs, same_state: PlantOutputs) -> PlantOutputs:
+        """:meth:`outputs` at ``state`` under new ``inputs``, reusing the input-independent part (slips,
+        acceleration, loads, tyre forces) of ``same_state``, the outputs of the same state under other inputs."""
+        motor_f, motor_r = self.delivered_motor_torques(state, inputs)
+        battery = self._battery(state.omega_front_radps, state.omega_rear_radps, state.soc, motor_f, motor_r)
+        brake_f = inputs.friction_torque_front_nm
+        brake_r = inputs.friction_torque_rear_nm
+        friction_power = brake_f * abs(state.omega_front_radps) + brake_r * abs(state.omega_rear_radps)
+        base = same_state
+        return PlantOutputs(base.slip_front, base.slip_rear, base.acceleration_mps2, base.load_front_n,
+                            base.load_rear_n, base.force_front_n, base.force_rear_n, battery.current_a,
                             battery.voltage_v, friction_power, motor_f, motor_r, brake_f, brake_r)
 
     # -- integration -----------------------------------------------------------------------------
@@ -386,19 +379,21 @@ class VehicleModel:
         # SOC moves ~1e-5 per control period: its rate (Eq. 9-11) is taken once per period, at its start
         soc += dt_s * soc_rate_per_s(self._battery(omega_f, omega_r, soc, motor_f, motor_r).current_a, battery_params)
         half, sixth = 0.5 * h, h / 6.0
+        bands = (_pass_band(inputs.motor_torque_front_nm, self.vehicle.front_motor)
+                 + _pass_band(inputs.motor_torque_rear_nm, self.vehicle.rear_motor))
         lowest_f, lowest_r = omega_f, omega_r
         for _ in range(count):
-            k1 = derivatives(speed, omega_f, omega_r, inputs)
+            k1 = derivatives(speed, omega_f, omega_r, inputs, bands)
             # the brake's sense is decided once per substep (from omega, or from k1 at a stuck wheel),
             # so stages that dip below zero cannot flip it and cancel each other out
             dir_f = _brake_direction(omega_f, k1[1])
             dir_r = _brake_direction(omega_r, k1[2])
             stage2_f, stage2_r = omega_f + half * k1[1], omega_r + half * k1[2]
-            k2 = derivatives(speed + half * k1[0], stage2_f, stage2_r, inputs, dir_f, dir_r)
+            k2 = derivatives(speed + half * k1[0], stage2_f, stage2_r, inputs, bands, dir_f, dir_r)
             stage3_f, stage3_r = omega_f + half * k2[1], omega_r + half * k2[2]
-            k3 = derivatives(speed + half * k2[0], stage3_f, stage3_r, inputs, dir_f, dir_r)
+            k3 = derivatives(speed + half * k2[0], stage3_f, stage3_r, inputs, bands, dir_f, dir_r)
             stage4_f, stage4_r = omega_f + h * k3[1], omega_r + h * k3[2]
-            k4 = derivatives(speed + h * k3[0], stage4_f, stage4_r, inputs, dir_f, dir_r)
+            k4 = derivatives(speed + h * k3[0], stage4_f, stage4_r, inputs, bands, dir_f, dir_r)
             # the lowest axle speeds any stage saw: step() checks them against the regen fade band
             lowest_f = min(lowest_f, stage2_f, stage3_f, stage4_f)
             lowest_r = min(lowest_r, stage2_r, stage3_r, stage4_r)
@@ -414,6 +409,25 @@ class VehicleModel:
             if omega_r < lowest_r:
                 lowest_r = omega_r
         return PlantState(speed, omega_f, omega_r, distance, soc), lowest_f, lowest_r
+
+
+def _pass_band(request_nm: float, motor: MotorParams) -> tuple[float, float, float]:
+    """(request, low, high): for axle speeds low <= omega <= high the MCU delivers the request itself.
+
+    Outside the band :func:`plant.motor.delivered_torque_nm` may not: above it the power limit
+    P/|omega_m| binds, below it (regen) the fade. The band is shrunk by 1e-9 relative, so inside
+    it the request is strictly within every limit and delivered_torque_nm returns it unchanged.
+    """
+    if request_nm == 0.0:
+        return 0.0, -math.inf, math.inf
+    magnitude = abs(request_nm)
+    if magnitude > motor.peak_torque_nm:
+        return request_nm, math.inf, -math.inf       # empty: always clamped
+    high = motor.peak_power_w / (magnitude * motor.gear_ratio) * (1.0 - 1e-9)
+    if request_nm > 0.0:
+        return request_nm, -high, high
+    low = motor.regen_fade_speed_radps * magnitude / (motor.peak_torque_nm * motor.gear_ratio) * (1.0 + 1e-9)
+    return request_nm, low, high
 
 
 def _brake_direction(omega: float, acceleration: float) -> float:

@@ -13,13 +13,15 @@ plant's pure model functions with its own parameter copy, see controller/params.
 """
 from __future__ import annotations
 
+from operator import attrgetter
+
 from controller.brake_controller import ControllerOutput, ControllerState, Measurements, safe_state_output
 from controller.brake_controller import step as controller_step
 from controller.params import ControllerParams
 from hil.errors import HilError
 from hil.wire.codec import ReceiveSupervisor, cycle_time_s, get_message
 from hil.wire.protocol import ProtocolConstants
-from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES, fields_from_signals, signals_from_fields
+from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES, signals_from_fields
 
 Frame = tuple[int, bytes]
 
@@ -42,6 +44,11 @@ class EcuCore:
                 or self.status_ticks < len(self._status_names):
             raise HilError("DBC: the EBCM status frames must share one cycle time of at least "
                            f"{len(self._status_names)} control periods")
+        # hot path: which signal carries which field, laid out once
+        self._input_fields = tuple((name, tuple(mapping.items())) for name, mapping in SENSOR_MESSAGES.items())
+        self._commands = tuple((name, tuple(mapping), attrgetter(*mapping.values()))
+                               for name, mapping in COMMAND_MESSAGES.items())
+        self._input_counters = tuple(codec.rx[name] for name in SENSOR_MESSAGES)
         self.output: ControllerOutput | None = None
         self.fault_flags = 0
         self.in_safe_state = False
@@ -69,8 +76,8 @@ class EcuCore:
             output, self.state = controller_step(self._measurements(), self.state, self.params)
         self.output = output
         self.ticks += 1
-        out = [self.codec.encode(name, signals_from_fields(mapping, output), clamp=True)
-               for name, mapping in COMMAND_MESSAGES.items()]
+        encode = self.codec.encode
+        out = [encode(name, dict(zip(signals, values(output))), clamp=True) for name, signals, values in self._commands]
         self.fault_flags = self._fault_flags(stale)
         status = self._status_frame(tick, output, self.fault_flags)
         if status is not None:
@@ -78,15 +85,21 @@ class EcuCore:
         return out
 
     def _measurements(self) -> Measurements:
+        latest = self.supervisor.latest_frame
         values: dict[str, float] = {}
-        for name, mapping in SENSOR_MESSAGES.items():
-            values.update(fields_from_signals(mapping, self.supervisor.latest_frame(name).signals))
+        for name, pairs in self._input_fields:
+            signals = latest(name).signals
+            for signal, field in pairs:
+                values[field] = signals[signal]
         return Measurements(**values)
 
     def _fault_flags(self, stale: bool) -> int:
-        counters = self.codec.rx.values()
-        seen = (sum(entry.rejected_crc for entry in counters), sum(entry.counter_jumps for entry in counters),
-                sum(entry.out_of_range for entry in counters))
+        crc = jumps = out_of_range = 0
+        for entry in self._input_counters:
+            crc += entry.rejected_crc
+            jumps += entry.counter_jumps
+            out_of_range += entry.out_of_range
+        seen = (crc, jumps, out_of_range)
         protocol = self.protocol
         for now, before, bit in zip(seen, self._seen, (protocol.fault_crc_error, protocol.fault_counter_jump,
                                                        protocol.fault_input_out_of_range)):

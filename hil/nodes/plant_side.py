@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hil.wire.codec import ReceiveSupervisor, cycle_time_s, get_message
-from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, fields_from_signals, signals_from_fields
+from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, signals_from_fields
 from plant.driver import PedalCommand
 from plant.params import VehicleParams
 from plant.scenarios import Scenario
@@ -75,13 +75,19 @@ def sensor_frames(tick: int, values: dict[str, float], schedule: dict[str, int],
             for name, ticks in schedule.items() if tick % ticks == 0 and name not in skip]
 
 
+_COMMAND_FIELDS = tuple((name, tuple(mapping.items())) for name, mapping in COMMAND_MESSAGES.items())
+
+
 def command_inputs(supervisor: ReceiveSupervisor, now_s: float) -> dict[str, float] | None:
     """The plant inputs the latest valid command frames ask for, or None if any is stale (safe state)."""
     if supervisor.stale_names(COMMAND_MESSAGES, now_s):
         return None
+    latest = supervisor.latest_frame
     values: dict[str, float] = {}
-    for name, mapping in COMMAND_MESSAGES.items():
-        values.update(fields_from_signals(mapping, supervisor.latest_frame(name).signals))
+    for name, pairs in _COMMAND_FIELDS:
+        signals = latest(name).signals
+        for signal, field in pairs:
+            values[field] = signals[signal]
     return values
 
 
@@ -99,6 +105,7 @@ class PlantSide:
         self.tick = 0
         self.inputs = self.safe_inputs(0.0)
         self.last_pedals = PedalCommand(0.0, 0.0, float("nan"))
+        self.sensed_outputs: PlantOutputs | None = None   # outputs at the last sense (inputs of the tick before)
 
     @property
     def time_s(self) -> float:
@@ -117,7 +124,7 @@ class PlantSide:
         The sensors see the instant just before this tick's commands take effect: the battery
         current is the one of the inputs still held from the last tick.
         """
-        outputs = self.model.outputs(self.state, self.inputs)
+        outputs = self.sensed_outputs = self.model.outputs(self.state, self.inputs)
         readings = measure(self.state, outputs, self.vehicle, self.settings.noise, self.rng,
                            self.model.settings.slip_speed_floor_mps)
         pedals, self.driver_state = self.settings.scenario.driver.command(
@@ -204,7 +211,7 @@ class PlantCore:
     def row(self) -> dict[str, float]:
         """Step 4: the plant's trace columns of this instant, with the inputs just applied."""
         side = self.side
-        outputs = side.model.outputs(side.state, side.inputs)
+        outputs = side.model.outputs_under(side.state, side.inputs, side.sensed_outputs)
         return plant_trace_columns(side.time_s, side.state, outputs, self.readings, self.pedals, side.inputs)
 
     def finished(self) -> bool:

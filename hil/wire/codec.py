@@ -575,8 +575,25 @@ class ReceiveSupervisor:
         return stale
 
     def stale_names(self, names: Iterable[str], now_s: float) -> tuple[str, ...]:
-        """The given messages that are stale now (evaluates every one of them)."""
-        return tuple(name for name in names if self.is_stale(name, now_s))
+        """The given messages that are stale now (evaluates every one of them, as :meth:`is_stale`).
+
+        Called for every input on every control tick, so it is :meth:`is_stale` inlined.
+        """
+        stale_now = []
+        tracks, timeouts = self._tracks, self._timeouts
+        for name in names:
+            track = tracks.get(name)
+            timeout = timeouts.get(name)
+            if track is None or timeout is None:
+                track, timeout = self._track(name), self.timeout_s(name)
+            frame = track.frame
+            stale = frame is None or (now_s - frame.time_s) > timeout
+            if stale:
+                if not track.stale:
+                    track.stale_events += 1
+                stale_now.append(name)
+            track.stale = stale
+        return tuple(stale_now)
 
     def all_valid(self, names: Iterable[str], now_s: float) -> bool:
         return not self.stale_names(names, now_s)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import struct
 from dataclasses import asdict
-from types import MappingProxyType
 from typing import Mapping
 
 from hil.errors import HilError
@@ -72,8 +71,7 @@ class ExactCodec:
             stats.malformed += 1
             return None
         stats.received += 1
-        values = dict(zip(names, packer.unpack(data)))
-        return DecodedFrame(name, arbitration_id, MappingProxyType(values), None, now_s, 0, ())
+        return DecodedFrame(name, arbitration_id, dict(zip(names, packer.unpack(data))), None, now_s, 0, ())
 
     def stats(self) -> dict:
         return {

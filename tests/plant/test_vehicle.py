@@ -254,3 +254,16 @@ def test_stale_regen_request_cannot_turn_a_stopped_wheel_backwards():
     # and the motor delivers (almost) no torque there: what it cannot deliver it does not
     delivered_rear = model.delivered_motor_torques(states[-1], held)[1]
     assert -254.5455 < delivered_rear < 0.0 and abs(delivered_rear) < 0.2 * 254.5455
+
+
+@settings(max_examples=60, deadline=None)
+@given(speed=st.floats(0.0, 40.0), slip=st.floats(-1.0, 0.2), soc=st.floats(0.1, 0.9),
+       motor=st.tuples(st.floats(-440.0, 440.0), st.floats(-440.0, 440.0)),
+       brake=st.tuples(st.floats(0.0, 4000.0), st.floats(0.0, 4000.0)))
+def test_outputs_under_new_inputs_equal_a_fresh_evaluation(speed, slip, soc, motor, brake):
+    model = VehicleModel(VEHICLE, VEHICLE.surface("dry"))
+    omega = speed * (1.0 + slip) / VEHICLE.front_wheel.loaded_radius_m
+    state = PlantState(speed, omega, omega * 0.99, 0.0, soc)
+    before = model.outputs(state, PlantInputs(-100.0, 50.0, 10.0, 20.0))
+    inputs = PlantInputs(motor[0], motor[1], brake[0], brake[1])
+    assert model.outputs_under(state, inputs, before) == model.outputs(state, inputs)
