@@ -7,6 +7,7 @@ from pathlib import Path
 
 from hil.commands._node import add_bus_arguments, terminate_on_sigterm
 from hil.commands._options import OutDir, add_parser, add_run_arguments, finish_run, progress_line
+from hil.errors import HilError
 
 
 def register(subparsers) -> None:
@@ -46,6 +47,14 @@ def run(args: argparse.Namespace) -> int:
         if exc.result is not None:
             exc.result.write(out.path)
         raise KeyboardInterrupt from None
+    except HilError as exc:
+        progress.close()
+        log = out.path / "bus.log"
+        if log.is_file() and log.stat().st_size > 0:   # it ran: keep what it logged, marked as failed
+            (out.path / "failed.txt").write_text(f"the run failed: {exc}\n")
+        else:
+            out.failed()
+        raise
     except BaseException:
         progress.close()
         out.failed()

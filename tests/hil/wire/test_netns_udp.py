@@ -81,4 +81,5 @@ def test_when_one_process_dies_the_run_stops_the_other_and_says_which(tmp_path, 
     assert stderr.strip().splitlines()[-1].startswith("hil: error: ecu process failed (exit -9)")
     leftover = subprocess.run(["pgrep", "-f", "--", f"-m hil plant .*--out[= ]{out}"], capture_output=True, text=True)
     assert leftover.stdout.strip() == "", "the plant process was not stopped"
-    assert (out / "bus.log").stat().st_size > 0      # the log survives the failure
+    assert (out / "bus.log").stat().st_size > 0      # the log survives the failure, marked as failed
+    assert (out / "failed.txt").read_text().startswith("the run failed: ecu process failed (exit -9)")
