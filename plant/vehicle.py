@@ -427,7 +427,7 @@ def _pass_band(request_nm: float, motor: MotorParams) -> tuple[float, float, flo
     if request_nm > 0.0:
         return request_nm, -high, high
     low = motor.regen_fade_speed_radps * magnitude / (motor.peak_torque_nm * motor.gear_ratio) * (1.0 + 1e-9)
-    return request_nm, low, high
+    return request_nm, max(low, math.ulp(0.0)), high   # > 0 even where a denormal request underflows
 
 
 def _brake_direction(omega: float, acceleration: float) -> float:

@@ -267,3 +267,21 @@ def test_outputs_under_new_inputs_equal_a_fresh_evaluation(speed, slip, soc, mot
     before = model.outputs(state, PlantInputs(-100.0, 50.0, 10.0, 20.0))
     inputs = PlantInputs(motor[0], motor[1], brake[0], brake[1])
     assert model.outputs_under(state, inputs, before) == model.outputs(state, inputs)
+
+
+@settings(max_examples=500, deadline=None)
+@given(request_nm=st.floats(-500.0, 500.0), omega=st.floats(-100.0, 200.0), fraction=st.floats(0.0, 1.0))
+def test_hot_path_motor_pass_band_delivers_exactly_what_the_mcu_does(request_nm, omega, fraction):
+    """Inside the per-period pass band the integrator uses the request itself: it must be what
+    plant.motor.delivered_torque_nm returns there (also at the band's own edges)."""
+    from plant.motor import delivered_torque_nm
+    from plant.vehicle import _pass_band
+
+    motor = VEHICLE.rear_motor
+    request, low, high = _pass_band(request_nm, motor)
+    assert request == request_nm
+    for point in (omega, low, high, max(low, -1e3) + fraction * (min(high, 1e3) - max(low, -1e3))):
+        if low <= point <= high and math.isfinite(point):
+            assert delivered_torque_nm(request_nm, motor.gear_ratio * point, motor) == request_nm
+    if request_nm < 0.0:
+        assert low > 0.0   # regen is never passed through at or below zero speed
