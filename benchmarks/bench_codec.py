@@ -15,6 +15,7 @@ import statistics
 import time
 
 from hil.wire.codec import COUNTER_MODULUS, FrameCodec, load_dbc
+from hil.wire.fastcodec import compile_message
 
 
 def mid_range_signals(codec: FrameCodec) -> dict[str, dict[str, float]]:
@@ -88,6 +89,33 @@ def measure(db, reference: bool, frames: int, repeats: int) -> dict[str, float]:
             "encode+decode": _per_frame_us(round_trip, frames, repeats)}
 
 
+def measure_generated(db, frames: int, repeats: int) -> dict[str, float]:
+    """The generated functions alone [us per frame]: no counters, statistics or DecodedFrame."""
+    codec = FrameCodec(db)
+    signals = mid_range_signals(codec)
+    compiled = [compile_message(m, codec.e2e(m.name)) for m in db.messages]
+    work = [(c.encode, c.decode, signals[c.name]) for c in compiled if c is not None]
+    items = (work * (frames // len(work) + 1))[:frames]
+    clamped: dict[str, int] = {}
+    frames_of = [(encode, decode, encode(values, 0, False, clamped)) for encode, decode, values in items]
+
+    def encode(_: int) -> None:
+        for enc, _dec, values in items:
+            enc(values, 0, False, clamped)
+
+    def decode(_: int) -> None:
+        for _enc, dec, data in frames_of:
+            dec(data)
+
+    def round_trip(_: int) -> None:
+        for enc, dec, values in items:
+            dec(enc(values, 0, False, clamped))
+
+    return {"encode": _per_frame_us(encode, frames, repeats),
+            "decode": _per_frame_us(decode, frames, repeats),
+            "encode+decode": _per_frame_us(round_trip, frames, repeats)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dbc", default=None, help="DBC file (default: the rig's)")
@@ -99,12 +127,16 @@ def main() -> None:
     FrameCodec(db)
     build_ms = (time.perf_counter() - build_start) * 1e3
     fast = measure(db, False, args.frames, args.repeats)
+    generated = measure_generated(db, args.frames, args.repeats)
     reference = measure(db, True, max(1, args.frames // 10), args.repeats)
     print(f"wire codec, {len(db.messages)} messages, Python {platform.python_version()}, "
           f"median of {args.repeats} repeats (thread CPU time); first FrameCodec(db), compiling, {build_ms:.1f} ms")
-    print(f"{'us per frame':<16}{'fast':>10}{'reference':>12}{'speed-up':>10}")
+    print("FrameCodec API (counters, statistics, DecodedFrame); 'generated' = the compiled "
+          "per-message functions alone")
+    print(f"{'us per frame':<16}{'fast':>10}{'reference':>12}{'speed-up':>10}{'generated':>12}")
     for key in ("encode", "decode", "encode+decode"):
-        print(f"{key:<16}{fast[key]:>10.2f}{reference[key]:>12.2f}{reference[key] / fast[key]:>9.1f}x")
+        print(f"{key:<16}{fast[key]:>10.2f}{reference[key]:>12.2f}{reference[key] / fast[key]:>9.1f}x"
+              f"{generated[key]:>12.2f}")
 
 
 if __name__ == "__main__":

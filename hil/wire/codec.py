@@ -7,9 +7,10 @@ here is laid out by hand per message.
 Two codecs with one behaviour:
 
 * default: :class:`FrameCodec` compiles, per message, an encoder and a decoder from
-  cantools' model of the message (:mod:`hil.wire.fastcodec`): about 1 us per frame
-  instead of ~25 us. Bytes, decoded values and every accept/reject decision equal the
-  reference codec's (``tests/hil/wire/test_codec_equivalence.py``).
+  cantools' model of the message (:mod:`hil.wire.fastcodec`), about ten times faster
+  than cantools (``benchmarks/bench_codec.py``). Bytes, decoded values and every
+  accept/reject decision equal the reference codec's
+  (``tests/hil/wire/test_codec_equivalence.py``).
 * ``FrameCodec(db, reference=True)``: the reference codec, cantools end to end:
   ``Message.encode(..., strict=True)`` / ``Message.decode`` and
   ``cantools.autosar.end_to_end.apply_profile2_crc`` / ``check_profile2_crc``. Also used
