@@ -46,7 +46,8 @@ def out_root() -> Path:
 
 
 def hil(*args: str, timeout: float = 1800) -> None:
-    result = subprocess.run([sys.executable, "-m", "hil", *args, "--no-report", "--quiet"], cwd=REPO,
+    # --force: the runs stay in .vm/ across guest boots, and candump writes its log into the run folder first
+    result = subprocess.run([sys.executable, "-m", "hil", *args, "--no-report", "--quiet", "--force"], cwd=REPO,
                             capture_output=True, text=True, timeout=timeout)
     assert result.returncode == 0, result.stderr[-2000:]
 

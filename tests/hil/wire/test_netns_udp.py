@@ -13,7 +13,11 @@ import sys
 import time
 import uuid
 
+import numpy as np
 import pytest
+
+from hil.cli import main
+from hil.run.runlog import read_trace
 
 pytestmark = pytest.mark.netns
 
@@ -58,6 +62,14 @@ def test_two_processes_on_udp_multicast_stop_the_car(tmp_path, namespace, clock)
         assert (out / f"{node}_stats.json").is_file()
     assert summary["frames"]["EBCM_MotorTorqueReq"]["received"] > 1000
     assert summary["frames"]["WSS_WheelSpeeds"]["rejected"] == 0
+    if clock == "lockstep":   # two processes over a real socket give exactly the single-thread lockstep
+        reference = tmp_path / "single-thread"
+        assert main(["run", "emergency", "--bus", "virtual", "--clock", "lockstep", "--out", str(reference),
+                     "--no-report", "--quiet"]) == 0
+        expected, got = read_trace(reference / "trace.csv"), read_trace(out / "trace.csv")
+        for name, column in expected.items():
+            np.testing.assert_array_equal(got[name], column, err_msg=name)
+        assert summary["stopping_distance_m"] == json.loads((reference / "summary.json").read_text())["stopping_distance_m"]
 
 
 def test_when_one_process_dies_the_run_stops_the_other_and_says_which(tmp_path, namespace):
