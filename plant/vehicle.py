@@ -423,7 +423,8 @@ def _pass_band(request_nm: float, motor: MotorParams) -> tuple[float, float, flo
     magnitude = abs(request_nm)
     if magnitude > motor.peak_torque_nm:
         return request_nm, math.inf, -math.inf       # empty: always clamped
-    high = motor.peak_power_w / (magnitude * motor.gear_ratio) * (1.0 - 1e-9)
+    # capped where the motor speed g*omega would overflow to inf (only a denormal request gets there)
+    high = min(motor.peak_power_w / (magnitude * motor.gear_ratio) * (1.0 - 1e-9), 1e300)
     if request_nm > 0.0:
         return request_nm, -high, high
     low = motor.regen_fade_speed_radps * magnitude / (motor.peak_torque_nm * motor.gear_ratio) * (1.0 + 1e-9)
