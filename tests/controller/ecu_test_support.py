@@ -130,12 +130,6 @@ def closed_loop(scenario: str, surface: str = "dry", law: str = "proposed", *, s
     return simulate(config, setup=setup), setup
 
 
-@lru_cache(maxsize=32)
-def cached_closed_loop(scenario: str, surface: str = "dry", law: str = "proposed", seed: int = 1,
-                       disturbance_nm: float = 0.0, noise: bool = True):
-    return closed_loop(scenario, surface, law, seed=seed, disturbance_nm=disturbance_nm, noise=noise)
-
-
 def sliding_rate_residual(result: RunResult, params: ControllerParams, axle: str):
     """Per tick k (both k and k+1 in SMC braking): V_k, S_k, measured (S_{k+1}-S_k)/T and the law's -k*sat(S_k/phi).
 
