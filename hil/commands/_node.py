@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import signal
+import sys
 from dataclasses import asdict
 from pathlib import Path
 
@@ -39,32 +40,97 @@ def terminate_on_sigterm() -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
+NODE_FILES = ("trace.csv", "stats.json", "config.json")   # <kind>_<file> in --out
+# what `hil report` assembles from a by-hand pair: a new run of a node into the folder makes them stale
+ASSEMBLED_FILES = ("trace.csv", "summary.json", "timing.json", "report.md", "interrupted.txt", "*.png")
+
+
+class NodeOutDir:
+    """A node's --out folder: it may hold the other node's files (and the user's bus.log), not yet this
+    node's (unless --force). Checked before the bus opens; removed again if this node created it and
+    fails before its run starts."""
+
+    def __init__(self, args, kind: str):
+        self.kind = kind
+        self.path = Path(args.out) if args.out else None
+        self.force = bool(getattr(args, "force", False))
+        self.created_root: Path | None = None
+
+    def prepare(self) -> Path | None:
+        out = self.path
+        if out is None:
+            return None
+        for parent in [out, *out.parents]:
+            if parent.exists() and not parent.is_dir():
+                where = "exists and is not a directory" if parent == out else f"is under {parent}, which is a file"
+                raise HilError(f"--out {out}: {where}")
+        mine = [out / f"{self.kind}_{suffix}" for suffix in NODE_FILES]
+        if any(path.exists() for path in mine) and not self.force:
+            raise HilError(f"--out {out}: already holds a {self.kind} run (choose a new folder, or --force)")
+        if out.is_dir() and self.force:
+            try:
+                for path in mine + [item for pattern in ASSEMBLED_FILES for item in out.glob(pattern)]:
+                    if path.is_file():
+                        path.unlink()
+            except OSError as exc:
+                raise HilError(f"--out {out}: cannot clear the earlier {self.kind} run ({exc.strerror or exc})") \
+                    from None
+        if not out.exists():
+            self.created_root = next(parent for parent in reversed([out, *out.parents]) if not parent.exists())
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            probe = out / f".hil-{self.kind}-write-test"
+            probe.write_text("")
+            probe.unlink()
+        except OSError as exc:
+            self.failed()
+            raise HilError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
+        return out
+
+    def failed(self) -> None:
+        """Before the run started: remove the folders this node created (only if nothing else is in them)."""
+        root = self.created_root
+        if root is None or self.path is None:
+            return
+        for folder in [self.path, *self.path.parents]:
+            for path in [folder / f"{self.kind}_{suffix}" for suffix in NODE_FILES] if folder == self.path else []:
+                path.unlink(missing_ok=True)
+            try:
+                folder.rmdir()
+            except OSError:
+                break   # not empty (the peer's files) or gone: keep it
+            if folder == root:
+                break
+        self.created_root = None
+
+
 def node_out_dir(args, kind: str) -> Path | None:
-    """The node's --out folder; it may hold the other node's files, not yet this node's (unless --force)."""
-    if not args.out:
-        return None
-    out = Path(args.out)
-    for parent in [out, *out.parents]:
-        if parent.exists() and not parent.is_dir():
-            raise HilError(f"--out {out}: {'exists and is not a directory' if parent == out else f'is under {parent}, which is a file'}")
-    mine = [out / f"{kind}_{suffix}" for suffix in ("trace.csv", "stats.json", "config.json")]
-    if any(path.exists() for path in mine) and not args.force:
-        raise HilError(f"--out {out}: already holds a {kind} run (choose a new folder, or --force)")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise HilError(f"--out {out}: cannot create it ({exc.strerror or exc})") from None
-    return out
+    """The node's --out folder, checked and created (see :class:`NodeOutDir`)."""
+    return NodeOutDir(args, kind).prepare()
+
+
+def _config_record(config, bus_spec, clock_kind: str) -> dict:
+    """``<kind>_config.json``: the RunConfig fields (files as absolute paths, so `hil report` finds them
+    from any folder), the bus and the clock."""
+    record = asdict(config)
+    for key in ("vehicle_file", "controller_file", "dbc_file"):
+        if record.get(key):
+            record[key] = str(Path(record[key]).resolve())
+    record.update(bus=str(bus_spec), clock=clock_kind)
+    return record
 
 
 def serve_node(kind: str, args: argparse.Namespace) -> int:
     """Run one node (``kind`` "ecu" or "plant") on its bus until its run ends or it is interrupted.
 
-    Its trace, stats and config go into --out (flushed and closed on every way out).
+    Its trace, stats and config go into --out (flushed and closed on every way out); an interrupted
+    node also marks the folder with ``interrupted.txt``. At a terminal the plant shows a progress
+    line (simulated t, V, distance) once the ECU is there.
     """
     from hil.nodes.node import stderr_notice
     from hil.run.clock import node_clock
     from hil.run.config import RunConfig
+    from hil.run.progress import Progress
     from hil.run.runlog import write_json
     from hil.wire.bus import check_available, open_bus, resolve_bus
 
@@ -76,34 +142,66 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
     check_available(bus_spec)
     db = config.load_dbc()
     if kind == "ecu":
-        from hil.nodes.ecu_node import EcuNode
-
         controller = config.load_controller(db)
         period = controller.control_period_s
-        out = node_out_dir(args, kind)
-        bus = open_bus(bus_spec)
-        node = EcuNode(bus, db, controller, codec=config.make_codec(db),
-                       trace_path=out / "ecu_trace.csv" if out else None, notice=stderr_notice("ecu"))
     else:
-        from hil.nodes.plant_node import PlantNode
-
         setup = config.load_plant(db)
         period = setup.settings.control_period_s
-        out = node_out_dir(args, kind)
-        bus = open_bus(bus_spec)
-        node = PlantNode(bus, db, setup.vehicle, setup.settings, codec=config.make_codec(db),
-                         trace_path=out / "plant_trace.csv" if out else None, notice=stderr_notice("plant"))
+    notice = stderr_notice(kind)
     clock_kind = config.clock or "realtime"
-    clock = node_clock(period, config.time_scale) if clock_kind == "realtime" else None
-    if out:
-        write_json(out / f"{kind}_config.json", {**asdict(config), "bus": str(bus_spec), "clock": clock_kind})
+    out_dir = NodeOutDir(args, kind)
+    out = out_dir.prepare()
+    progress = None
     try:
+        bus = open_bus(bus_spec)
+        try:
+            if kind == "ecu":
+                from hil.nodes.ecu_node import EcuNode
+
+                node = EcuNode(bus, db, controller, codec=config.make_codec(db),
+                               trace_path=out / "ecu_trace.csv" if out else None, notice=notice)
+            else:
+                from hil.nodes.plant_node import PlantNode
+
+                node = PlantNode(bus, db, setup.vehicle, setup.settings, codec=config.make_codec(db),
+                                 trace_path=out / "plant_trace.csv" if out else None, notice=notice)
+        except BaseException:
+            bus.shutdown()
+            raise
+    except BaseException:
+        out_dir.failed()
+        raise
+    clock = node_clock(period, config.time_scale) if clock_kind == "realtime" else None
+    if kind == "plant":
+        progress = Progress(sys.stderr, enabled=sys.stderr.isatty())
+        side = node.core.side   # its state is a new object every step
+        node.after_tick = lambda: progress.update(side.time_s, side.state.speed_mps, side.state.distance_m)
+    interrupted = False
+    try:
+        if out:
+            write_json(out / f"{kind}_config.json", _config_record(config, bus_spec, clock_kind))
         node.run(clock, startup_timeout_s=config.startup_timeout_s)
     except KeyboardInterrupt:
-        pass
+        interrupted = True
     finally:
+        if progress is not None:
+            progress.close()
         node.close()
         if out:
             write_json(out / f"{kind}_stats.json", node.stats_dict(clock))
+            if interrupted:
+                _mark_interrupted(out, kind, node)
         bus.shutdown()
+    if out and kind == "plant":
+        ended = "interrupted" if interrupted else ("finished" if node.finished else "stopped")
+        notice(f"{ended} at t = {node.core.time_s:.2f} s after {node.ticks} ticks; node files in {out} "
+               f"(`hil report {out}` once the ECU has stopped)")
     return 0 if kind == "ecu" or node.finished else 1
+
+
+def _mark_interrupted(out: Path, kind: str, node) -> None:
+    """``interrupted.txt``: which node was stopped by SIGINT/SIGTERM, after how many ticks (appended)."""
+    ticks = getattr(node, "ticks", getattr(getattr(node, "core", None), "ticks", None))
+    detail = f" after {ticks} ticks" if ticks is not None else ""
+    with open(out / "interrupted.txt", "a") as handle:
+        handle.write(f"the {kind} node was interrupted (SIGINT/SIGTERM){detail}; its logs were flushed up to then\n")

@@ -16,18 +16,30 @@ from hil.errors import HilError
 SURFACES = ("dry", "wet", "snow", "ice")   # the packaged vehicle file's road surfaces (help text)
 CODEC_HELP = ("frame codec: 'fast' (derived from the DBC when it loads) or 'reference' (cantools' strict "
               "encode/decode and E2E, to cross-check the fast path); default fast")
-# What a run writes into its folder; --force clears exactly these before a rerun.
-RUN_FILES = ("bus.log", "trace.csv", "summary.json", "timing.json", "report.md", "ecu_trace.csv", "plant_trace.csv",
-             "ecu_stats.json", "plant_stats.json", "ecu.stderr", "plant.stderr", "interrupted.txt", "*.png")
+# What a run writes into its folder; --force clears exactly these before a rerun (and, in the
+# subfolders `hil compare` writes, RUN_SUBFOLDERS, the same files), nothing else.
+RUN_FILES = ("bus.log", "bus.replayed.log", "trace.csv", "summary.json", "timing.json", "report.md",
+             "ecu_trace.csv", "plant_trace.csv", "ecu_stats.json", "plant_stats.json", "ecu_config.json",
+             "plant_config.json", "ecu.stderr", "plant.stderr", "interrupted.txt", "*.png")
+RUN_SUBFOLDERS = ("proposed", "traditional", *SURFACES)   # <law>/ and <surface>/<law>/ of `hil compare`
 # argparse takes "-1e9" for an option; numbers like these are values (so --disturbance -300 works as written)
 NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-inf$|^-nan$", re.IGNORECASE)
 
 
 def add_parser(subparsers, name: str, **kwargs) -> argparse.ArgumentParser:
-    """A subcommand parser that reads negative numbers (also -1e9, -inf) as option values."""
+    """A subcommand parser that reads negative numbers (also -1e9, -inf) as option values, and
+    reports a bad argument as one line ``hil: error: ...`` (exit 2), like every other user error."""
     parser = subparsers.add_parser(name, **kwargs)
     parser._negative_number_matcher = NEGATIVE_NUMBER
+    one_line_errors(parser)
     return parser
+
+
+def one_line_errors(parser: argparse.ArgumentParser) -> None:
+    """argparse's errors as one stderr line (no usage block): ``hil: error: <what> (see `hil X --help`)``."""
+    def error(message: str):
+        parser.exit(2, f"hil: error: {' '.join(message.split())} (see `{parser.prog} --help`)\n")
+    parser.error = error
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser, *, with_controller: bool = True) -> None:
@@ -78,7 +90,8 @@ class OutDir:
 
     ``prepare()`` refuses a path that is a file or under one, that cannot be created, or a folder
     holding anything (without ``force``; with it, the files a run writes are cleared and nothing
-    else is touched). ``failed()`` removes what this run created; ``interrupted(reason)`` keeps the
+    else is touched). ``failed()`` removes what this run created (the folder, and the parents it had
+    to create, e.g. ``runs/``); ``interrupted(reason)`` keeps the
     folder (every log flushed) and marks it with ``interrupted.txt``, which `hil report` reads.
     """
 
@@ -86,6 +99,7 @@ class OutDir:
         self.path = Path(path)
         self.force = force
         self.created = False
+        self.created_root: Path | None = None
 
     def prepare(self) -> Path:
         path = self.path
@@ -96,14 +110,18 @@ class OutDir:
         if path.is_dir() and any(path.iterdir()):
             if not self.force:
                 raise HilError(f"--out {path}: not empty (choose a new folder, or --force to replace the run there)")
-            for pattern in RUN_FILES:
-                for item in path.glob(pattern):
-                    if item.is_file():
-                        item.unlink()
+            try:
+                clear_run_files(path)
+            except OSError as exc:
+                raise HilError(f"--out {path}: cannot clear the earlier run ({exc.strerror or exc})") from None
         if not path.exists():
+            # the topmost folder this run creates (e.g. runs/ of runs/sim-...): failed() removes it
+            self.created_root = next((parent for parent in reversed([path, *path.parents]) if not parent.exists()),
+                                     path)
             try:
                 path.mkdir(parents=True)
             except OSError as exc:
+                self._remove_empty_parents()
                 raise HilError(f"--out {path}: cannot create it ({exc.strerror or exc})") from None
             self.created = True
         probe = path / ".hil-write-test"
@@ -116,13 +134,49 @@ class OutDir:
         return path
 
     def failed(self) -> None:
+        """Remove what this run created (the folder and any parent it had to create)."""
         if self.created:
-            shutil.rmtree(self.path, ignore_errors=True)
+            self._remove_created()
         self.created = False
+
+    def _remove_created(self) -> None:
+        if self.created_root is not None:
+            shutil.rmtree(self.created_root, ignore_errors=True)
+            self.created_root = None
+
+    def _remove_empty_parents(self) -> None:
+        """After a failed mkdir: the (empty) parents it made before failing, up to ``created_root``."""
+        root = self.created_root
+        if root is None:
+            return
+        for folder in [self.path, *self.path.parents]:
+            try:
+                folder.rmdir()
+            except OSError:
+                pass
+            if folder == root:
+                break
+        self.created_root = None
 
     def interrupted(self, reason: str) -> None:
         if self.path.is_dir():
             (self.path / "interrupted.txt").write_text(reason + "\n")
+
+
+def clear_run_files(folder: Path, *, depth: int = 2) -> None:
+    """Delete the files a run writes in ``folder`` (and in `hil compare`'s subfolders); keep anything else."""
+    for pattern in RUN_FILES:
+        for item in folder.glob(pattern):
+            if item.is_file() or item.is_symlink():
+                item.unlink()
+    if depth <= 0:
+        return
+    for name in RUN_SUBFOLDERS:
+        sub = folder / name
+        if sub.is_dir() and not sub.is_symlink():
+            clear_run_files(sub, depth=depth - 1)
+            if not any(sub.iterdir()):
+                sub.rmdir()
 
 
 def finish_run(result, out: Path, *, report: bool) -> None:

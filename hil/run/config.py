@@ -113,9 +113,12 @@ class RunConfig:
     # -- loading (one-line errors for every bad file or name) --------------------------------------
 
     def load_dbc(self):
+        """The DBC, checked for everything the rig needs before any run starts (one-line errors naming it)."""
         from hil.wire.codec import load_dbc
 
-        return load_dbc(self.dbc_file)
+        db = load_dbc(self.dbc_file)
+        check_rig_dbc(db)
+        return db
 
     def make_codec(self, db, *, exact: bool = False):
         """A node's codec: the fast codec derived from the DBC, cantools' (``codec="reference"``), or the
@@ -171,6 +174,39 @@ class RunConfig:
     def default_out_dir(self, kind: str, law: str) -> Path:
         stamp = time.strftime("%Y%m%d-%H%M%S")
         return Path("runs") / f"{kind}-{self.scenario}-{law}-{self.surface}-{stamp}"
+
+
+def check_rig_dbc(db) -> None:
+    """Every message and signal the rig sends or reads is in ``db``, the periodic ones with a cycle time,
+    and the protocol's value tables are there: a DBC lacking any of them is refused at start-up with
+    one line naming the file, not half-way through a run."""
+    from hil.wire.codec import dbc_label
+    from hil.wire.protocol import ProtocolConstants
+    from hil.wire.signals import (COMMAND_MESSAGES, CONTROL_PERIOD_MESSAGE, SENSOR_MESSAGES, STATUS_MESSAGES,
+                                  SYNC_ACK_MESSAGE, SYNC_MESSAGE)
+
+    label = dbc_label(db)
+    messages = {message.name: message for message in db.messages}
+    needed = {**{name: (signals, True) for name, signals in (*SENSOR_MESSAGES.items(), *COMMAND_MESSAGES.items())},
+              **{name: (signals, False) for name, signals in STATUS_MESSAGES.items()},
+              SYNC_MESSAGE: ({}, False), SYNC_ACK_MESSAGE: ({}, False)}
+    absent = [name for name in needed if name not in messages]
+    if absent:
+        raise HilError(f"{label}: lacks CAN message{'s' if len(absent) > 1 else ''} {', '.join(absent)}, "
+                       "which the rig needs")
+    for name, (signals, periodic) in needed.items():
+        message = messages[name]
+        present = {signal.name for signal in message.signals}
+        missing = [signal for signal in signals if signal not in present]
+        if missing:
+            raise HilError(f"{label}: CAN message {name} lacks signal{'s' if len(missing) > 1 else ''} "
+                           f"{', '.join(missing)}, which the rig needs")
+        if periodic and not message.cycle_time:
+            role = ("its cycle time is the ECU's control period" if name == CONTROL_PERIOD_MESSAGE
+                    else "the rig sends it periodically")
+            raise HilError(f"{label}: CAN message {name} has GenMsgCycleTime {message.cycle_time or 0} ms; "
+                           f"{role}, so it must be > 0")
+    ProtocolConstants.from_dbc(db)
 
 
 @dataclass(frozen=True)

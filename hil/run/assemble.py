@@ -1,0 +1,298 @@
+"""A run folder from the files of a by-hand pair of nodes, for `hil report`.
+
+The three-terminal workflow::
+
+    hil ecu --bus socketcan:vcan0 --out D                 # terminal 1
+    hil plant emergency --bus socketcan:vcan0 --out D     # terminal 2
+    candump -L vcan0 > D/bus.log                          # terminal 3 (optional)
+    hil report D
+
+leaves the nodes' own files in D: ``<kind>_trace.csv``, ``<kind>_stats.json`` and
+``<kind>_config.json`` (the :class:`hil.run.config.RunConfig` fields plus ``bus`` and ``clock``)
+for ``kind`` ecu and plant. :func:`assemble` turns them into what `hil run` writes: the merged
+``trace.csv``, ``summary.json`` and ``timing.json``, with the same summary builder
+(:func:`hil.run.bussummary.bus_summary`). The frame counters come from the bus log when the user
+logged the bus into ``D/bus.log`` (candump -L format, or python-can's logger); without one they
+come from the nodes' own counters (sent by each node's codec, received at the other), and the
+notes say so. A run stopped by SIGINT/SIGTERM is assembled from what was logged and marked
+interrupted (``interrupted.txt`` from the node, or the plant's stats say it did not finish).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import tempfile
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from hil.errors import HilError
+
+NODE_KINDS = ("plant", "ecu")
+BUS_LOG = "bus.log"
+# the files of one node, and the files whose change makes an assembled folder stale
+NODE_FILE_SUFFIXES = ("trace.csv", "stats.json", "config.json")
+# RunConfig fields that both nodes must have been started with (else they were not one run)
+SHARED_FIELDS = ("bus", "clock", "time_scale", "dbc_file", "codec")
+ECU_FIELDS = ("law", "controller_file")   # the ECU's side of the config; the rest is the plant's
+
+
+@dataclass
+class Assembled:
+    """What :func:`assemble` wrote, and the sentences `hil report` shows about it."""
+
+    result: object                              # hil.run.result.RunResult, written into the folder
+    notes: list[str] = field(default_factory=list)
+
+
+def has_node_files(run_dir: Path) -> bool:
+    return (Path(run_dir) / "plant_config.json").is_file() or (Path(run_dir) / "ecu_config.json").is_file()
+
+
+def needs_assembly(run_dir: Path) -> bool:
+    """True when ``run_dir`` holds node files but no run folder built from them yet (or a stale one).
+
+    A folder `hil run` wrote is never re-assembled: its summary.json is the runner's own.
+    """
+    run_dir = Path(run_dir)
+    if not has_node_files(run_dir):
+        return False
+    trace, summary = run_dir / "trace.csv", run_dir / "summary.json"
+    if not (trace.is_file() and summary.is_file()):
+        return True
+    try:
+        assembled = json.loads(summary.read_text()).get("assembled_from") is not None
+    except (OSError, ValueError, AttributeError):
+        return True
+    if not assembled:
+        return False
+    built = min(trace.stat().st_mtime, summary.stat().st_mtime)
+    inputs = [run_dir / f"{kind}_{suffix}" for kind in NODE_KINDS for suffix in NODE_FILE_SUFFIXES]
+    inputs += [run_dir / BUS_LOG, run_dir / "interrupted.txt"]
+    return any(path.is_file() and path.stat().st_mtime > built for path in inputs)
+
+
+def interrupted_reason(run_dir: Path, summary: dict | None = None) -> str | None:
+    """Why the run in ``run_dir`` is incomplete (``interrupted.txt``, ``summary["interrupted"]``), or None."""
+    marker = Path(run_dir) / "interrupted.txt"
+    if marker.is_file():
+        text = " ".join(marker.read_text().split())
+        return text or "the run was interrupted"
+    if summary is not None and summary.get("interrupted"):
+        return "the run was interrupted (SIGINT/SIGTERM)"
+    return None
+
+
+def assemble(run_dir: Path) -> Assembled:
+    """Write ``trace.csv``, ``summary.json`` and ``timing.json`` of a by-hand run from its node files."""
+    from hil.run.bussummary import bus_summary, merge_traces
+    from hil.run.config import RunConfig
+    from hil.run.result import RunResult
+
+    run_dir = Path(run_dir)
+    notes: list[str] = []
+    configs = {kind: _read_config(run_dir, kind) for kind in NODE_KINDS}
+    missing = [kind for kind, config in configs.items() if config is None]
+    if missing:
+        present = [kind for kind in NODE_KINDS if kind not in missing]
+        raise HilError(f"{run_dir}: has the {' and '.join(present)} node's files but no "
+                       f"{', '.join(f'{kind}_config.json' for kind in missing)} (run `hil {missing[0]} ... "
+                       f"--out {run_dir}` beside the other node)")
+    plant_config, ecu_config = configs["plant"], configs["ecu"]
+    for name in SHARED_FIELDS:
+        if plant_config.get(name) != ecu_config.get(name):
+            raise HilError(f"{run_dir}: the plant and the ECU ran with different {name} "
+                           f"({plant_config.get(name)!r} vs {ecu_config.get(name)!r}); not one run")
+    known = {f.name for f in fields(RunConfig)}
+    values = {key: value for key, value in plant_config.items() if key in known}
+    values.update({key: ecu_config.get(key) for key in ECU_FIELDS})
+    try:
+        config = RunConfig(**values)
+    except TypeError as exc:
+        raise HilError(f"{run_dir / 'plant_config.json'}: not a node config ({exc})") from None
+    setup = config.load()
+    if ecu_config.get("surface") != config.surface:
+        notes.append(f"the ECU assumed the road surface {ecu_config.get('surface')!r}, the plant drove on "
+                     f"{config.surface!r}")
+    clock = config.clock or "realtime"
+
+    plant_trace = _read_node_trace(run_dir / "plant_trace.csv", notes)
+    ecu_trace = _read_node_trace(run_dir / "ecu_trace.csv", notes)
+    if not len(plant_trace.get("tick", ())):
+        raise HilError(f"{run_dir / 'plant_trace.csv'}: no tick logged (the plant never ran: nothing to report)")
+    trace = merge_traces(plant_trace, ecu_trace, clock)
+    plant_stats = _read_stats(run_dir / "plant_stats.json", notes)
+    ecu_stats = _read_stats(run_dir / "ecu_stats.json", notes)
+    wall = plant_trace.get("wall_s")
+    loop_wall_s = float(wall[-1] - wall[0]) if wall is not None and len(wall) > 1 else 0.0
+
+    log_path = run_dir / BUS_LOG
+    with tempfile.TemporaryDirectory(prefix="hil-replay-") as scratch:
+        logger = _replay_bus_log(log_path, setup.db, Path(scratch), notes)
+    if logger is None:
+        logger = _NoBusLog(setup.db)
+    summary, timing = bus_summary(setup, bus=config.bus or "unknown", clock=clock, time_scale=config.time_scale,
+                                  trace=trace, plant_stats=plant_stats, ecu_stats=ecu_stats, logger=logger,
+                                  loop_wall_s=loop_wall_s, log_time_base="wall")
+    summary["loop"] = "processes"
+    summary["assembled_from"] = "node files (by hand): plant_*, ecu_*" + (", bus.log" if logger.count else "")
+    summary["bus_log"] = BUS_LOG if logger.count else None
+    if not logger.count:
+        summary["frames"] = _frames_from_node_stats(plant_stats, ecu_stats)
+        summary["logged_frames"] = None
+        notes.append(f"no {BUS_LOG} in {run_dir}: frame counters are the nodes' own (sent by the sender's codec, "
+                     f"received/rejected at the receiver; BMS_Limits counted as the ECU saw it, since the kernel's "
+                     f"broadcast manager sends it; the ECU's status frames have no receiver), and there are no "
+                     f"cycle-time figures; log the bus with `candump -L vcan0 > {run_dir / BUS_LOG}`")
+    reason = interrupted_reason(run_dir)
+    if reason is None and plant_stats and plant_stats.get("finished") is False:
+        reason = "the plant did not finish its scenario (stopped before the end)"
+    if reason is not None:
+        summary["interrupted"] = True
+    summary["assembly_notes"] = list(notes)
+    result = RunResult(trace, summary, timing)
+    result.write(run_dir)
+    return Assembled(result, notes)
+
+
+class _NoBusLog:
+    """The logger's interface for :func:`bus_summary` when nobody logged the bus: nothing seen."""
+
+    def __init__(self, db):
+        from hil.wire.codec import FrameCodec
+
+        self.codec = FrameCodec(db)
+        self.timestamps: dict[int, list[float]] = {}
+        self.count = 0
+
+
+def _replay_bus_log(path: Path, db, scratch: Path, notes: list[str]):
+    """A :class:`BusLogger` fed from ``path`` (None when there is no log or it holds no frame)."""
+    import can
+
+    from hil.run.logger import BusLogger
+
+    if not path.is_file() or path.stat().st_size == 0:
+        return None
+    logger = BusLogger(None, scratch / "replayed.log", db, threaded=False)
+    try:
+        reader = iter(can.LogReader(str(path)))
+        while True:
+            try:
+                message = next(reader)
+            except StopIteration:
+                break
+            except (ValueError, IndexError, TypeError) as exc:
+                notes.append(f"{path}: stopped reading at an unreadable line after {logger.count} frames "
+                             f"({' '.join(str(exc).split()) or type(exc).__name__})")
+                break
+            logger.on_message_received(message)
+    except (OSError, ValueError) as exc:
+        raise HilError(f"{path}: cannot read it as a CAN log ({' '.join(str(exc).split())})") from None
+    finally:
+        logger.close()
+    if not logger.count:
+        notes.append(f"{path}: holds no CAN frame")
+        return None
+    return logger
+
+
+def _frames_from_node_stats(plant_stats: dict, ecu_stats: dict) -> dict:
+    """The summary's per-message frame counters from the nodes' stats alone (no bus log)."""
+    from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES
+
+    by_bcm = set(plant_stats.get("sent_by_bcm", ()))
+    counters = {}
+    for name in list(SENSOR_MESSAGES) + list(COMMAND_MESSAGES) + list(STATUS_MESSAGES):
+        sender, receiver = (plant_stats, ecu_stats) if name in SENSOR_MESSAGES else (ecu_stats, plant_stats)
+        rx = receiver.get("codec", {}).get("rx", {}).get(name, {}) if name not in STATUS_MESSAGES else {}
+        received = int(rx.get("received", 0))
+        dropped = int(rx.get("lost_frames", rx.get("counter_jumps", 0)))
+        rejected = int(rx.get("rejected_crc", 0) + rx.get("repeated", 0) + rx.get("malformed", 0))
+        sent = int(sender.get("codec", {}).get("sent", {}).get(name, 0))
+        if name in by_bcm:
+            sent = received + rejected
+        counters[name] = {
+            "sender": "plant" if name in SENSOR_MESSAGES else "ecu",
+            "receiver": "ecu" if name in SENSOR_MESSAGES else ("plant" if name in COMMAND_MESSAGES else "rig"),
+            "sent": sent, "received": received, "dropped": dropped, "rejected": rejected,
+        }
+    return counters
+
+
+def _read_config(run_dir: Path, kind: str) -> dict | None:
+    path = run_dir / f"{kind}_config.json"
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise HilError(f"{path}: not a node config ({' '.join(str(exc).split())})") from None
+    if not isinstance(data, dict):
+        raise HilError(f"{path}: not a node config (expected a JSON object)")
+    return data
+
+
+def _read_stats(path: Path, notes: list[str]) -> dict:
+    """A node's stats; {} (and a note) when the node never wrote them (it was killed)."""
+    if not path.is_file():
+        notes.append(f"{path.name} is missing (the node was killed before it could write it): its counters "
+                     "and timing figures are not in the summary")
+        return {}
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise HilError(f"{path}: not a node stats file ({' '.join(str(exc).split())})") from None
+    if not isinstance(data, dict):
+        raise HilError(f"{path}: not a node stats file (expected a JSON object)")
+    return data
+
+
+def _read_node_trace(path: Path, notes: list[str]) -> dict[str, np.ndarray]:
+    """A node's trace; a last row cut short (a node killed mid-write) is left out, with a note."""
+    if not path.is_file():
+        raise HilError(f"{path}: missing (the node did not write its trace)")
+    with open(path, newline="") as handle:
+        rows = list(csv.reader(handle))
+    if not rows:
+        raise HilError(f"{path}: empty (the node did not write its trace)")
+    header, body = rows[0], rows[1:]
+    values = []
+    for number, row in enumerate(body, start=2):
+        try:
+            if len(row) != len(header):
+                raise ValueError(f"{len(row)} fields, expected {len(header)}")
+            values.append([float(cell) for cell in row])
+        except ValueError as exc:
+            if number == len(rows):
+                notes.append(f"{path.name}: its last row was cut short (left out)")
+                break
+            raise HilError(f"{path}: line {number}: {exc}") from None
+    array = np.array(values, dtype=float).reshape(len(values), len(header))
+    return {name: array[:, index] for index, name in enumerate(header)}
+
+
+def report_preamble(run_dir: Path, summary: dict, trace: dict | None) -> list[str]:
+    """The lines `hil report` puts above the report: interrupted (first), then how it was assembled."""
+    lines = []
+    reason = interrupted_reason(run_dir, summary)
+    if reason is not None:
+        lines.append(interrupted_line(reason, trace))
+    if summary.get("assembled_from"):
+        notes = summary.get("assembly_notes") or []
+        lines.append("> Assembled by `hil report` from the " + summary["assembled_from"]
+                     + "".join(f"; {note}" for note in notes) + ".")
+    return lines
+
+
+def interrupted_line(reason: str, trace: dict | None) -> str:
+    """The statement `hil report` puts at the top of an interrupted run's report."""
+    logged = ""
+    if trace is not None and len(trace.get("time_s", ())):
+        times = trace["time_s"]
+        last = float(times[-1])
+        span = f" (t = {float(times[0]):.3f} to {last:.3f} s)" if math.isfinite(last) else ""
+        logged = f" This report shows the {len(times)} ticks logged up to then{span}."
+    return f"> **Interrupted run**: {reason.rstrip('. ')}.{logged}"
