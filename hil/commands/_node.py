@@ -42,7 +42,7 @@ def terminate_on_sigterm() -> None:
 
 NODE_FILES = ("trace.csv", "stats.json", "config.json")   # <kind>_<file> in --out
 # what `hil report` assembles from a by-hand pair: a new run of a node into the folder makes them stale
-ASSEMBLED_FILES = ("trace.csv", "summary.json", "timing.json", "report.md", "interrupted.txt", "*.png")
+ASSEMBLED_FILES = ("trace.csv", "summary.json", "timing.json", "report.md", "interrupted.txt", "failed.txt", "*.png")
 
 
 class NodeOutDir:

@@ -44,19 +44,24 @@ def run(args: argparse.Namespace) -> int:
               f"({'with' if assembled.result.summary.get('bus_log') else 'without'} a bus log)", file=sys.stderr)
         for note in assembled.notes:
             print(f"hil report: {note}", file=sys.stderr)
-    elif not (run_dir / "trace.csv").is_file() and (run_dir / "interrupted.txt").is_file():
-        raise HilError(f"{run_dir}: the run was interrupted before it logged a tick (no trace.csv): nothing to report")
+    elif not (run_dir / "trace.csv").is_file():
+        for marker, what in (("interrupted.txt", "was interrupted"), ("failed.txt", "failed")):
+            if (run_dir / marker).is_file():
+                raise HilError(f"{run_dir}: the run {what} before it logged a tick (no trace.csv, no node "
+                               "config to assemble one from): nothing to report")
     path = build_report(run_dir)
     summary = assembled.result.summary if assembled is not None else read_summary(run_dir / "summary.json")
     trace = assembled.result.trace if assembled is not None else None
-    if trace is None and (summary.get("interrupted") or (run_dir / "interrupted.txt").is_file()):
+    if trace is None and (summary.get("interrupted") or (run_dir / "interrupted.txt").is_file()
+                          or (run_dir / "failed.txt").is_file()):
         trace = read_trace(run_dir / "trace.csv")
     preamble = report_preamble(run_dir, summary, trace)
     if preamble:
         # above the report build_report wrote: an interrupted run says so in its first line
         path.write_text("\n".join(preamble) + "\n\n" + path.read_text())
-        if preamble[0].startswith("> **Interrupted"):
-            print(f"hil report: {preamble[0][2:].replace('**', '')}", file=sys.stderr)
+        for line in preamble:
+            if line.startswith(("> **Interrupted", "> **Failed")):
+                print(f"hil report: {line[2:].replace('**', '')}", file=sys.stderr)
     if assembled is not None:
         print(format_summary_table(summary))
     print(path)

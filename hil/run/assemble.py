@@ -70,7 +70,7 @@ def needs_assembly(run_dir: Path) -> bool:
         return False
     built = min(trace.stat().st_mtime, summary.stat().st_mtime)
     inputs = [run_dir / f"{kind}_{suffix}" for kind in NODE_KINDS for suffix in NODE_FILE_SUFFIXES]
-    inputs += [run_dir / BUS_LOG, run_dir / "interrupted.txt"]
+    inputs += [run_dir / BUS_LOG, run_dir / "interrupted.txt", run_dir / "failed.txt"]
     return any(path.is_file() and path.stat().st_mtime > built for path in inputs)
 
 
@@ -81,7 +81,15 @@ def interrupted_reason(run_dir: Path, summary: dict | None = None) -> str | None
         text = " ".join(marker.read_text().split())
         return text or "the run was interrupted"
     if summary is not None and summary.get("interrupted"):
-        return "the run was interrupted (SIGINT/SIGTERM)"
+        return summary.get("interrupted_reason") or "the run was interrupted (SIGINT/SIGTERM)"
+    return None
+
+
+def failed_reason(run_dir: Path) -> str | None:
+    """What ``failed.txt`` says (`hil run` keeps the logs of a run that failed after it started), or None."""
+    marker = Path(run_dir) / "failed.txt"
+    if marker.is_file():
+        return " ".join(marker.read_text().split()) or "the run failed"
     return None
 
 
@@ -147,10 +155,11 @@ def assemble(run_dir: Path) -> Assembled:
                      f"broadcast manager sends it; the ECU's status frames have no receiver), and there are no "
                      f"cycle-time figures; log the bus with `candump -L vcan0 > {run_dir / BUS_LOG}`")
     reason = interrupted_reason(run_dir)
-    if reason is None and plant_stats and plant_stats.get("finished") is False:
-        reason = "the plant did not finish its scenario (stopped before the end)"
+    if reason is None and failed_reason(run_dir) is None and plant_stats and plant_stats.get("finished") is False:
+        reason = "the plant did not finish its scenario (it stopped before the end)"
     if reason is not None:
         summary["interrupted"] = True
+        summary["interrupted_reason"] = reason
     summary["assembly_notes"] = list(notes)
     result = RunResult(trace, summary, timing)
     result.write(run_dir)
@@ -280,6 +289,9 @@ def report_preamble(run_dir: Path, summary: dict, trace: dict | None) -> list[st
     reason = interrupted_reason(run_dir, summary)
     if reason is not None:
         lines.append(interrupted_line(reason, trace))
+    failed = failed_reason(run_dir)
+    if failed is not None:
+        lines.append(interrupted_line(failed, trace, heading="Failed run"))
     if summary.get("assembled_from"):
         notes = summary.get("assembly_notes") or []
         lines.append("> Assembled by `hil report` from the " + summary["assembled_from"]
@@ -287,7 +299,7 @@ def report_preamble(run_dir: Path, summary: dict, trace: dict | None) -> list[st
     return lines
 
 
-def interrupted_line(reason: str, trace: dict | None) -> str:
+def interrupted_line(reason: str, trace: dict | None, *, heading: str = "Interrupted run") -> str:
     """The statement `hil report` puts at the top of an interrupted run's report."""
     logged = ""
     if trace is not None and len(trace.get("time_s", ())):
@@ -295,4 +307,4 @@ def interrupted_line(reason: str, trace: dict | None) -> str:
         last = float(times[-1])
         span = f" (t = {float(times[0]):.3f} to {last:.3f} s)" if math.isfinite(last) else ""
         logged = f" This report shows the {len(times)} ticks logged up to then{span}."
-    return f"> **Interrupted run**: {reason.rstrip('. ')}.{logged}"
+    return f"> **{heading}**: {reason.rstrip('. ')}.{logged}"

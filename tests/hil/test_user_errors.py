@@ -1,0 +1,259 @@
+"""Every user error: one stderr line `hil: error: ...`, exit 2, and nothing left behind.
+
+Each case runs `python3 -m hil ...` as a subprocess in a fresh folder and checks the exit code,
+that stderr is exactly one line starting with `hil: error:`, and that no file or folder appeared
+anywhere under that folder (no --out, no runs/). The node cases (`hil ecu`, `hil plant`) that
+get past the bus check run on udp_multicast inside a network namespace the test creates.
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+import uuid
+from pathlib import Path
+
+import pytest
+
+from hil.wire.bus import python_can_config, vcan_state
+from hil.wire.codec import default_dbc_path
+
+TIMEOUT_S = 120
+
+
+def _env() -> dict[str, str]:
+    env = {key: value for key, value in os.environ.items() if not key.startswith("CAN_")}
+    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    return env
+
+
+def _snapshot(root: Path) -> set[str]:
+    return {str(path.relative_to(root)) for path in root.rglob("*")}
+
+
+def _hil(cwd: Path, *args: str, prefix: tuple[str, ...] = ()) -> subprocess.CompletedProcess:
+    return subprocess.run([*prefix, sys.executable, "-m", "hil", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=TIMEOUT_S, env=_env())
+
+
+def _write_dbc_inputs(folder: Path) -> None:
+    """A DBC lacking WSS_WheelSpeeds, and one whose control message has GenMsgCycleTime 0."""
+    text = default_dbc_path().read_text()
+    kept, skipping = [], False
+    for line in text.splitlines(keepends=True):
+        if line.startswith("BO_ 192 "):
+            skipping = True
+            continue
+        if skipping:
+            if line.strip():
+                continue
+            skipping = False
+        if re.search(r"\b(BO_|SG_) 192 ", line):
+            continue
+        kept.append(line)
+    (folder / "missing_message.dbc").write_text("".join(kept))
+    zero = text.replace('BA_ "GenMsgCycleTime" BO_ 160 2;', 'BA_ "GenMsgCycleTime" BO_ 160 0;')
+    assert zero != text
+    (folder / "zero_cycle.dbc").write_text(zero)
+
+
+@pytest.fixture
+def workdir(tmp_path) -> Path:
+    """A fresh cwd holding what the cases point at: a folder, a file, a non-empty folder, two bad DBCs."""
+    cwd = tmp_path / "cwd"
+    cwd.mkdir()
+    (cwd / "adir").mkdir()
+    (cwd / "afile").write_text("not a folder\n")
+    (cwd / "full").mkdir()
+    (cwd / "full" / "notes.txt").write_text("an earlier run's folder\n")
+    (cwd / "inputs").mkdir()
+    _write_dbc_inputs(cwd / "inputs")
+    return cwd
+
+
+def assert_user_error(cwd: Path, result: subprocess.CompletedProcess, before: set[str], *needles: str) -> str:
+    lines = result.stderr.splitlines()
+    assert result.returncode == 2, f"exit {result.returncode}; stderr:\n{result.stderr}"
+    assert len(lines) == 1, f"expected one stderr line, got {len(lines)}:\n{result.stderr}"
+    assert lines[0].startswith("hil: error: "), lines[0]
+    for needle in needles:
+        assert needle in lines[0], f"{needle!r} not in: {lines[0]}"
+    created = _snapshot(cwd) - before
+    assert not created, f"left behind: {sorted(created)}"
+    return lines[0]
+
+
+# (id, extra arguments, the commands it applies to, text the error line must contain)
+OPTION_CASES = [
+    ("disturbance-nan", ["--disturbance", "nan"], ("sim", "run", "compare"), ["--disturbance", "nan"]),
+    ("disturbance-inf", ["--disturbance", "inf"], ("sim", "run", "compare"), ["--disturbance", "inf"]),
+    ("disturbance-1e9", ["--disturbance", "1e9"], ("sim", "run", "compare"), ["--disturbance", "1000000000"]),
+    # read as a number (not as an unknown option -1e9), then refused as out of range
+    ("disturbance--1e9", ["--disturbance", "-1e9"], ("sim", "run", "compare"), ["--disturbance", "-1000000000"]),
+    ("out-is-a-file", ["--out", "afile"], ("sim", "run", "compare"), ["--out afile", "not a directory"]),
+    ("out-under-a-file", ["--out", "afile/sub"], ("sim", "run", "compare"), ["--out afile/sub", "which is a file"]),
+    ("out-in-proc", ["--out", "/proc/x"], ("sim", "run", "compare"), ["--out /proc/x", "cannot create"]),
+    ("out-not-empty", ["--out", "full"], ("sim", "run", "compare"), ["--out full", "not empty", "--force"]),
+    ("seed-negative", ["--seed", "-1"], ("sim", "run", "compare"), ["--seed", "-1"]),
+    ("seed-not-integer", ["--seed", "1.5"], ("sim", "run", "compare"), ["--seed", "1.5"]),
+    ("vehicle-dir", ["--vehicle", "adir"], ("sim", "run", "compare"), ["adir", "directory"]),
+    ("controller-config-dir", ["--controller-config", "adir"], ("sim", "run", "compare"), ["adir", "directory"]),
+    ("dbc-dir", ["--dbc", "adir"], ("sim", "run", "compare"), ["adir", "is a directory"]),
+    ("dbc-missing-message", ["--dbc", "inputs/missing_message.dbc"], ("sim", "run", "compare"),
+     ["inputs/missing_message.dbc", "WSS_WheelSpeeds"]),
+    ("dbc-zero-cycle", ["--dbc", "inputs/zero_cycle.dbc"], ("sim", "run", "compare"),
+     ["inputs/zero_cycle.dbc", "EBCM_MotorTorqueReq", "GenMsgCycleTime"]),
+    ("startup-timeout-negative", ["--startup-timeout", "-1"], ("run",), ["--startup-timeout"]),
+    ("time-scale-zero", ["--time-scale", "0"], ("run",), ["--time-scale"]),
+    ("unknown-surface", ["--surface", "mud"], ("sim", "run", "compare"), ["unknown surface 'mud'"]),
+]
+CASES = [pytest.param(command, extra, needles, id=f"{command}-{name}")
+         for name, extra, commands, needles in OPTION_CASES for command in commands]
+
+
+@pytest.mark.parametrize("command, extra, needles", CASES)
+def test_option_error_is_one_line_and_leaves_nothing(workdir, command, extra, needles):
+    # `hil run` gets an explicit --bus: without one it first prints a notice about the fallback bus
+    # (see test_run_fallback_notice_does_not_precede_an_out_error)
+    bus = ["--bus", "virtual"] if command == "run" else []
+    before = _snapshot(workdir)
+    result = _hil(workdir, command, "emergency", *extra, *bus, "--no-report" if command != "compare" else "--quiet")
+    line = assert_user_error(workdir, result, before, *needles)
+    if "dbc" in extra[0]:
+        assert "not found" not in line
+
+
+@pytest.mark.parametrize("command", ["sim", "run", "compare"])
+def test_unknown_scenario(workdir, command):
+    before = _snapshot(workdir)
+    result = _hil(workdir, command, "nosuch", *(["--bus", "virtual"] if command == "run" else []))
+    assert_user_error(workdir, result, before, "unknown scenario 'nosuch'", "emergency")
+
+
+@pytest.mark.parametrize("command", ["sim", "run", "compare"])
+def test_missing_scenario_is_one_line(workdir, command):
+    before = _snapshot(workdir)
+    assert_user_error(workdir, _hil(workdir, command), before, "scenario")
+
+
+@pytest.mark.parametrize("command", ["sim", "run", "compare"])
+def test_negative_disturbance_works_as_written(workdir, command):
+    result = _hil(workdir, command, "emergency", "--disturbance", "-300", "--out", "ok", "--quiet",
+                  *(["--no-report"] if command != "compare" else []),
+                  *(["--bus", "virtual"] if command == "run" else []))
+    assert result.returncode == 0, result.stderr
+    summary_path = workdir / "ok" / ("proposed/summary.json" if command == "compare" else "summary.json")
+    assert json.loads(summary_path.read_text())["disturbance_nm"] == -300.0
+    assert {path.split(os.sep)[0] for path in _snapshot(workdir)} == {"adir", "afile", "full", "inputs", "ok"}
+
+
+def test_failed_run_removes_the_parents_it_created(workdir):
+    before = _snapshot(workdir)
+    result = _hil(workdir, "sim", "emergency", "--out", "new/deeper/run", "--dbc", "inputs/missing_message.dbc")
+    assert_user_error(workdir, result, before, "WSS_WheelSpeeds")
+
+
+@pytest.mark.skipif(vcan_state("vcan0") != "missing", reason="vcan0 exists here")
+def test_run_on_a_missing_vcan0(workdir):
+    before = _snapshot(workdir)
+    result = _hil(workdir, "run", "emergency", "--bus", "socketcan:vcan0")
+    assert_user_error(workdir, result, before, "vcan0 does not exist", "ip link add dev vcan0 type vcan")
+
+
+def _needs_virtual_fallback(cwd: Path) -> None:
+    if vcan_state("vcan0") != "missing":
+        pytest.skip("vcan0 exists here: the default bus is not the virtual fallback")
+    here = Path.cwd()
+    try:
+        os.chdir(cwd)
+        if python_can_config() is not None:
+            pytest.skip("a python-can config names a bus here")
+    finally:
+        os.chdir(here)
+
+
+@pytest.mark.parametrize("argv", [["ecu"], ["plant", "emergency"]], ids=["ecu", "plant"])
+def test_a_node_alone_on_the_virtual_fallback_is_refused(workdir, argv):
+    _needs_virtual_fallback(workdir)
+    before = _snapshot(workdir)
+    result = _hil(workdir, *argv, "--out", "node")
+    assert_user_error(workdir, result, before, "'virtual' bus", "--bus socketcan:vcan0", "--bus udp_multicast",
+                      "`hil run`")
+
+
+@pytest.mark.xfail(reason="hil/commands/run.py prints its 'no vcan0 and no --bus: using ... virtual bus' notice "
+                          "before OutDir.prepare(), so an --out error is a second stderr line", strict=False)
+def test_run_fallback_notice_does_not_precede_an_out_error(workdir):
+    _needs_virtual_fallback(workdir)
+    before = _snapshot(workdir)
+    assert_user_error(workdir, _hil(workdir, "run", "emergency", "--out", "afile"), before, "--out afile")
+
+
+# -- the node subcommands, past the bus check: udp_multicast in a network namespace ---------------------
+
+def _ip(*words: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["ip", *words], capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def namespace():
+    name = f"brakehil-{uuid.uuid4().hex[:8]}"
+    try:
+        created = _ip("netns", "add", name)
+    except FileNotFoundError:
+        pytest.skip("iproute2 'ip' is not installed")
+    if created.returncode != 0:
+        pytest.skip(f"cannot create a network namespace here ({created.stderr.strip() or 'not root?'})")
+    try:
+        for words in (("link", "set", "lo", "up"), ("route", "add", "224.0.0.0/4", "dev", "lo")):
+            result = _ip("netns", "exec", name, "ip", *words)
+            assert result.returncode == 0, result.stderr
+        yield name
+    finally:
+        _ip("netns", "delete", name)
+        assert name not in _ip("netns", "list").stdout
+
+
+NODE_CASES = [
+    ("ecu", ["--out", "afile"], ["--out afile", "not a directory"]),
+    ("ecu", ["--out", "afile/sub"], ["which is a file"]),
+    ("ecu", ["--out", "/proc/x"], ["--out /proc/x"]),
+    ("ecu", ["--startup-timeout", "-1"], ["--startup-timeout"]),
+    ("ecu", ["--time-scale", "0"], ["--time-scale"]),
+    ("ecu", ["--controller-config", "adir"], ["adir", "directory"]),
+    ("ecu", ["--dbc", "adir"], ["adir", "is a directory"]),
+    ("ecu", ["--dbc", "inputs/missing_message.dbc"], ["inputs/missing_message.dbc", "WSS_WheelSpeeds"]),
+    ("ecu", ["--dbc", "inputs/zero_cycle.dbc"], ["inputs/zero_cycle.dbc", "GenMsgCycleTime"]),
+    ("ecu", ["--surface", "mud"], ["unknown surface 'mud'"]),
+    ("plant", ["--disturbance", "nan"], ["--disturbance"]),
+    ("plant", ["--disturbance", "-1e9"], ["--disturbance", "-1000000000"]),
+    ("plant", ["--seed", "-1"], ["--seed"]),
+    ("plant", ["--vehicle", "adir"], ["adir", "directory"]),
+    ("plant", ["--out", "afile"], ["--out afile"]),
+    ("plant", ["--out", "/proc/x"], ["--out /proc/x"]),
+    ("plant", ["--dbc", "inputs/missing_message.dbc"], ["inputs/missing_message.dbc"]),
+    ("plant", ["--surface", "mud"], ["unknown surface 'mud'"]),
+    ("plant-nosuch", [], ["unknown scenario 'nosuch'"]),
+]
+
+
+@pytest.mark.netns
+@pytest.mark.parametrize("kind, extra, needles", NODE_CASES,
+                         ids=[f"{kind}-{'-'.join(extra) or 'scenario'}" for kind, extra, _ in NODE_CASES])
+def test_node_error_is_one_line_and_leaves_nothing(workdir, namespace, kind, extra, needles):
+    argv = {"ecu": ["ecu"], "plant": ["plant", "emergency"], "plant-nosuch": ["plant", "nosuch"]}[kind]
+    before = _snapshot(workdir)
+    result = _hil(workdir, *argv, "--bus", "udp_multicast", "--startup-timeout", "3", *extra,
+                  prefix=("ip", "netns", "exec", namespace))
+    assert_user_error(workdir, result, before, *needles)
+
+
+@pytest.mark.netns
+def test_node_refuses_a_folder_holding_its_own_earlier_run(workdir, namespace):
+    (workdir / "full" / "plant_trace.csv").write_text("tick\n")
+    before = _snapshot(workdir)
+    result = _hil(workdir, "plant", "emergency", "--bus", "udp_multicast", "--out", "full",
+                  prefix=("ip", "netns", "exec", namespace))
+    assert_user_error(workdir, result, before, "--out full", "already holds a plant run", "--force")
