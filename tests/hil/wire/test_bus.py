@@ -57,7 +57,8 @@ def test_missing_socketcan_interface_names_the_commands_that_create_it():
 
 
 @pytest.mark.skipif(vcan_state("vcan0") != "missing", reason="vcan0 exists on this machine")
-def test_hil_run_on_a_missing_vcan0_is_one_line_on_stderr(capsys):
+def test_hil_run_on_a_missing_vcan0_is_one_line_on_stderr(capsys, monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)   # no --out: a default runs/ folder must never land in the checkout
     assert main(["run", "emergency", "--bus", "socketcan:vcan0", "--no-report", "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("hil: error: CAN interface vcan0 does not exist")
