@@ -49,11 +49,26 @@ class BusLogger(can.Listener):
             self.watched = msg
 
     def log_frames(self, time_s: float, *groups) -> None:
-        """Log ``(arbitration_id, bytes)`` frames of one tick, stamped with simulated time ``time_s`` [s]."""
+        """Log ``(arbitration_id, bytes)`` frames of one tick, stamped with simulated time ``time_s`` [s].
+
+        The single-thread lockstep's hot path: standard received data frames go straight to the file
+        as the lines python-can's candump writer makes of them (:func:`candump_line`, held to
+        ``CanutilsLogWriter`` by a test), without building a ``can.Message`` per frame.
+        """
+        write = self.writer.file.write
+        checked, timestamps = self._checked, self.timestamps
+        if self.first_timestamp is None:
+            self.first_timestamp = time_s
         for frames in groups:
             for arbitration_id, data in frames:
-                self.on_message_received(can.Message(timestamp=time_s, arbitration_id=arbitration_id, data=data,
-                                                     is_extended_id=False, channel=self.channel))
+                write(candump_line(time_s, self.channel, arbitration_id, data))
+                self.count += 1
+                stamps = timestamps.get(arbitration_id)
+                if stamps is None:
+                    stamps = timestamps[arbitration_id] = []
+                stamps.append(time_s)
+                if arbitration_id in checked:
+                    self.codec.decode(arbitration_id, data, time_s)
 
     def on_frames(self, time_s: float, sensor, commands) -> None:
         """The tick core's ``on_frames`` hook."""
@@ -77,3 +92,8 @@ class BusLogger(can.Listener):
         if self.bus is not None:
             self.drain()
         self.writer.stop()
+
+
+def candump_line(time_s: float, channel: str, arbitration_id: int, data: bytes) -> str:
+    """One received standard-ID data frame as a ``candump -L`` line, exactly as python-can writes it."""
+    return f"({time_s:f}) {channel} {arbitration_id:03X}#{data.hex().upper()} R\n"

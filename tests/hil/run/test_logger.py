@@ -1,0 +1,38 @@
+"""The bus logger: its fast candump lines are python-can's own, and it checks the status frames."""
+from __future__ import annotations
+
+import io
+
+import can
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hil.run.logger import BusLogger, candump_line
+from hil.wire.codec import FrameCodec, load_dbc
+
+
+@settings(max_examples=300, deadline=None)
+@given(time_s=st.floats(0.0, 1e5, allow_nan=False), arbitration_id=st.integers(0, 0x7FF),
+       data=st.binary(min_size=0, max_size=8), channel=st.sampled_from(["brake-hil", "vcan0", "rig-test-3"]))
+def test_candump_line_is_what_python_can_writes(time_s, arbitration_id, data, channel):
+    buffer = io.StringIO()
+    writer = can.CanutilsLogWriter(buffer, channel=channel)
+    writer.on_message_received(can.Message(timestamp=time_s, arbitration_id=arbitration_id, data=data,
+                                           is_extended_id=False, channel=channel))
+    assert candump_line(time_s, channel, arbitration_id, data) == buffer.getvalue()
+
+
+def test_log_frames_counts_stamps_and_checks_status_frames(tmp_path):
+    db = load_dbc()
+    codec = FrameCodec(db)
+    logger = BusLogger(None, tmp_path / "bus.log", db, threaded=False, channel="brake-hil")
+    status = codec.encode("EBCM_SlidingVariable", {"SlidingFront": 0.01, "SlidingRear": -0.02})
+    bad = (status[0], bytes([status[1][0] ^ 0xFF]) + status[1][1:])
+    logger.log_frames(0.0, [status], [bad])
+    logger.log_frames(0.002, [(0x0C0, bytes(8))])
+    logger.close()
+    frames = list(can.LogReader(str(tmp_path / "bus.log")))
+    assert [(f.timestamp, f.arbitration_id) for f in frames] == [(0.0, status[0]), (0.0, status[0]), (0.002, 0x0C0)]
+    assert logger.count == 3 and logger.timestamps[status[0]] == [0.0, 0.0]
+    rx = logger.codec.rx["EBCM_SlidingVariable"]
+    assert (rx.received, rx.rejected_crc) == (1, 1)
