@@ -148,12 +148,13 @@ def assemble(run_dir: Path) -> Assembled:
     summary["assembled_from"] = "node files (by hand): plant_*, ecu_*" + (", bus.log" if logger.count else "")
     summary["bus_log"] = BUS_LOG if logger.count else None
     if not logger.count:
-        summary["frames"] = _frames_from_node_stats(plant_stats, ecu_stats)
+        summary["frames"], summary["status_frames_sent"] = _frames_from_node_stats(plant_stats, ecu_stats)
         summary["logged_frames"] = None
-        notes.append(f"no {BUS_LOG} in {run_dir}: frame counters are the nodes' own (sent by the sender's codec, "
-                     f"received/rejected at the receiver; BMS_Limits counted as the ECU saw it, since the kernel's "
-                     f"broadcast manager sends it; the ECU's status frames have no receiver), and there are no "
-                     f"cycle-time figures; log the bus with `candump -L vcan0 > {run_dir / BUS_LOG}`")
+        notes.append(f"no {BUS_LOG} in {run_dir}: the frame counters are the nodes' own (sent as counted by the "
+                     "sender, received/dropped/rejected at the receiver; BMS_Limits, which the kernel's broadcast "
+                     "manager sends, as the ECU saw it; the ECU's status frames, which only a bus logger receives, "
+                     "are left out), and there are no cycle-time figures; log the bus with "
+                     f"`candump -L vcan0 > {run_dir / BUS_LOG}` (or python -m can.logger) next time")
     reason = interrupted_reason(run_dir)
     if reason is None and failed_reason(run_dir) is None and plant_stats and plant_stats.get("finished") is False:
         reason = "the plant did not finish its scenario (it stopped before the end)"
@@ -208,15 +209,17 @@ def _replay_bus_log(path: Path, db, scratch: Path, notes: list[str]):
     return logger
 
 
-def _frames_from_node_stats(plant_stats: dict, ecu_stats: dict) -> dict:
-    """The summary's per-message frame counters from the nodes' stats alone (no bus log)."""
+def _frames_from_node_stats(plant_stats: dict, ecu_stats: dict) -> tuple[dict, dict[str, int]]:
+    """Per-message frame counters from the nodes' stats alone (no bus log): the sensor and command
+    messages (sender's codec, receiver's counters), and what the ECU sent of its status messages,
+    which nobody received."""
     from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES
 
     by_bcm = set(plant_stats.get("sent_by_bcm", ()))
     counters = {}
-    for name in list(SENSOR_MESSAGES) + list(COMMAND_MESSAGES) + list(STATUS_MESSAGES):
+    for name in list(SENSOR_MESSAGES) + list(COMMAND_MESSAGES):
         sender, receiver = (plant_stats, ecu_stats) if name in SENSOR_MESSAGES else (ecu_stats, plant_stats)
-        rx = receiver.get("codec", {}).get("rx", {}).get(name, {}) if name not in STATUS_MESSAGES else {}
+        rx = receiver.get("codec", {}).get("rx", {}).get(name, {})
         received = int(rx.get("received", 0))
         dropped = int(rx.get("lost_frames", rx.get("counter_jumps", 0)))
         rejected = int(rx.get("rejected_crc", 0) + rx.get("repeated", 0) + rx.get("malformed", 0))
@@ -225,10 +228,11 @@ def _frames_from_node_stats(plant_stats: dict, ecu_stats: dict) -> dict:
             sent = received + rejected
         counters[name] = {
             "sender": "plant" if name in SENSOR_MESSAGES else "ecu",
-            "receiver": "ecu" if name in SENSOR_MESSAGES else ("plant" if name in COMMAND_MESSAGES else "rig"),
+            "receiver": "ecu" if name in SENSOR_MESSAGES else "plant",
             "sent": sent, "received": received, "dropped": dropped, "rejected": rejected,
         }
-    return counters
+    status_sent = {name: int(ecu_stats.get("codec", {}).get("sent", {}).get(name, 0)) for name in STATUS_MESSAGES}
+    return counters, status_sent
 
 
 def _read_config(run_dir: Path, kind: str) -> dict | None:

@@ -82,6 +82,14 @@ class PtyReader:
     def close_slave(self):
         os.close(self.slave)
 
+    def wait_for(self, text: str, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if text in b"".join(self.chunks).decode(errors="replace"):
+                return True
+            time.sleep(0.05)
+        return False
+
     def text(self) -> str:
         self.thread.join(timeout=5)
         os.close(self.master)
@@ -92,7 +100,7 @@ class ByHand:
     """The three terminals: `hil ecu`, `hil plant` and (optionally) a bus logger, in one namespace."""
 
     def __init__(self, namespace: str, out: Path, cwd: Path, *, clock: str, time_scale: float = 1.0,
-                 bus_log: bool, scenario: str = "emergency"):
+                 bus_log: bool, scenario: str = "emergency", plant_first: bool = False):
         self.netns = ["ip", "netns", "exec", namespace]
         self.out, self.cwd = out, cwd
         self.logger = None
@@ -105,12 +113,20 @@ class ByHand:
             first = self.logger.stdout.readline()
             assert "Connected to" in first, first
         common = ["--bus", "udp_multicast", "--clock", clock, "--time-scale", repr(time_scale), "--out", str(out)]
-        self.ecu = subprocess.Popen([*self.netns, sys.executable, "-m", "hil", "ecu", *common], cwd=cwd,
-                                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=_env())
+        self.ecu = None
+        if not plant_first:
+            self._start_ecu(common)
         self.tty = PtyReader()
         self.plant = subprocess.Popen([*self.netns, sys.executable, "-m", "hil", "plant", scenario, *common],
                                       cwd=cwd, stdout=subprocess.DEVNULL, stderr=self.tty.slave, env=_env())
         self.tty.close_slave()
+        if plant_first:
+            assert self.tty.wait_for("hil plant: waiting for the ECU", 120), "the plant never got ready"
+            self._start_ecu(common)
+
+    def _start_ecu(self, common: list[str]) -> None:
+        self.ecu = subprocess.Popen([*self.netns, sys.executable, "-m", "hil", "ecu", *common], cwd=self.cwd,
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=_env())
 
     def wait(self, timeout_s: float = 300) -> tuple[int, int]:
         plant_code = self.plant.wait(timeout=timeout_s)
@@ -123,7 +139,7 @@ class ByHand:
         return plant_code, self.ecu.returncode
 
     def kill_all(self):
-        for process in (self.plant, self.ecu, self.logger):
+        for process in (self.plant, self.ecu, self.logger):  # only left running if the test failed
             if process is not None and process.poll() is None:
                 process.kill()
                 process.wait()
@@ -184,7 +200,10 @@ def test_by_hand_realtime_with_a_bus_log_reports_like_hil_run(tmp_path, namespac
 def test_by_hand_lockstep_without_a_bus_log_says_where_the_counts_come_from(tmp_path, namespace, sim_reference):
     cwd, out = tmp_path / "cwd", tmp_path / "D"
     cwd.mkdir()
-    pair = ByHand(namespace, out, cwd, clock="lockstep", bus_log=False)
+    # the plant first: an ECU waiting in lockstep on udp_multicast re-announces itself for every frame it
+    # reads, its own looped-back announcements included, so it floods the bus until the plant is there
+    # (and the flood can bury the plant's first acknowledgement in a full socket buffer)
+    pair = ByHand(namespace, out, cwd, clock="lockstep", bus_log=False, plant_first=True)
     try:
         assert pair.wait() == (0, 0), (pair.ecu_stderr, pair.plant_stderr)
     finally:
@@ -194,7 +213,8 @@ def test_by_hand_lockstep_without_a_bus_log_says_where_the_counts_come_from(tmp_
     assert summary["stopping_distance_m"] == pytest.approx(sim_reference["stopping_distance_m"], rel=0.02)
     assert summary["bus_log"] is None and summary["clock"] == "lockstep"
     motor = summary["frames"]["EBCM_MotorTorqueReq"]
-    assert motor["sent"] == motor["received"] > 1000     # lockstep: every command frame arrives
+    # lockstep: every command frame of a tick arrives before that tick's acknowledgement (the last one may not)
+    assert motor["sent"] - 1 <= motor["received"] <= motor["sent"] and motor["received"] > 1000
     assert report.splitlines()[0].startswith("> Assembled by `hil report`") and "no bus.log" in report
     assert (out / "trace.csv").is_file() and (out / "timing.json").is_file()
 
