@@ -49,6 +49,9 @@ def run(args: argparse.Namespace) -> int:
             if (run_dir / marker).is_file():
                 raise HilError(f"{run_dir}: the run {what} before it logged a tick (no trace.csv, no node "
                                "config to assemble one from): nothing to report")
+        if not (run_dir / "summary.json").is_file():
+            raise HilError(f"{run_dir}: not a run folder (no trace.csv and summary.json, and no node files "
+                           "plant_config.json/ecu_config.json to assemble them from)")
     path = build_report(run_dir)
     summary = assembled.result.summary if assembled is not None else read_summary(run_dir / "summary.json")
     trace = assembled.result.trace if assembled is not None else None
