@@ -24,6 +24,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="emergency")
     parser.add_argument("--time-scale", default="1.0")
+    parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                        help="run the rig under chrt -f N (SCHED_FIFO, inherited by both node processes; root)")
     args = parser.parse_args()
     out = Path(tempfile.mkdtemp(prefix="bench-rt-"))
     command = [sys.executable, "-m", "hil", "run", args.scenario, "--clock", "realtime", "--time-scale",
@@ -37,6 +39,9 @@ def main() -> None:
         subprocess.run(["ip", "netns", "exec", namespace, "ip", "link", "set", "lo", "up"], check=True)
         subprocess.run(["ip", "netns", "exec", namespace, "ip", "route", "add", "224.0.0.0/4", "dev", "lo"], check=True)
         command = ["ip", "netns", "exec", namespace] + command + ["--bus", "udp_multicast"]
+    if args.rt_priority:
+        command = command[:4] + ["chrt", "-f", str(args.rt_priority)] + command[4:] if namespace else \
+            ["chrt", "-f", str(args.rt_priority)] + command
     try:
         subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
     finally:
@@ -47,8 +52,9 @@ def main() -> None:
     plant = json.loads((out / "plant_stats.json").read_text())
     period_us = summary["control_period_s"] * 1e6 / summary["time_scale"]
     compute = np.array(ecu["compute_us"])
+    scheduling = f"SCHED_FIFO {args.rt_priority}" if args.rt_priority else "SCHED_OTHER"
     print(f"realtime hil run {args.scenario} on {summary['bus']}, period {period_us:.0f} us wall "
-          f"(time scale {summary['time_scale']:g}), {len(compute)} ECU ticks")
+          f"(time scale {summary['time_scale']:g}, {scheduling}), {len(compute)} ECU ticks")
     for name, stats in (("ECU", ecu), ("plant", plant)):
         lateness = np.abs(np.array(stats["lateness_us"]))
         ticks = len(lateness)
