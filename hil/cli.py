@@ -11,6 +11,7 @@ import argparse
 import importlib
 import sys
 
+from hil.commands._options import one_line_errors
 from hil.errors import HilError
 
 # subcommand -> one line for `hil --help`; a subcommand's module is imported only when it runs (or for
@@ -35,6 +36,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The parser; with ``command`` only that subcommand's module is imported (the others get a stub)."""
     parser = argparse.ArgumentParser(prog="hil", description=" ".join(__doc__.split()),
                                      epilog=EPILOG)
+    one_line_errors(parser)
     parser.add_argument("--debug", action="store_true", help="show full tracebacks")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, summary in SUBCOMMANDS.items():

@@ -196,6 +196,8 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
         ended = "interrupted" if interrupted else ("finished" if node.finished else "stopped")
         notice(f"{ended} at t = {node.core.time_s:.2f} s after {node.ticks} ticks; node files in {out} "
                f"(`hil report {out}` once the ECU has stopped)")
+    if interrupted:
+        raise KeyboardInterrupt   # every log is flushed; the CLI exits 130 like any interrupted command
     return 0 if kind == "ecu" or node.finished else 1
 
 

@@ -11,7 +11,7 @@ def register(subparsers) -> None:
     parser = add_parser(subparsers, "plant", help="run the plant-emulator node on a bus",
                         description="Integrate the vehicle model, publish sensor frames at their DBC cycle times "
                                     "and apply the ECU's command frames; ends with the scenario (exit 0 when it "
-                                    "finished, 1 when interrupted).")
+                                    "finished, 130 when interrupted; its logs are flushed either way).")
     add_scenario_arguments(parser, with_controller=False)
     add_bus_arguments(parser)
     parser.add_argument("--out", default=None, metavar="DIR", help="folder for this node's trace, stats and config")

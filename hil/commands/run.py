@@ -31,12 +31,11 @@ def run(args: argparse.Namespace) -> int:
     setup = config.load()
     bus = resolve_bus(args.bus)
     check_available(bus)
-    fallback = bus.source == "default" and bus.interface == "virtual"
     clock = config.clock or ("lockstep" if bus.interface == "virtual" else "realtime")
-    if fallback:
-        print(f"hil: no vcan0 and no --bus: using python-can's virtual bus in this process, {clock}", file=sys.stderr)
     out = OutDir(Path(args.out) if args.out else config.default_out_dir("run", setup.controller.law), force=args.force)
     out.prepare()
+    if bus.source == "default" and bus.interface == "virtual":
+        print(f"hil: no vcan0 and no --bus: using python-can's virtual bus in this process, {clock}", file=sys.stderr)
     setup = type(setup)(config.replace(clock=clock), setup.vehicle, setup.controller, setup.settings, setup.db)
     progress = progress_line(args.quiet)
     try:

@@ -27,6 +27,7 @@ ECU_TRACE_FIELDS = ("tick", "wall_s", "sim_time_s", "compute_us", "fault_flags")
     "slip_ref_front", "slip_ref_rear", "sliding_front", "sliding_rear", "u_smc_x_front_nm", "u_smc_x_rear_nm",
     "u_smc_s_front_nm", "u_smc_s_rear_nm", "torque_net_front_nm", "torque_net_rear_nm", "mode")
 LOCKSTEP_IDLE_TIMEOUT_S = 60.0   # a running lockstep plant sends a RIG_Sync every tick
+READY_INTERVAL_S = 0.05          # how often a waiting lockstep ECU repeats its Ready announcement
 
 
 class EcuNode(Node):
@@ -77,15 +78,21 @@ class EcuNode(Node):
         """Serve RIG_Sync ticks until RunState=Stop, ``stop`` is set, or the plant goes silent."""
         pending: list[can.Message] = []
         last_frame = time.monotonic()
+        announced = -READY_INTERVAL_S
         started = False
         while stop is None or not stop.is_set():
-            if not started:   # announce readiness until the plant's first RIG_Sync arrives
+            now = time.monotonic()
+            if not started and now - announced >= READY_INTERVAL_S:
+                # announce readiness until the plant's first RIG_Sync arrives, at a bounded rate: on
+                # udp_multicast the ECU reads its own frames back, and an announcement per frame read
+                # would flood the bus with itself
                 self._ack(self.protocol.ready_tick)
+                announced = now
                 self.say_once("wait", "waiting for the plant (its first RIG_Sync) ...")
-            message = self.bus.recv(timeout=0.2)
-            if message is None:
-                limit = LOCKSTEP_IDLE_TIMEOUT_S if started else startup_timeout_s
-                if time.monotonic() - last_frame > limit:
+            message = self.bus.recv(timeout=0.2 if started else READY_INTERVAL_S)
+            limit = LOCKSTEP_IDLE_TIMEOUT_S if started else startup_timeout_s
+            if message is None or message.arbitration_id not in self._wanted:
+                if time.monotonic() - last_frame > limit:   # own looped-back frames are not the plant
                     raise HilError(f"EBCM: no frame from the plant for {limit:g} s (lockstep; is `hil plant` "
                                    "running on the same bus?)")
                 continue

@@ -183,8 +183,6 @@ def test_a_node_alone_on_the_virtual_fallback_is_refused(workdir, argv):
                       "`hil run`")
 
 
-@pytest.mark.xfail(reason="hil/commands/run.py prints its 'no vcan0 and no --bus: using ... virtual bus' notice "
-                          "before OutDir.prepare(), so an --out error is a second stderr line", strict=False)
 def test_run_fallback_notice_does_not_precede_an_out_error(workdir):
     _needs_virtual_fallback(workdir)
     before = _snapshot(workdir)

@@ -200,10 +200,7 @@ def test_by_hand_realtime_with_a_bus_log_reports_like_hil_run(tmp_path, namespac
 def test_by_hand_lockstep_without_a_bus_log_says_where_the_counts_come_from(tmp_path, namespace, sim_reference):
     cwd, out = tmp_path / "cwd", tmp_path / "D"
     cwd.mkdir()
-    # the plant first: an ECU waiting in lockstep on udp_multicast re-announces itself for every frame it
-    # reads, its own looped-back announcements included, so it floods the bus until the plant is there
-    # (and the flood can bury the plant's first acknowledgement in a full socket buffer)
-    pair = ByHand(namespace, out, cwd, clock="lockstep", bus_log=False, plant_first=True)
+    pair = ByHand(namespace, out, cwd, clock="lockstep", bus_log=False)
     try:
         assert pair.wait() == (0, 0), (pair.ecu_stderr, pair.plant_stderr)
     finally:
@@ -234,7 +231,7 @@ def test_by_hand_pair_interrupted_is_reported_as_interrupted(tmp_path, namespace
         plant_code, ecu_code = pair.wait()
     finally:
         pair.kill_all()
-    assert plant_code == 1 and ecu_code == 0        # the plant did not finish; the ECU followed its Stop
+    assert plant_code == 130 and ecu_code == 0      # the plant was interrupted; the ECU followed its Stop
     assert "interrupted at t =" in pair.plant_stderr
     result, summary, report = _report(out, cwd)
     ticks = len(read_trace(out / "trace.csv")["time_s"])
