@@ -62,6 +62,11 @@ def test_two_processes_on_udp_multicast_stop_the_car(tmp_path, namespace, clock)
         assert (out / f"{node}_stats.json").is_file()
     assert summary["frames"]["EBCM_MotorTorqueReq"]["received"] > 1000
     assert summary["frames"]["WSS_WheelSpeeds"]["rejected"] == 0
+    for name, entry in summary["frames"].items():
+        # what the logger saw on the bus is what the receiver accepted, rejected or knows it lost, give or
+        # take the frames in flight when the run stopped (the broadcast manager's BMS_Limits included)
+        accounted = entry["received"] + entry["rejected"] + entry["dropped"]
+        assert abs(entry["sent"] - accounted) <= max(2, 0.01 * entry["sent"]), (name, entry)
     if clock == "lockstep":   # two processes over a real socket give exactly the single-thread lockstep
         reference = tmp_path / "single-thread"
         assert main(["run", "emergency", "--bus", "virtual", "--clock", "lockstep", "--out", str(reference),
