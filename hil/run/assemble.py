@@ -19,14 +19,11 @@ interrupted (``interrupted.txt`` from the node, or the plant's stats say it did 
 """
 from __future__ import annotations
 
-import csv
 import json
 import math
-import tempfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
-import numpy as np
 
 from hil.errors import HilError
 
@@ -97,7 +94,9 @@ def assemble(run_dir: Path) -> Assembled:
     """Write ``trace.csv``, ``summary.json`` and ``timing.json`` of a by-hand run from its node files."""
     from hil.run.bussummary import bus_summary, merge_traces
     from hil.run.config import RunConfig
+    from hil.run.logger import BusLogger
     from hil.run.result import RunResult
+    from hil.run.runlog import read_node_trace
 
     run_dir = Path(run_dir)
     notes: list[str] = []
@@ -126,8 +125,8 @@ def assemble(run_dir: Path) -> Assembled:
                      f"{config.surface!r}")
     clock = config.clock or "realtime"
 
-    plant_trace = _read_node_trace(run_dir / "plant_trace.csv", notes)
-    ecu_trace = _read_node_trace(run_dir / "ecu_trace.csv", notes)
+    plant_trace = read_node_trace(run_dir / "plant_trace.csv", notes)
+    ecu_trace = read_node_trace(run_dir / "ecu_trace.csv", notes)
     if not len(plant_trace.get("tick", ())):
         raise HilError(f"{run_dir / 'plant_trace.csv'}: no tick logged (the plant never ran: nothing to report)")
     trace = merge_traces(plant_trace, ecu_trace, clock)
@@ -136,11 +135,9 @@ def assemble(run_dir: Path) -> Assembled:
     wall = plant_trace.get("wall_s")
     loop_wall_s = float(wall[-1] - wall[0]) if wall is not None and len(wall) > 1 else 0.0
 
-    log_path = run_dir / BUS_LOG
-    with tempfile.TemporaryDirectory(prefix="hil-replay-") as scratch:
-        logger = _replay_bus_log(log_path, setup.db, Path(scratch), notes)
+    logger = BusLogger.replay(run_dir / BUS_LOG, setup.db, notes)
     if logger is None:
-        logger = _NoBusLog(setup.db)
+        logger = BusLogger(None, None, setup.db, threaded=False)   # nobody logged the bus: nothing seen
     summary, timing = bus_summary(setup, bus=config.bus or "unknown", clock=clock, time_scale=config.time_scale,
                                   trace=trace, plant_stats=plant_stats, ecu_stats=ecu_stats, logger=logger,
                                   loop_wall_s=loop_wall_s, log_time_base="wall")
@@ -165,48 +162,6 @@ def assemble(run_dir: Path) -> Assembled:
     result = RunResult(trace, summary, timing)
     result.write(run_dir)
     return Assembled(result, notes)
-
-
-class _NoBusLog:
-    """The logger's interface for :func:`bus_summary` when nobody logged the bus: nothing seen."""
-
-    def __init__(self, db):
-        from hil.wire.codec import FrameCodec
-
-        self.codec = FrameCodec(db)
-        self.timestamps: dict[int, list[float]] = {}
-        self.count = 0
-
-
-def _replay_bus_log(path: Path, db, scratch: Path, notes: list[str]):
-    """A :class:`BusLogger` fed from ``path`` (None when there is no log or it holds no frame)."""
-    import can
-
-    from hil.run.logger import BusLogger
-
-    if not path.is_file() or path.stat().st_size == 0:
-        return None
-    logger = BusLogger(None, scratch / "replayed.log", db, threaded=False)
-    try:
-        reader = iter(can.LogReader(str(path)))
-        while True:
-            try:
-                message = next(reader)
-            except StopIteration:
-                break
-            except (ValueError, IndexError, TypeError) as exc:
-                notes.append(f"{path}: stopped reading at an unreadable line after {logger.count} frames "
-                             f"({' '.join(str(exc).split()) or type(exc).__name__})")
-                break
-            logger.on_message_received(message)
-    except (OSError, ValueError) as exc:
-        raise HilError(f"{path}: cannot read it as a CAN log ({' '.join(str(exc).split())})") from None
-    finally:
-        logger.close()
-    if not logger.count:
-        notes.append(f"{path}: holds no CAN frame")
-        return None
-    return logger
 
 
 def _frames_from_node_stats(plant_stats: dict, ecu_stats: dict) -> tuple[dict, dict[str, int]]:
@@ -261,30 +216,6 @@ def _read_stats(path: Path, notes: list[str]) -> dict:
     if not isinstance(data, dict):
         raise HilError(f"{path}: not a node stats file (expected a JSON object)")
     return data
-
-
-def _read_node_trace(path: Path, notes: list[str]) -> dict[str, np.ndarray]:
-    """A node's trace; a last row cut short (a node killed mid-write) is left out, with a note."""
-    if not path.is_file():
-        raise HilError(f"{path}: missing (the node did not write its trace)")
-    with open(path, newline="") as handle:
-        rows = list(csv.reader(handle))
-    if not rows:
-        raise HilError(f"{path}: empty (the node did not write its trace)")
-    header, body = rows[0], rows[1:]
-    values = []
-    for number, row in enumerate(body, start=2):
-        try:
-            if len(row) != len(header):
-                raise ValueError(f"{len(row)} fields, expected {len(header)}")
-            values.append([float(cell) for cell in row])
-        except ValueError as exc:
-            if number == len(rows):
-                notes.append(f"{path.name}: its last row was cut short (left out)")
-                break
-            raise HilError(f"{path}: line {number}: {exc}") from None
-    array = np.array(values, dtype=float).reshape(len(values), len(header))
-    return {name: array[:, index] for index, name in enumerate(header)}
 
 
 def report_preamble(run_dir: Path, summary: dict, trace: dict | None) -> list[str]:

@@ -25,7 +25,7 @@ from hil.run.bussummary import bus_summary, merge_traces
 from hil.run.config import RunSetup
 from hil.run.logger import BusLogger
 from hil.run.result import RunInterrupted, RunResult
-from hil.run.runlog import read_trace, write_json
+from hil.run.runlog import read_node_trace, write_json
 from hil.wire.bus import BusSpec, open_bus
 
 RUN_TIMEOUT_S = 3600.0   # a two-process run that has not finished after an hour is stuck
@@ -51,18 +51,13 @@ def run_on_bus(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress=No
 
 def _salvage(setup, bus: str, clock: str, out: Path, loop: str) -> RunResult | None:
     """The result of an interrupted threads/processes run from the node files flushed so far."""
+    notes: list[str] = []
     try:
         plant_stats, ecu_stats = _read_json(out / "plant_stats.json"), _read_json(out / "ecu_stats.json")
-        logger = BusLogger(None, out / "bus.replayed.log", setup.db, threaded=False)
-        try:
-            import can
-
-            for message in can.LogReader(str(out / "bus.log")):
-                logger.on_message_received(message)
-        finally:
-            logger.close()
-            (out / "bus.replayed.log").unlink(missing_ok=True)
-        result = _merged_result(setup, bus, clock, out, logger, 0.0, plant_stats, ecu_stats, loop)
+        logger = BusLogger.replay(out / "bus.log", setup.db, notes)
+        if logger is None:
+            return None
+        result = _merged_result(setup, bus, clock, out, logger, 0.0, plant_stats, ecu_stats, loop, notes)
     except (HilError, OSError, ValueError, IndexError):
         return None
     result.summary["interrupted"] = True
@@ -194,19 +189,14 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
 
 
 def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: float, plant_stats: dict,
-                   ecu_stats: dict, loop: str) -> RunResult:
-    trace = merge_traces(_read_node_trace(out / "plant_trace.csv"), _read_node_trace(out / "ecu_trace.csv"), clock)
+                   ecu_stats: dict, loop: str, notes: list[str] | None = None) -> RunResult:
+    trace = merge_traces(read_node_trace(out / "plant_trace.csv", notes), read_node_trace(out / "ecu_trace.csv", notes),
+                         clock)
     summary, timing = bus_summary(setup, bus=bus, clock=clock, time_scale=setup.config.time_scale, trace=trace,
                                   plant_stats=plant_stats, ecu_stats=ecu_stats, logger=logger,
                                   loop_wall_s=loop_wall_s, log_time_base="wall")
     summary["loop"] = loop
     return RunResult(trace, summary, timing)
-
-
-def _read_node_trace(path: Path):
-    if not path.is_file() or path.stat().st_size == 0:
-        raise HilError(f"{path}: missing or empty (the node did not write its trace)")
-    return read_trace(path)
 
 
 def _read_json(path: Path) -> dict:

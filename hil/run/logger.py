@@ -10,6 +10,7 @@ from pathlib import Path
 
 import can
 
+from hil.errors import HilError
 from hil.wire.codec import FrameCodec
 from hil.wire.signals import STATUS_MESSAGES
 
@@ -23,12 +24,13 @@ class BusLogger(can.Listener):
     time as their timestamp; then ``bus`` may be None).
     """
 
-    def __init__(self, bus: can.BusABC | None, path: Path, db, *, threaded: bool = True,
+    def __init__(self, bus: can.BusABC | None, path: Path | None, db, *, threaded: bool = True,
                  watch_id: int | None = None, channel: str = "brake-hil"):
+        """``path`` None: count and check the frames, write no file (replaying a log)."""
         self.bus = bus
         self.codec = FrameCodec(db)
         self._checked = frozenset(db.get_message_by_name(name).frame_id for name in STATUS_MESSAGES)
-        self.writer = can.Logger(str(path))
+        self.writer = can.Logger(str(path)) if path is not None else None
         self.channel = channel
         self.count = 0
         self.watch_id = watch_id
@@ -37,8 +39,37 @@ class BusLogger(can.Listener):
         self.timestamps: dict[int, list[float]] = {}   # per arbitration ID, for the cycle-time figures
         self.notifier = can.Notifier(bus, [self], timeout=0.05) if threaded and bus is not None else None
 
+    @classmethod
+    def replay(cls, path: Path, db, notes: list[str]) -> "BusLogger | None":
+        """A logger fed from a candump / python-can log at ``path`` (None when there is no frame in it).
+
+        An unreadable line (a log cut short by a killed writer) ends the replay with a note in ``notes``.
+        """
+        if not path.is_file() or path.stat().st_size == 0:
+            return None
+        logger = cls(None, None, db, threaded=False)
+        try:
+            reader = iter(can.LogReader(str(path)))
+            while True:
+                try:
+                    message = next(reader)
+                except StopIteration:
+                    break
+                except (ValueError, IndexError, TypeError) as exc:
+                    notes.append(f"{path}: stopped reading at an unreadable line after {logger.count} frames "
+                                 f"({' '.join(str(exc).split()) or type(exc).__name__})")
+                    break
+                logger.on_message_received(message)
+        except (OSError, ValueError) as exc:
+            raise HilError(f"{path}: cannot read it as a CAN log ({' '.join(str(exc).split())})") from None
+        if not logger.count:
+            notes.append(f"{path}: holds no CAN frame")
+            return None
+        return logger
+
     def on_message_received(self, msg: can.Message) -> None:
-        self.writer.on_message_received(msg)
+        if self.writer is not None:
+            self.writer.on_message_received(msg)
         self.count += 1
         if self.first_timestamp is None:
             self.first_timestamp = msg.timestamp
@@ -91,7 +122,8 @@ class BusLogger(can.Listener):
             self.notifier = None
         if self.bus is not None:
             self.drain()
-        self.writer.stop()
+        if self.writer is not None:
+            self.writer.stop()
 
 
 def candump_line(time_s: float, channel: str, arbitration_id: int, data: bytes) -> str:

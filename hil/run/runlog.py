@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.nodes.trace import TRACE_COLUMNS, NodeTrace  # noqa: F401  (the run folder's trace contract)
+from hil.nodes.trace import TRACE_COLUMNS
 
 
 def write_trace(path: Path, columns: dict[str, np.ndarray]) -> None:
@@ -39,6 +39,34 @@ def read_trace(path: Path) -> dict[str, np.ndarray]:
         header = next(reader)
         rows = [[float(cell) for cell in row] for row in reader]
     array = np.array(rows, dtype=float).reshape(len(rows), len(header))
+    return {name: array[:, index] for index, name in enumerate(header)}
+
+
+def read_node_trace(path: Path, notes: list[str] | None = None) -> dict[str, np.ndarray]:
+    """A node's own trace (``plant_trace.csv``, ``ecu_trace.csv``); a last row cut short (a node killed
+    mid-write) is left out, with a note in ``notes``. Missing, empty or broken files are one-line errors."""
+    from hil.errors import HilError
+
+    if not path.is_file():
+        raise HilError(f"{path}: missing (the node did not write its trace)")
+    with open(path, newline="") as handle:
+        rows = list(csv.reader(handle))
+    if not rows:
+        raise HilError(f"{path}: empty (the node did not write its trace)")
+    header, body = rows[0], rows[1:]
+    values = []
+    for number, row in enumerate(body, start=2):
+        try:
+            if len(row) != len(header):
+                raise ValueError(f"{len(row)} fields, expected {len(header)}")
+            values.append([float(cell) for cell in row])
+        except ValueError as exc:
+            if number == len(rows):
+                if notes is not None:
+                    notes.append(f"{path.name}: its last row was cut short (left out)")
+                break
+            raise HilError(f"{path}: line {number}: {exc}") from None
+    array = np.array(values, dtype=float).reshape(len(values), len(header))
     return {name: array[:, index] for index, name in enumerate(header)}
 
 

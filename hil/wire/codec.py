@@ -31,7 +31,6 @@ Nothing here reads a clock: every time-dependent call takes ``now_s`` [s].
 """
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import MappingProxyType
