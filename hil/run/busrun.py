@@ -66,8 +66,7 @@ def _salvage(setup, bus: str, clock: str, out: Path, loop: str) -> RunResult | N
 
 def run_single_thread(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -> RunResult:
     """Both cores by direct calls in this thread; every frame to bus.log at simulated time."""
-    from hil.nodes.tick import run_ticks
-    from hil.nodes.tick import TicksInterrupted
+    from hil.nodes.tick import TicksInterrupted, run_ticks
     from hil.run.sim import CoreRun, build_cores
 
     logger = BusLogger(None, out / "bus.log", setup.db, threaded=False, channel=bus.channel)

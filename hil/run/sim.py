@@ -17,21 +17,21 @@ import numpy as np
 
 from hil.nodes.ecu_side import EcuCore
 from hil.nodes.plant_side import PlantCore
-from hil.nodes.tick import FramesHook, run_ticks
+from hil.nodes.tick import run_ticks
 from hil.run.config import RunConfig, RunSetup
 from hil.run.metadata import run_summary
 from hil.run.result import RunResult
 
 
 def simulate(config: RunConfig, *, setup: RunSetup | None = None,
-             on_tick: Callable[[float, float, float], None] | None = None,
-             on_frames: FramesHook | None = None) -> RunResult:
+             on_tick: Callable[[float, float, float], None] | None = None) -> RunResult:
     """Run ``config``'s scenario to its end condition by direct calls, one thread; the result.
 
-    ``on_frames`` sees every frame of every tick (the single-thread lockstep's bus logger).
+    ``on_tick(t_s, speed_mps, distance_m)`` drives a progress line. (The single-thread lockstep of
+    :mod:`hil.run.busrun` runs the same cores with its bus logger on every frame.)
     """
     setup = setup if setup is not None else config.load()
-    run = run_cores(setup, exact=not config.quantize and on_frames is None, on_tick=on_tick, on_frames=on_frames)
+    run = run_cores(setup, exact=not config.quantize, on_tick=on_tick)
     summary = run_summary(setup, run.trace)
     summary["quantized"] = not run.exact
     summary["loop_wall_s"] = run.loop_wall_s
@@ -60,9 +60,9 @@ def build_cores(setup: RunSetup, *, exact: bool) -> tuple[PlantCore, EcuCore]:
     return plant, ecu
 
 
-def run_cores(setup: RunSetup, *, exact: bool, on_tick=None, on_frames: FramesHook | None = None) -> CoreRun:
+def run_cores(setup: RunSetup, *, exact: bool, on_tick=None) -> CoreRun:
     """Build the cores and run the ticks by direct calls, one thread."""
     plant, ecu = build_cores(setup, exact=exact)
     started = time.perf_counter()
-    trace = run_ticks(plant, ecu, on_frames=on_frames, on_tick=on_tick)
+    trace = run_ticks(plant, ecu, on_tick=on_tick)
     return CoreRun(trace, plant, ecu, exact, time.perf_counter() - started)
