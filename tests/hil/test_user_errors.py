@@ -12,7 +12,6 @@ import os
 import re
 import subprocess
 import sys
-import uuid
 from pathlib import Path
 
 import pytest
@@ -191,27 +190,6 @@ def test_run_fallback_notice_does_not_precede_an_out_error(workdir):
 
 # -- the node subcommands, past the bus check: udp_multicast in a network namespace ---------------------
 
-def _ip(*words: str) -> subprocess.CompletedProcess:
-    return subprocess.run(["ip", *words], capture_output=True, text=True)
-
-
-@pytest.fixture(scope="module")
-def namespace():
-    name = f"brakehil-{uuid.uuid4().hex[:8]}"
-    try:
-        created = _ip("netns", "add", name)
-    except FileNotFoundError:
-        pytest.skip("iproute2 'ip' is not installed")
-    if created.returncode != 0:
-        pytest.skip(f"cannot create a network namespace here ({created.stderr.strip() or 'not root?'})")
-    try:
-        for words in (("link", "set", "lo", "up"), ("route", "add", "224.0.0.0/4", "dev", "lo")):
-            result = _ip("netns", "exec", name, "ip", *words)
-            assert result.returncode == 0, result.stderr
-        yield name
-    finally:
-        _ip("netns", "delete", name)
-        assert name not in _ip("netns", "list").stdout
 
 
 NODE_CASES = [
@@ -240,18 +218,18 @@ NODE_CASES = [
 @pytest.mark.netns
 @pytest.mark.parametrize("kind, extra, needles", NODE_CASES,
                          ids=[f"{kind}-{'-'.join(extra) or 'scenario'}" for kind, extra, _ in NODE_CASES])
-def test_node_error_is_one_line_and_leaves_nothing(workdir, namespace, kind, extra, needles):
+def test_node_error_is_one_line_and_leaves_nothing(workdir, module_namespace, kind, extra, needles):
     argv = {"ecu": ["ecu"], "plant": ["plant", "emergency"], "plant-nosuch": ["plant", "nosuch"]}[kind]
     before = _snapshot(workdir)
     result = _hil(workdir, *argv, "--bus", "udp_multicast", "--startup-timeout", "3", *extra,
-                  prefix=("ip", "netns", "exec", namespace))
+                  prefix=("ip", "netns", "exec", module_namespace))
     assert_user_error(workdir, result, before, *needles)
 
 
 @pytest.mark.netns
-def test_node_refuses_a_folder_holding_its_own_earlier_run(workdir, namespace):
+def test_node_refuses_a_folder_holding_its_own_earlier_run(workdir, module_namespace):
     (workdir / "full" / "plant_trace.csv").write_text("tick\n")
     before = _snapshot(workdir)
     result = _hil(workdir, "plant", "emergency", "--bus", "udp_multicast", "--out", "full",
-                  prefix=("ip", "netns", "exec", namespace))
+                  prefix=("ip", "netns", "exec", module_namespace))
     assert_user_error(workdir, result, before, "--out full", "already holds a plant run", "--force")

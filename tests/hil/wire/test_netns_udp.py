@@ -11,7 +11,6 @@ import signal
 import subprocess
 import sys
 import time
-import uuid
 
 import numpy as np
 import pytest
@@ -22,27 +21,6 @@ from hil.run.runlog import read_trace
 pytestmark = pytest.mark.netns
 
 
-def _ip(*words: str) -> subprocess.CompletedProcess:
-    return subprocess.run(["ip", *words], capture_output=True, text=True)
-
-
-@pytest.fixture
-def namespace():
-    name = f"brakehil-{uuid.uuid4().hex[:8]}"
-    try:
-        created = _ip("netns", "add", name)
-    except FileNotFoundError:
-        pytest.skip("iproute2 'ip' is not installed")
-    if created.returncode != 0:
-        pytest.skip(f"cannot create a network namespace here ({created.stderr.strip() or 'not root?'})")
-    try:
-        for words in (("link", "set", "lo", "up"), ("route", "add", "224.0.0.0/4", "dev", "lo")):
-            result = _ip("netns", "exec", name, "ip", *words)
-            assert result.returncode == 0, result.stderr
-        yield name
-    finally:
-        _ip("netns", "delete", name)
-        assert name not in _ip("netns", "list").stdout
 
 
 @pytest.mark.parametrize("clock", ["realtime", "lockstep"])
