@@ -103,10 +103,7 @@ class OutDir:
 
     def prepare(self) -> Path:
         path = self.path
-        for parent in [path, *path.parents]:
-            if parent.exists() and not parent.is_dir():
-                where = "exists and is not a directory" if parent == path else f"is under {parent}, which is a file"
-                raise HilError(f"--out {path}: {where}")
+        refuse_file_in_path(path)
         if path.is_dir() and any(path.iterdir()):
             if not self.force:
                 raise HilError(f"--out {path}: not empty (choose a new folder, or --force to replace the run there)")
@@ -161,6 +158,14 @@ class OutDir:
     def interrupted(self, reason: str) -> None:
         if self.path.is_dir():
             (self.path / "interrupted.txt").write_text(reason + "\n")
+
+
+def refuse_file_in_path(path: Path) -> None:
+    """A one-line error when ``--out path`` is a file, or lies under one."""
+    for parent in [path, *path.parents]:
+        if parent.exists() and not parent.is_dir():
+            where = "exists and is not a directory" if parent == path else f"is under {parent}, which is a file"
+            raise HilError(f"--out {path}: {where}")
 
 
 def clear_run_files(folder: Path, *, depth: int = 2) -> None:
