@@ -11,6 +11,7 @@ import sys
 from dataclasses import asdict
 from pathlib import Path
 
+from hil.commands._options import refuse_file_in_path
 from hil.errors import HilError
 
 VIRTUAL_ALONE = ("a node alone on python-can's in-process 'virtual' bus cannot reach its peer in another process; "
@@ -33,11 +34,32 @@ def add_bus_arguments(parser: argparse.ArgumentParser, *, default_clock: str | N
                         help="seconds a node waits for its peer at start-up before it gives up (default 120)")
 
 
-def terminate_on_sigterm() -> None:
-    """SIGTERM behaves like Ctrl-C: the loop stops, logs are flushed and closed."""
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-    signal.signal(signal.SIGTERM, handler)
+class Interrupts:
+    """SIGTERM and SIGINT behave like Ctrl-C: the loop stops, logs are flushed and closed.
+
+    Once the flush has begun (:meth:`defer`), a further signal is only recorded (``received``), so it
+    cannot cut a log file short half-way through writing it (a node that ends on the plant's Stop and
+    gets its parent's death signal a moment later, say).
+    """
+
+    def __init__(self) -> None:
+        self.received = False
+        self._deferred = False
+        signal.signal(signal.SIGTERM, self._handler)
+        signal.signal(signal.SIGINT, self._handler)
+
+    def _handler(self, signum, frame) -> None:
+        self.received = True
+        if not self._deferred:
+            raise KeyboardInterrupt
+
+    def defer(self) -> None:
+        self._deferred = True
+
+
+def terminate_on_sigterm() -> Interrupts:
+    """Install :class:`Interrupts` for this process."""
+    return Interrupts()
 
 
 NODE_FILES = ("trace.csv", "stats.json", "config.json")   # <kind>_<file> in --out
@@ -60,10 +82,7 @@ class NodeOutDir:
         out = self.path
         if out is None:
             return None
-        for parent in [out, *out.parents]:
-            if parent.exists() and not parent.is_dir():
-                where = "exists and is not a directory" if parent == out else f"is under {parent}, which is a file"
-                raise HilError(f"--out {out}: {where}")
+        refuse_file_in_path(out)
         mine = [out / f"{self.kind}_{suffix}" for suffix in NODE_FILES]
         if any(path.exists() for path in mine) and not self.force:
             raise HilError(f"--out {out}: already holds a {self.kind} run (choose a new folder, or --force)")
@@ -134,7 +153,7 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
     from hil.run.runlog import write_json
     from hil.wire.bus import check_available, open_bus, resolve_bus
 
-    terminate_on_sigterm()
+    interrupts = terminate_on_sigterm()
     config = RunConfig.from_args(args)
     bus_spec = resolve_bus(args.bus)
     if not bus_spec.crosses_processes:
@@ -184,6 +203,8 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         interrupted = True
     finally:
+        interrupts.defer()   # from here on a signal cannot cut the flush short
+        interrupted = interrupted or interrupts.received
         if progress is not None:
             progress.close()
         node.close()
@@ -192,6 +213,7 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
             if interrupted:
                 _mark_interrupted(out, kind, node)
         bus.shutdown()
+    interrupted = interrupted or interrupts.received
     if out and kind == "plant":
         ended = "interrupted" if interrupted else ("finished" if node.finished else "stopped")
         notice(f"{ended} at t = {node.core.time_s:.2f} s after {node.ticks} ticks; node files in {out} "

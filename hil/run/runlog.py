@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -73,7 +74,10 @@ def read_node_trace(path: Path, notes: list[str] | None = None) -> dict[str, np.
 def write_json(path: Path, data: dict) -> None:
     """Write strict JSON (RFC 8259): NaN and infinities become ``null``, numpy scalars plain numbers."""
     text = json.dumps(_finite(data), indent=1, default=_json_default, allow_nan=False)
-    Path(path).write_text(text + "\n")
+    path = Path(path)
+    partial = path.with_name(f".{path.name}.partial")
+    partial.write_text(text + "\n")
+    os.replace(partial, path)   # a reader (or an interrupted writer) never sees half a file
 
 
 write_summary = write_json
