@@ -194,13 +194,7 @@ def _read_config(run_dir: Path, kind: str) -> dict | None:
     path = run_dir / f"{kind}_config.json"
     if not path.is_file():
         return None
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise HilError(f"{path}: not a node config ({' '.join(str(exc).split())})") from None
-    if not isinstance(data, dict):
-        raise HilError(f"{path}: not a node config (expected a JSON object)")
-    return data
+    return _read_json_object(path, "a node config")
 
 
 def _read_stats(path: Path, notes: list[str]) -> dict:
@@ -209,12 +203,17 @@ def _read_stats(path: Path, notes: list[str]) -> dict:
         notes.append(f"{path.name} is missing (the node was killed before it could write it): its counters "
                      "and timing figures are not in the summary")
         return {}
+    return _read_json_object(path, "a node stats file")
+
+
+def _read_json_object(path: Path, what: str) -> dict:
+    """The JSON object in ``path``; a one-line HilError saying it is not ``what`` otherwise."""
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
-        raise HilError(f"{path}: not a node stats file ({' '.join(str(exc).split())})") from None
+        raise HilError(f"{path}: not {what} ({' '.join(str(exc).split())})") from None
     if not isinstance(data, dict):
-        raise HilError(f"{path}: not a node stats file (expected a JSON object)")
+        raise HilError(f"{path}: not {what} (expected a JSON object)")
     return data
 
 

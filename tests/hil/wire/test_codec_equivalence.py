@@ -333,13 +333,7 @@ def test_exact_ties_round_half_to_even():
 
 
 def test_crc_table_matches_bitwise_crc8h2f():
-    def bitwise(data: bytes) -> int:
-        crc = 0xFF
-        for byte in data:
-            crc ^= byte
-            for _ in range(8):
-                crc = ((crc << 1) ^ 0x2F) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
-        return crc ^ 0xFF
+    from test_codec import crc8h2f as bitwise   # the independent bitwise CRC of the codec tests
 
     rng = np.random.default_rng(7)
     for length in (2, 5, 8, 12, 64):
