@@ -21,7 +21,7 @@ from hil.nodes.ecu_side import EcuCore
 from hil.nodes.node import Node
 from hil.wire.bus import drain
 from hil.wire.codec import FrameCodec, get_message
-from hil.wire.signals import SENSOR_MESSAGES, SYNC_ACK_MESSAGE, SYNC_MESSAGE
+from hil.wire.signals import rig_messages
 
 ECU_TRACE_FIELDS = ("tick", "wall_s", "sim_time_s", "compute_us", "fault_flags") + (
     "slip_ref_front", "slip_ref_rear", "sliding_front", "sliding_rear", "u_smc_x_front_nm", "u_smc_x_rear_nm",
@@ -38,12 +38,13 @@ class EcuNode(Node):
 
     def __init__(self, bus: can.BusABC, db, controller: ControllerParams, *, codec=None,
                  trace_path: Path | None = None, timeout_cycles: float = 3.0, notice=None):
-        super().__init__(bus, db, (*SENSOR_MESSAGES, SYNC_MESSAGE), trace_path=trace_path, notice=notice)
+        self.rig = rig_messages(db)
+        super().__init__(bus, db, (*self.rig.sensor, self.rig.sync), trace_path=trace_path, notice=notice)
         self.core = EcuCore(db, controller, codec if codec is not None else FrameCodec(db), timeout_cycles)
         self.codec = self.core.codec
         self.protocol = self.core.protocol
         self.period_s = controller.control_period_s
-        self._sync_id = get_message(db, SYNC_MESSAGE).frame_id
+        self._sync_id = get_message(db, self.rig.sync).frame_id
         self.compute_us: list[float] = []       # wall time of decode + control + encode [us]
         self.compute_cpu_us: list[float] = []   # the same in this thread's CPU time [us]
 
@@ -63,7 +64,7 @@ class EcuNode(Node):
         return self.core.output
 
     def _ack(self, tick: int) -> None:
-        self.send([self.codec.encode(SYNC_ACK_MESSAGE, {"AckTick": tick})])
+        self.send([self.codec.encode(self.rig.sync_ack, {"AckTick": tick})])
 
     def _sync(self, message: can.Message):
         """(tick, stop?) of a RIG_Sync frame, or None if it does not decode."""

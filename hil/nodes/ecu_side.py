@@ -21,7 +21,7 @@ from controller.params import ControllerParams
 from hil.errors import HilError
 from hil.wire.codec import ReceiveSupervisor, cycle_time_s, get_message
 from hil.wire.protocol import ProtocolConstants
-from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES, signals_from_fields
+from hil.wire.signals import PEDAL_SIGNAL, rig_messages, signals_from_fields
 
 Frame = tuple[int, bytes]
 
@@ -35,20 +35,21 @@ class EcuCore:
         self.protocol = ProtocolConstants.from_dbc(db)
         self.supervisor = ReceiveSupervisor(codec, timeout_cycles)
         self.state = ControllerState()
-        self.inputs = tuple(SENSOR_MESSAGES)
-        self.input_ids = frozenset(get_message(db, name).frame_id for name in SENSOR_MESSAGES)
+        rig = self.rig = rig_messages(db)
+        self.inputs = tuple(rig.sensor)
+        self.input_ids = frozenset(get_message(db, name).frame_id for name in rig.sensor)
         period = params.control_period_s
-        self._status_names = tuple(STATUS_MESSAGES)
+        self._status_names = tuple(rig.status)
         self.status_ticks = max(1, round(cycle_time_s(db, self._status_names[0]) / period))
         if any(round(cycle_time_s(db, name) / period) != self.status_ticks for name in self._status_names) \
                 or self.status_ticks < len(self._status_names):
             raise HilError("DBC: the EBCM status frames must share one cycle time of at least "
                            f"{len(self._status_names)} control periods")
         # hot path: which signal carries which field, laid out once
-        self._input_fields = tuple((name, tuple(mapping.items())) for name, mapping in SENSOR_MESSAGES.items())
-        self._commands = tuple((name, tuple(mapping), attrgetter(*mapping.values()))
-                               for name, mapping in COMMAND_MESSAGES.items())
-        self._input_counters = tuple(codec.rx[name] for name in SENSOR_MESSAGES)
+        self._input_fields = tuple((name, tuple(mapping.items())) for name, mapping in rig.sensor.items())
+        self._commands = tuple((name, tuple(mapping), _getter(mapping.values()))
+                               for name, mapping in rig.command.items())
+        self._input_counters = tuple(codec.rx[name] for name in rig.sensor)
         self.output: ControllerOutput | None = None
         self.fault_flags = 0
         self.in_safe_state = False
@@ -65,8 +66,8 @@ class EcuCore:
                 self.supervisor.receive(arbitration_id, data, now_s)
         stale = bool(self.supervisor.stale_names(self.inputs, now_s))
         if stale:
-            pedals = self.supervisor.latest_frame("DRV_Pedals")
-            output = safe_state_output(pedals.signals["BrakePedal"] if pedals else 0.0, self.params)
+            pedals = self.supervisor.latest_frame(self.rig.pedal_message)
+            output = safe_state_output(pedals.signals[PEDAL_SIGNAL] if pedals else 0.0, self.params)
             if not self.in_safe_state:
                 self.safe_state_entries += 1
             self.in_safe_state = True
@@ -114,8 +115,8 @@ class EcuCore:
         if phase >= len(self._status_names):
             return None
         name = self._status_names[phase]
-        signals = signals_from_fields(STATUS_MESSAGES[name], output)
-        if name == "EBCM_Status":
+        signals = signals_from_fields(self.rig.status[name], output)
+        if name == self.rig.mode_message:
             signals["Mode"] = float(int(output.mode))
             signals["FaultFlags"] = float(faults)
             self._sticky_faults = 0   # reported: event flags restart for the next status cycle
@@ -130,6 +131,15 @@ class EcuCore:
         return {"ticks": self.ticks, "safe_state_ticks": self.safe_state_ticks,
                 "safe_state_entries": self.safe_state_entries, "codec": self.codec.stats(),
                 "receive": self.supervisor.stats()}
+
+
+def _getter(fields):
+    """A callable returning the tuple of ``fields`` of an object (attrgetter, a tuple even for one field)."""
+    fields = tuple(fields)
+    if len(fields) == 1:
+        single = attrgetter(fields[0])
+        return lambda obj: (single(obj),)
+    return attrgetter(*fields)
 
 
 def controller_trace_columns(command: ControllerOutput) -> dict[str, float]:

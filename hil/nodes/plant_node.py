@@ -29,10 +29,9 @@ from hil.nodes.trace import TRACE_COLUMNS
 from hil.wire.bus import drain
 from hil.wire.codec import COUNTER_MODULUS, FrameCodec, cycle_time_s, get_message
 from hil.wire.protocol import ProtocolConstants
-from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, SYNC_ACK_MESSAGE, SYNC_MESSAGE, signals_from_fields
+from hil.wire.signals import rig_messages, signals_from_fields
 from plant.params import VehicleParams
 
-PERIODIC_BY_BCM = ("BMS_Limits",)
 LOCKSTEP_ACK_TIMEOUT_S = 60.0   # per tick, once the ECU is there
 PLANT_TRACE_FIELDS = ("tick", "wall_s", "commands_valid") + tuple(
     name for name in TRACE_COLUMNS if name in (
@@ -48,12 +47,14 @@ class PlantNode(Node):
 
     def __init__(self, bus: can.BusABC, db, vehicle: VehicleParams, settings: RunSettings, *, codec=None,
                  trace_path: Path | None = None, timeout_cycles: float = 3.0, notice=None):
-        super().__init__(bus, db, (*COMMAND_MESSAGES, SYNC_ACK_MESSAGE), trace_path=trace_path, notice=notice)
+        self.rig = rig_messages(db)
+        self.periodic_by_bcm = self.rig.periodic_by_bcm   # BMS_Limits in the classical profile
+        super().__init__(bus, db, (*self.rig.command, self.rig.sync_ack), trace_path=trace_path, notice=notice)
         self.core = PlantCore(vehicle, settings, db, codec if codec is not None else FrameCodec(db), timeout_cycles)
         self.codec = self.core.codec
         self.protocol = ProtocolConstants.from_dbc(db)
         self.period_s = settings.control_period_s
-        self._ack_id = get_message(db, SYNC_ACK_MESSAGE).frame_id
+        self._ack_id = get_message(db, self.rig.sync_ack).frame_id
         self.after_tick: Callable[[], None] | None = None   # e.g. progress, or a logger drain (in-process runs)
         self.ticks = 0
         self.finished = False
@@ -81,7 +82,7 @@ class PlantNode(Node):
         return False
 
     def _send_sync(self, tick: int, run_state: int) -> None:
-        self.send([self.codec.encode(SYNC_MESSAGE, {"SyncTick": tick, "RunState": run_state})])
+        self.send([self.codec.encode(self.rig.sync, {"SyncTick": tick, "RunState": run_state})])
 
     def _finish(self) -> None:
         try:
@@ -146,10 +147,10 @@ class PlantNode(Node):
         self.say_once("wait", "holding the initial state until the ECU's commands arrive ...")
         while stop is None or not stop.is_set():
             clock.wait_next()
-            self.send(sensor_frames(hold_tick, core.values, core.schedule, self.codec, PERIODIC_BY_BCM))
+            self.send(sensor_frames(hold_tick, core.values, core.schedule, self.codec, self.periodic_by_bcm))
             hold_tick += 1
             core.receive(self.frames_of(drain(self.bus)))
-            if all(core.supervisor.latest_frame(name) is not None for name in COMMAND_MESSAGES):
+            if all(core.supervisor.latest_frame(name) is not None for name in core.command_names):
                 clock.align()
                 self.say_once("running", "ECU commands valid, running")
                 return
@@ -159,7 +160,7 @@ class PlantNode(Node):
 
     def _tick(self, tick: int, clock) -> bool:
         core = self.core
-        self.send(core.sense(skip=PERIODIC_BY_BCM))
+        self.send(core.sense(skip=self.periodic_by_bcm))
         self._refresh_periodic(core.values)
         core.receive(self.frames_of(drain(self.bus)))
         core.apply()
@@ -173,8 +174,8 @@ class PlantNode(Node):
         return frames
 
     def _refresh_periodic(self, values: dict[str, float]) -> None:
-        for name in PERIODIC_BY_BCM:
-            signals = signals_from_fields(SENSOR_MESSAGES[name], values)
+        for name in self.periodic_by_bcm:
+            signals = signals_from_fields(self.rig.sensor[name], values)
             if self._bcm_signals.get(name) == signals:
                 continue   # the common case every tick: nothing to encode
             self._bcm_signals[name] = signals

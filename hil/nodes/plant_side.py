@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hil.wire.codec import ReceiveSupervisor, cycle_time_s, get_message
-from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, signals_from_fields
+from hil.wire.signals import rig_messages, signals_from_fields
 from plant.driver import PedalCommand
 from plant.params import VehicleParams
 from plant.scenarios import Scenario
@@ -50,7 +50,7 @@ def period_ticks(cycle_time_s: float, control_period_s: float) -> int:
 
 def sensor_schedule(db, control_period_s: float) -> dict[str, int]:
     """Sensor message -> its cycle time in control ticks, from the DBC's GenMsgCycleTime."""
-    return {name: period_ticks(cycle_time_s(db, name), control_period_s) for name in SENSOR_MESSAGES}
+    return {name: period_ticks(cycle_time_s(db, name), control_period_s) for name in rig_messages(db).sensor}
 
 
 def sensor_fields(readings: SensorReadings, pedals: PedalCommand) -> dict[str, float]:
@@ -71,20 +71,27 @@ def sensor_frames(tick: int, values: dict[str, float], schedule: dict[str, int],
     Physical values are clamped to their DBC range on the way out (a sensor saturates); ``skip``
     names messages another sender owns (the broadcast manager's periodic ``BMS_Limits``).
     """
-    return [codec.encode(name, signals_from_fields(SENSOR_MESSAGES[name], values), clamp=True)
+    sensor = rig_messages(codec.db).sensor
+    return [codec.encode(name, signals_from_fields(sensor[name], values), clamp=True)
             for name, ticks in schedule.items() if tick % ticks == 0 and name not in skip]
 
 
-_COMMAND_FIELDS = tuple((name, tuple(mapping.items())) for name, mapping in COMMAND_MESSAGES.items())
+def command_fields(db) -> tuple[tuple[str, tuple[tuple[str, str], ...]], ...]:
+    """(command message, ((signal, plant input field), ...)) of ``db``, laid out once for the hot path."""
+    return tuple((name, tuple(mapping.items())) for name, mapping in rig_messages(db).command.items())
 
 
-def command_inputs(supervisor: ReceiveSupervisor, now_s: float) -> dict[str, float] | None:
-    """The plant inputs the latest valid command frames ask for, or None if any is stale (safe state)."""
-    if supervisor.stale_names(COMMAND_MESSAGES, now_s):
+def command_inputs(supervisor: ReceiveSupervisor, now_s: float, fields=None) -> dict[str, float] | None:
+    """The plant inputs the latest valid command frames ask for, or None if any is stale (safe state).
+
+    ``fields``: :func:`command_fields` of the supervisor's DBC (computed here when not given).
+    """
+    fields = command_fields(supervisor.codec.db) if fields is None else fields
+    if supervisor.stale_names([name for name, _ in fields], now_s):
         return None
     latest = supervisor.latest_frame
     values: dict[str, float] = {}
-    for name, pairs in _COMMAND_FIELDS:
+    for name, pairs in fields:
         signals = latest(name).signals
         for signal, field in pairs:
             values[field] = signals[signal]
@@ -133,7 +140,7 @@ class PlantSide:
         return readings, pedals
 
     def apply_commands(self, commands: dict[str, float]) -> None:
-        """Hold the commanded torques (fields of COMMAND_MESSAGES) for the coming period."""
+        """Hold the commanded torques (the plant input fields of COMMAND_SIGNALS) for the coming period."""
         disturbance = self.settings.disturbance_nm
         self.inputs = PlantInputs(commands["motor_torque_front_nm"], commands["motor_torque_rear_nm"],
                                   max(commands["friction_torque_front_nm"], 0.0),
@@ -168,7 +175,9 @@ class PlantCore:
         self.codec = codec
         self.supervisor = ReceiveSupervisor(codec, timeout_cycles)
         self.schedule = sensor_schedule(db, settings.control_period_s)
-        self.command_ids = frozenset(get_message(db, name).frame_id for name in COMMAND_MESSAGES)
+        self.command_fields = command_fields(db)
+        self.command_names = tuple(name for name, _ in self.command_fields)
+        self.command_ids = frozenset(get_message(db, name).frame_id for name in self.command_names)
         self.values: dict[str, float] = {}
         self.readings: SensorReadings | None = None
         self.pedals: PedalCommand | None = None
@@ -199,7 +208,7 @@ class PlantCore:
 
     def apply(self) -> bool:
         """Step 3: hold the latest valid commands, or the plant's safe state if any is stale."""
-        commands = command_inputs(self.supervisor, self.side.time_s)
+        commands = command_inputs(self.supervisor, self.side.time_s, self.command_fields)
         self.commands_valid = commands is not None
         if commands is None:
             self.side.apply_safe_state()

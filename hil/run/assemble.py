@@ -145,7 +145,8 @@ def assemble(run_dir: Path) -> Assembled:
     summary["assembled_from"] = "node files (by hand): plant_*, ecu_*" + (", bus.log" if logger.count else "")
     summary["bus_log"] = BUS_LOG if logger.count else None
     if not logger.count:
-        summary["frames"], summary["status_frames_sent"] = _frames_from_node_stats(plant_stats, ecu_stats)
+        summary["frames"], summary["status_frames_sent"] = _frames_from_node_stats(plant_stats, ecu_stats,
+                                                                                   setup.db)
         summary["logged_frames"] = None
         notes.append(f"no {BUS_LOG} in {run_dir}: the frame counters are the nodes' own (sent as counted by the "
                      "sender, received/dropped/rejected at the receiver; BMS_Limits, which the kernel's broadcast "
@@ -164,16 +165,17 @@ def assemble(run_dir: Path) -> Assembled:
     return Assembled(result, notes)
 
 
-def _frames_from_node_stats(plant_stats: dict, ecu_stats: dict) -> tuple[dict, dict[str, int]]:
+def _frames_from_node_stats(plant_stats: dict, ecu_stats: dict, db) -> tuple[dict, dict[str, int]]:
     """Per-message frame counters from the nodes' stats alone (no bus log): the sensor and command
     messages (sender's codec, receiver's counters), and what the ECU sent of its status messages,
     which nobody received."""
-    from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES
+    from hil.wire.signals import rig_messages
 
+    rig = rig_messages(db)
     by_bcm = set(plant_stats.get("sent_by_bcm", ()))
     counters = {}
-    for name in list(SENSOR_MESSAGES) + list(COMMAND_MESSAGES):
-        sender, receiver = (plant_stats, ecu_stats) if name in SENSOR_MESSAGES else (ecu_stats, plant_stats)
+    for name in list(rig.sensor) + list(rig.command):
+        sender, receiver = (plant_stats, ecu_stats) if name in rig.sensor else (ecu_stats, plant_stats)
         rx = receiver.get("codec", {}).get("rx", {}).get(name, {})
         received = int(rx.get("received", 0))
         dropped = int(rx.get("lost_frames", rx.get("counter_jumps", 0)))
@@ -182,11 +184,11 @@ def _frames_from_node_stats(plant_stats: dict, ecu_stats: dict) -> tuple[dict, d
         if name in by_bcm:
             sent = received + rejected
         counters[name] = {
-            "sender": "plant" if name in SENSOR_MESSAGES else "ecu",
-            "receiver": "ecu" if name in SENSOR_MESSAGES else "plant",
+            "sender": "plant" if name in rig.sensor else "ecu",
+            "receiver": "ecu" if name in rig.sensor else "plant",
             "sent": sent, "received": received, "dropped": dropped, "rejected": rejected,
         }
-    status_sent = {name: int(ecu_stats.get("codec", {}).get("sent", {}).get(name, 0)) for name in STATUS_MESSAGES}
+    status_sent = {name: int(ecu_stats.get("codec", {}).get("sent", {}).get(name, 0)) for name in rig.status}
     return counters, status_sent
 
 

@@ -27,6 +27,7 @@ from hil.run.logger import BusLogger
 from hil.run.result import RunInterrupted, RunResult
 from hil.run.runlog import read_node_trace, write_json
 from hil.wire.bus import BusSpec, open_bus
+from hil.wire.signals import rig_messages
 
 RUN_TIMEOUT_S = 3600.0   # a two-process run that has not finished after an hour is stuck
 
@@ -162,7 +163,7 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
 
     config = setup.config.replace(bus=str(bus), clock=clock)
     log_bus = open_bus(bus)
-    motion = setup.db.get_message_by_name("REF_VehicleMotion")
+    motion = setup.db.get_message_by_name(rig_messages(setup.db).message_of("VehicleSpeed"))
     logger = BusLogger(log_bus, out / "bus.log", setup.db, watch_id=motion.frame_id)
 
     def on_poll():

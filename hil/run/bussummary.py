@@ -6,7 +6,7 @@ import numpy as np
 from hil.nodes.trace import TRACE_COLUMNS
 from hil.run.metadata import run_summary
 from hil.wire.codec import cycle_time_s
-from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES
+from hil.wire.signals import rig_messages
 
 
 def merge_traces(plant: dict[str, np.ndarray], ecu: dict[str, np.ndarray], clock: str) -> dict[str, np.ndarray]:
@@ -58,15 +58,16 @@ def frame_counters(plant_stats: dict, ecu_stats: dict, logger) -> dict:
     for message in logger.codec.db.messages:
         on_bus[message.name] = len(logger.timestamps.get(message.frame_id, ()))
     counters = {}
-    for name in list(SENSOR_MESSAGES) + list(COMMAND_MESSAGES) + list(STATUS_MESSAGES):
-        if name in STATUS_MESSAGES:
+    rig = rig_messages(logger.codec.db)
+    for name in list(rig.sensor) + list(rig.command) + list(rig.status):
+        if name in rig.status:
             rx = logger.codec.stats().get("rx", {}).get(name, {})
         else:
-            receiver = ecu_stats if name in SENSOR_MESSAGES else plant_stats
+            receiver = ecu_stats if name in rig.sensor else plant_stats
             rx = receiver.get("codec", {}).get("rx", {}).get(name, {})
         counters[name] = {
-            "sender": "plant" if name in SENSOR_MESSAGES else "ecu",
-            "receiver": "ecu" if name in SENSOR_MESSAGES else ("plant" if name in COMMAND_MESSAGES else "rig"),
+            "sender": "plant" if name in rig.sensor else "ecu",
+            "receiver": "ecu" if name in rig.sensor else ("plant" if name in rig.command else "rig"),
             "sent": on_bus.get(name, 0),
             "received": rx.get("received", 0),
             "dropped": rx.get("lost_frames", 0),

@@ -182,27 +182,15 @@ def check_rig_dbc(db) -> None:
     one line naming the file, not half-way through a run."""
     from hil.wire.codec import dbc_label
     from hil.wire.protocol import ProtocolConstants
-    from hil.wire.signals import (COMMAND_MESSAGES, CONTROL_PERIOD_MESSAGE, SENSOR_MESSAGES, STATUS_MESSAGES,
-                                  SYNC_ACK_MESSAGE, SYNC_MESSAGE)
+    from hil.wire.signals import rig_messages
 
     label = dbc_label(db)
+    rig = rig_messages(db)        # every signal the rig needs is carried by some message (else one line)
     messages = {message.name: message for message in db.messages}
-    needed = {**{name: (signals, True) for name, signals in (*SENSOR_MESSAGES.items(), *COMMAND_MESSAGES.items())},
-              **{name: (signals, False) for name, signals in STATUS_MESSAGES.items()},
-              SYNC_MESSAGE: ({}, False), SYNC_ACK_MESSAGE: ({}, False)}
-    absent = [name for name in needed if name not in messages]
-    if absent:
-        raise HilError(f"{label}: lacks CAN message{'s' if len(absent) > 1 else ''} {', '.join(absent)}, "
-                       "which the rig needs")
-    for name, (signals, periodic) in needed.items():
+    for name in (*rig.sensor, *rig.command):
         message = messages[name]
-        present = {signal.name for signal in message.signals}
-        missing = [signal for signal in signals if signal not in present]
-        if missing:
-            raise HilError(f"{label}: CAN message {name} lacks signal{'s' if len(missing) > 1 else ''} "
-                           f"{', '.join(missing)}, which the rig needs")
-        if periodic and not message.cycle_time:
-            role = ("its cycle time is the ECU's control period" if name == CONTROL_PERIOD_MESSAGE
+        if not message.cycle_time:
+            role = ("its cycle time is the ECU's control period" if name in rig.command
                     else "the rig sends it periodically")
             raise HilError(f"{label}: CAN message {name} has GenMsgCycleTime {message.cycle_time or 0} ms; "
                            f"{role}, so it must be > 0")

@@ -12,7 +12,7 @@ import can
 
 from hil.errors import HilError
 from hil.wire.codec import FrameCodec
-from hil.wire.signals import STATUS_MESSAGES
+from hil.wire.signals import rig_messages
 
 
 class BusLogger(can.Listener):
@@ -29,7 +29,7 @@ class BusLogger(can.Listener):
         """``path`` None: count and check the frames, write no file (replaying a log)."""
         self.bus = bus
         self.codec = FrameCodec(db)
-        self._checked = frozenset(db.get_message_by_name(name).frame_id for name in STATUS_MESSAGES)
+        self._checked = frozenset(db.get_message_by_name(name).frame_id for name in rig_messages(db).status)
         self.writer = can.Logger(str(path)) if path is not None else None
         self.channel = channel
         self.count = 0

@@ -6,7 +6,8 @@ DBC keeps the DBC the single source of truth: a renumbered value table changes t
 constants with it, and a table that lost a label fails at start-up with one line naming the
 DBC file, instead of a node silently comparing against a stale number.
 
-Where each constant lives (message.signal: labels):
+Where each constant lives (message.signal: labels; the message names of the classical profile --
+the messages are found by the signals they carry, :func:`hil.wire.signals.rig_messages`):
 
 * ``RIG_Sync.RunState``: ``Idle``, ``Run``, ``Stop``
 * ``EBCM_SyncAck.AckTick``: ``Ready``
@@ -43,22 +44,26 @@ class ProtocolConstants:
     @classmethod
     def from_dbc(cls, db: Database) -> ProtocolConstants:
         """Read every constant from ``db``'s value tables; a missing one is a one-line HilError."""
-        run_state = _value_table(db, "RIG_Sync", "RunState")
-        ready = _value_table(db, "EBCM_SyncAck", "AckTick")
-        faults = _value_table(db, "EBCM_Status", "FaultFlags")
-        modes = _value_table(db, "EBCM_Status", "Mode")
+        from hil.wire.signals import rig_messages
+
+        rig = rig_messages(db)
+        sync, ack, status = rig.sync, rig.sync_ack, rig.mode_message
+        run_state = _value_table(db, sync, "RunState")
+        ready = _value_table(db, ack, "AckTick")
+        faults = _value_table(db, status, "FaultFlags")
+        modes = _value_table(db, status, "Mode")
         fault_names = ("InputStale", "CrcError", "CounterJump", "InputOutOfRange")
-        masks = [_label(db, "EBCM_Status.FaultFlags", faults, name) for name in fault_names]
+        masks = [_label(db, f"{status}.FaultFlags", faults, name) for name in fault_names]
         for name, mask in zip(fault_names, masks):
             if mask <= 0 or mask & (mask - 1):
-                raise HilError(f"{dbc_label(db)}: EBCM_Status.FaultFlags {name} = {mask} is not a single bit")
+                raise HilError(f"{dbc_label(db)}: {status}.FaultFlags {name} = {mask} is not a single bit")
         if len(set(masks)) != len(masks):
-            raise HilError(f"{dbc_label(db)}: EBCM_Status.FaultFlags bits are not distinct")
+            raise HilError(f"{dbc_label(db)}: {status}.FaultFlags bits are not distinct")
         return cls(
-            run_state_idle=_label(db, "RIG_Sync.RunState", run_state, "Idle"),
-            run_state_run=_label(db, "RIG_Sync.RunState", run_state, "Run"),
-            run_state_stop=_label(db, "RIG_Sync.RunState", run_state, "Stop"),
-            ready_tick=_label(db, "EBCM_SyncAck.AckTick", ready, "Ready"),
+            run_state_idle=_label(db, f"{sync}.RunState", run_state, "Idle"),
+            run_state_run=_label(db, f"{sync}.RunState", run_state, "Run"),
+            run_state_stop=_label(db, f"{sync}.RunState", run_state, "Stop"),
+            ready_tick=_label(db, f"{ack}.AckTick", ready, "Ready"),
             fault_input_stale=masks[0],
             fault_crc_error=masks[1],
             fault_counter_jump=masks[2],

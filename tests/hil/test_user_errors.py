@@ -101,7 +101,7 @@ OPTION_CASES = [
     ("controller-config-dir", ["--controller-config", "adir"], ("sim", "run", "compare"), ["adir", "directory"]),
     ("dbc-dir", ["--dbc", "adir"], ("sim", "run", "compare"), ["adir", "is a directory"]),
     ("dbc-missing-message", ["--dbc", "inputs/missing_message.dbc"], ("sim", "run", "compare"),
-     ["inputs/missing_message.dbc", "WSS_WheelSpeeds"]),
+     ["inputs/missing_message.dbc", "WheelSpeedFront"]),
     ("dbc-zero-cycle", ["--dbc", "inputs/zero_cycle.dbc"], ("sim", "run", "compare"),
      ["inputs/zero_cycle.dbc", "EBCM_MotorTorqueReq", "GenMsgCycleTime"]),
     ("startup-timeout-negative", ["--startup-timeout", "-1"], ("run",), ["--startup-timeout"]),

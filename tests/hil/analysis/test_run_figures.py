@@ -15,7 +15,11 @@ import pytest
 from matplotlib import image as mpimg
 
 from hil.cli import main
-from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES
+from hil.wire.codec import load_dbc
+from hil.wire.signals import rig_messages
+
+_RIG = rig_messages(load_dbc())
+SENSOR_MESSAGES, COMMAND_MESSAGES, STATUS_MESSAGES = _RIG.sensor, _RIG.command, _RIG.status
 
 BASE_FIGURES = {"speed.png", "slip.png", "sliding.png", "smc_terms.png", "torques.png", "energy.png"}
 FIGURE_PX = (700, 1000)  # rows, columns: hil.analysis.figures FIGURE_SIZE_IN at FIGURE_DPI

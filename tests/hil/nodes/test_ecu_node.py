@@ -10,7 +10,7 @@ from hil.nodes.ecu_node import EcuNode
 from hil.nodes.plant_side import sensor_frames, sensor_schedule
 from hil.wire.codec import FrameCodec, load_dbc
 from hil.wire.protocol import ProtocolConstants
-from hil.wire.signals import COMMAND_MESSAGES
+from hil.wire.signals import rig_messages
 from plant.params import load_vehicle
 
 DB = load_dbc()
@@ -52,7 +52,7 @@ def received_commands(listener: can.BusABC) -> list[dict]:
     frames = []
     while (message := listener.recv(timeout=0.2)) is not None:
         frame = codec.decode(message.arbitration_id, bytes(message.data), 0.0)
-        if frame is not None and frame.name in COMMAND_MESSAGES:
+        if frame is not None and frame.name in rig_messages(DB).command:
             frames.append((frame.name, dict(frame.signals)))
     return frames
 
@@ -63,7 +63,7 @@ def test_commands_reach_the_bus_and_decode(ecu_and_listener):
     output = node.control_tick(0, 0.0, sensors.frames(0))
     assert output.mode == Mode.SMC_BRAKING
     frames = dict(received_commands(listener))
-    assert set(frames) == set(COMMAND_MESSAGES)
+    assert set(frames) == set(rig_messages(DB).command)
     assert frames["EBCM_MotorTorqueReq"]["MotorTorqueReqFront"] == pytest.approx(output.motor_torque_front_nm, abs=0.02)
     assert frames["EBCM_FrictionBrakeReq"]["FrictionTorqueReqFront"] == pytest.approx(
         output.friction_torque_front_nm, abs=0.25)
