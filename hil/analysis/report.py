@@ -250,6 +250,8 @@ def condition_rows(summary: dict) -> list[tuple[str, str]]:
         ("codec", _text(summary.get("codec"))),
         ("versions", versions_text),
     ]
+    if summary.get("secoc") is not None:
+        rows.insert(-1, ("SecOC", _text(summary["secoc"])))
     if isinstance(summary.get("quantized"), bool):
         rows.append(("signals quantised to the DBC", "yes" if summary["quantized"] else "no"))
     return rows
@@ -304,6 +306,8 @@ def _rows(summary: dict, frames: str = "full") -> list[tuple[str, str, str]]:
         rows.append(("max speed error", _format(summary["max_speed_error_mps"], 1.0, "{:.3f}"), "m/s"))
     rows += [(label, _format(summary[key], scale, fmt), unit)
              for label, key, unit, scale, fmt in _TIMING_KEYS if key in summary]
+    if summary.get("secoc"):
+        rows.append(("SecOC", str(summary["secoc"]), ""))
     frames_value = summary.get("frames")
     if isinstance(frames_value, dict) and frames == "full":
         rows += [(f"frames {name}", str(value), "") for name, value in _flatten(frames_value)]

@@ -132,7 +132,7 @@ def _config_record(config, bus_spec, clock_kind: str) -> dict:
     """``<kind>_config.json``: the RunConfig fields (files as absolute paths, so `hil report` finds them
     from any folder), the bus and the clock."""
     record = asdict(config)
-    for key in ("vehicle_file", "controller_file", "dbc_file"):
+    for key in ("vehicle_file", "controller_file", "dbc_file", "key_file"):   # key_file: the path, never the key
         if record.get(key):
             record[key] = str(Path(record[key]).resolve())
     record.update(bus=str(bus_spec), clock=clock_kind)
@@ -151,15 +151,15 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
     from hil.run.config import RunConfig
     from hil.run.progress import Progress
     from hil.run.runlog import write_json
-    from hil.wire.bus import check_available, open_bus, resolve_bus
+    from hil.wire.bus import check_available, dbc_is_fd, open_bus, resolve_bus
 
     interrupts = terminate_on_sigterm()
     config = RunConfig.from_args(args)
     bus_spec = resolve_bus(args.bus)
     if not bus_spec.crosses_processes:
         raise HilError(VIRTUAL_ALONE)
-    check_available(bus_spec)
     db = config.load_dbc()
+    check_available(bus_spec, fd=dbc_is_fd(db))
     if kind == "ecu":
         controller = config.load_controller(db)
         period = controller.control_period_s
@@ -172,7 +172,7 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
     out = out_dir.prepare()
     progress = None
     try:
-        bus = open_bus(bus_spec)
+        bus = open_bus(bus_spec, fd=dbc_is_fd(db))
         try:
             if kind == "ecu":
                 from hil.nodes.ecu_node import EcuNode

@@ -69,6 +69,10 @@ def add_surface_argument(parser: argparse.ArgumentParser, help_text: str = "road
 def add_wire_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dbc", default=None, metavar="FILE", help="the DBC (default: the packaged brake_hil.dbc)")
     parser.add_argument("--codec", choices=("fast", "reference"), default="fast", help=CODEC_HELP)
+    parser.add_argument("--key", default=None, metavar="FILE",
+                        help="SecOC key of an authenticated profile (dbc/brake_hil_fd.dbc): a file holding 128 bits "
+                             "as 32 hex digits, whitespace ignored (default: $HIL_SECOC_KEY; neither: the run is "
+                             "unauthenticated and its summary says so)")
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:

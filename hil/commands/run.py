@@ -24,13 +24,13 @@ def run(args: argparse.Namespace) -> int:
     from hil.run.busrun import run_on_bus
     from hil.run.config import RunConfig
     from hil.run.result import RunInterrupted
-    from hil.wire.bus import check_available, resolve_bus
+    from hil.wire.bus import check_available, dbc_is_fd, resolve_bus
 
     terminate_on_sigterm()
     config = RunConfig.from_args(args)
     setup = config.load()
     bus = resolve_bus(args.bus)
-    check_available(bus)
+    check_available(bus, fd=dbc_is_fd(setup.db))
     clock = config.clock or ("lockstep" if bus.interface == "virtual" else "realtime")
     out = OutDir(Path(args.out) if args.out else config.default_out_dir("run", setup.controller.law), force=args.force)
     out.prepare()

@@ -25,7 +25,7 @@ from typing import Callable
 import can
 
 from hil.nodes.trace import NodeTrace
-from hil.wire.bus import consume_only, send_frame
+from hil.wire.bus import consume_only, fd_frame_ids, send_frame
 
 Frame = tuple[int, bytes]
 
@@ -39,6 +39,7 @@ class Node:
         self.bus = bus
         self.db = db
         self._wanted = consume_only(bus, db, consumes)
+        self._fd_ids = fd_frame_ids(db)
         self._trace = NodeTrace(trace_path, self.trace_fields)
         self._notice = notice
         self._noticed: set[str] = set()
@@ -81,8 +82,9 @@ class Node:
             self._notice(text)
 
     def send(self, frames) -> None:
+        fd_ids = self._fd_ids
         for arbitration_id, data in frames:
-            send_frame(self.bus, arbitration_id, data, self.who)
+            send_frame(self.bus, arbitration_id, data, self.who, arbitration_id in fd_ids)
 
     def frames_of(self, messages) -> list[Frame]:
         """``(id, bytes)`` of the received messages this node consumes (udp_multicast also loops a

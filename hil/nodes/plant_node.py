@@ -48,10 +48,14 @@ class PlantNode(Node):
     def __init__(self, bus: can.BusABC, db, vehicle: VehicleParams, settings: RunSettings, *, codec=None,
                  trace_path: Path | None = None, timeout_cycles: float = 3.0, notice=None):
         self.rig = rig_messages(db)
-        self.periodic_by_bcm = self.rig.periodic_by_bcm   # BMS_Limits in the classical profile
         super().__init__(bus, db, (*self.rig.command, self.rig.sync_ack), trace_path=trace_path, notice=notice)
         self.core = PlantCore(vehicle, settings, db, codec if codec is not None else FrameCodec(db), timeout_cycles)
         self.codec = self.core.codec
+        # BMS_Limits in the classical profile; an authenticated message is never handed to the broadcast
+        # manager, which would repeat the same frames (the receiver rejects them as replays): the loop sends it
+        secoc = getattr(self.codec, "secoc", None)
+        self.periodic_by_bcm = tuple(name for name in self.rig.periodic_by_bcm
+                                     if secoc is None or name not in secoc.messages())
         self.protocol = ProtocolConstants.from_dbc(db)
         self.period_s = settings.control_period_s
         self._ack_id = get_message(db, self.rig.sync_ack).frame_id
@@ -170,7 +174,9 @@ class PlantNode(Node):
         frames = []
         for counter in range(COUNTER_MODULUS):
             arbitration_id, data = self.codec.encode(name, signals, clamp=True, counter=counter)
-            frames.append(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False))
+            fd = arbitration_id in self._fd_ids
+            frames.append(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False, is_fd=fd,
+                                      bitrate_switch=fd))
         return frames
 
     def _refresh_periodic(self, values: dict[str, float]) -> None:

@@ -179,7 +179,8 @@ def _frames_from_node_stats(plant_stats: dict, ecu_stats: dict, db) -> tuple[dic
         rx = receiver.get("codec", {}).get("rx", {}).get(name, {})
         received = int(rx.get("received", 0))
         dropped = int(rx.get("lost_frames", rx.get("counter_jumps", 0)))
-        rejected = int(rx.get("rejected_crc", 0) + rx.get("repeated", 0) + rx.get("malformed", 0))
+        rejected = int(rx.get("rejected_crc", 0) + rx.get("repeated", 0) + rx.get("malformed", 0)
+                       + rx.get("rejected_secoc", 0))
         sent = int(sender.get("codec", {}).get("sent", {}).get(name, 0))
         if name in by_bcm:
             sent = received + rejected

@@ -71,7 +71,8 @@ def frame_counters(plant_stats: dict, ecu_stats: dict, logger) -> dict:
             "sent": on_bus.get(name, 0),
             "received": rx.get("received", 0),
             "dropped": rx.get("lost_frames", 0),
-            "rejected": rx.get("rejected_crc", 0) + rx.get("repeated", 0) + rx.get("malformed", 0),
+            "rejected": rx.get("rejected_crc", 0) + rx.get("repeated", 0) + rx.get("malformed", 0)
+                          + rx.get("rejected_secoc", 0),
         }
     return counters
 

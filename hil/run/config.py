@@ -47,6 +47,7 @@ class RunConfig:
     clock: str | None = None             # "lockstep" / "realtime"; None: lockstep on virtual, else realtime
     time_scale: float = 1.0              # realtime: simulated time per wall time
     startup_timeout_s: float = 120.0     # how long a node waits for its peer [s of wall time]
+    key_file: str | None = None          # SecOC key file (32 hex digits); None: $HIL_SECOC_KEY, else no key
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2 ** 63:
@@ -73,12 +74,12 @@ class RunConfig:
         names = {"scenario": "scenario", "law": "controller", "surface": "surface", "seed": "seed",
                  "disturbance_nm": "disturbance", "vehicle_file": "vehicle", "controller_file": "controller_config",
                  "dbc_file": "dbc", "codec": "codec", "quantize": "quantize", "bus": "bus", "clock": "clock",
-                 "time_scale": "time_scale", "startup_timeout_s": "startup_timeout"}
+                 "time_scale": "time_scale", "startup_timeout_s": "startup_timeout", "key_file": "key"}
         values = {field: getattr(args, option) for field, option in names.items()
                   if getattr(args, option, None) is not None}
         if getattr(args, "no_noise", False):
             values["noise"] = False
-        for key in ("vehicle_file", "controller_file", "dbc_file"):
+        for key in ("vehicle_file", "controller_file", "dbc_file", "key_file"):
             if key in values:
                 values[key] = str(values[key])
         return cls(**values)
@@ -90,7 +91,7 @@ class RunConfig:
             argv.append(self.scenario)
         options = {"--surface": self.surface, "--codec": self.codec, "--bus": self.bus, "--clock": self.clock,
                    "--time-scale": repr(self.time_scale), "--startup-timeout": repr(self.startup_timeout_s),
-                   "--dbc": self.dbc_file}
+                   "--dbc": self.dbc_file, "--key": self.key_file}   # the key's file, never the key
         if kind == "plant":
             options.update({"--seed": str(self.seed), "--disturbance": repr(self.disturbance_nm),
                             "--vehicle": self.vehicle_file})
@@ -118,7 +119,30 @@ class RunConfig:
 
         db = load_dbc(self.dbc_file)
         check_rig_dbc(db)
+        self.secoc_key(db)      # a missing or malformed key is refused before any run starts
         return db
+
+    def secoc_key(self, db):
+        """The SecOC key (``key_file``, else ``$HIL_SECOC_KEY``), or None: the profile runs unauthenticated.
+
+        A key for a DBC without authenticated messages is refused (one line), as is a malformed key.
+        """
+        from hil.wire.codec import dbc_label
+        from hil.wire.secoc import KEY_ENV, load_key, secoc_profile
+
+        key = load_key(self.key_file)
+        if key is not None and secoc_profile(db) is None:
+            where = f"--key {self.key_file}" if self.key_file else f"${KEY_ENV}"
+            raise HilError(f"{where}: {dbc_label(db)} declares no authenticated (SecOC) message")
+        return key
+
+    def secoc_state(self, db) -> str | None:
+        """What the summary says of SecOC: None (the DBC has none), "authenticated" or "unauthenticated (no key)"."""
+        from hil.wire.secoc import secoc_profile
+
+        if secoc_profile(db) is None:
+            return None
+        return "authenticated (AES-128-CMAC)" if self.secoc_key(db) is not None else "unauthenticated (no key)"
 
     def make_codec(self, db, *, exact: bool = False):
         """A node's codec: the fast codec derived from the DBC, cantools' (``codec="reference"``), or the
@@ -128,8 +152,13 @@ class RunConfig:
 
             return ExactCodec(db)
         from hil.wire.codec import FrameCodec
+        from hil.wire.secoc import SecOC, secoc_profile
 
-        return FrameCodec(db, reference=self.codec == "reference")
+        codec = FrameCodec(db, reference=self.codec == "reference")
+        profile = secoc_profile(db)
+        if profile is not None:
+            codec.attach_secoc(SecOC(profile, self.secoc_key(db)))
+        return codec
 
     def load_plant(self, db=None) -> "PlantSetup":
         """The plant's side: vehicle, scenario and run settings (never imports the controller)."""

@@ -30,6 +30,7 @@ class BusLogger(can.Listener):
         self.bus = bus
         self.codec = FrameCodec(db)
         self._checked = frozenset(db.get_message_by_name(name).frame_id for name in rig_messages(db).status)
+        self._fd_ids = frozenset(message.frame_id for message in db.messages if message.is_fd)
         self.writer = can.Logger(str(path)) if path is not None else None
         self.channel = channel
         self.count = 0
@@ -87,12 +88,12 @@ class BusLogger(can.Listener):
         ``CanutilsLogWriter`` by a test), without building a ``can.Message`` per frame.
         """
         write = self.writer.file.write
-        checked, timestamps = self._checked, self.timestamps
+        checked, timestamps, fd_ids = self._checked, self.timestamps, self._fd_ids
         if self.first_timestamp is None:
             self.first_timestamp = time_s
         for frames in groups:
             for arbitration_id, data in frames:
-                write(candump_line(time_s, self.channel, arbitration_id, data))
+                write(candump_line(time_s, self.channel, arbitration_id, data, arbitration_id in fd_ids))
                 self.count += 1
                 stamps = timestamps.get(arbitration_id)
                 if stamps is None:
@@ -126,6 +127,9 @@ class BusLogger(can.Listener):
             self.writer.stop()
 
 
-def candump_line(time_s: float, channel: str, arbitration_id: int, data: bytes) -> str:
-    """One received standard-ID data frame as a ``candump -L`` line, exactly as python-can writes it."""
+def candump_line(time_s: float, channel: str, arbitration_id: int, data: bytes, fd: bool = False) -> str:
+    """One received standard-ID data frame as a ``candump -L`` line, exactly as python-can writes it
+    (``fd``: a CAN FD frame with bit-rate switching, ``ID##1DATA``)."""
+    if fd:
+        return f"({time_s:f}) {channel} {arbitration_id:03X}##1{data.hex().upper()} R\n"
     return f"({time_s:f}) {channel} {arbitration_id:03X}#{data.hex().upper()} R\n"

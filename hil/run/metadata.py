@@ -35,6 +35,7 @@ def run_metadata(setup) -> dict:
         "control_period_s": settings.control_period_s,
         "dbc": str(getattr(setup.db, "path", None) or config.dbc_file or "brake_hil.dbc (packaged)"),
         "codec": config.codec,
+        "secoc": config.secoc_state(setup.db),
         "versions": versions(),
         "initial_speed_mps": scenario.initial_speed_mps,
         "slip_opt": -optimal_slip(surface),

@@ -34,6 +34,8 @@ def simulate(config: RunConfig, *, setup: RunSetup | None = None,
     run = run_cores(setup, exact=not config.quantize, on_tick=on_tick)
     summary = run_summary(setup, run.trace)
     summary["quantized"] = not run.exact
+    if run.exact and summary.get("secoc"):
+        summary["secoc"] = "not used (no frames on a wire: hil sim without --quantize)"
     summary["loop_wall_s"] = run.loop_wall_s
     if not run.exact:
         clamped: dict[str, int] = {}

@@ -92,8 +92,28 @@ def resolve_bus(spec: str | None) -> BusSpec:
     return BusSpec("virtual", VIRTUAL_DEFAULT_CHANNEL, "default")
 
 
-def check_available(spec: BusSpec) -> None:
-    """A one-line error for a SocketCAN interface that is missing or down."""
+CANFD_MTU = 72   # struct canfd_frame: a SocketCAN interface carries FD frames only with this MTU
+
+
+def dbc_is_fd(db) -> bool:
+    """Whether the DBC's profile is CAN FD (any FD frame: then every bus connection is opened for FD)."""
+    return any(message.is_fd for message in db.messages)
+
+
+def fd_frame_ids(db) -> frozenset[int]:
+    """The arbitration IDs the DBC marks as FD frames (sent with ``is_fd`` and bit-rate switching)."""
+    return frozenset(message.frame_id for message in db.messages if message.is_fd)
+
+
+def interface_mtu(name: str) -> int | None:
+    try:
+        return int((Path("/sys/class/net") / name / "mtu").read_text().strip())
+    except (OSError, ValueError):
+        return None
+
+
+def check_available(spec: BusSpec, *, fd: bool = False) -> None:
+    """A one-line error for a SocketCAN interface that is missing or down (or, for ``fd``, not FD-capable)."""
     if spec.interface != "socketcan":
         return
     state = vcan_state(spec.channel)
@@ -101,14 +121,22 @@ def check_available(spec: BusSpec) -> None:
         raise HilError(f"CAN interface {spec.channel} does not exist; {VCAN_HELP}")
     if state == "down":
         raise HilError(f"CAN interface {spec.channel} is down; bring it up with: sudo ip link set up {spec.channel}")
+    if fd:
+        mtu = interface_mtu(spec.channel)
+        if mtu is not None and mtu != CANFD_MTU:
+            raise HilError(f"CAN interface {spec.channel} has MTU {mtu} (classical CAN); the CAN FD profile needs "
+                           f"MTU {CANFD_MTU}: hil vcan up --fd (or: sudo ip link set {spec.channel} down && "
+                           f"sudo ip link set {spec.channel} mtu {CANFD_MTU} && sudo ip link set {spec.channel} up)")
 
 
-def open_bus(spec: BusSpec, *, receive_own_messages: bool = False) -> can.BusABC:
-    """Open one connection to the bus (one per node, plus one for the logger)."""
-    check_available(spec)
+def open_bus(spec: BusSpec, *, receive_own_messages: bool = False, fd: bool = False) -> can.BusABC:
+    """Open one connection to the bus (one per node, plus one for the logger); ``fd``: for CAN FD frames."""
+    check_available(spec, fd=fd)
     kwargs: dict = {}
     if spec.interface == "udp_multicast":
-        kwargs.update(hop_limit=0, fd=False)
+        kwargs.update(hop_limit=0, fd=fd)
+    if spec.interface == "socketcan" and fd:
+        kwargs.update(fd=True)
     if spec.interface == "virtual":
         kwargs.update(preserve_timestamps=False)
     try:
@@ -132,10 +160,11 @@ def consume_only(bus: can.BusABC, db, message_names) -> frozenset[int]:
     return ids
 
 
-def send_frame(bus: can.BusABC, arbitration_id: int, data: bytes, who: str) -> None:
-    """Send one standard frame; a bus error is a one-line HilError naming the sender."""
+def send_frame(bus: can.BusABC, arbitration_id: int, data: bytes, who: str, fd: bool = False) -> None:
+    """Send one standard frame (``fd``: CAN FD with bit-rate switching); a bus error is a one-line HilError."""
     try:
-        bus.send(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False))
+        bus.send(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False, is_fd=fd,
+                             bitrate_switch=fd))
     except can.CanError as exc:
         raise HilError(f"{who}: cannot send frame 0x{arbitration_id:03X}: {' '.join(str(exc).split())}") from None
 

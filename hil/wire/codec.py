@@ -42,6 +42,7 @@ from cantools.database.can import Database, Message
 
 from hil.errors import HilError
 from hil.wire.fastcodec import CompiledMessage, check_number, compile_message, signal_set_error
+from hil.wire.secoc import secoc_trailer
 
 COUNTER_MODULUS = 16  # Profile 2 alive counter is 4 bit (AUTOSAR E2E spec, not a tunable)
 
@@ -128,6 +129,7 @@ class E2eLayout:
     data_id: int
     crc_signal: str
     counter_signal: str
+    length: int | None = None   # bytes of the authentic PDU the CRC covers (1..length-1); None: the frame
 
 
 # (start, length) of CRC and Counter per byte order: byte 0, and byte 1 bits 0..3. A
@@ -166,7 +168,16 @@ def e2e_layout(message: Message) -> E2eLayout | None:
         if signal.is_signed or signal.conversion.is_float or signal.scale != 1 or signal.offset != 0:
             raise HilError(f"CAN message {message.name}: {signal.name} must be an unsigned raw "
                            "field (scale 1, offset 0)")
+    trailer = secoc_trailer(message)     # SecOC: the CRC covers the authentic PDU before the trailer
+    if trailer is not None:
+        return E2eLayout(data_id, crc_name, counter_name, trailer[0])
     return E2eLayout(data_id, crc_name, counter_name)
+
+
+def trailer_signals(message: Message) -> tuple[str, ...]:
+    """The SecOC trailer's signals (freshness, MAC) of ``message``, or () (see :mod:`hil.wire.secoc`)."""
+    trailer = secoc_trailer(message)
+    return () if trailer is None else trailer[1:]
 
 
 @dataclass(frozen=True, init=False)
@@ -213,6 +224,7 @@ class RxCounters:
     repeated: int = 0
     malformed: int = 0
     out_of_range: int = 0
+    rejected_secoc: int = 0     # SecOC verification failed (the reason is in the SecOC stats)
 
 
 class _FastState:
@@ -220,7 +232,7 @@ class _FastState:
     so that the hot path does one dict lookup per frame (by name on transmit, id on receive)."""
 
     __slots__ = ("name", "frame_id", "length", "protected", "encode", "decode", "stats",
-                 "next_counter", "last_counter")
+                 "next_counter", "last_counter", "protect", "verify")
 
     def __init__(self, compiled: CompiledMessage, protected: bool, stats: RxCounters) -> None:
         self.name, self.frame_id, self.length = compiled.name, compiled.frame_id, compiled.length
@@ -229,6 +241,8 @@ class _FastState:
         self.stats = stats
         self.next_counter = 0                   # alive counter of the next transmission
         self.last_counter: int | None = None    # alive counter last accepted
+        self.protect = None                     # SecOC (FrameCodec.attach_secoc): fills the trailer
+        self.verify = None                      # SecOC: checks the trailer before E2E
 
 
 class FrameCodec:
@@ -244,9 +258,11 @@ class FrameCodec:
         self.reference = reference
         label = dbc_label(db)
         self._e2e: dict[str, E2eLayout | None] = {}
+        self._trailer: dict[str, tuple[str, ...]] = {}
         for message in db.messages:
             try:
                 self._e2e[message.name] = e2e_layout(message)
+                self._trailer[message.name] = trailer_signals(message)
             except HilError as exc:
                 raise HilError(f"{label}: {exc}") from None
         ids = [layout.data_id for layout in self._e2e.values() if layout is not None]
@@ -255,11 +271,14 @@ class FrameCodec:
         self._payload: dict[str, tuple[str, ...]] = {
             m.name: tuple(
                 s.name for s in m.signals
-                if self._e2e[m.name] is None
-                or s.name not in (self._e2e[m.name].crc_signal, self._e2e[m.name].counter_signal)
+                if (self._e2e[m.name] is None
+                    or s.name not in (self._e2e[m.name].crc_signal, self._e2e[m.name].counter_signal))
+                and s.name not in self._trailer[m.name]
             )
             for m in db.messages
         }
+        self.secoc = None   # hil.wire.secoc.SecOC once attached (attach_secoc)
+        self._secoc_reference: dict[int, str] = {}
         self._messages: dict[str, Message] = {m.name: m for m in db.messages}
         self._signals = {m.name: {sig.name: sig for sig in m.signals} for m in db.messages}
         self._tx_counter: dict[str, int] = {}      # reference-path state
@@ -273,7 +292,7 @@ class FrameCodec:
         self._state: dict[str, _FastState] = {}
         if not reference:
             for message in db.messages:
-                compiled = compile_message(message, self._e2e[message.name])
+                compiled = compile_message(message, self._e2e[message.name], self._trailer[message.name])
                 if compiled is not None:
                     self._state[message.name] = _FastState(
                         compiled, self._e2e[message.name] is not None, self.rx[message.name])
@@ -281,6 +300,21 @@ class FrameCodec:
             state.frame_id: state for name, state in self._state.items()
             if _resolves_to(db, state.frame_id, self._messages[name])
         }
+
+    def attach_secoc(self, secoc) -> None:
+        """Authenticate what this codec sends and verify what it receives (a :class:`hil.wire.secoc.SecOC`).
+
+        Only a keyed SecOC hooks in; without a key the trailer stays zero and is not checked.
+        """
+        self.secoc = secoc
+        if not secoc.authenticated:
+            return
+        for name in secoc.messages():
+            state = self._state.get(name)
+            if state is not None:
+                state.protect = lambda data, _name=name, _protect=secoc.protect: _protect(_name, data)
+                state.verify = secoc.verify
+            self._secoc_reference[self._messages[name].frame_id] = name
 
     def generated_messages(self) -> tuple[str, ...]:
         """Messages on the generated codec (the rest, or all with ``reference=True``, use cantools)."""
@@ -325,6 +359,8 @@ class FrameCodec:
         """Reference encoder: cantools strict encode, then cantools' Profile 2 CRC."""
         layout = self._e2e[message.name]
         full = dict(values)
+        for name in self._trailer[message.name]:
+            full[name] = 0
         if layout is not None:
             full[layout.crc_signal] = 0
             full[layout.counter_signal] = counter
@@ -333,10 +369,11 @@ class FrameCodec:
         except (cantools.database.EncodeError, ValueError, KeyError, OverflowError) as exc:
             raise _encode_error(message.name, exc) from exc
         if layout is not None:
-            protected = apply_profile2_crc(data, layout.data_id)
+            cut = len(data) if layout.length is None else layout.length
+            protected = apply_profile2_crc(data[:cut], layout.data_id)
             if protected is None:
                 raise HilError(f"encode {message.name}: frame too short for E2E Profile 2")
-            data = protected
+            data = bytes(protected) + bytes(data[cut:])
         return bytes(data)
 
     def encode(self, message_name: str, signals: Mapping[str, float], *,
@@ -366,6 +403,8 @@ class FrameCodec:
             raise _encode_error(message_name, exc) from exc
         if state.protected:
             state.next_counter = (value + 1) % COUNTER_MODULUS
+        if state.protect is not None:
+            data = state.protect(data)
         sent = self.sent
         sent[message_name] = sent.get(message_name, 0) + 1
         return state.frame_id, data
@@ -381,6 +420,8 @@ class FrameCodec:
             if not 0 <= value < COUNTER_MODULUS:
                 raise HilError(f"encode {message_name}: counter {value} outside 0..15")
         data = self._encode_raw(message, values, value)
+        if message.frame_id in self._secoc_reference:
+            data = self.secoc.protect(message_name, data)
         if layout is not None:
             self._tx_counter[message_name] = (value + 1) % COUNTER_MODULUS
         self.sent[message_name] = self.sent.get(message_name, 0) + 1
@@ -429,6 +470,9 @@ class FrameCodec:
         if len(data) != state.length:
             stats.malformed += 1
             return None
+        if state.verify is not None and not state.verify(arbitration_id, data):
+            stats.rejected_secoc += 1
+            return None
         result = state.decode(data)
         if result is None:
             stats.rejected_crc += 1
@@ -461,8 +505,12 @@ class FrameCodec:
         if len(payload) != message.length:
             stats.malformed += 1
             return None
+        if message.frame_id in self._secoc_reference and not self.secoc.verify(message.frame_id, payload):
+            stats.rejected_secoc += 1
+            return None
         layout = self._e2e[message.name]
-        if layout is not None and not check_profile2_crc(payload, layout.data_id):
+        if layout is not None and not check_profile2_crc(
+                payload if layout.length is None else payload[:layout.length], layout.data_id):
             stats.rejected_crc += 1
             return None
         try:
@@ -498,12 +546,15 @@ class FrameCodec:
 
     def stats(self) -> dict:
         """Plain-dict transmit/receive statistics (JSON-serialisable)."""
-        return {
+        stats = {
             "sent": dict(sorted(self.sent.items())),
             "clamped": dict(sorted(self.clamped.items())),
             "rx": {name: asdict(c) for name, c in sorted(self.rx.items()) if any(asdict(c).values())},
             "unknown_ids": {f"0x{k:03X}": v for k, v in sorted(self.unknown_ids.items())},
         }
+        if self.secoc is not None:
+            stats["secoc"] = self.secoc.stats()
+        return stats
 
 
 def _encode_error(message_name: str, exc: Exception) -> HilError:

@@ -15,7 +15,7 @@ from dataclasses import asdict
 from typing import Mapping
 
 from hil.errors import HilError
-from hil.wire.codec import DecodedFrame, RxCounters, e2e_layout, get_message
+from hil.wire.codec import DecodedFrame, RxCounters, e2e_layout, get_message, trailer_signals
 
 
 class ExactCodec:
@@ -27,8 +27,10 @@ class ExactCodec:
         self._by_id: dict[int, tuple[str, tuple[str, ...], struct.Struct]] = {}
         for message in db.messages:
             layout = e2e_layout(message)
+            trailer = trailer_signals(message)
             names = tuple(s.name for s in message.signals
-                          if layout is None or s.name not in (layout.crc_signal, layout.counter_signal))
+                          if (layout is None or s.name not in (layout.crc_signal, layout.counter_signal))
+                          and s.name not in trailer)
             packer = struct.Struct(f"<{len(names)}d")
             self._layout[message.name] = (message.frame_id, names, packer)
             self._by_id[message.frame_id] = (message.name, names, packer)

@@ -271,23 +271,32 @@ class _Plan:
     raw: dict[str, str]                   # raw value expression per signal
     views: list[str]                      # integer views used for packing: "be", "le"
     view: str                             # byte order of the packed integer: "big"/"little"
+    trailer: tuple[str, ...] = ()         # SecOC trailer signals (encoded as 0)
 
     @classmethod
-    def of(cls, message: Message, layout: "E2eLayout | None") -> _Plan:
+    def of(cls, message: Message, layout: "E2eLayout | None", trailer: tuple[str, ...] = ()) -> _Plan:
         fields = _fields(message)
         # E2E signals: CRC encoded as 0, Counter as the alive counter; the E2E layout
-        # guarantees both are identity conversions, so the raw value is the value.
+        # guarantees both are identity conversions, so the raw value is the value. The SecOC
+        # trailer (freshness, MAC; raw fields too) is encoded as 0: hil.wire.secoc fills it in.
         special = {} if layout is None else {layout.crc_signal: ("0", "0"),
                                              layout.counter_signal: ("counter", "_rc")}
+        special.update({name: ("0", "0") for name in trailer})
         value = {f.name: special.get(f.name, (f"v{f.index}",))[0] for f in fields}
         raw = {f.name: special.get(f.name, (None, f"r{f.index}"))[1] for f in fields}
         views = sorted({f.view for f in fields} or {"le"})
         view = "little" if views == ["le"] else "big"    # mixed orders pack in the big view
         return cls(message, layout, fields, [f for f in fields if f.name not in special],
-                   value, raw, views, view)
+                   value, raw, views, view, tuple(trailer))
 
     def is_crc(self, field: _Field) -> bool:
         return self.layout is not None and field.name == self.layout.crc_signal
+
+    @property
+    def crc_length(self) -> int:
+        """Bytes the E2E CRC covers (1..n-1): the authentic PDU, i.e. the frame without a SecOC trailer."""
+        length = self.layout.length if self.layout is not None else None
+        return self.message.length if length is None else length
 
     def is_counter(self, field: _Field) -> bool:
         return self.layout is not None and field.name == self.layout.counter_signal
@@ -298,14 +307,18 @@ class _Plan:
 _COMPILED: dict[tuple, CompiledMessage] = {}
 
 
-def compile_message(message: Message, layout: "E2eLayout | None") -> CompiledMessage | None:
-    """The generated encoder/decoder of ``message`` (compiled once per model); ``None`` if unsupported."""
+def compile_message(message: Message, layout: "E2eLayout | None",
+                    trailer: tuple[str, ...] = ()) -> CompiledMessage | None:
+    """The generated encoder/decoder of ``message`` (compiled once per model); ``None`` if unsupported.
+
+    ``trailer``: the SecOC trailer's signals, encoded as 0 and not decoded (see hil.wire.secoc).
+    """
     if unsupported_reason(message) is not None:
         return None
-    key = _model_key(message, layout)
+    key = (_model_key(message, layout), tuple(trailer))
     compiled = _COMPILED.get(key)
     if compiled is None:
-        compiled = _COMPILED[key] = _compile(message, layout)
+        compiled = _COMPILED[key] = _compile(message, layout, tuple(trailer))
     return compiled
 
 
@@ -321,8 +334,8 @@ def _model_key(message: Message, layout: "E2eLayout | None") -> tuple:
             tuple(signal_key(signal) for signal in message.signals))
 
 
-def _compile(message: Message, layout: "E2eLayout | None") -> CompiledMessage:
-    plan = _Plan.of(message, layout)
+def _compile(message: Message, layout: "E2eLayout | None", trailer: tuple[str, ...] = ()) -> CompiledMessage:
+    plan = _Plan.of(message, layout, trailer)
     payload_names = tuple(f.name for f in plan.payload)
     src = _Source()
     src.namespace.update(_T=CRC8H2F_TABLE, _check=check_number, _set_error=signal_set_error,
@@ -375,6 +388,8 @@ def _write_encoder(src: _Source, plan: _Plan) -> None:
     # Phase 2, every signal in the message's order: raw value, then the strict range check.
     for f in plan.fields:
         value = plan.value[f.name]
+        if f.name in plan.trailer:
+            continue                                   # 0, filled in by SecOC after encoding
         if not (plan.is_crc(f) or plan.is_counter(f)):
             for line in _raw_statements(src, f.signal, value, plan.raw[f.name]):
                 src.add(1, line)
@@ -422,7 +437,7 @@ def _write_encoder(src: _Source, plan: _Plan) -> None:
         src.add(1, f"return _x.to_bytes({length}, {plan.view!r})")
         return
     src.add(1, f"_b = _x.to_bytes({length}, {plan.view!r})")
-    for line in _crc_lines("_T", "_b", length, plan.layout.data_id, "_c"):
+    for line in _crc_lines("_T", "_b", plan.crc_length, plan.layout.data_id, "_c"):
         src.add(1, line)
     crc = "_c" if plan.view == "little" else f"_c << {8 * (length - 1)}"
     src.add(1, f"return (_x | {crc}).to_bytes({length}, {plan.view!r})")
@@ -433,7 +448,7 @@ def _write_decoder(src: _Source, plan: _Plan) -> None:
     length = plan.message.length
     src.add(0, "def decode(d):")
     if plan.layout is not None:
-        for line in _crc_lines("_T", "d", length, plan.layout.data_id, "_c"):
+        for line in _crc_lines("_T", "d", plan.crc_length, plan.layout.data_id, "_c"):
             src.add(1, line)
         src.add(1, "if _c != d[0]:")
         src.add(2, "return None")

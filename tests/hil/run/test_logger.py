@@ -22,6 +22,21 @@ def test_candump_line_is_what_python_can_writes(time_s, arbitration_id, data, ch
     assert candump_line(time_s, channel, arbitration_id, data) == buffer.getvalue()
 
 
+@settings(max_examples=200, deadline=None)
+@given(time_s=st.floats(0.0, 1e5, allow_nan=False), arbitration_id=st.integers(0, 0x7FF),
+       length=st.sampled_from([0, 1, 8, 12, 16, 20, 24, 32, 48, 64]), seed=st.binary(min_size=64, max_size=64),
+       channel=st.sampled_from(["brake-hil", "vcan0"]))
+def test_fd_candump_line_is_what_python_can_writes(time_s, arbitration_id, length, seed, channel):
+    data = seed[:length]
+    buffer = io.StringIO()
+    writer = can.CanutilsLogWriter(buffer, channel=channel)
+    writer.on_message_received(can.Message(timestamp=time_s, arbitration_id=arbitration_id, data=data,
+                                           is_extended_id=False, channel=channel, is_fd=True, bitrate_switch=True))
+    line = candump_line(time_s, channel, arbitration_id, data, fd=True)
+    assert line == buffer.getvalue()
+    assert "##1" in line
+
+
 def test_log_frames_counts_stamps_and_checks_status_frames(tmp_path):
     db = load_dbc()
     codec = FrameCodec(db)
