@@ -37,3 +37,41 @@ def test_cli_prints_total(capsys):
 def test_cli_missing_dbc_is_one_line_error(tmp_path, capsys):
     assert main(["busload", "--dbc", str(tmp_path / "nope.dbc")]) == 2
     assert capsys.readouterr().err.strip().endswith("nope.dbc: not found")
+
+
+def test_fd_frame_bits_counted_by_hand():
+    from hil.wire.busload import fd_frame_bits, fd_frame_time_s
+
+    # 16 data bytes, CRC-17. Nominal rate: SOF 1 + ID 11 + RRS 1 + IDE 1 + FDF 1 + res 1 + BRS 1 = 17,
+    # worst-case stuff bits in those 17: one after bit 5, then every 4 bits -> after 5, 9, 13, 17 = 4;
+    # after the CRC: delimiter 1 + ACK slot 1 + ACK delimiter 1 + EOF 7 + intermission 3 = 13 -> 34 bits.
+    # Data rate: ESI 1 + DLC 4 + data 128 = 133; dynamic stuff bits over SOF..data = 17 + 133 = 150 bits:
+    # floor(149 / 4) = 37, less the 4 of the arbitration phase = 33; stuff count 4 + CRC 17 + fixed stuff
+    # bits 6 (before the stuff count, then after every 4 of the 21 bits) -> 133 + 33 + 27 = 193 bits.
+    assert fd_frame_bits(16) == (34, 193)
+    assert fd_frame_time_s(16, 500_000, 2_000_000) == pytest.approx(34 / 500e3 + 193 / 2e6)   # 164.5 us
+    # 20 bytes take CRC-21 and 7 fixed stuff bits: 5 + 160 + (floor(181 / 4) - 4 = 41) + 4 + 21 + 7
+    assert fd_frame_bits(20) == (34, 238)
+    # 8 bytes: 5 + 64 + (floor(85 / 4) - 4 = 17) + 4 + 17 + 6
+    assert fd_frame_bits(8) == (34, 113)
+    with pytest.raises(HilError, match="CAN FD data length"):
+        fd_frame_bits(9)
+
+
+def test_fd_profile_at_1_khz_at_most_40_percent(capsys):
+    from hil.wire.codec import default_dbc_path
+
+    fd_dbc = default_dbc_path().with_name("brake_hil_fd.dbc")
+    load = compute_bus_load(load_dbc(fd_dbc))
+    assert (load.bitrate_bps, load.data_bitrate_bps) == (500_000, 2_000_000)
+    # two 1 ms frames (16 and 20 bytes), pedals 12 B / 10 ms, pack status 16 B / 20 ms, limits 12 B / 100 ms,
+    # status 8 B / 20 ms, SMC diagnostics 20 B / 20 ms: frame times [us] from the hand count above
+    us = {8: 34 * 2 + 113 / 2, 12: 34 * 2 + 153 / 2, 16: 34 * 2 + 193 / 2, 20: 34 * 2 + 238 / 2}
+    expected = (us[16] / 1000 + us[20] / 1000 + us[12] / 10_000 + us[16] / 20_000 + us[12] / 100_000
+                + us[8] / 20_000 + us[20] / 20_000) * 100
+    assert load.total_load_pct == pytest.approx(expected)
+    assert load.total_load_pct <= 40.0
+    assert set(load.event_messages) == {"RIG_Sync", "EBCM_SyncAck"}
+    assert main(["busload", "--dbc", str(fd_dbc)]) == 0
+    out = capsys.readouterr().out
+    assert f"{load.total_load_pct:.2f}" in out and "data 2000000 bit/s" in out

@@ -1,0 +1,111 @@
+"""The CAN FD profile (dbc/brake_hil_fd.dbc): FD frames, 1 ms from the DBC, the rig's messages found by their
+signals, E2E over the authentic PDU, and the same loop as `hil sim --quantize` bit for bit on a virtual bus."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cantools.autosar.end_to_end import check_profile2_crc
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from controller.params import load_controller
+from hil.cli import main
+from hil.run.runlog import read_trace
+from hil.wire.busload import FD_LENGTHS
+from hil.wire.codec import FrameCodec, default_dbc_path, e2e_layout, load_dbc
+from hil.wire.secoc import SecOC, SecocKey, secoc_profile
+from hil.wire.signals import control_period_from_dbc, rig_messages
+
+FD_DBC = Path(default_dbc_path()).with_name("brake_hil_fd.dbc")
+DB = load_dbc(FD_DBC)
+KEY = SecocKey(bytes.fromhex("2b7e151628aed2a6abf7158809cf4f3c"))
+
+
+def test_every_frame_is_fd_with_bit_rate_switching_and_a_legal_length():
+    attributes = DB.dbc.attributes
+    assert int(attributes["Baudrate"].value) == 500_000
+    assert int(attributes["BaudrateCANFD"].value) == 2_000_000
+    for message in DB.messages:
+        assert message.is_fd, message.name
+        assert message.length in FD_LENGTHS, message.name
+        message_attributes = message.dbc.attributes
+        assert int(message_attributes["CANFD_BRS"].value) == 1, message.name
+        # Vector's VFrameFormat: choice 14 = StandardCAN_FD
+        assert int(message_attributes["VFrameFormat"].value) == 14, message.name
+
+
+def test_one_fast_sensor_frame_and_one_fast_command_frame_at_1_ms():
+    rig = rig_messages(DB)
+    assert control_period_from_dbc(DB) == 0.001
+    fast = [name for name in rig.sensor if DB.get_message_by_name(name).cycle_time == 1]
+    assert fast == ["SNS_ChassisFast"]
+    assert list(rig.command) == ["EBCM_BrakeCmd"]
+    assert DB.get_message_by_name("EBCM_BrakeCmd").cycle_time == 1
+    assert (rig.sync, rig.sync_ack, rig.mode_message) == ("RIG_Sync", "EBCM_SyncAck", "EBCM_Status")
+    # the slower frames keep their classical cycle times
+    classical = load_dbc()
+    for name in ("DRV_Pedals", "BMS_PackStatus", "BMS_Limits", "EBCM_Status"):
+        assert DB.get_message_by_name(name).cycle_time == classical.get_message_by_name(name).cycle_time
+
+
+def test_the_speed_floor_follows_the_period_of_the_dbc():
+    classical = load_controller(control_period_from_dbc(load_dbc()), "dry")
+    fd = load_controller(control_period_from_dbc(DB), "dry")
+    smc = fd.smc
+    assert fd.gain_speed_floor_mps == pytest.approx(smc.eta_mps2 * 0.001 / (smc.max_gain_per_tick * smc.boundary_layer))
+    assert fd.gain_speed_floor_mps == pytest.approx(classical.gain_speed_floor_mps / 2)
+
+
+def test_sync_is_e2e_protected_and_every_rig_frame_but_the_diagnostics_is_authenticated():
+    assert e2e_layout(DB.get_message_by_name("RIG_Sync")) is not None
+    profile = secoc_profile(DB)
+    assert set(profile.messages) == {m.name for m in DB.messages} - {"EBCM_Status", "EBCM_SmcDiag"}
+    assert profile.window == 1000 and profile.freshness_value_bits == 64
+
+
+def _values(message, draw):
+    codec = FrameCodec(DB)
+    values = {}
+    for name in codec.payload_signals(message.name):
+        signal = message.get_signal_by_name(name)
+        values[name] = draw(st.floats(signal.minimum, signal.maximum, allow_nan=False))
+    return values
+
+
+@settings(max_examples=150, deadline=None)
+@given(data=st.data(), index=st.integers(0, len(DB.messages) - 1), keyed=st.booleans())
+def test_fast_codec_equals_cantools_on_fd_frames(data, index, keyed):
+    """Bytes and decisions of the generated codec are cantools', with and without SecOC."""
+    message = DB.messages[index]
+    values = _values(message, data.draw)
+    fast, reference = FrameCodec(DB), FrameCodec(DB, reference=True)
+    receivers = FrameCodec(DB), FrameCodec(DB, reference=True)
+    for codec in (fast, reference, *receivers):
+        codec.attach_secoc(SecOC(secoc_profile(DB), KEY if keyed else None))
+    frame_id, data_fast = fast.encode(message.name, values, clamp=True)
+    assert reference.encode(message.name, values, clamp=True) == (frame_id, data_fast)
+    layout = e2e_layout(message)
+    # E2E Profile 2 over the authentic PDU only (cantools' own check), the SecOC trailer after it
+    assert check_profile2_crc(data_fast[:layout.length or message.length], layout.data_id)
+    decoded = [receiver.decode(frame_id, data_fast, 0.0) for receiver in receivers]
+    assert decoded[0] is not None and decoded[1] is not None
+    assert dict(decoded[0].signals) == dict(decoded[1].signals)
+    flipped = bytes([data_fast[0] ^ 0x01]) + data_fast[1:]
+    assert [receiver.decode(frame_id, flipped, 0.0) for receiver in receivers] == [None, None]
+
+
+def test_fd_lockstep_on_virtual_equals_sim_quantize_bit_for_bit(tmp_path):
+    """Both profiles pass this: the FD loop on a virtual bus (authenticated) is hil sim --quantize exactly."""
+    key_file = tmp_path / "key.txt"
+    key_file.write_text(KEY.hex() + "\n")
+    common = ["emergency", "--dbc", str(FD_DBC), "--no-report", "--quiet", "--key", str(key_file)]
+    assert main(["sim", *common, "--quantize", "--out", str(tmp_path / "sim")]) == 0
+    assert main(["run", *common, "--bus", "virtual", "--clock", "lockstep", "--out", str(tmp_path / "ls")]) == 0
+    expected, got = read_trace(tmp_path / "sim" / "trace.csv"), read_trace(tmp_path / "ls" / "trace.csv")
+    assert len(expected["time_s"]) > 2000 and np.diff(expected["time_s"][:3]).tolist() == pytest.approx([0.001] * 2)
+    for name, column in expected.items():
+        np.testing.assert_array_equal(got[name], column, err_msg=name)
+    lines = (tmp_path / "ls" / "bus.log").read_text().splitlines()
+    assert lines and all("##1" in line for line in lines)    # every frame on the wire is FD with BRS
