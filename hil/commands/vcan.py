@@ -14,6 +14,9 @@ def register(subparsers) -> None:
                                                "and a kernel with CAN support).")
     parser.add_argument("action", choices=("up", "down"))
     parser.add_argument("--name", default="vcan0", help="interface name (default vcan0)")
+    parser.add_argument("--fd", action="store_true",
+                        help="up: set the CAN FD MTU (72) so the interface carries FD frames (the FD profile, "
+                             "dbc/brake_hil_fd.dbc); without it an existing interface keeps its MTU")
     parser.set_defaults(func=run)
 
 
@@ -45,8 +48,19 @@ def run(args: argparse.Namespace) -> int:
         if result.returncode:
             raise HilError(f"cannot create {args.name}: {result.stderr.strip() or 'failed'} "
                            "(this kernel may lack CAN support; see scripts/vcan-vm)")
+    if getattr(args, "fd", False):
+        from hil.wire.bus import CANFD_MTU
+
+        # the MTU of a vcan can only change while it is down
+        for words in (("link", "set", "down", args.name), ("link", "set", args.name, "mtu", str(CANFD_MTU))):
+            result = _ip(*words)
+            if result.returncode:
+                raise HilError(f"cannot set the CAN FD MTU {CANFD_MTU} on {args.name}: {result.stderr.strip()}")
     result = _ip("link", "set", "up", args.name)
     if result.returncode:
         raise HilError(f"cannot bring {args.name} up: {result.stderr.strip()}")
-    print(f"{args.name}: up")
+    from hil.wire.bus import interface_mtu
+
+    mtu = interface_mtu(args.name)
+    print(f"{args.name}: up" + (f", MTU {mtu} ({'CAN FD' if mtu == 72 else 'classical CAN'})" if mtu else ""))
     return 0

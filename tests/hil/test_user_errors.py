@@ -151,7 +151,7 @@ def test_negative_disturbance_works_as_written(workdir, command):
 def test_failed_run_removes_the_parents_it_created(workdir):
     before = _snapshot(workdir)
     result = _hil(workdir, "sim", "emergency", "--out", "new/deeper/run", "--dbc", "inputs/missing_message.dbc")
-    assert_user_error(workdir, result, before, "WSS_WheelSpeeds")
+    assert_user_error(workdir, result, before, "WheelSpeedFront")
 
 
 @pytest.mark.skipif(vcan_state("vcan0") != "missing", reason="vcan0 exists here")
@@ -200,7 +200,7 @@ NODE_CASES = [
     ("ecu", ["--time-scale", "0"], ["--time-scale"]),
     ("ecu", ["--controller-config", "adir"], ["adir", "directory"]),
     ("ecu", ["--dbc", "adir"], ["adir", "is a directory"]),
-    ("ecu", ["--dbc", "inputs/missing_message.dbc"], ["inputs/missing_message.dbc", "WSS_WheelSpeeds"]),
+    ("ecu", ["--dbc", "inputs/missing_message.dbc"], ["inputs/missing_message.dbc", "WheelSpeedFront"]),
     ("ecu", ["--dbc", "inputs/zero_cycle.dbc"], ["inputs/zero_cycle.dbc", "GenMsgCycleTime"]),
     ("ecu", ["--surface", "mud"], ["unknown surface 'mud'"]),
     ("plant", ["--disturbance", "nan"], ["--disturbance"]),

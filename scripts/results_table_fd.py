@@ -1,0 +1,168 @@
+#!/usr/bin/env python3
+"""Print the README's "1 kHz" table: the classical profile (2 ms) beside the CAN FD profile (1 ms).
+
+    python3 scripts/results_table_fd.py              # physics, bit-for-bit check, bus load (~2 min)
+    sudo python3 scripts/results_table_fd.py --realtime   # + realtime figures (root: a network namespace)
+
+Per profile (``dbc/brake_hil.dbc``, ``dbc/brake_hil_fd.dbc``), through the CLI into temporary folders:
+
+* disturbance: ``hil compare emergency --disturbance=-300`` (seed 1), the proposed / traditional max slip error;
+* ``hil sim emergency`` on dry, wet, snow and ice: stopping distance / ideal;
+* ``hil run emergency --bus virtual --clock lockstep`` against ``hil sim emergency --quantize``: equal bit
+  for bit (every trace column) or not; the FD runs authenticated with a throw-away key;
+* worst-case bus load (:func:`hil.wire.busload.compute_bus_load`);
+* with ``--realtime``: ``hil run emergency`` and ``hil run us06`` as two processes on udp_multicast in a
+  network namespace this script creates and deletes (lo only, hop limit 0), realtime at K = 1: deadline
+  misses (ECU + plant ticks), cycle jitter p99 as a share of the period (the worse node), ECU compute p99
+  (wall, and thread CPU time); the FD profile without and with SecOC. These depend on the machine's load:
+  say so when quoting them.
+
+Exit status 1 if a run fails.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import results_table as base  # noqa: E402  (the per-run table's runner and formatting)
+
+SURFACES = ("dry", "wet", "snow", "ice")
+THROWAWAY_KEY = "0f0e0d0c0b0a09080706050403020100"
+
+
+def profiles() -> dict[str, Path]:
+    from hil.wire.codec import default_dbc_path
+
+    classical = Path(default_dbc_path())
+    return {"classical 2 ms": classical, "FD 1 ms": classical.with_name("brake_hil_fd.dbc")}
+
+
+def physics(dbc: Path, work: Path, key_file: Path | None, verbose: bool) -> dict:
+    from hil.run.runlog import read_summary, read_trace
+    from hil.wire.busload import compute_bus_load
+    from hil.wire.codec import load_dbc
+
+    wire = ["--dbc", str(dbc)] + (["--key", str(key_file)] if key_file else [])
+    figures: dict = {}
+    out = work / "compare"
+    base.run_cli(["compare", "emergency", "--disturbance=-300", "--seed", "1", *wire, "--out", str(out), "--quiet"],
+                 verbose=verbose)
+    laws = {law: read_summary(out / law / "summary.json") for law in ("proposed", "traditional")}
+    figures["slip_error"] = {law: summary["max_abs_slip_error"] for law, summary in laws.items()}
+    figures["disturbance_ratio"] = figures["slip_error"]["proposed"] / figures["slip_error"]["traditional"]
+    figures["stop_ratio"] = {}
+    for surface in SURFACES:
+        out = work / f"sim-{surface}"
+        base.run_cli(["sim", "emergency", "--surface", surface, "--seed", "1", *wire, "--out", str(out),
+                      "--no-report", "--quiet"], verbose=verbose)
+        figures["stop_ratio"][surface] = read_summary(out / "summary.json")["distance_ratio"]
+    sim, lockstep = work / "sim-quantize", work / "lockstep"
+    base.run_cli(["sim", "emergency", "--quantize", *wire, "--out", str(sim), "--no-report", "--quiet"],
+                 verbose=verbose)
+    base.run_cli(["run", "emergency", "--bus", "virtual", "--clock", "lockstep", *wire, "--out", str(lockstep),
+                  "--no-report", "--quiet"], verbose=verbose)
+    expected, got = read_trace(sim / "trace.csv"), read_trace(lockstep / "trace.csv")
+    figures["bit_for_bit"] = all(np.array_equal(expected[name], got[name]) for name in expected)
+    figures["ticks"] = len(expected["time_s"])
+    figures["bus_load_pct"] = compute_bus_load(load_dbc(dbc)).total_load_pct
+    return figures
+
+
+def realtime(dbc: Path, work: Path, key_file: Path | None, scenario: str) -> dict:
+    """One realtime two-process run on udp_multicast in a fresh network namespace: its timing figures."""
+    namespace = f"fdtable-{uuid.uuid4().hex[:8]}"
+    out = work / f"rt-{scenario}-{'key' if key_file else 'nokey'}"
+    command = ["ip", "netns", "exec", namespace, sys.executable, "-m", "hil", "run", scenario, "--bus",
+               "udp_multicast", "--clock", "realtime", "--dbc", str(dbc), "--out", str(out), "--no-report", "--quiet"]
+    if key_file:
+        command += ["--key", str(key_file)]
+    subprocess.run(["ip", "netns", "add", namespace], check=True)
+    try:
+        subprocess.run(["ip", "netns", "exec", namespace, "ip", "link", "set", "lo", "up"], check=True)
+        subprocess.run(["ip", "netns", "exec", namespace, "ip", "route", "add", "224.0.0.0/4", "dev", "lo"], check=True)
+        result = subprocess.run(command, capture_output=True, text=True, timeout=1800)
+        if result.returncode != 0:
+            raise base.RunFailed(f"{' '.join(command[4:])}: exit {result.returncode}: {result.stderr.strip()[-300:]}")
+    finally:
+        subprocess.run(["ip", "netns", "delete", namespace], check=False)
+    summary = json.loads((out / "summary.json").read_text())
+    period_us = summary["control_period_s"] * 1e6
+    ticks = misses = 0
+    jitter = 0.0
+    for node in ("ecu", "plant"):
+        stats = json.loads((out / f"{node}_stats.json").read_text())
+        lateness = np.abs(np.array(stats["lateness_us"]))
+        ticks += len(lateness)
+        misses += int(stats["deadline_misses"])
+        jitter = max(jitter, float(np.percentile(lateness, 99)))
+        if node == "ecu":
+            compute = float(np.percentile(stats["compute_us"], 99))
+            compute_cpu = float(np.percentile(stats["compute_cpu_us"], 99))
+    return {"misses_pct": 100.0 * misses / max(ticks, 1), "jitter_pct": 100.0 * jitter / period_us,
+            "compute_p99_us": compute, "compute_cpu_p99_us": compute_cpu}
+
+
+def _rt_cell(figures: dict) -> str:
+    return (f"misses {figures['misses_pct']:.3f} %, jitter p99 {figures['jitter_pct']:.1f} % of T, ECU compute p99 "
+            f"{figures['compute_p99_us']:.0f} µs wall / {figures['compute_cpu_p99_us']:.0f} µs CPU")
+
+
+def table(results: dict[str, dict]) -> str:
+    names = list(results)
+    rows = [["figure", *names]]
+    rows.append(["disturbance −300 N·m: proposed / traditional max slip error",
+                 *(f"{r['disturbance_ratio']:.3f} ({r['slip_error']['proposed']:.3f} vs "
+                   f"{r['slip_error']['traditional']:.3f})" for r in results.values())])
+    rows.append([f"emergency stop / ideal, {' '.join(SURFACES)}",
+                 *(" / ".join(f"{r['stop_ratio'][s]:.4f}" for s in SURFACES) for r in results.values())])
+    rows.append(["lockstep on virtual vs `hil sim --quantize`",
+                 *(("bit for bit" if r["bit_for_bit"] else "DIFFERS") + f" ({r['ticks']} ticks)"
+                   for r in results.values())])
+    for key, label in (("rt_emergency", "realtime, udp_multicast netns, emergency"),
+                       ("rt_us06", "realtime, udp_multicast netns, US06 leg"),
+                       ("rt_emergency_secoc", "realtime, emergency, with SecOC"),
+                       ("rt_us06_secoc", "realtime, US06 leg, with SecOC")):
+        if any(key in r for r in results.values()):
+            rows.append([label, *(_rt_cell(r[key]) if key in r else base.MISSING for r in results.values())])
+    rows.append(["worst-case bus load", *(f"{r['bus_load_pct']:.1f} %" for r in results.values())])
+    return base._markdown(rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--realtime", action="store_true", help="also the realtime figures (root; network namespace)")
+    parser.add_argument("--verbose", action="store_true", help="echo each run's CLI output to stderr")
+    args = parser.parse_args(argv)
+    results = {}
+    with tempfile.TemporaryDirectory(prefix="results-fd-") as folder:
+        work = Path(folder)
+        key_file = work / "throwaway.key"
+        key_file.write_text(THROWAWAY_KEY + "\n")
+        try:
+            for name, dbc in profiles().items():
+                fd = "FD" in name
+                where = work / name.split()[0]
+                where.mkdir()
+                results[name] = physics(dbc, where, key_file if fd else None, args.verbose)
+                if args.realtime:
+                    for scenario in ("emergency", "us06"):
+                        results[name][f"rt_{scenario}"] = realtime(dbc, where, None, scenario)
+                        if fd:
+                            results[name][f"rt_{scenario}_secoc"] = realtime(dbc, where, key_file, scenario)
+        except base.RunFailed as exc:
+            print(f"results_table_fd: {exc}", file=sys.stderr)
+            return 1
+    print(table(results))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,110 @@
+"""The CAN FD profile on kernel vcan0 (FD MTU 72): lockstep equals the virtual bus exactly, and candump saw
+FD frames (``ID##``) that all decode with cantools and replay with can.player.
+
+Runs where vcan0 is up: inside the QEMU guest (`scripts/vcan-vm -- python3 -m pytest -m vcan`) or on a Linux
+machine with CAN, as root (the module sets the FD MTU with `hil vcan up --fd` and restores the MTU it found).
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+
+from hil.run.runlog import read_summary, read_trace
+from hil.wire.bus import CANFD_MTU, interface_mtu, vcan_state
+from hil.wire.codec import load_dbc
+
+pytestmark = [pytest.mark.vcan,
+              pytest.mark.skipif(vcan_state("vcan0") != "up", reason="needs SocketCAN vcan0 up (see scripts/vcan-vm)")]
+
+REPO = Path(__file__).resolve().parents[3]
+FD_DBC = REPO / "dbc" / "brake_hil_fd.dbc"
+DB = load_dbc(FD_DBC)
+KEY_HEX = "000102030405060708090a0b0c0d0e0f"
+
+
+def hil(*args: str, timeout: float = 3000) -> subprocess.CompletedProcess:
+    env = {**os.environ, "HIL_SECOC_KEY": KEY_HEX}
+    result = subprocess.run([sys.executable, "-m", "hil", *args], cwd=REPO, capture_output=True, text=True,
+                            timeout=timeout, env=env)
+    assert result.returncode == 0, result.stderr[-2000:]
+    return result
+
+
+@pytest.fixture(scope="module")
+def fd_vcan0():
+    before = interface_mtu("vcan0")
+    if os.geteuid() != 0:
+        pytest.skip("setting the FD MTU needs root")
+    hil("vcan", "up", "--fd")
+    assert interface_mtu("vcan0") == CANFD_MTU
+    yield
+    if before is not None and before != CANFD_MTU:     # the MTU of a vcan changes only while it is down
+        for words in (("down",), ("mtu", str(before)), ("up",)):
+            subprocess.run(["ip", "link", "set", "vcan0", *words], check=True)
+
+
+@pytest.fixture(scope="module")
+def out_root() -> Path:
+    root = REPO / ".vm" / "vcan-runs"      # the guest's /tmp does not reach the host
+    root.mkdir(parents=True, exist_ok=True)
+    return root
+
+
+def test_fd_lockstep_on_vcan0_equals_virtual_and_candump_frames_decode_and_replay(fd_vcan0, out_root):
+    common = ["emergency", "--dbc", str(FD_DBC), "--clock", "lockstep", "--no-report", "--quiet", "--force"]
+    reference = out_root / "fd-lockstep-virtual"
+    hil("run", *common, "--bus", "virtual", "--out", str(reference))
+    out = out_root / "fd-lockstep-vcan0"
+    out.mkdir(parents=True, exist_ok=True)
+    dump = out_root / "fd-candump.log"
+    with open(dump, "w") as handle:
+        candump = subprocess.Popen(["candump", "-L", "vcan0"], stdout=handle, stderr=subprocess.PIPE)
+        try:
+            time.sleep(0.5)
+            hil("run", *common, "--bus", "socketcan:vcan0", "--out", str(out))
+        finally:
+            candump.send_signal(signal.SIGINT)
+            candump.wait(timeout=30)
+
+    expected, got = read_trace(reference / "trace.csv"), read_trace(out / "trace.csv")
+    for name, column in expected.items():
+        np.testing.assert_array_equal(got[name], column, err_msg=name)
+    assert read_summary(out / "summary.json")["secoc"] == "authenticated (AES-128-CMAC)"
+
+    lines = dump.read_text().splitlines()
+    assert len(lines) > 5000
+    assert all("##" in line for line in lines), next(line for line in lines if "##" not in line)
+    frames = list(can.LogReader(str(dump)))
+    assert len(frames) == len(lines) and all(frame.is_fd and frame.bitrate_switch for frame in frames)
+    decoded = subprocess.run([sys.executable, "-m", "cantools", "decode", str(FD_DBC)], stdin=open(dump),
+                             capture_output=True, text=True, timeout=1200)
+    assert decoded.returncode == 0, decoded.stderr[-1000:]
+    assert decoded.stdout.count("::") == len(frames)
+    assert "Unknown frame id" not in decoded.stdout and "decode failed" not in decoded.stdout.lower()
+
+    # can.player puts the recorded FD frames back on vcan0; a second candump sees them all, still FD
+    head = out_root / "fd-candump-head.log"
+    head.write_text("\n".join(lines[:500]) + "\n")
+    replayed = out_root / "fd-replayed.log"
+    with open(replayed, "w") as handle:
+        candump = subprocess.Popen(["candump", "-L", "vcan0"], stdout=handle, stderr=subprocess.PIPE)
+        try:
+            time.sleep(0.5)
+            player = subprocess.run([sys.executable, "-m", "can.player", "-i", "socketcan", "-c", "vcan0", "--fd",
+                                     "--ignore-timestamps", str(head)], capture_output=True, text=True, timeout=600)
+            assert player.returncode == 0, player.stderr[-1000:]
+            time.sleep(0.5)
+        finally:
+            candump.send_signal(signal.SIGINT)
+            candump.wait(timeout=30)
+    again = list(can.LogReader(str(replayed)))
+    assert [(f.arbitration_id, bytes(f.data)) for f in again] == [(f.arbitration_id, bytes(f.data)) for f in frames[:500]]
+    assert all(frame.is_fd for frame in again)
