@@ -70,7 +70,7 @@ def physics(dbc: Path, work: Path, key_file: Path | None, verbose: bool) -> dict
     base.run_cli(["run", "emergency", "--bus", "virtual", "--clock", "lockstep", *wire, "--out", str(lockstep),
                   "--no-report", "--quiet"], verbose=verbose)
     expected, got = read_trace(sim / "trace.csv"), read_trace(lockstep / "trace.csv")
-    figures["bit_for_bit"] = all(np.array_equal(expected[name], got[name]) for name in expected)
+    figures["bit_for_bit"] = all(expected[name].tobytes() == got[name].tobytes() for name in expected)   # bits, NaN too
     figures["ticks"] = len(expected["time_s"])
     figures["bus_load_pct"] = compute_bus_load(load_dbc(dbc)).total_load_pct
     return figures
