@@ -3,7 +3,8 @@
 Targets: cycle jitter p99 <= 20 % of the period, < 0.1 % deadline misses, ECU compute per tick
 (decode + control + encode) p99 <= 100 us. Uses vcan0 when it is up, else udp_multicast inside a
 throw-away network namespace (root; lo only, hop limit 0). Prints figures; asserts nothing.
-Run: python benchmarks/bench_realtime.py [--scenario emergency] [--time-scale K]
+Run: python benchmarks/bench_realtime.py [--scenario emergency] [--time-scale K] [--dbc FILE] [--key FILE]
+(the FD profile at 1 ms: --dbc dbc/brake_hil_fd.dbc; with --key its frames are authenticated)
 """
 from __future__ import annotations
 
@@ -26,10 +27,15 @@ def main() -> None:
     parser.add_argument("--time-scale", default="1.0")
     parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
                         help="run the rig under chrt -f N (SCHED_FIFO, inherited by both node processes; root)")
+    parser.add_argument("--dbc", default=None, metavar="FILE", help="the DBC (profile) to run (default: classical)")
+    parser.add_argument("--key", default=None, metavar="FILE", help="SecOC key file (an authenticated profile)")
     args = parser.parse_args()
     out = Path(tempfile.mkdtemp(prefix="bench-rt-"))
     command = [sys.executable, "-m", "hil", "run", args.scenario, "--clock", "realtime", "--time-scale",
                args.time_scale, "--out", str(out), "--no-report", "--quiet"]
+    for option, value in (("--dbc", args.dbc), ("--key", args.key)):
+        if value is not None:
+            command += [option, str(Path(value).resolve())]
     namespace = None
     if vcan_state("vcan0") == "up":
         command += ["--bus", "socketcan:vcan0"]
@@ -54,12 +60,13 @@ def main() -> None:
     compute = np.array(ecu["compute_us"])
     scheduling = f"SCHED_FIFO {args.rt_priority}" if args.rt_priority else "SCHED_OTHER"
     print(f"realtime hil run {args.scenario} on {summary['bus']}, period {period_us:.0f} us wall "
-          f"(time scale {summary['time_scale']:g}, {scheduling}), {len(compute)} ECU ticks")
+          f"(time scale {summary['time_scale']:g}, {scheduling}), {len(compute)} ECU ticks, DBC {summary['dbc']}, "
+          f"SecOC {summary.get('secoc') or 'none'}")
     for name, stats in (("ECU", ecu), ("plant", plant)):
         lateness = np.abs(np.array(stats["lateness_us"]))
         ticks = len(lateness)
         print(f"  {name:5s} cycle jitter p50 {np.percentile(lateness, 50):7.1f} us  p99 {np.percentile(lateness, 99):7.1f} us "
-              f"({np.percentile(lateness, 99) / period_us * 100:.1f} % of the period; target <= 20 %)  "
+              f"({np.percentile(lateness, 99) / period_us * 100:.1f} % of the period; target <= 20 %, FD <= 15 %)  "
               f"deadline misses {stats['deadline_misses']} of {ticks} ({stats['deadline_misses'] / max(ticks, 1) * 100:.3f} %;"
               f" target < 0.1 %)")
     cpu = np.array(ecu["compute_cpu_us"])

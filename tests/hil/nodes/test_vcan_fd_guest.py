@@ -84,15 +84,21 @@ def test_fd_lockstep_on_vcan0_equals_virtual_and_candump_frames_decode_and_repla
     assert all("##" in line for line in lines), next(line for line in lines if "##" not in line)
     frames = list(can.LogReader(str(dump)))
     assert len(frames) == len(lines) and all(frame.is_fd and frame.bitrate_switch for frame in frames)
-    decoded = subprocess.run([sys.executable, "-m", "cantools", "decode", str(FD_DBC)], stdin=open(dump),
+    # every frame decodes with cantools against the FD DBC (strict: length and ranges) ...
+    for frame in frames:
+        message = DB.get_message_by_frame_id(frame.arbitration_id)
+        assert len(frame.data) == message.length, message.name
+        message.decode(bytes(frame.data))
+    # ... and the cantools CLI reads candump's FD lines as a user would run it (a slice: the guest is slow)
+    head = out_root / "fd-candump-head.log"
+    head.write_text("\n".join(lines[:500]) + "\n")
+    decoded = subprocess.run([sys.executable, "-m", "cantools", "decode", str(FD_DBC)], stdin=open(head),
                              capture_output=True, text=True, timeout=1200)
     assert decoded.returncode == 0, decoded.stderr[-1000:]
-    assert decoded.stdout.count("::") == len(frames)
+    assert decoded.stdout.count("::") == 500
     assert "Unknown frame id" not in decoded.stdout and "decode failed" not in decoded.stdout.lower()
 
     # can.player puts the recorded FD frames back on vcan0; a second candump sees them all, still FD
-    head = out_root / "fd-candump-head.log"
-    head.write_text("\n".join(lines[:500]) + "\n")
     replayed = out_root / "fd-replayed.log"
     with open(replayed, "w") as handle:
         candump = subprocess.Popen(["candump", "-L", "vcan0"], stdout=handle, stderr=subprocess.PIPE)
