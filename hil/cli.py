@@ -22,6 +22,7 @@ SUBCOMMANDS = {
     "ecu": "run the brake ECU node on a bus (one terminal)",
     "plant": "run the plant-emulator node on a bus (another terminal)",
     "compare": "proposed vs traditional law on the same scenario, seed and disturbance",
+    "sweep": "many stops from a grid / Monte Carlo spec, on dask.distributed",
     "report": "(re)build the figures and report.md of a run folder",
     "busload": "print the worst-case CAN bus load of the DBC's schedule",
     "vcan": "create (up) or remove (down) a vcan interface",

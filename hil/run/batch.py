@@ -50,7 +50,8 @@ class Overrides:
     ``mu_scale`` scales the road's friction (the plant's surface; the controller keeps assuming the
     named surface), ``initial_soc`` is the scenario's SOC at t = 0, ``eta_mps2``/``boundary_layer``/
     ``max_gain_per_tick`` are the controller's eta, phi and g_max, ``mass_kg`` and
-    ``wheel_inertia_kgm2`` (each wheel) are the plant's (the controller keeps its own model).
+    ``wheel_inertia_kgm2`` (each wheel) are the plant's (the controller keeps its own model);
+    ``initial_speed_mps`` is the speed the stop starts from.
     None leaves the file's value.
     """
 
@@ -61,6 +62,7 @@ class Overrides:
     max_gain_per_tick: float | None = None
     mass_kg: float | None = None
     wheel_inertia_kgm2: float | None = None
+    initial_speed_mps: float | None = None
 
 
 def case_setup(setup: RunSetup, overrides: Overrides) -> RunSetup:
@@ -79,9 +81,10 @@ def case_setup(setup: RunSetup, overrides: Overrides) -> RunSetup:
            if getattr(overrides, name) is not None}
     if smc:
         controller = dataclasses.replace(controller, smc=dataclasses.replace(controller.smc, **smc))
-    if overrides.initial_soc is not None:
-        settings = dataclasses.replace(settings, scenario=dataclasses.replace(settings.scenario,
-                                                                              initial_soc=overrides.initial_soc))
+    scenario = {name: getattr(overrides, name) for name in ("initial_soc", "initial_speed_mps")
+                if getattr(overrides, name) is not None}
+    if scenario:
+        settings = dataclasses.replace(settings, scenario=dataclasses.replace(settings.scenario, **scenario))
     return dataclasses.replace(setup, vehicle=vehicle, controller=controller, settings=settings)
 
 
