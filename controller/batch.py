@@ -162,11 +162,10 @@ def axle_terms(p: BatchControllerParams, speed_mps, omega_f, omega_r, slip_ref, 
         load = loads[axle]
         radius = getattr(p, f"radius_{axle}_m")
         inertia = getattr(p, f"inertia_{axle}_kgm2")
-        with np.errstate(invalid="ignore"):
-            rolling = np.where(load <= 0.0, 0.0,
-                               load ** p.rolling_load_exponent * getattr(p, f"pressure_term_{axle}")
-                               * (p.rolling_a + p.rolling_b_spm * abs_v + p.rolling_c_s2pm2 * abs_v * abs_v)
-                               * tanh * radius)                                                 # Eq. 8
+        rolling = np.where(load <= 0.0, 0.0,
+                           load ** p.rolling_load_exponent * getattr(p, f"pressure_term_{axle}")
+                           * (p.rolling_a + p.rolling_b_spm * abs_v + p.rolling_c_s2pm2 * abs_v * abs_v)
+                           * tanh * radius)                                                 # Eq. 8
         u_state = (radius * mu * load + getattr(p, f"damping_{axle}_nmspr") * omega + rolling
                    + inertia * omega * accel / speed)                                           # Eq. 21
         sliding = slip_ref - slips[axle]                                                        # Eq. 16

@@ -181,19 +181,17 @@ def regen_torque_limit_nm(motor_speed_radps, peak_torque_nm, peak_power_w, effic
                           charge_power_share_w):
     """:func:`plant.motor.regen_torque_limit_nm` elementwise (<= 0) [N*m]."""
     speed = motor_speed_radps
-    with np.errstate(divide="ignore", invalid="ignore"):
-        limit = np.minimum(np.minimum(peak_torque_nm, peak_power_w / speed),
-                           np.maximum(charge_power_share_w, 0.0) / (efficiency * speed))
-        limit = np.where(speed < fade_radps, limit * (speed / fade_radps), limit)
+    limit = np.minimum(np.minimum(peak_torque_nm, peak_power_w / speed),
+                       np.maximum(charge_power_share_w, 0.0) / (efficiency * speed))
+    limit = np.where(speed < fade_radps, limit * (speed / fade_radps), limit)
     return np.where(speed <= 0.0, 0.0, -limit)
 
 
 def drive_torque_limit_nm(motor_speed_radps, peak_torque_nm, peak_power_w, efficiency, discharge_power_share_w):
     """:func:`plant.motor.drive_torque_limit_nm` elementwise (>= 0) [N*m]."""
     speed = np.abs(motor_speed_radps)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        limited = np.minimum(np.minimum(peak_torque_nm, peak_power_w / speed),
-                             np.maximum(discharge_power_share_w, 0.0) * efficiency / speed)
+    limited = np.minimum(np.minimum(peak_torque_nm, peak_power_w / speed),
+                         np.maximum(discharge_power_share_w, 0.0) * efficiency / speed)
     return np.where(speed > 0.0, limited, peak_torque_nm)
 
 
@@ -201,12 +199,11 @@ def delivered_torque_nm(request_nm, motor_speed_radps, peak_torque_nm, peak_powe
     """:func:`plant.motor.delivered_torque_nm` elementwise: the envelope, and regen only against forward
     rotation, faded below the fade speed [N*m]."""
     speed = np.abs(motor_speed_radps)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        limit = np.where(speed == 0.0, peak_torque_nm, np.minimum(peak_torque_nm, peak_power_w / speed))
-        torque = np.maximum(-limit, np.minimum(limit, request_nm))
-        # regen_torque_limit_nm(omega_m, motor, inf): min(peak, P/omega_m, inf) faded, none at or below zero
-        regen = np.minimum(peak_torque_nm, peak_power_w / motor_speed_radps)
-        regen = np.where(motor_speed_radps < fade_radps, regen * (motor_speed_radps / fade_radps), regen)
+    limit = np.where(speed == 0.0, peak_torque_nm, np.minimum(peak_torque_nm, peak_power_w / speed))
+    torque = np.maximum(-limit, np.minimum(limit, request_nm))
+    # regen_torque_limit_nm(omega_m, motor, inf): min(peak, P/omega_m, inf) faded, none at or below zero
+    regen = np.minimum(peak_torque_nm, peak_power_w / motor_speed_radps)
+    regen = np.where(motor_speed_radps < fade_radps, regen * (motor_speed_radps / fade_radps), regen)
     regen_limit = np.where(motor_speed_radps <= 0.0, 0.0, -regen)
     return np.where(torque < 0.0, np.maximum(torque, regen_limit), torque)
 
@@ -324,11 +321,10 @@ def derivatives(p: BatchPlantParams, speed, omega_f, omega_r, u: BatchInputs, di
     load_r = p.load_scale_kgpm * (p.gravity_mps2 * p.cg_to_front_axle_m + transfer)            # Eq. 4
     speed_term = ((p.rolling_a + p.rolling_b_spm * abs_v + p.rolling_c_s2pm2 * abs_v * abs_v)
                   * saturating_tanh(4.0 * speed))                                              # Eq. 8
-    with np.errstate(invalid="ignore"):
-        roll_f = np.where(load_f > 0.0, load_f ** p.rolling_load_exponent * p.rolling_pressure_front * speed_term
-                          * p.radius_front_m, 0.0)
-        roll_r = np.where(load_r > 0.0, load_r ** p.rolling_load_exponent * p.rolling_pressure_rear * speed_term
-                          * p.radius_rear_m, 0.0)
+    roll_f = np.where(load_f > 0.0, load_f ** p.rolling_load_exponent * p.rolling_pressure_front * speed_term
+                      * p.radius_front_m, 0.0)
+    roll_r = np.where(load_r > 0.0, load_r ** p.rolling_load_exponent * p.rolling_pressure_rear * speed_term
+                      * p.radius_rear_m, 0.0)
     other_f = (motor_f * p.gear_front - p.radius_front_m * mu_f * load_f - roll_f
                - p.damping_front_nmspr * omega_f + u.disturbance_front_nm)                     # Eq. 2
     other_r = (motor_r * p.gear_rear - p.radius_rear_m * mu_r * load_r - roll_r

@@ -123,6 +123,12 @@ def _uniform(setups: list[RunSetup], what: str, value) -> object:
 def simulate_batch(setups: list[RunSetup], *, quantize: bool) -> list[dict]:
     """Run every setup's scenario to its end condition, all at once; for each, summarize()'s metrics
     and ``simulated_s`` (its simulated time)."""
+    # the kernel evaluates both sides of its np.where masks (e.g. P/omega at omega = 0): no warnings
+    with np.errstate(all="ignore"):
+        return _simulate_batch(setups, quantize=quantize)
+
+
+def _simulate_batch(setups: list[RunSetup], *, quantize: bool) -> list[dict]:
     from hil.analysis.metrics import summarize
     from hil.nodes.plant_side import sensor_schedule
 
