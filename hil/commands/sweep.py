@@ -60,8 +60,11 @@ def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.scheduler is not None:
         raise HilError("--workers sizes the LocalCluster; with --scheduler the cluster has its own workers")
     spec = load_spec(args.spec)
-    cases = plan_cases(spec)
-    check_cases(spec, cases)
+    try:
+        cases = plan_cases(spec)
+        check_cases(spec, cases)
+    except HilError as exc:
+        raise HilError(f"{args.spec}: {exc}") from None
     out = Path(args.out) if args.out else Path("runs") / f"sweep-{Path(args.spec).stem}-{time.strftime('%Y%m%d-%H%M%S')}"
     refuse_file_in_path(out)
     created = not out.exists()

@@ -316,7 +316,7 @@ def make_client(scheduler: str | None, workers: int | None):
         raise HilError("hil sweep needs dask.distributed: pip install 'brake-hil[sweep]'") from None
     if scheduler is not None:
         try:
-            return Client(scheduler, timeout="20s")
+            return Client(scheduler, timeout="10s")
         except (OSError, TimeoutError, ValueError) as exc:
             raise HilError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
     count = workers or os.cpu_count() or 1

@@ -1,0 +1,109 @@
+"""`hil sweep`: spec errors, outputs, determinism across workers and chunk sizes, resume."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import pytest
+
+from sweep_testkit import SMALL_SPEC, hil_sweep
+
+
+def _snapshot(root):
+    return {str(path.relative_to(root)) for path in root.rglob("*")}
+
+
+@pytest.mark.parametrize("spec, key", [
+    ('scenario = "emergency"\nspeed = 3\n[grid]\nseed = [1]\n', "speed: unknown key"),
+    ('[grid]\nseed = [1]\n', "scenario: missing key"),
+    ('scenario = "us06"\n[grid]\nseed = [1]\n', "scenario: 'us06' has no batch form"),
+    ('scenario = "emergency"\n[grid]\nfriction = [1.0]\n', "grid.friction: unknown parameter"),
+    ('scenario = "emergency"\n[grid]\nmu_scale = [-1.0]\n', "grid.mu_scale: -1.0 is impossible"),
+    ('scenario = "emergency"\n[grid]\ncontroller = ["pid"]\n', "grid.controller: 'pid' is impossible"),
+    ('scenario = "emergency"\n[grid]\nsurface = ["gravel"]\n', "unknown surface 'gravel'"),
+    ('scenario = "emergency"\n[grid]\neta_mps2 = { range = [1.0, 5.0] }\n', "grid.eta_mps2: a range is"),
+    ('scenario = "emergency"\n[monte_carlo]\ncases = 0\nseed = 1\n', "monte_carlo.cases: must be a positive"),
+    ('scenario = "emergency"\n[monte_carlo]\ncases = 2\nseed = 1\nmass_kg = { normal = [2600.0, -1.0] }\n',
+     "monte_carlo.mass_kg.normal: std -1.0 is negative"),
+    ('scenario = "emergency"\n[monte_carlo]\ncases = 50\nseed = 1\ninitial_soc = { normal = [0.9, 0.5] }\n',
+     "monte_carlo.initial_soc (draw"),
+    ('scenario = "emergency"\n[grid\n', "not valid TOML"),
+])
+def test_a_bad_spec_is_one_line_naming_the_key_and_leaves_nothing(tmp_path, spec, key):
+    (tmp_path / "spec.toml").write_text(spec)
+    before = _snapshot(tmp_path)
+    result = hil_sweep(tmp_path, "spec.toml", "--out", "out", "--quiet")
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hil: error: spec.toml: ") and key in lines[0], result.stderr
+    assert _snapshot(tmp_path) == before
+
+
+def test_help_documents_the_spec_format(tmp_path):
+    result = hil_sweep(tmp_path, "--help")
+    assert result.returncode == 0
+    for text in ("[grid]", "[monte_carlo]", "uniform", "normal", "range", "count", "--scheduler", "--workers",
+                 "eta_mps2", "boundary_layer"):
+        assert text in result.stdout, text
+
+
+def test_results_do_not_depend_on_workers_or_chunks_and_a_sweep_resumes(tmp_path):
+    from hil.analysis.metrics import summarize
+    from hil.run.batch import metric_inputs
+    from hil.run.sim import simulate
+    from hil.run.sweep import case_run_setup
+
+    (tmp_path / "spec.toml").write_text(SMALL_SPEC)
+    runs = {"one-worker": ("--workers", "1", "--chunk-size", "3"), "two-workers": ("--workers", "2", "--chunk-size", "3"),
+            "one-chunk": ("--workers", "2", "--chunk-size", "8")}
+    texts = {}
+    for name, options in runs.items():
+        result = hil_sweep(tmp_path, "spec.toml", "--out", name, "--quiet", *options)
+        assert result.returncode == 0, result.stderr
+        texts[name] = (tmp_path / name / "results.csv").read_text()
+    assert texts["one-worker"] == texts["two-workers"] == texts["one-chunk"]
+
+    folder = tmp_path / "two-workers"
+    rows = list(csv.DictReader(texts["two-workers"].splitlines()))
+    assert len(rows) == 8 and [int(row["case"]) for row in rows] == list(range(8))
+    for column in ("surface", "controller", "mu_scale", "seed", "stopped", "stopping_distance_m",
+                   "ideal_stopping_distance_m", "distance_ratio", "max_abs_slip_error", "time_unstable_s",
+                   "recovery_time_s", "regen_energy_j", "friction_energy_j"):
+        assert column in rows[0], column
+    assert len({row["seed"] for row in rows}) == 2 and len({row["mu_scale"] for row in rows}) == 2
+    # a row is its case: the scalar hil sim of row 5's parameters gives its metrics
+    row = rows[5]
+    case = {"initial_speed_mps": 5.0, "surface": row["surface"], "controller": row["controller"],
+            "mu_scale": float(row["mu_scale"]), "seed": int(row["seed"])}
+    setup = case_run_setup("emergency", False, case)
+    scalar = summarize(simulate(setup.config, setup=setup).trace, **metric_inputs(setup))
+    for key in ("stopping_distance_m", "max_abs_slip_error", "time_unstable_s", "regen_energy_j"):
+        assert math.isclose(float(row[key]), scalar[key], rel_tol=1e-9), key
+    record = json.loads((folder / "sweep.json").read_text())
+    assert record["cases"] == 8 and record["chunks"] == 3 and record["chunk_size"] == 3
+    assert record["spec"]["monte_carlo"]["cases"] == 2 and "distributed" in record["versions"]
+    assert record["simulated_vehicle_s"] == pytest.approx(sum(float(r["simulated_s"]) for r in rows))
+    assert record["wall_s"] > 0 and record["cpu_s"] > 0
+    for figure in ("heatmap_ratio.png", "ratio_distribution.png"):
+        assert (folder / figure).stat().st_size > 1000
+        assert figure in (folder / "report.md").read_text()
+
+    # resume: a chunk and the results gone (an interrupted sweep); the rerun runs only that chunk
+    chunks = sorted((folder / "chunks").glob("cases-*.json"))
+    assert len(chunks) == 3
+    chunks[1].unlink()
+    (folder / "results.csv").unlink()
+    kept = {path.name: path.stat().st_mtime_ns for path in (chunks[0], chunks[2])}
+    result = hil_sweep(tmp_path, "spec.toml", "--out", "two-workers", "--quiet", "--workers", "2", "--chunk-size", "3")
+    assert result.returncode == 0, result.stderr
+    assert (folder / "results.csv").read_text() == texts["two-workers"]
+    assert {name: (folder / "chunks" / name).stat().st_mtime_ns for name in kept} == kept
+    assert chunks[1].exists()
+
+    # another spec (or chunk size) into the same folder is refused, one line, nothing changed
+    before = {path: path.stat().st_mtime_ns for path in folder.rglob("*")}
+    result = hil_sweep(tmp_path, "spec.toml", "--out", "two-workers", "--quiet", "--chunk-size", "4")
+    assert result.returncode == 2 and len(result.stderr.splitlines()) == 1
+    assert "another spec or chunk size" in result.stderr
+    assert {path: path.stat().st_mtime_ns for path in folder.rglob("*")} == before
