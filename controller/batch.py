@@ -12,13 +12,11 @@ model of the vehicle and the surface it assumes.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from controller.brake_controller import Mode
 from controller.params import ControllerParams
-from plant.batch import drive_torque_limit_nm, regen_torque_limit_nm, saturating_tanh
+from plant.batch_equations import drive_torque_limit_nm, regen_torque_limit_nm, saturating_tanh
 from plant.tire import optimal_slip, peak_friction
 
 STANDBY, TRACTION, SMC_BRAKING, LOW_SPEED_HOLD = (float(int(m)) for m in (
@@ -47,7 +45,7 @@ def _axle(params: ControllerParams, axle: str) -> dict:
 
 
 def _constants(params: ControllerParams) -> dict:
-    model, body, surface, rolling = params.model, params.model.body, params.surface, params.model.rolling_resistance
+    body, surface, rolling = params.model.body, params.surface, params.model.rolling_resistance
     values = {
         "proposed": 1.0 if params.law == "proposed" else 0.0,
         "eta_mps2": params.smc.eta_mps2,
@@ -70,7 +68,6 @@ def _constants(params: ControllerParams) -> dict:
     }
     values.update(_axle(params, "front"))
     values.update(_axle(params, "rear"))
-    del model
     return values
 
 
@@ -272,5 +269,3 @@ def step(meas: dict, mode: np.ndarray, p: BatchControllerParams) -> dict:
     return out
 
 
-__all__ = ["BatchControllerParams", "step", "next_mode", "OUTPUT_FIELDS", "slip_reference", "axle_terms",
-           "split_axle_torque", "math"]

@@ -107,3 +107,33 @@ def test_results_do_not_depend_on_workers_or_chunks_and_a_sweep_resumes(tmp_path
     assert result.returncode == 2 and len(result.stderr.splitlines()) == 1
     assert "another spec or chunk size" in result.stderr
     assert {path: path.stat().st_mtime_ns for path in folder.rglob("*")} == before
+
+
+def test_the_shipped_specs_plan():
+    from pathlib import Path
+
+    from hil.run.sweep import load_spec, plan_cases
+
+    root = Path(__file__).resolve().parents[3] / "examples" / "sweeps"
+    sample = load_spec(root / "sample.toml")
+    cases = plan_cases(sample)
+    assert len(cases) == sample.case_count == 2 * 2 * 3 * 2 * 20
+    assert {case["seed"] for case in cases} == {1, 2, 3}            # the grid's seeds win over derived ones
+    assert all(0.8 <= case["mu_scale"] <= 1.0 for case in cases)
+    assert plan_cases(sample) == cases                              # fixed by the spec alone
+    calibration = load_spec(root / "calibration_eta_phi.toml")
+    assert calibration.case_count == 4 * 4 * 4 * 3
+    assert calibration.varied[:2] == ["eta_mps2", "boundary_layer"]   # the heatmap's axes
+
+
+def test_monte_carlo_seeds_derive_from_the_spec_seed_and_the_case():
+    from hil.run.sweep import case_seed, parse_spec, plan_cases
+
+    spec = parse_spec({"scenario": "emergency", "monte_carlo": {"cases": 4, "seed": 7,
+                                                                "mass_kg": {"normal": [2600.0, 10.0]}}})
+    cases = plan_cases(spec)
+    assert [case["seed"] for case in cases] == [case_seed(7, k) for k in range(4)]
+    assert len({case["seed"] for case in cases}) == 4 and len({case["mass_kg"] for case in cases}) == 4
+    other = plan_cases(parse_spec({"scenario": "emergency", "monte_carlo": {"cases": 4, "seed": 8,
+                                                                            "mass_kg": {"normal": [2600.0, 10.0]}}}))
+    assert [case["seed"] for case in other] != [case["seed"] for case in cases]
