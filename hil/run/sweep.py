@@ -363,10 +363,7 @@ def run_sweep(spec: SweepSpec, cases: list[dict], out: Path, *, chunk_size: int,
                 if on_progress:
                     on_progress(done_count, len(cases))
         finally:
-            cluster = getattr(client, "cluster", None)
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            _close(client)
     rows = []
     for first in firsts:
         rows.extend(json.loads(chunk_file(out, first).read_text())["rows"])
@@ -387,6 +384,19 @@ def run_sweep(spec: SweepSpec, cases: list[dict], out: Path, *, chunk_size: int,
     record["cpu_s"] = worker_cpu + (time.process_time() - started_cpu)
     write_sweep_outputs(out, spec, rows, record)
     return record
+
+
+def _close(client) -> None:
+    """Close the Client (and a LocalCluster it made) without waiting long for busy workers: a worker
+    process whose parent has gone exits by itself (dask's nanny watches its parent)."""
+    cluster = getattr(client, "cluster", None)
+    for closing in (client.close, getattr(cluster, "close", None)):
+        if closing is None:
+            continue
+        try:
+            closing(timeout=5)
+        except Exception:   # a timeout, or a connection already gone: nothing left to save
+            pass
 
 
 def _dask_versions() -> dict:
