@@ -84,7 +84,7 @@ def test_fd_lockstep_on_vcan0_equals_virtual_and_candump_frames_decode_and_repla
     assert all("##" in line for line in lines), next(line for line in lines if "##" not in line)
     frames = list(can.LogReader(str(dump)))
     assert len(frames) == len(lines) and all(frame.is_fd and frame.bitrate_switch for frame in frames)
-    # every frame decodes with cantools against the FD DBC (strict: length and ranges) ...
+    # every frame has its DBC length and decodes with cantools against the FD DBC ...
     for frame in frames:
         message = DB.get_message_by_frame_id(frame.arbitration_id)
         assert len(frame.data) == message.length, message.name
