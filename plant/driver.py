@@ -10,11 +10,17 @@ leaves the driver's design open; these gains are tuned so the US06 leg is follow
 from __future__ import annotations
 
 import csv
+import math
 from bisect import bisect_right
 from dataclasses import dataclass
 from pathlib import Path
 
 MPH_TO_MPS = 0.44704
+SPEED_UNITS = {"mph": MPH_TO_MPS, "kmh": 1.0 / 3.6, "mps": 1.0}   # a cycle file's speed unit -> m/s
+
+
+class CycleFileError(ValueError):
+    """A drive-cycle file that cannot be driven (one line naming the file and the problem)."""
 
 
 @dataclass(frozen=True)
@@ -51,6 +57,75 @@ class SpeedTrace:
         with open(path, newline="") as handle:
             rows = list(csv.DictReader(handle))
         return cls(tuple(float(r["time_s"]) for r in rows), tuple(float(r["speed_mph"]) * MPH_TO_MPS for r in rows))
+
+    @classmethod
+    def from_csv(cls, path: Path) -> "SpeedTrace":
+        """A drive cycle in the shipped US06 file's format: a header ``time_s,speed_<unit>`` (unit
+        ``mph``, ``kmh`` or ``mps``), then one row per sample. Time must rise strictly and speeds be
+        finite and >= 0; anything else is a one-line :class:`CycleFileError` naming the file and line."""
+        path = Path(path)
+        try:
+            with open(path, newline="") as handle:
+                rows = list(csv.reader(handle))
+        except (OSError, UnicodeDecodeError) as exc:
+            raise CycleFileError(f"{path}: cannot read the drive cycle ({' '.join(str(exc).split())})") from None
+        rows = [row for row in rows if row and any(cell.strip() for cell in row)]
+        if not rows:
+            raise CycleFileError(f"{path}: empty drive cycle (need a header time_s,speed_<unit>)")
+        header = [cell.strip() for cell in rows[0]]
+        if len(header) != 2 or header[0] != "time_s" or not header[1].startswith("speed_"):
+            raise CycleFileError(f"{path}: header must be time_s,speed_<unit> "
+                                 f"(unit one of {', '.join(SPEED_UNITS)}), got {','.join(header)!r}")
+        unit = header[1][len("speed_"):]
+        if unit not in SPEED_UNITS:
+            raise CycleFileError(f"{path}: unknown speed unit {unit!r} in column {header[1]!r} "
+                                 f"(known: {', '.join(SPEED_UNITS)})")
+        scale = SPEED_UNITS[unit]
+        times, speeds = [], []
+        for number, row in enumerate(rows[1:], start=2):
+            try:
+                if len(row) != 2:
+                    raise ValueError(f"{len(row)} fields, expected 2")
+                time_s, speed = float(row[0]), float(row[1])
+            except ValueError as exc:
+                raise CycleFileError(f"{path}: line {number}: {exc}") from None
+            if not (math.isfinite(time_s) and math.isfinite(speed)):
+                raise CycleFileError(f"{path}: line {number}: time and speed must be finite")
+            if speed < 0.0:
+                raise CycleFileError(f"{path}: line {number}: negative speed {row[1].strip()} {unit}")
+            if times and not time_s > times[-1]:
+                raise CycleFileError(f"{path}: line {number}: time {row[0].strip()} s does not rise "
+                                     f"(previous {times[-1]:g} s): time must increase monotonically")
+            times.append(time_s)
+            speeds.append(speed * scale)
+        if len(times) < 2:
+            raise CycleFileError(f"{path}: a drive cycle needs at least two samples, got {len(times)}")
+        return cls(tuple(times), tuple(speeds))
+
+    @property
+    def duration_s(self) -> float:
+        return self.time_s[-1] - self.time_s[0]
+
+    @property
+    def period_s(self) -> float:
+        """One cycle when driven back to back [s]: its duration if it ends at the speed it starts with
+        (US06 starts and ends at rest), else one more step of its last sample interval (the next copy
+        then starts one interval after this one's last sample)."""
+        if self.speed_mps[-1] == self.speed_mps[0]:
+            return self.duration_s
+        return self.duration_s + (self.time_s[-1] - self.time_s[-2])
+
+    def repeated(self, count: int) -> "SpeedTrace":
+        """The cycle driven ``count`` times back to back, copy i shifted by i x :attr:`period_s` (a closed
+        cycle's first sample coincides with the previous copy's last one and is kept once)."""
+        closed = self.speed_mps[-1] == self.speed_mps[0]
+        times, speeds = list(self.time_s), list(self.speed_mps)
+        for copy in range(1, count):
+            shift = copy * self.period_s
+            skip = 1 if closed else 0
+            times += [t + shift for t in self.time_s[skip:]]
+            speeds += list(self.speed_mps[skip:])
+        return SpeedTrace(tuple(times), tuple(speeds))
 
     def speed_at(self, time_s: float) -> float:
         times = self.time_s

@@ -4,6 +4,11 @@
   standstill (Sec. 4.1).
 - ``us06``: the final 35 s of US06 (cycle t = 565-600 s) at SOC 50 %, driven by the PI tracker
   (Sec. 4.2).
+- ``us06-full``: the whole US06 cycle (t = 0-600 s) from rest at SOC 50 %, driven by the PI
+  tracker; with ``repeat`` N, N cycles back to back in one run (SOC and the controller's state
+  carry over: it is one continuous run).
+- ``cycle``: a user's drive cycle (``cycle_file``, the US06 file's format, see
+  :meth:`plant.driver.SpeedTrace.from_csv`) from its first sample at SOC 50 %; ``repeat`` as above.
 - ``locked``: both axles locked (lambda = -1, omega = 0) at 60 mph under full brake pedal
   (Sec. 4.3; the paper does not state the speed, 60 mph matches the emergency stop).
 """
@@ -13,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Union
 
-from plant.driver import MPH_TO_MPS, PiSpeedTracker, SpeedTrace, StepBrake
+from plant.driver import MPH_TO_MPS, CycleFileError, PiSpeedTracker, SpeedTrace, StepBrake
 from plant.params import VehicleParams, data_file
 from plant.vehicle import PlantState
 
@@ -37,6 +42,9 @@ class Scenario:
     window_start_s: float | None = None   # drive-cycle window (us06)
     window_end_s: float | None = None
     cycle_csv: Path | None = None
+    cycle_period_s: float | None = None   # one cycle of a full drive cycle [s] (us06-full, cycle)
+    repeat: int = 1                        # cycles driven back to back
+    cycle_start_s: float = 0.0             # simulation t = 0 is this cycle time [s]
 
     def initial_state(self, vehicle: VehicleParams) -> PlantState:
         """Wheel speeds from the initial slip through Eq. 7 (braking branch)."""
@@ -47,11 +55,27 @@ class Scenario:
 
 
 def scenario_names() -> tuple[str, ...]:
-    return ("emergency", "us06", "locked")
+    return ("emergency", "us06", "us06-full", "cycle", "locked")
 
 
-def get_scenario(name: str) -> Scenario:
-    """The named scenario; ScenarioError names the unknown one and lists the known."""
+FULL_CYCLE_SOC = 0.5   # the stated initial SOC of the full-cycle scenarios (us06-full, cycle) [-]
+MAX_REPEAT = 1000      # cycles in one run
+
+
+def get_scenario(name: str, *, repeat: int = 1, cycle_file: Path | str | None = None) -> Scenario:
+    """The named scenario; ScenarioError names the unknown one and lists the known.
+
+    ``repeat``: drive a full cycle (us06-full, cycle) that many times back to back. ``cycle_file``:
+    the speed trace of the ``cycle`` scenario (and only of it).
+    """
+    if isinstance(repeat, bool) or not isinstance(repeat, int) or not 1 <= repeat <= MAX_REPEAT:
+        raise ScenarioError(f"--repeat must be an integer in 1..{MAX_REPEAT}, got {repeat!r}")
+    if name not in scenario_names():
+        raise ScenarioError(f"unknown scenario {name!r} (known: {', '.join(scenario_names())})")
+    if cycle_file is not None and name != "cycle":
+        raise ScenarioError(f"--cycle drives a file of your own: use it with the scenario 'cycle', not {name!r}")
+    if repeat != 1 and name not in ("us06-full", "cycle"):
+        raise ScenarioError(f"--repeat applies to the full drive cycles (us06-full, cycle), not {name!r}")
     sixty_mph = 60.0 * MPH_TO_MPS
     if name == "emergency":
         return Scenario("emergency", sixty_mph, 0.0, 0.5, StepBrake(1.0, 0.0), True, 60.0)
@@ -62,4 +86,15 @@ def get_scenario(name: str) -> Scenario:
         start, end = 565.0, 600.0
         return Scenario("us06", trace.speed_at(start), 0.0, 0.5, PiSpeedTracker(trace, start), False, end - start,
                         window_start_s=start, window_end_s=end, cycle_csv=US06_CSV)
-    raise ScenarioError(f"unknown scenario {name!r} (known: {', '.join(scenario_names())})")
+    if name == "cycle" and cycle_file is None:
+        raise ScenarioError("the scenario 'cycle' needs --cycle FILE.csv (time_s,speed_<mph|kmh|mps>)")
+    path = US06_CSV if name == "us06-full" else Path(cycle_file)
+    try:
+        one = SpeedTrace.from_csv(path)
+    except CycleFileError as exc:
+        raise ScenarioError(str(exc)) from None
+    trace = one.repeated(repeat)
+    return Scenario(name, trace.speed_mps[0], 0.0, FULL_CYCLE_SOC, PiSpeedTracker(trace, trace.time_s[0]), False,
+                    (repeat - 1) * one.period_s + one.duration_s, cycle_csv=path, cycle_period_s=one.period_s,
+                    repeat=repeat,
+                    cycle_start_s=one.time_s[0])

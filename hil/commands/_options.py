@@ -55,6 +55,11 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, *, with_controller: 
                         help="unknown constant torque on each axle in the plant, positive = driving, "
                              "in [-5000, 5000] N*m (default 0)")
     parser.add_argument("--no-noise", action="store_true", help="switch off the 5 %% slip-feedback noise")
+    parser.add_argument("--repeat", type=int, default=None, metavar="N",
+                        help="drive a full cycle (us06-full, cycle) N times back to back; SOC and the "
+                             "controller's state carry over (default 1)")
+    parser.add_argument("--cycle", default=None, metavar="FILE.csv",
+                        help="the scenario 'cycle': your own speed trace, header time_s,speed_<mph|kmh|mps>")
     parser.add_argument("--vehicle", default=None, metavar="TOML",
                         help="plant vehicle parameters (default: the packaged lyriq_awd.toml)")
     parser.add_argument("--controller-config", default=None, metavar="TOML",

@@ -47,6 +47,8 @@ class RunConfig:
     clock: str | None = None             # "lockstep" / "realtime"; None: lockstep on virtual, else realtime
     time_scale: float = 1.0              # realtime: simulated time per wall time
     startup_timeout_s: float = 120.0     # how long a node waits for its peer [s of wall time]
+    repeat: int = 1                      # full drive cycles (us06-full, cycle) driven back to back
+    cycle_file: str | None = None        # the scenario "cycle": the user's speed trace (CSV)
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2 ** 63:
@@ -73,12 +75,13 @@ class RunConfig:
         names = {"scenario": "scenario", "law": "controller", "surface": "surface", "seed": "seed",
                  "disturbance_nm": "disturbance", "vehicle_file": "vehicle", "controller_file": "controller_config",
                  "dbc_file": "dbc", "codec": "codec", "quantize": "quantize", "bus": "bus", "clock": "clock",
-                 "time_scale": "time_scale", "startup_timeout_s": "startup_timeout"}
+                 "time_scale": "time_scale", "startup_timeout_s": "startup_timeout", "repeat": "repeat",
+                 "cycle_file": "cycle"}
         values = {field: getattr(args, option) for field, option in names.items()
                   if getattr(args, option, None) is not None}
         if getattr(args, "no_noise", False):
             values["noise"] = False
-        for key in ("vehicle_file", "controller_file", "dbc_file"):
+        for key in ("vehicle_file", "controller_file", "dbc_file", "cycle_file"):
             if key in values:
                 values[key] = str(values[key])
         return cls(**values)
@@ -93,7 +96,8 @@ class RunConfig:
                    "--dbc": self.dbc_file}
         if kind == "plant":
             options.update({"--seed": str(self.seed), "--disturbance": repr(self.disturbance_nm),
-                            "--vehicle": self.vehicle_file})
+                            "--vehicle": self.vehicle_file, "--cycle": self.cycle_file,
+                            "--repeat": str(self.repeat) if self.repeat != 1 else None})
         else:
             options.update({"--controller": self.law, "--controller-config": self.controller_file})
         if out_dir is not None:
@@ -142,7 +146,7 @@ class RunConfig:
         db = self.load_dbc() if db is None else db
         period = control_period_from_dbc(db)
         try:
-            scenario = get_scenario(self.scenario)
+            scenario = get_scenario(self.scenario, repeat=self.repeat, cycle_file=self.cycle_file)
             vehicle = load_vehicle(self.vehicle_file or DEFAULT_VEHICLE_FILE)
             vehicle.surface(self.surface)
         except (ScenarioError, ParameterError) as exc:

@@ -48,7 +48,11 @@ def run_metadata(setup) -> dict:
         "gain_speed_floor_mps": controller.gain_speed_floor_mps,
         "window_start_s": scenario.window_start_s,
         "window_end_s": scenario.window_end_s,
-        "us06_cycle_csv": str(scenario.cycle_csv) if scenario.cycle_csv else None,
+        "us06_cycle_csv": str(scenario.cycle_csv) if scenario.cycle_csv and scenario.window_start_s is not None else None,
+        "cycle_file": str(scenario.cycle_csv) if scenario.cycle_csv else None,
+        "cycle_period_s": scenario.cycle_period_s,
+        "repeat": scenario.repeat,
+        "initial_soc": scenario.initial_soc,
     }
 
 

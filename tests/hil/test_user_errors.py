@@ -233,3 +233,20 @@ def test_node_refuses_a_folder_holding_its_own_earlier_run(workdir, module_names
     result = _hil(workdir, "plant", "emergency", "--bus", "udp_multicast", "--out", "full",
                   prefix=("ip", "netns", "exec", module_namespace))
     assert_user_error(workdir, result, before, "--out full", "already holds a plant run", "--force")
+
+
+CYCLE_CASES = [
+    ("unknown-unit", "time_s,speed_knots\n0,0\n1,2\n", ["unknown speed unit 'knots'"]),
+    ("non-monotonic", "time_s,speed_mph\n0,0\n2,1\n1,2\n", ["line 4", "does not rise"]),
+    ("negative-speed", "time_s,speed_mph\n0,0\n1,-3\n", ["line 3", "negative speed -3 mph"]),
+]
+
+
+@pytest.mark.parametrize("command", ["sim", "run"])
+@pytest.mark.parametrize("name, text, needles", CYCLE_CASES, ids=[case[0] for case in CYCLE_CASES])
+def test_bad_cycle_file_is_one_line(workdir, command, name, text, needles):
+    (workdir / "inputs" / "cycle.csv").write_text(text)
+    before = _snapshot(workdir)
+    bus = ["--bus", "virtual"] if command == "run" else []
+    result = _hil(workdir, command, "cycle", "--cycle", "inputs/cycle.csv", *bus, "--no-report")
+    assert_user_error(workdir, result, before, "inputs/cycle.csv", *needles)
