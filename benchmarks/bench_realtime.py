@@ -15,7 +15,7 @@ import tempfile
 import uuid
 from pathlib import Path
 
-import numpy as np
+from hil.nodes.streamstats import StreamStats
 
 from hil.wire.bus import vcan_state
 
@@ -51,22 +51,23 @@ def main() -> None:
     ecu = json.loads((out / "ecu_stats.json").read_text())
     plant = json.loads((out / "plant_stats.json").read_text())
     period_us = summary["control_period_s"] * 1e6 / summary["time_scale"]
-    compute = np.array(ecu["compute_us"])
+    compute = StreamStats.from_dict(ecu["compute_us"])    # fixed-size summaries (hil/nodes/streamstats.py)
     scheduling = f"SCHED_FIFO {args.rt_priority}" if args.rt_priority else "SCHED_OTHER"
     print(f"realtime hil run {args.scenario} on {summary['bus']}, period {period_us:.0f} us wall "
-          f"(time scale {summary['time_scale']:g}, {scheduling}), {len(compute)} ECU ticks")
+          f"(time scale {summary['time_scale']:g}, {scheduling}), {compute.count} ECU ticks "
+          f"(percentiles within {compute.relative_error * 100:g} %)")
     for name, stats in (("ECU", ecu), ("plant", plant)):
-        lateness = np.abs(np.array(stats["lateness_us"]))
-        ticks = len(lateness)
-        print(f"  {name:5s} cycle jitter p50 {np.percentile(lateness, 50):7.1f} us  p99 {np.percentile(lateness, 99):7.1f} us "
-              f"({np.percentile(lateness, 99) / period_us * 100:.1f} % of the period; target <= 20 %)  "
+        lateness = StreamStats.from_dict(stats["lateness_abs_us"])
+        ticks = lateness.count
+        print(f"  {name:5s} cycle jitter p50 {lateness.percentile(50):7.1f} us  p99 {lateness.percentile(99):7.1f} us "
+              f"({lateness.percentile(99) / period_us * 100:.1f} % of the period; target <= 20 %)  "
               f"deadline misses {stats['deadline_misses']} of {ticks} ({stats['deadline_misses'] / max(ticks, 1) * 100:.3f} %;"
               f" target < 0.1 %)")
-    cpu = np.array(ecu["compute_cpu_us"])
-    print(f"  ECU compute per tick (decode + control + encode), wall: p50 {np.percentile(compute, 50):.1f} us  "
-          f"p99 {np.percentile(compute, 99):.1f} us  max {compute.max():.1f} us (target p99 <= 100 us)")
-    print(f"  the same in the ECU thread's CPU time (no preemption): p50 {np.percentile(cpu, 50):.1f} us  "
-          f"p99 {np.percentile(cpu, 99):.1f} us")
+    cpu = StreamStats.from_dict(ecu["compute_cpu_us"])
+    print(f"  ECU compute per tick (decode + control + encode), wall: p50 {compute.percentile(50):.1f} us  "
+          f"p99 {compute.percentile(99):.1f} us  max {compute.max:.1f} us (target p99 <= 100 us)")
+    print(f"  the same in the ECU thread's CPU time (no preemption): p50 {cpu.percentile(50):.1f} us  "
+          f"p99 {cpu.percentile(99):.1f} us")
     print(f"  stopping distance {summary['stopping_distance_m']:.3f} m (ratio {summary['distance_ratio']:.4f}), "
           f"run folder {out}")
 

@@ -327,20 +327,21 @@ def us06_figure(cycle, trace, summary, title):
 
 
 def timing_figure(timing, title):
-    cycles = dict(timing.get("cycle_times_ms") or {})
+    # a run's fixed-size summaries (StreamStats.to_dict), or the per-frame lists of an older run folder
+    cycles = dict(timing.get("cycle_time_summary_ms") or timing.get("cycle_times_ms") or {})
     expected = dict(timing.get("expected_cycle_ms") or {})
     panels = 1 + len(cycles)
     cols = 1 if panels == 1 else 2 if panels <= 4 else 3
     rows = -(-panels // cols)
     fig, axes = _figure(title, rows=rows, cols=cols, squeeze=False)
     flat = list(axes.ravel())
-    latency = np.asarray(timing.get("tick_latency_us", []), dtype=float)
+    latency = timing.get("tick_latency_summary_us") or timing.get("tick_latency_us", [])
     _histogram(flat[0], latency, "tab:blue")
     flat[0].set_title("ECU compute time per control tick", fontsize=9)
     flat[0].set_xlabel("compute time [µs]", fontsize=8)
     flat[0].set_ylabel("ticks", fontsize=8)
     for ax, (message, values) in zip(flat[1:], cycles.items()):
-        _histogram(ax, np.asarray(values, dtype=float), "tab:green")
+        _histogram(ax, values, "tab:green")
         if message in expected:
             scale = float(timing.get("wall_per_simulated_s", 1.0))
             nominal = float(expected[message]) / scale if scale > 0 else float(expected[message])
@@ -527,8 +528,17 @@ def _slip_limits(ax, traces, scales, slip_min_speed_mps: float = SLIP_CONTROL_MI
 
 
 def _histogram(ax, values, colour):
-    values = values[np.isfinite(values)]
+    weights = None
+    if isinstance(values, dict) and "bins" in values:    # a StreamStats summary: its bins, weighted
+        from hil.nodes.streamstats import StreamStats
+
+        centres, counts = StreamStats.from_dict(values).bins()
+        values, weights = np.asarray(centres, dtype=float), np.asarray(counts, dtype=float)
+    values = np.asarray(values, dtype=float)
+    finite = np.isfinite(values)
+    values = values[finite]
+    weights = None if weights is None else weights[finite]
     if values.size:
-        ax.hist(values, bins=50, color=colour, alpha=0.8)
+        ax.hist(values, bins=50, weights=weights, color=colour, alpha=0.8)
     else:
         ax.text(0.5, 0.5, "no samples", ha="center", va="center", transform=ax.transAxes)

@@ -469,6 +469,8 @@ def _load_timing(path: Path) -> dict | None:
     try:
         raw = json.loads(path.read_text())
         return {
+            "tick_latency_summary_us": raw.get("tick_latency_summary_us"),
+            "cycle_time_summary_ms": dict(raw.get("cycle_time_summary_ms") or {}),
             "tick_latency_us": np.asarray(raw.get("tick_latency_us", []), dtype=float),
             "cycle_times_ms": {str(name): np.asarray(values, dtype=float)
                                for name, values in dict(raw.get("cycle_times_ms", {})).items()},

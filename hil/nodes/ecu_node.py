@@ -19,6 +19,7 @@ from controller.params import ControllerParams
 from hil.errors import HilError
 from hil.nodes.ecu_side import EcuCore
 from hil.nodes.node import Node
+from hil.nodes.streamstats import StreamStats
 from hil.wire.bus import drain
 from hil.wire.codec import FrameCodec, get_message
 from hil.wire.signals import SENSOR_MESSAGES, SYNC_ACK_MESSAGE, SYNC_MESSAGE
@@ -44,8 +45,8 @@ class EcuNode(Node):
         self.protocol = self.core.protocol
         self.period_s = controller.control_period_s
         self._sync_id = get_message(db, SYNC_MESSAGE).frame_id
-        self.compute_us: list[float] = []       # wall time of decode + control + encode [us]
-        self.compute_cpu_us: list[float] = []   # the same in this thread's CPU time [us]
+        self.compute_us = StreamStats()       # wall time of decode + control + encode [us], fixed size
+        self.compute_cpu_us = StreamStats()   # the same in this thread's CPU time [us]
 
     def control_tick(self, tick: int, now_s: float, messages: list[can.Message]) -> ControllerOutput:
         """Compute tick ``tick`` at simulated time ``now_s`` [s] from ``messages`` and send the frames."""
@@ -53,8 +54,8 @@ class EcuNode(Node):
         started_cpu = time.thread_time()
         frames = self.core.compute(tick, now_s, self.frames_of(messages))
         compute_us = (time.perf_counter() - started) * 1e6
-        self.compute_cpu_us.append((time.thread_time() - started_cpu) * 1e6)
-        self.compute_us.append(compute_us)
+        self.compute_cpu_us.add((time.thread_time() - started_cpu) * 1e6)
+        self.compute_us.add(compute_us)
         self.send(frames)
         if self._trace.enabled:
             row = self.core.row()
@@ -148,5 +149,5 @@ class EcuNode(Node):
         return False
 
     def _stats(self) -> dict:
-        return {**self.core.stats(), "compute_us": [round(value, 1) for value in self.compute_us],
-                "compute_cpu_us": [round(value, 1) for value in self.compute_cpu_us]}
+        return {**self.core.stats(), "compute_us": self.compute_us.to_dict(),
+                "compute_cpu_us": self.compute_cpu_us.to_dict()}

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hil.nodes.streamstats import StreamStats, is_stream_stats
 from hil.nodes.trace import TRACE_COLUMNS
 from hil.run.metadata import run_summary
 from hil.wire.codec import cycle_time_s
@@ -35,13 +36,14 @@ def merge_traces(plant: dict[str, np.ndarray], ecu: dict[str, np.ndarray], clock
     return trace
 
 
-def message_cycle_times_ms(timestamps: dict[int, list[float]], db) -> dict[str, list[float]]:
-    """Per periodic message, the intervals between consecutive logged frames [ms of the log's time base]."""
+def message_cycle_times_ms(intervals: dict, db) -> dict:
+    """Per periodic message, the summary of the intervals between consecutive logged frames [ms of the
+    log's time base] (:class:`hil.nodes.streamstats.StreamStats`, fixed size)."""
     cycle_ms = {}
     for message in db.messages:
-        stamps = timestamps.get(message.frame_id, [])
-        if message.cycle_time and len(stamps) > 1:
-            cycle_ms[message.name] = [round(value, 4) for value in (np.diff(stamps) * 1e3).tolist()]
+        stamps = intervals.get(message.frame_id)
+        if message.cycle_time and stamps is not None and stamps.count > 1:
+            cycle_ms[message.name] = stamps.intervals
     return cycle_ms
 
 
@@ -56,7 +58,7 @@ def frame_counters(plant_stats: dict, ecu_stats: dict, logger) -> dict:
     """
     on_bus = {}
     for message in logger.codec.db.messages:
-        on_bus[message.name] = len(logger.timestamps.get(message.frame_id, ()))
+        on_bus[message.name] = logger.frames_with_id(message.frame_id)
     counters = {}
     for name in list(SENSOR_MESSAGES) + list(COMMAND_MESSAGES) + list(STATUS_MESSAGES):
         if name in STATUS_MESSAGES:
@@ -75,8 +77,11 @@ def frame_counters(plant_stats: dict, ecu_stats: dict, logger) -> dict:
     return counters
 
 
-def _percentile(values, q: float) -> float | None:
-    return float(np.percentile(values, q)) if len(values) else None
+def _percentile(summary, q: float) -> float | None:
+    """The q-th percentile of a node's stats entry: a StreamStats summary (or an older file's list)."""
+    if is_stream_stats(summary):
+        return StreamStats.from_dict(summary).percentile(q)
+    return float(np.percentile(np.abs(summary), q)) if summary is not None and len(summary) else None
 
 
 def bus_summary(setup, *, bus: str, clock: str, time_scale: float, trace, plant_stats: dict, ecu_stats: dict,
@@ -87,9 +92,9 @@ def bus_summary(setup, *, bus: str, clock: str, time_scale: float, trace, plant_
     lockstep), "wall" when they are wall-clock receive times (threads and processes).
     """
     summary = run_summary(setup, trace)
-    compute = ecu_stats.get("compute_us", [])
-    lateness = ecu_stats.get("lateness_us", [])
-    cycle_ms = message_cycle_times_ms(logger.timestamps, setup.db)
+    compute = ecu_stats.get("compute_us")
+    lateness = ecu_stats.get("lateness_abs_us", ecu_stats.get("lateness_us"))
+    cycle_ms = message_cycle_times_ms(logger.intervals, setup.db)
     # the cycle each message should show in the log's time base: GenMsgCycleTime in simulated time;
     # in wall time GenMsgCycleTime / K in realtime, and in a lockstep run (as fast as the handshake
     # allows) the cycle shrinks by the run's own speed-up
@@ -109,7 +114,7 @@ def bus_summary(setup, *, bus: str, clock: str, time_scale: float, trace, plant_
         "plant_finished": plant_stats.get("finished", False),
         "tick_latency_p50_us": _percentile(compute, 50),
         "tick_latency_p99_us": _percentile(compute, 99),
-        "cycle_jitter_p99_us": _percentile(np.abs(lateness), 99) if lateness else None,
+        "cycle_jitter_p99_us": _percentile(lateness, 99),
         "deadline_misses": int(ecu_stats.get("deadline_misses", 0)) + int(plant_stats.get("deadline_misses", 0)),
         "deadline_misses_ecu": ecu_stats.get("deadline_misses"),
         "deadline_misses_plant": plant_stats.get("deadline_misses"),
@@ -119,8 +124,11 @@ def bus_summary(setup, *, bus: str, clock: str, time_scale: float, trace, plant_
         "logged_frames": logger.count,
         "loop_wall_s": loop_wall_s,
         "frames": frame_counters(plant_stats, ecu_stats, logger),
-        "cycle_time_median_ms": {name: float(np.median(values)) for name, values in cycle_ms.items()},
+        "cycle_time_median_ms": {name: stats.percentile(50) for name, stats in cycle_ms.items()},
     })
-    timing = {"tick_latency_us": compute, "cycle_times_ms": cycle_ms, "expected_cycle_ms": expected_ms,
+    # fixed-size summaries (StreamStats.to_dict: count, min, max, mean, percentiles, the bins in use)
+    timing = {"tick_latency_summary_us": compute if is_stream_stats(compute) else None,
+              "cycle_time_summary_ms": {name: stats.to_dict() for name, stats in cycle_ms.items()},
+              "expected_cycle_ms": expected_ms,
               "clock": clock, "log_time_base": log_time_base, "wall_per_simulated_s": wall_per_sim}
     return summary, timing

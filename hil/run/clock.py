@@ -17,12 +17,14 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
+from hil.nodes.streamstats import StreamStats
+
 
 @dataclass
 class TickTiming:
-    """Per-tick start lateness [s of wall time] and the deadline misses."""
+    """Tick start lateness |wake-up - deadline| [us of wall time] as a fixed-size summary, and the misses."""
 
-    lateness_s: list[float] = field(default_factory=list)
+    lateness_abs_us: StreamStats = field(default_factory=StreamStats)
     misses: int = 0
     skipped: int = 0
 
@@ -54,9 +56,10 @@ class RealtimeClock:
         return self.start_wall_s + tick * self.wall_period_s
 
     def timing_stats(self) -> dict:
-        """Deadline misses, skipped ticks and per-tick lateness [us] for a node's stats file."""
+        """Deadline misses, skipped ticks and the summary of |lateness| [us] for a node's stats file."""
         return {"deadline_misses": self.timing.misses, "skipped_ticks": self.timing.skipped,
-                "lateness_us": [round(value * 1e6, 1) for value in self.timing.lateness_s]}
+                "ticks_timed": self.timing.lateness_abs_us.count,
+                "lateness_abs_us": self.timing.lateness_abs_us.to_dict()}
 
     def align(self) -> None:
         """Continue from the present instant (after a start-up wait) without counting misses."""
@@ -84,7 +87,7 @@ class RealtimeClock:
                 self.tick += behind
                 self.timing.skipped += behind
                 lateness = now - self.deadline_s(self.tick)
-        self.timing.lateness_s.append(lateness)
+        self.timing.lateness_abs_us.add(abs(lateness) * 1e6)
         return self.tick
 
 

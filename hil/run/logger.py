@@ -11,6 +11,7 @@ from pathlib import Path
 import can
 
 from hil.errors import HilError
+from hil.nodes.streamstats import IntervalStats
 from hil.wire.codec import FrameCodec
 from hil.wire.signals import STATUS_MESSAGES
 
@@ -36,7 +37,8 @@ class BusLogger(can.Listener):
         self.watch_id = watch_id
         self.watched: can.Message | None = None     # latest frame with ``watch_id`` (for progress)
         self.first_timestamp: float | None = None
-        self.timestamps: dict[int, list[float]] = {}   # per arbitration ID, for the cycle-time figures
+        # per arbitration ID: frame count and cycle times [ms], fixed size whatever the run length
+        self.intervals: dict[int, IntervalStats] = {}
         self.notifier = can.Notifier(bus, [self], timeout=0.05) if threaded and bus is not None else None
 
     @classmethod
@@ -73,7 +75,10 @@ class BusLogger(can.Listener):
         self.count += 1
         if self.first_timestamp is None:
             self.first_timestamp = msg.timestamp
-        self.timestamps.setdefault(msg.arbitration_id, []).append(msg.timestamp)
+        stamps = self.intervals.get(msg.arbitration_id)
+        if stamps is None:
+            stamps = self.intervals[msg.arbitration_id] = IntervalStats()
+        stamps.add(msg.timestamp)
         if msg.arbitration_id in self._checked:
             self.codec.decode(msg.arbitration_id, bytes(msg.data), msg.timestamp)
         if msg.arbitration_id == self.watch_id:
@@ -87,17 +92,17 @@ class BusLogger(can.Listener):
         ``CanutilsLogWriter`` by a test), without building a ``can.Message`` per frame.
         """
         write = self.writer.file.write
-        checked, timestamps = self._checked, self.timestamps
+        checked, intervals = self._checked, self.intervals
         if self.first_timestamp is None:
             self.first_timestamp = time_s
         for frames in groups:
             for arbitration_id, data in frames:
                 write(candump_line(time_s, self.channel, arbitration_id, data))
                 self.count += 1
-                stamps = timestamps.get(arbitration_id)
+                stamps = intervals.get(arbitration_id)
                 if stamps is None:
-                    stamps = timestamps[arbitration_id] = []
-                stamps.append(time_s)
+                    stamps = intervals[arbitration_id] = IntervalStats()
+                stamps.add(time_s)
                 if arbitration_id in checked:
                     self.codec.decode(arbitration_id, data, time_s)
 
@@ -111,7 +116,11 @@ class BusLogger(can.Listener):
 
     def frames_on_bus(self, db) -> dict[str, int]:
         """Frames logged per message name."""
-        return {message.name: len(self.timestamps.get(message.frame_id, ())) for message in db.messages}
+        return {message.name: self.frames_with_id(message.frame_id) for message in db.messages}
+
+    def frames_with_id(self, arbitration_id: int) -> int:
+        stamps = self.intervals.get(arbitration_id)
+        return stamps.count if stamps is not None else 0
 
     def stop(self) -> None:
         """Listener protocol (the Notifier calls it on its own stop): the file is closed by :meth:`close`."""

@@ -33,6 +33,6 @@ def test_log_frames_counts_stamps_and_checks_status_frames(tmp_path):
     logger.close()
     frames = list(can.LogReader(str(tmp_path / "bus.log")))
     assert [(f.timestamp, f.arbitration_id) for f in frames] == [(0.0, status[0]), (0.0, status[0]), (0.002, 0x0C0)]
-    assert logger.count == 3 and logger.timestamps[status[0]] == [0.0, 0.0]
+    assert logger.count == 3 and logger.intervals[status[0]].count == 2 and logger.intervals[status[0]].last == 0.0
     rx = logger.codec.rx["EBCM_SlidingVariable"]
     assert (rx.received, rx.rejected_crc) == (1, 1)
