@@ -79,6 +79,9 @@ def add_wire_arguments(parser: argparse.ArgumentParser) -> None:
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_arguments(parser)
     add_output_arguments(parser)
+    parser.add_argument("--trace-decimate", type=int, default=None, metavar="K",
+                        help="write trace.csv as the run goes, every K-th control tick (and the last); the "
+                             "summary still counts every tick. Full drive cycles always stream (default K 1)")
     parser.add_argument("--no-report", action="store_true", help="skip the figures and report.md")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
 

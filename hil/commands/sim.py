@@ -28,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
     out.prepare()
     progress = progress_line(args.quiet)
     try:
-        result = simulate(config, setup=setup, on_tick=progress.update)
+        result = simulate(config, setup=setup, on_tick=progress.update, out_dir=out.path)
     except KeyboardInterrupt:
         out.failed()
         raise HilError("interrupted before the run finished; nothing written") from None

@@ -37,13 +37,16 @@ TickHook = Callable[[float, float, float], None]
 
 
 def run_ticks(plant: PlantCore, ecu: EcuCore, *, on_frames: FramesHook | None = None,
-              on_tick: TickHook | None = None) -> dict[str, np.ndarray]:
+              on_tick: TickHook | None = None, sink=None) -> dict[str, np.ndarray] | None:
     """Step the plant and the ECU by direct calls, one thread, until the scenario ends; the trace.
 
     ``on_frames(t_s, sensor_frames, command_frames)`` sees every frame of a tick (the bus logger of
     the single-thread lockstep); ``on_tick(t_s, speed_mps, distance_m)`` drives a progress line.
+    ``sink``: an object whose ``add(row)`` takes each row as it is made (a streamed trace,
+    :class:`hil.run.tracestream.StreamedTrace`); then nothing is kept and None is returned.
     """
     rows: list[dict[str, float]] = []
+    keep = rows.append if sink is None else sink.add
     try:
         while True:
             now_s = plant.time_s
@@ -53,7 +56,7 @@ def run_ticks(plant: PlantCore, ecu: EcuCore, *, on_frames: FramesHook | None = 
             plant.apply()
             row = plant.row()                                       # 4
             row.update(ecu.row())
-            rows.append(row)
+            keep(row)
             if on_frames is not None:
                 on_frames(now_s, sensor, commands)
             if on_tick is not None:
@@ -62,14 +65,15 @@ def run_ticks(plant: PlantCore, ecu: EcuCore, *, on_frames: FramesHook | None = 
                 break
             plant.advance()                                         # 5
     except KeyboardInterrupt:
-        raise TicksInterrupted(_columns(rows)) from None
-    return _columns(rows)
+        raise TicksInterrupted(_columns(rows) if sink is None else None) from None
+    return _columns(rows) if sink is None else None
 
 
 class TicksInterrupted(KeyboardInterrupt):
-    """Ctrl-C / SIGTERM inside :func:`run_ticks`; ``trace`` holds the ticks completed so far."""
+    """Ctrl-C / SIGTERM inside :func:`run_ticks`; ``trace`` holds the ticks completed so far (None
+    with a sink: they are in the sink)."""
 
-    def __init__(self, trace: dict[str, np.ndarray]):
+    def __init__(self, trace: dict[str, np.ndarray] | None):
         super().__init__()
         self.trace = trace
 

@@ -67,31 +67,39 @@ def _salvage(setup, bus: str, clock: str, out: Path, loop: str) -> RunResult | N
 def run_single_thread(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -> RunResult:
     """Both cores by direct calls in this thread; every frame to bus.log at simulated time."""
     from hil.nodes.tick import TicksInterrupted, run_ticks
-    from hil.run.sim import CoreRun, build_cores
+    from hil.run.sim import CoreRun, build_cores, open_trace_stream
 
     logger = BusLogger(None, out / "bus.log", setup.db, threaded=False, channel=bus.channel)
     plant, ecu = build_cores(setup, exact=False)
+    sink = open_trace_stream(setup, out) if setup.config.streamed else None
     started = time.perf_counter()
     interrupted = None
     try:
         trace = run_ticks(plant, ecu, on_frames=logger.on_frames,
-                          on_tick=progress.update if progress is not None else None)
+                          on_tick=progress.update if progress is not None else None, sink=sink)
     except TicksInterrupted as exc:
         trace, interrupted = exc.trace, exc
     finally:
         logger.close()
+        if sink is not None:
+            sink.close()
     run = CoreRun(trace, plant, ecu, False, time.perf_counter() - started)
-    plant_stats = {"ticks": len(run.trace["time_s"]), "finished": interrupted is None, **run.plant.stats()}
+    ticks = sink.rows if sink is not None else len(run.trace["time_s"])
+    plant_stats = {"ticks": ticks, "finished": interrupted is None, **run.plant.stats()}
     ecu_stats = run.ecu.stats()
     write_json(out / "plant_stats.json", plant_stats)
     write_json(out / "ecu_stats.json", ecu_stats)
-    if interrupted is not None and not len(trace["time_s"]):
+    if interrupted is not None and not ticks:
         raise RunInterrupted(None)
     summary, timing = bus_summary(setup, bus=str(bus), clock="lockstep", time_scale=1.0, trace=run.trace,
                                   plant_stats=plant_stats, ecu_stats=ecu_stats, logger=logger,
-                                  loop_wall_s=run.loop_wall_s, log_time_base="simulated")
+                                  loop_wall_s=run.loop_wall_s, log_time_base="simulated",
+                                  stream=None if sink is None else sink.summary)
     summary["loop"] = "single-thread"
-    result = RunResult(run.trace, summary, timing)
+    if sink is not None:
+        summary["trace_decimate"] = sink.decimate
+        summary["trace_rows"] = sink.rows_written
+    result = RunResult(run.trace, summary, timing, trace_file=None if sink is None else sink.path)
     if interrupted is not None:
         summary["interrupted"] = True
         raise RunInterrupted(result)

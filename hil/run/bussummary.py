@@ -5,7 +5,7 @@ import numpy as np
 
 from hil.nodes.streamstats import StreamStats, is_stream_stats
 from hil.nodes.trace import TRACE_COLUMNS
-from hil.run.metadata import run_summary
+from hil.run.metadata import run_summary, streamed_run_summary
 from hil.wire.codec import cycle_time_s
 from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES
 
@@ -85,20 +85,25 @@ def _percentile(summary, q: float) -> float | None:
 
 
 def bus_summary(setup, *, bus: str, clock: str, time_scale: float, trace, plant_stats: dict, ecu_stats: dict,
-                logger, loop_wall_s: float, log_time_base: str) -> tuple[dict, dict]:
+                logger, loop_wall_s: float, log_time_base: str, stream=None) -> tuple[dict, dict]:
     """(summary.json, timing.json) of a bus run.
 
     ``log_time_base``: "simulated" when the log's timestamps are simulated time (single-thread
-    lockstep), "wall" when they are wall-clock receive times (threads and processes).
+    lockstep), "wall" when they are wall-clock receive times (threads and processes). ``stream``: the
+    finished :class:`~hil.analysis.streammetrics.TraceSummary` of a streamed run (``trace`` None).
     """
-    summary = run_summary(setup, trace)
+    if stream is not None:
+        summary = streamed_run_summary(setup, stream)
+        duration_s = float(summary["duration_s"])
+    else:
+        summary = run_summary(setup, trace)
+        duration_s = float(trace["time_s"][-1]) if len(trace["time_s"]) else 0.0
     compute = ecu_stats.get("compute_us")
     lateness = ecu_stats.get("lateness_abs_us", ecu_stats.get("lateness_us"))
     cycle_ms = message_cycle_times_ms(logger.intervals, setup.db)
     # the cycle each message should show in the log's time base: GenMsgCycleTime in simulated time;
     # in wall time GenMsgCycleTime / K in realtime, and in a lockstep run (as fast as the handshake
     # allows) the cycle shrinks by the run's own speed-up
-    duration_s = float(trace["time_s"][-1]) if len(trace["time_s"]) else 0.0
     if log_time_base == "simulated":
         wall_per_sim = 1.0
     elif clock == "realtime":

@@ -26,6 +26,8 @@ CODECS = ("fast", "reference")
 # 440 N*m x 11 = 4840 N*m, so +-5000 N*m covers any disturbance the drivetrain can meet.
 DISTURBANCE_RANGE_NM = (-5000.0, 5000.0)
 TIME_SCALE_RANGE = (1e-4, 100.0)   # simulated per wall time; K < 1 is slow motion for slow hardware
+MAX_TRACE_DECIMATE = 100_000
+STREAMED_SCENARIOS = ("us06-full", "cycle")   # long by nature: their trace is always streamed
 
 
 @dataclass(frozen=True)
@@ -49,6 +51,7 @@ class RunConfig:
     startup_timeout_s: float = 120.0     # how long a node waits for its peer [s of wall time]
     repeat: int = 1                      # full drive cycles (us06-full, cycle) driven back to back
     cycle_file: str | None = None        # the scenario "cycle": the user's speed trace (CSV)
+    trace_decimate: int | None = None    # stream trace.csv, every K-th row; None: in memory (full cycles: K = 1)
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2 ** 63:
@@ -64,6 +67,9 @@ class RunConfig:
             raise HilError(f"--startup-timeout must be a positive number of seconds, got {self.startup_timeout_s!r}")
         if self.clock is not None and self.clock not in CLOCKS:
             raise HilError(f"--clock must be one of {', '.join(CLOCKS)}, got {self.clock!r}")
+        if self.trace_decimate is not None and (isinstance(self.trace_decimate, bool) or not isinstance(
+                self.trace_decimate, int) or not 1 <= self.trace_decimate <= MAX_TRACE_DECIMATE):
+            raise HilError(f"--trace-decimate must be an integer in 1..{MAX_TRACE_DECIMATE}, got {self.trace_decimate!r}")
         if self.codec not in CODECS:
             raise HilError(f"--codec must be one of {', '.join(CODECS)}, got {self.codec!r}")
 
@@ -76,7 +82,7 @@ class RunConfig:
                  "disturbance_nm": "disturbance", "vehicle_file": "vehicle", "controller_file": "controller_config",
                  "dbc_file": "dbc", "codec": "codec", "quantize": "quantize", "bus": "bus", "clock": "clock",
                  "time_scale": "time_scale", "startup_timeout_s": "startup_timeout", "repeat": "repeat",
-                 "cycle_file": "cycle"}
+                 "cycle_file": "cycle", "trace_decimate": "trace_decimate"}
         values = {field: getattr(args, option) for field, option in names.items()
                   if getattr(args, option, None) is not None}
         if getattr(args, "no_noise", False):
@@ -108,6 +114,17 @@ class RunConfig:
         if kind == "plant" and not self.noise:
             argv.append("--no-noise")
         return argv
+
+    @property
+    def streamed(self) -> bool:
+        """The trace goes to trace.csv as the run makes it, and the summary is computed on the way
+        (fixed memory): with --trace-decimate, and always for the full drive cycles."""
+        return self.trace_decimate is not None or self.scenario in STREAMED_SCENARIOS
+
+    @property
+    def trace_every(self) -> int:
+        """K of --trace-decimate: trace.csv keeps every K-th tick (and the last)."""
+        return self.trace_decimate or 1
 
     def replace(self, **changes) -> "RunConfig":
         values = {f.name: getattr(self, f.name) for f in fields(self)}

@@ -67,3 +67,27 @@ def run_summary(setup, trace) -> dict:
     summary.update(summarize(trace, slip_opt=summary["slip_opt"], ideal_stopping_distance_m=ideal,
                              drive_cycle=scenario.cycle_csv is not None, locked_start=scenario.initial_slip <= -1.0))
     return summary
+
+
+def trace_summary(setup):
+    """A :class:`hil.analysis.streammetrics.TraceSummary` for ``setup``'s run: the streaming form of
+    :func:`run_summary`'s metrics, split into the scenario's drive cycles."""
+    from hil.analysis.streammetrics import TraceSummary
+
+    scenario = setup.settings.scenario
+    surface = setup.vehicle.surface(setup.settings.surface_name)
+    ideal = ideal_stopping_distance_m(scenario.initial_speed_mps, setup.vehicle.body, surface)
+    return TraceSummary(slip_opt=-optimal_slip(surface), ideal_stopping_distance_m=ideal,
+                        drive_cycle=scenario.cycle_csv is not None, locked_start=scenario.initial_slip <= -1.0,
+                        cycle_period_s=scenario.cycle_period_s, cycle_count=scenario.repeat)
+
+
+def streamed_run_summary(setup, stream) -> dict:
+    """:func:`run_summary` from a finished :class:`~hil.analysis.streammetrics.TraceSummary` (no trace
+    in memory), with the per-cycle rows of a drive-cycle run."""
+    summary = run_metadata(setup)
+    summary.update(stream.result())
+    if stream.cycle_period_s:
+        summary["per_cycle"] = stream.per_cycle()
+    return summary
+

@@ -10,6 +10,7 @@ show itself; the CLI and a user's script get the same object::
 """
 from __future__ import annotations
 
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,16 +21,29 @@ from hil.run.runlog import write_json, write_trace
 
 @dataclass
 class RunResult:
-    trace: dict[str, np.ndarray]     # columns of hil.nodes.trace.TRACE_COLUMNS, one row per control tick
+    trace: dict[str, np.ndarray] | None   # columns of hil.nodes.trace.TRACE_COLUMNS, one row per control tick
+                                     # (None for a streamed run: the rows are in trace_file)
     summary: dict                    # summary.json: the run's metadata and metrics
     timing: dict | None = None       # timing.json of a bus run (tick latencies, cycle times); None for hil sim
     out_dir: Path | None = field(default=None)   # the run folder once written
+    trace_file: Path | None = None   # a streamed run's trace.csv (written as the run went, maybe decimated)
+
+    def load_trace(self) -> dict[str, np.ndarray]:
+        """The trace: in memory, or read from a streamed run's trace file."""
+        if self.trace is not None:
+            return self.trace
+        from hil.run.runlog import read_trace
+
+        return read_trace(self.trace_file)
 
     def write(self, out_dir: Path | str) -> Path:
         """Write trace.csv, summary.json (and timing.json) into ``out_dir``; returns the folder."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        write_trace(out / "trace.csv", self.trace)
+        if self.trace is not None:
+            write_trace(out / "trace.csv", self.trace)
+        elif self.trace_file is not None and Path(self.trace_file).resolve() != (out / "trace.csv").resolve():
+            shutil.copyfile(self.trace_file, out / "trace.csv")
         write_json(out / "summary.json", self.summary)
         if self.timing is not None:
             write_json(out / "timing.json", self.timing)
@@ -44,7 +58,7 @@ class RunResult:
         if folder is None:
             raise ValueError("RunResult.plot() needs an out_dir before the run folder is written")
         folder.mkdir(parents=True, exist_ok=True)
-        return make_figures(folder, self.trace, self.summary, timing=self.timing)
+        return make_figures(folder, self.load_trace(), self.summary, timing=self.timing)
 
     def report(self, out_dir: Path | str | None = None) -> Path:
         """The run folder with its figures and report.md (written first if not yet); returns report.md."""

@@ -24,10 +24,11 @@ def write_trace(path: Path, columns: dict[str, np.ndarray]) -> None:
         writer.writerow(TRACE_COLUMNS)
         data = [np.asarray(columns[name], dtype=float) for name in TRACE_COLUMNS]
         for index in range(rows):
-            writer.writerow([_fmt(column[index]) for column in data])
+            writer.writerow([format_trace_value(column[index]) for column in data])
 
 
-def _fmt(value: float) -> str:
+def format_trace_value(value: float) -> str:
+    """One trace.csv cell: the shortest repr that reads back to the same double; ``nan``."""
     if math.isnan(value):
         return "nan"
     return repr(float(value))

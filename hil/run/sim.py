@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -19,20 +20,27 @@ from hil.nodes.ecu_side import EcuCore
 from hil.nodes.plant_side import PlantCore
 from hil.nodes.tick import run_ticks
 from hil.run.config import RunConfig, RunSetup
-from hil.run.metadata import run_summary
+from hil.run.metadata import run_summary, streamed_run_summary, trace_summary
 from hil.run.result import RunResult
 
 
 def simulate(config: RunConfig, *, setup: RunSetup | None = None,
-             on_tick: Callable[[float, float, float], None] | None = None) -> RunResult:
+             on_tick: Callable[[float, float, float], None] | None = None, out_dir: Path | None = None) -> RunResult:
     """Run ``config``'s scenario to its end condition by direct calls, one thread; the result.
 
     ``on_tick(t_s, speed_mps, distance_m)`` drives a progress line. (The single-thread lockstep of
-    :mod:`hil.run.busrun` runs the same cores with its bus logger on every frame.)
+    :mod:`hil.run.busrun` runs the same cores with its bus logger on every frame.) With ``out_dir``
+    and a streamed config (:attr:`RunConfig.streamed`) the trace goes to ``out_dir/trace.csv`` as
+    the run makes it and nothing grows in memory; the result's ``trace`` is then None.
     """
     setup = setup if setup is not None else config.load()
-    run = run_cores(setup, exact=not config.quantize, on_tick=on_tick)
-    summary = run_summary(setup, run.trace)
+    sink = open_trace_stream(setup, out_dir) if out_dir is not None and config.streamed else None
+    try:
+        run = run_cores(setup, exact=not config.quantize, on_tick=on_tick, sink=sink)
+    finally:
+        if sink is not None:
+            sink.close()
+    summary = run_summary(setup, run.trace) if sink is None else streamed_run_summary(setup, sink.summary)
     summary["quantized"] = not run.exact
     summary["loop_wall_s"] = run.loop_wall_s
     if not run.exact:
@@ -41,12 +49,22 @@ def simulate(config: RunConfig, *, setup: RunSetup | None = None,
             for key, count in codec.clamped.items():
                 clamped[key] = clamped.get(key, 0) + count
         summary["clamped_signals"] = dict(sorted(clamped.items()))
-    return RunResult(run.trace, summary)
+    if sink is not None:
+        summary["trace_decimate"] = sink.decimate
+        summary["trace_rows"] = sink.rows_written
+    return RunResult(run.trace, summary, trace_file=None if sink is None else sink.path)
+
+
+def open_trace_stream(setup: RunSetup, out_dir: Path):
+    """The streamed trace.csv of a run into ``out_dir`` (every K-th row) with its streaming summary."""
+    from hil.run.tracestream import StreamedTrace
+
+    return StreamedTrace(Path(out_dir) / "trace.csv", trace_summary(setup), decimate=setup.config.trace_every)
 
 
 @dataclass
 class CoreRun:
-    trace: dict[str, np.ndarray]
+    trace: dict[str, np.ndarray] | None   # None: the rows went to a sink
     plant: PlantCore
     ecu: EcuCore
     exact: bool
@@ -60,9 +78,9 @@ def build_cores(setup: RunSetup, *, exact: bool) -> tuple[PlantCore, EcuCore]:
     return plant, ecu
 
 
-def run_cores(setup: RunSetup, *, exact: bool, on_tick=None) -> CoreRun:
-    """Build the cores and run the ticks by direct calls, one thread."""
+def run_cores(setup: RunSetup, *, exact: bool, on_tick=None, sink=None) -> CoreRun:
+    """Build the cores and run the ticks by direct calls, one thread (rows into ``sink`` if given)."""
     plant, ecu = build_cores(setup, exact=exact)
     started = time.perf_counter()
-    trace = run_ticks(plant, ecu, on_tick=on_tick)
+    trace = run_ticks(plant, ecu, on_tick=on_tick, sink=sink)
     return CoreRun(trace, plant, ecu, exact, time.perf_counter() - started)

@@ -1,0 +1,256 @@
+"""The summary metrics of a run computed chunk by chunk, in fixed space: for runs of any length.
+
+:class:`TraceSummary` takes the trace in chunks of rows (``add``), as the run produces it, and
+returns the same keys as :func:`hil.analysis.metrics.summarize` (the definitions are there) plus,
+for a run of several drive cycles, one row per cycle (``per_cycle``): distance driven, energy
+regenerated into the battery, friction energy, max slip error and SOC at the end of the cycle.
+It keeps only running sums, extremes and the last row of the previous chunk, never the trace.
+
+Cross-checked against :func:`summarize` on whole traces (``tests/hil/analysis/test_streammetrics.py``):
+equal bit for bit, except the time unstable and the rear/front torque ratio, whose sums are added
+in a different order (relative difference ~1e-15).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hil.analysis.metrics import (AXLES, FRICTION_USED_MIN_ENERGY_J, SETTLE_TIME_S, SLIP_CONTROL_MIN_SPEED_MPS,
+                                  SMC_BRAKING_MODE, STOP_SPEED_MPS, TORQUE_RATIO_MIN_SPEED_MPS, LOW_SPEED_HOLD_MODE,
+                                  distance_ratio, latest_or_none)
+
+_CYCLE_EPS_S = 1e-9   # a row at k x period (within float rounding) starts cycle k
+
+
+class TraceSummary:
+    """Streaming :func:`~hil.analysis.metrics.summarize` (same keys) plus per-cycle rows.
+
+    ``drive_cycle`` and ``locked_start`` are the scenario's (a stream cannot look ahead);
+    ``cycle_period_s`` [s] splits the run into ``cycle_count`` cycles for :meth:`per_cycle` (None: no split).
+    """
+
+    def __init__(self, *, slip_opt: float, ideal_stopping_distance_m: float, drive_cycle: bool, locked_start: bool,
+                 cycle_period_s: float | None = None, cycle_count: int | None = None, stop_speed_mps: float = STOP_SPEED_MPS,
+                 settle_time_s: float = SETTLE_TIME_S, slip_error_min_speed_mps: float = SLIP_CONTROL_MIN_SPEED_MPS,
+                 friction_used_min_energy_j: float = FRICTION_USED_MIN_ENERGY_J):
+        self.slip_limit = abs(float(slip_opt))
+        self.ideal = float(ideal_stopping_distance_m)
+        self.drive_cycle, self.locked_start = bool(drive_cycle), bool(locked_start)
+        self.cycle_period_s = cycle_period_s
+        self.cycle_count = cycle_count        # the run's last row (at N x period) ends cycle N
+        self.stop_speed, self.settle, self.slip_min_speed = stop_speed_mps, settle_time_s, slip_error_min_speed_mps
+        self.friction_used_min_j = friction_used_min_energy_j
+        self.rows = 0
+        self._prev: dict[str, np.ndarray] | None = None     # the last row seen, as 1-row arrays
+        self.t0 = self.d0 = math.nan
+        self._any_moving = False
+        self._stop_pair = None                               # (t, v, d) before and after the last fall to the stop speed
+        self._regen_j = self._friction_j = self._friction_moving_j = 0.0
+        self._max_slip_error = 0.0
+        self._unstable_s = 0.0
+        self._last_unstable = False
+        self._last_gap_s = 0.0
+        self._recovery: dict[str, float | None] = {axle: None for axle in AXLES}
+        self._max_speed_error: float | None = None
+        self._peak_decel = -math.inf
+        self._torque_sums = [0.0, 0.0, 0]                    # front, rear, ticks
+        self._handover: float | None = None
+        self._cycles: dict[int, dict] = {}
+
+    # -- feeding ------------------------------------------------------------------------------------
+
+    def add(self, chunk: dict[str, np.ndarray]) -> None:
+        """The next rows of the trace (columns of :data:`hil.nodes.trace.TRACE_COLUMNS`, in time order)."""
+        n = len(chunk["time_s"])
+        if n == 0:
+            return
+        chunk = {name: np.asarray(values, dtype=float) for name, values in chunk.items()}
+        first = self._prev is None
+        if first:
+            self.t0, self.d0 = float(chunk["time_s"][0]), float(chunk["distance_m"][0])
+        ext = chunk if first else {name: np.concatenate([self._prev[name], chunk[name]]) for name in chunk}
+        offset = 0 if first else 1            # ext row offset + i is chunk row i
+        t, v = ext["time_s"], ext["speed_mps"]
+
+        # final stop: the last moving row and the row after it
+        moving = np.nonzero(~(v <= self.stop_speed))[0]
+        if moving.size:
+            self._any_moving = True
+            m = int(moving[-1])
+            self._stop_pair = None if m == len(t) - 1 else \
+                ((t[m], v[m], ext["distance_m"][m]), (t[m + 1], v[m + 1], ext["distance_m"][m + 1]))
+
+        # energies: trapezoids over the steps, added in the order summarize's cumsum adds them
+        if len(t) > 1:
+            dt = np.diff(t)
+            charge = np.nan_to_num(np.maximum(0.0, -ext["battery_voltage_v"] * ext["battery_current_a"]))
+            friction = np.nan_to_num(ext["friction_power_w"])
+            friction_moving = np.nan_to_num(np.where(v > self.stop_speed, ext["friction_power_w"], 0.0))
+            regen_steps = 0.5 * (charge[1:] + charge[:-1]) * dt
+            friction_steps = 0.5 * (friction[1:] + friction[:-1]) * dt
+            self._regen_j = _running_sum(self._regen_j, regen_steps)
+            self._friction_j = _running_sum(self._friction_j, friction_steps)
+            self._friction_moving_j = _running_sum(
+                self._friction_moving_j, 0.5 * (friction_moving[1:] + friction_moving[:-1]) * dt)
+        else:
+            dt = regen_steps = friction_steps = np.zeros(0)
+
+        # slip metrics (over the new rows)
+        slip_ticks = (t >= self.t0 + self.settle) & (v > self.slip_min_speed)
+        braking = slip_ticks & (ext["brake_pedal"] > 0.0)
+        errors = np.fmax(*(np.abs(ext[f"slip_ref_{axle}"] - ext[f"slip_{axle}"]) for axle in AXLES))
+        errors_new = np.where(braking, errors, np.nan)[offset:]
+        if np.any(np.isfinite(errors_new)):
+            self._max_slip_error = max(self._max_slip_error, float(np.nanmax(errors_new)))
+        worst = np.fmax(*(np.abs(ext[f"slip_{axle}"]) for axle in AXLES))
+        unstable = slip_ticks & (worst > self.slip_limit)
+        if len(t) > 1:
+            self._unstable_s += float(np.sum(dt[unstable[:-1]]))
+            self._last_gap_s = float(dt[-1])
+        self._last_unstable = bool(unstable[-1])
+
+        if self.locked_start:
+            for axle in AXLES:
+                if self._recovery[axle] is not None:
+                    continue
+                magnitude = np.abs(ext[f"slip_{axle}"])
+                inside = np.nonzero(magnitude[offset:] <= self.slip_limit)[0]
+                if inside.size:
+                    k = int(inside[0]) + offset
+                    if first and k == 0:
+                        self._recovery[axle] = 0.0
+                    else:
+                        before = magnitude[k - 1]
+                        frac = 1.0 if not np.isfinite(before) else _crossing_fraction(before, magnitude[k],
+                                                                                       self.slip_limit)
+                        self._recovery[axle] = float(t[k - 1] + frac * (t[k] - t[k - 1]) - self.t0)
+
+        ref = ext["speed_ref_mps"][offset:]
+        has_ref = np.isfinite(ref)
+        if np.any(has_ref):
+            error = float(np.max(np.abs(v[offset:][has_ref] - ref[has_ref])))
+            self._max_speed_error = error if self._max_speed_error is None else max(self._max_speed_error, error)
+
+        if len(t) > 1:
+            accel = np.diff(v) / np.where(dt > 0, dt, np.inf)
+            if np.any(~np.isnan(accel)):
+                self._peak_decel = max(self._peak_decel, float(np.nanmax(-accel)))
+
+        window = ((ext["mode"] == SMC_BRAKING_MODE) & (v > TORQUE_RATIO_MIN_SPEED_MPS)
+                  & (t >= self.t0 + self.settle))[offset:]
+        if np.any(window):
+            self._torque_sums[0] += float(np.sum(ext["torque_net_front_nm"][offset:][window]))
+            self._torque_sums[1] += float(np.sum(ext["torque_net_rear_nm"][offset:][window]))
+            self._torque_sums[2] += int(np.count_nonzero(window))
+
+        if self._handover is None and len(t) > 1:
+            codes = ext["mode"]
+            entering = np.nonzero((codes[1:] == LOW_SPEED_HOLD_MODE) & (codes[:-1] != LOW_SPEED_HOLD_MODE))[0]
+            if entering.size:
+                self._handover = float(t[int(entering[0]) + 1])
+
+        if self.cycle_period_s:
+            self._add_cycles(ext, offset, dt, regen_steps, friction_steps, np.where(braking, errors, np.nan))
+
+        self.rows += n
+        self._prev = {name: values[-1:] for name, values in chunk.items()}
+
+    def _add_cycles(self, ext, offset, dt, regen_steps, friction_steps, errors) -> None:
+        t = ext["time_s"]
+        index = np.floor((t - self.t0 + _CYCLE_EPS_S) / self.cycle_period_s).astype(int)
+        if self.cycle_count:
+            index = np.minimum(index, self.cycle_count - 1)
+        steps_index = index[:-1]            # a step belongs to the cycle of the row it starts from
+        for cycle in np.unique(index[offset:]).tolist():
+            rows = np.nonzero(index == cycle)[0]
+            new_rows = rows[rows >= offset]
+            entry = self._cycles.get(cycle)
+            if entry is None:
+                start = int(new_rows[0])
+                entry = self._cycles[cycle] = {"cycle": cycle + 1, "start_s": float(t[start]),
+                                               "start_distance_m": float(ext["distance_m"][start]),
+                                               "regen_energy_j": 0.0, "friction_energy_j": 0.0,
+                                               "max_abs_slip_error": 0.0}
+            last = int(new_rows[-1])
+            entry["end_s"] = float(t[last])
+            entry["distance_driven_m"] = float(ext["distance_m"][last]) - entry["start_distance_m"]
+            entry["soc_end"] = float(ext["soc"][last])
+            cycle_errors = errors[new_rows]
+            if np.any(np.isfinite(cycle_errors)):
+                entry["max_abs_slip_error"] = max(entry["max_abs_slip_error"], float(np.nanmax(cycle_errors)))
+        for cycle in np.unique(steps_index).tolist():
+            if cycle not in self._cycles:
+                continue
+            picked = steps_index == cycle
+            self._cycles[cycle]["regen_energy_j"] += float(np.sum(regen_steps[picked]))
+            self._cycles[cycle]["friction_energy_j"] += float(np.sum(friction_steps[picked]))
+
+    # -- results ------------------------------------------------------------------------------------
+
+    def result(self) -> dict:
+        """The keys of :func:`hil.analysis.metrics.summarize` over every row added."""
+        if self._prev is None:
+            raise ValueError("trace is empty")
+        last = {name: float(values[0]) for name, values in self._prev.items()}
+        stop = None
+        if last["speed_mps"] <= self.stop_speed:
+            if not self._any_moving:
+                stop = (self.t0, self.d0)
+            elif self._stop_pair is not None:
+                (t1, v1, d1), (t2, v2, d2) = self._stop_pair
+                frac = _crossing_fraction(v1, v2, self.stop_speed)
+                stop = (float(t1 + frac * (t2 - t1)), float(d1 + frac * (d2 - d1)))
+        braking_stop = None if self.drive_cycle else stop
+        stopping = None if braking_stop is None else braking_stop[1]
+        ideal = None if self.drive_cycle else self.ideal
+        unstable_s = self._unstable_s + (self._last_gap_s if self._last_unstable and self.rows > 1 else 0.0)
+        front, rear, ticks = self._torque_sums
+        ratio = None
+        if ticks:
+            ratio = (rear / ticks) / (front / ticks) if front != 0.0 else None
+        recovery = self._recovery if self.locked_start else {axle: None for axle in AXLES}
+        return {
+            "stopped": stop is not None,
+            "stop_time_s": None if braking_stop is None else braking_stop[0],
+            "stopping_distance_m": stopping,
+            "ideal_stopping_distance_m": ideal,
+            "distance_ratio": distance_ratio(stopping, ideal),
+            "drive_cycle": self.drive_cycle,
+            "distance_driven_m": float(last["distance_m"] - self.d0),
+            "regen_energy_j": self._regen_j,
+            "friction_energy_j": self._friction_j,
+            "friction_energy_moving_j": self._friction_moving_j,
+            "max_abs_slip_error": self._max_slip_error,
+            "time_unstable_s": float(unstable_s),
+            "locked_start": self.locked_start,
+            "recovery_time_s": latest_or_none(recovery.values()),
+            "recovery_time_front_s": recovery["front"],
+            "recovery_time_rear_s": recovery["rear"],
+            "friction_used": self._friction_moving_j > self.friction_used_min_j,
+            "max_speed_error_mps": self._max_speed_error,
+            "peak_decel_mps2": float(max(0.0, self._peak_decel)) if self.rows > 1 else 0.0,
+            "net_torque_ratio_rear_front": ratio,
+            "handover_time_s": self._handover,
+            "duration_s": float(last["time_s"] - self.t0),
+        }
+
+    def per_cycle(self) -> list[dict]:
+        """One row per drive cycle (in order): cycle number, start/end time [s], distance driven [m],
+        regenerated and friction energy [J], max slip error [-] and SOC at the end [0..1]."""
+        keys = ("cycle", "start_s", "end_s", "distance_driven_m", "regen_energy_j", "friction_energy_j",
+                "max_abs_slip_error", "soc_end")
+        return [{key: self._cycles[cycle][key] for key in keys} for cycle in sorted(self._cycles)]
+
+
+def _running_sum(total: float, steps: np.ndarray) -> float:
+    """``total`` plus ``steps`` one by one (the order of numpy's cumsum over the whole trace)."""
+    if not steps.size:
+        return total
+    return float(np.cumsum(np.concatenate([[total], steps]))[-1])
+
+
+def _crossing_fraction(before: float, after: float, level: float) -> float:
+    if before == after:
+        return 1.0
+    return float(np.clip((before - level) / (before - after), 0.0, 1.0))
