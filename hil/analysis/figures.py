@@ -68,20 +68,49 @@ def make_figures(
     """
     run_dir = Path(run_dir)
     title = run_title(summary)
+    trace, step = plot_rows(trace)
+    if step > 1:
+        title += f" (every {step}th trace row plotted)"
     single = {"": (trace, summary)}
     written = [
-        _save(speed_figure(trace, summary, title), run_dir / "speed.png"),
+        _save(_mark_cycles(speed_figure(trace, summary, title), summary), run_dir / "speed.png"),
         _save(slip_figure(single, title), run_dir / "slip.png"),
         _save(sliding_figure(single, title), run_dir / "sliding.png"),
         _save(smc_figure(single, title), run_dir / "smc_terms.png"),
         _save(torque_figure(single, title), run_dir / "torques.png"),
-        _save(energy_figure(trace, title), run_dir / "energy.png"),
+        _save(_mark_cycles(energy_figure(trace, title), summary), run_dir / "energy.png"),
     ]
     if us06_cycle is not None:
         written.append(_save(us06_figure(us06_cycle, trace, summary, title), run_dir / "us06_cycle.png"))
     if timing is not None:
         written.append(_save(timing_figure(timing, title), run_dir / "timing.png"))
     return written
+
+
+MAX_PLOT_ROWS = 20_000   # a long run's figures draw at most this many rows (every k-th; the metrics use all)
+
+
+def plot_rows(trace: dict[str, np.ndarray], max_rows: int = MAX_PLOT_ROWS) -> tuple[dict[str, np.ndarray], int]:
+    """The trace decimated for plotting (every k-th row and the last, k the smallest that fits) and k."""
+    n = len(trace["time_s"])
+    step = -(-n // max_rows) if n > max_rows else 1
+    if step == 1:
+        return trace, 1
+    rows = np.unique(np.append(np.arange(0, n, step), n - 1))
+    return {name: np.asarray(values)[rows] for name, values in trace.items()}, step
+
+
+def _mark_cycles(fig, summary: dict):
+    """Dotted vertical lines where each drive cycle after the first starts (``summary["per_cycle"]``)."""
+    starts = [row.get("start_s") for row in summary.get("per_cycle") or ()][1:]
+    starts = [float(value) for value in starts if _is_number(value)]
+    for ax in fig.axes if starts else ():
+        for index, start in enumerate(starts):
+            ax.axvline(start, color="0.5", ls=":", lw=1.0, gid="cycle_start",
+                       label="drive cycle starts" if index == 0 and ax is fig.axes[0] else None)
+    if starts:
+        fig.axes[0].legend(loc="best", fontsize=8)
+    return fig
 
 
 def make_comparison_figures(

@@ -131,6 +131,7 @@ def build_report(run_dir: Path) -> Path:
     lines += ["", "## Metrics", ""]
     lines += _markdown_table(["quantity", "value"], [[label, f"{value} {unit}".rstrip()] for label, value, unit in rows])
     lines += [""] + _definition_lines([label for label, _, _ in rows])
+    lines += _per_cycle_lines(summary)
     if per_message:
         lines += ["", "## frame counters", ""]
         lines += _markdown_table(["message", *_FRAME_COUNTERS], _frame_table(per_message, total=True))
@@ -140,6 +141,37 @@ def build_report(run_dir: Path) -> Path:
     path = run_dir / "report.md"
     path.write_text("\n".join(lines).rstrip("\n") + "\n")
     return path
+
+
+PER_CYCLE_HEADER = ["cycle", "start [s]", "distance [m]", "regenerated [kJ]", "friction [kJ]", "max slip error",
+                    "SOC at end [%]"]
+
+
+def per_cycle_rows(summary: dict) -> list[list[str]]:
+    """The per-cycle table of a drive-cycle run (``summary["per_cycle"]``) with a totals row; [] without one."""
+    cycles = summary.get("per_cycle") or []
+    if not cycles:
+        return []
+
+    def row(label, start, distance, regen, friction, slip, soc):
+        return [label, start, f"{distance:.1f}", f"{regen / 1e3:.1f}", f"{friction / 1e3:.2f}", f"{slip:.4f}",
+                f"{soc * 100:.2f}"]
+
+    rows = [row(str(c["cycle"]), f"{c['start_s']:.1f}", c["distance_driven_m"], c["regen_energy_j"],
+                c["friction_energy_j"], c["max_abs_slip_error"], c["soc_end"]) for c in cycles]
+    rows.append(row("total", "", sum(c["distance_driven_m"] for c in cycles), summary["regen_energy_j"],
+                    summary["friction_energy_j"], summary["max_abs_slip_error"], cycles[-1]["soc_end"]))
+    return rows
+
+
+def _per_cycle_lines(summary: dict) -> list[str]:
+    rows = per_cycle_rows(summary)
+    if not rows:
+        return []
+    return (["", "## Per drive cycle", ""] + _markdown_table(PER_CYCLE_HEADER, rows)
+            + ["", "- **per drive cycle**: distance driven, energy into the battery and dissipated by the friction "
+                   "brakes (each step counted in the cycle it starts in), the largest slip error while braking "
+                   "(as in the metrics above) and the SOC on the cycle's last tick; the total row is the whole run's."])
 
 
 def build_comparison_report(out_dir: Path, runs: dict[str, tuple[dict[str, np.ndarray], dict]]) -> Path:

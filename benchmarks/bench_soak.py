@@ -1,0 +1,185 @@
+"""Soak: memory and disk of a long run. Prints the RSS of every process at 10 % and at the end of the
+run, the growth per simulated hour, and the run folder's size per simulated hour per file.
+
+    python3 benchmarks/bench_soak.py                      # us06-full --repeat 6, single-thread lockstep (1 h)
+    python3 benchmarks/bench_soak.py --repeat 1 --realtime --netns    # 10 min realtime, 2 processes, udp_multicast
+
+The run is ``hil run us06-full`` as a subprocess; every 0.5 s of wall time this script reads
+VmRSS from /proc of the runner and of each of its child processes (the ECU and plant nodes of a
+two-process run) and the simulated time reached (the last row of the streamed trace.csv, or the
+plant's progress in its node trace). "At 10 %" is the first sample at or past 10 % of the
+simulated duration; "at the end" the last sample before the processes exit. Growth per simulated
+hour = (RSS at the end − RSS at 10 %) / (simulated time between them) × 3600 s. Targets: ≤ 5 MB
+per process for a 1-hour lockstep run and for a 10-minute realtime two-process run.
+``--netns`` creates a network namespace with only loopback for udp_multicast and deletes it after
+(root). Exit status 1 when a target is missed (``--check``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from pathlib import Path
+
+TARGET_MB = 5.0
+PAGE_KB = os.sysconf("SC_PAGE_SIZE") // 1024
+
+
+def rss_kb(pid: int) -> int | None:
+    try:
+        with open(f"/proc/{pid}/statm") as handle:
+            return int(handle.read().split()[1]) * PAGE_KB
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def children(pid: int) -> list[int]:
+    found = []
+    try:
+        for task in os.listdir(f"/proc/{pid}/task"):
+            with open(f"/proc/{pid}/task/{task}/children") as handle:
+                found += [int(child) for child in handle.read().split()]
+    except OSError:
+        pass
+    return found
+
+
+def process_name(pid: int) -> str:
+    try:
+        argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    except OSError:
+        return str(pid)
+    words = [word.decode(errors="replace") for word in argv if word]
+    for kind in ("ecu", "plant", "run"):
+        if kind in words:
+            return "runner (hil run)" if kind == "run" else f"{kind} node"
+    return words[-1] if words else str(pid)
+
+
+def last_time_s(path: Path, column: str = "time_s") -> float | None:
+    """The ``column`` value of the last complete row of a CSV being written."""
+    try:
+        with open(path, "rb") as handle:
+            header = handle.readline().decode().strip().split(",")
+            handle.seek(0, os.SEEK_END)
+            size = handle.tell()
+            handle.seek(max(0, size - 8192))
+            lines = handle.read().decode(errors="replace").split("\n")
+    except OSError:
+        return None
+    if column not in header:
+        return None
+    for line in reversed(lines[:-1]):
+        cells = line.split(",")
+        if len(cells) == len(header):
+            try:
+                return float(cells[header.index(column)])
+            except ValueError:
+                continue
+    return None
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeat", type=int, default=6, help="US06 cycles of 600 s (default 6: one hour)")
+    parser.add_argument("--realtime", action="store_true", help="realtime two processes (needs --netns here)")
+    parser.add_argument("--netns", action="store_true", help="udp_multicast in a fresh network namespace (root)")
+    parser.add_argument("--trace-decimate", type=int, default=10, metavar="K", help="trace.csv every K-th tick")
+    parser.add_argument("--bus-log", default=None, metavar="NAME", help="the run's --bus-log (e.g. bus.log.gz)")
+    parser.add_argument("--out", default=None, help="run folder (default: a temporary one, removed)")
+    parser.add_argument("--check", action="store_true", help="exit 1 when a process grows more than 5 MB/h")
+    args = parser.parse_args()
+    if args.realtime and not args.netns:
+        parser.error("--realtime runs two processes on udp_multicast: add --netns (this machine has no vcan0)")
+
+    temporary = None if args.out else tempfile.TemporaryDirectory(prefix="bench-soak-")
+    out = Path(args.out) if args.out else Path(temporary.name) / "run"
+    command = [sys.executable, "-m", "hil", "run", "us06-full", "--repeat", str(args.repeat),
+               "--trace-decimate", str(args.trace_decimate), "--out", str(out), "--force", "--no-report", "--quiet"]
+    if args.bus_log:
+        command += ["--bus-log", args.bus_log]
+    namespace = None
+    if args.netns:
+        namespace = f"hil-soak-{uuid.uuid4().hex[:8]}"
+        subprocess.run(["ip", "netns", "add", namespace], check=True)
+        subprocess.run(["ip", "netns", "exec", namespace, "ip", "link", "set", "lo", "up"], check=True)
+        subprocess.run(["ip", "netns", "exec", namespace, "ip", "route", "add", "224.0.0.0/4", "dev", "lo"], check=True)
+        command = ["ip", "netns", "exec", namespace] + command + ["--bus", "udp_multicast",
+                                                                  "--clock", "realtime" if args.realtime else "lockstep"]
+    else:
+        command += ["--bus", "virtual", "--clock", "lockstep"]
+    duration_s = 600.0 * args.repeat
+    samples: dict[int, list[tuple[float, float, int]]] = {}   # pid -> (wall_s, sim_s, rss_kb)
+    names: dict[int, str] = {}
+    started = time.monotonic()
+    try:
+        process = subprocess.Popen(command, stdout=subprocess.DEVNULL)
+        root = process.pid
+        while process.poll() is None:
+            time.sleep(0.5)
+            sim_s = last_time_s(out / "trace.csv")
+            if sim_s is None:
+                sim_s = last_time_s(out / "plant_trace.csv")
+            if sim_s is None:
+                continue
+            pids = [root] + children(root)
+            if namespace:   # `ip netns exec` execs the runner itself; its children are the nodes
+                pids += [grandchild for child in children(root) for grandchild in children(child)]
+            for pid in dict.fromkeys(pids):
+                kb = rss_kb(pid)
+                if kb is None:
+                    continue
+                names.setdefault(pid, process_name(pid))
+                samples.setdefault(pid, []).append((time.monotonic() - started, sim_s, kb))
+        code = process.wait()
+        wall_s = time.monotonic() - started
+    finally:
+        if namespace:
+            subprocess.run(["ip", "netns", "delete", namespace], check=False)
+    if code != 0:
+        print(f"hil run exited {code}", file=sys.stderr)
+        return 2
+    summary = json.loads((out / "summary.json").read_text())
+    simulated_s = float(summary["duration_s"])
+    mode = ("realtime, two processes on udp_multicast in a network namespace" if args.realtime else
+            "lockstep, two processes on udp_multicast in a network namespace" if args.netns else
+            "single-thread lockstep on python-can's virtual bus")
+    print(f"hil run us06-full --repeat {args.repeat} ({mode}), --trace-decimate {args.trace_decimate}"
+          + (f", --bus-log {args.bus_log}" if args.bus_log else "")
+          + f": {simulated_s:.0f} s simulated in {wall_s:.0f} s of wall time "
+            f"({simulated_s / wall_s:.2f}x real time; measured on a shared, loaded 2-core VM)")
+    worst = 0.0
+    print(f"  {'process':18s} {'RSS at 10 %':>12s} {'RSS at end':>11s} {'growth':>9s} {'per sim. hour':>14s}")
+    for pid, rows in samples.items():
+        if names[pid].startswith("ip") or len(rows) < 2:
+            continue
+        at_10 = next((row for row in rows if row[1] >= 0.1 * duration_s), rows[0])
+        end = rows[-1]
+        span_s = end[1] - at_10[1]
+        growth_mb = (end[2] - at_10[2]) / 1024.0
+        per_hour = growth_mb / span_s * 3600.0 if span_s > 0 else float("nan")
+        worst = max(worst, per_hour)
+        print(f"  {names[pid]:18s} {at_10[2] / 1024:9.1f} MB {end[2] / 1024:8.1f} MB {growth_mb:+7.2f} MB "
+              f"{per_hour:+9.2f} MB/h   (10 % at t = {at_10[1]:.0f} s, end sample at t = {end[1]:.0f} s)")
+    print(f"  target: <= {TARGET_MB:g} MB per simulated hour per process: {'met' if worst <= TARGET_MB else 'MISSED'}")
+    hours = simulated_s / 3600.0
+    total = 0
+    print(f"  run folder per simulated hour ({out}):")
+    for path in sorted(out.iterdir()):
+        if path.is_file():
+            size = path.stat().st_size
+            total += size
+            print(f"    {path.name:24s} {size / 1e6 / hours:9.1f} MB/h")
+    print(f"    {'total':24s} {total / 1e6 / hours:9.1f} MB/h")
+    if temporary is not None:
+        temporary.cleanup()
+    return 1 if args.check and worst > TARGET_MB else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
