@@ -18,7 +18,7 @@ CODEC_HELP = ("frame codec: 'fast' (derived from the DBC when it loads) or 'refe
               "encode/decode and E2E, to cross-check the fast path); default fast")
 # What a run writes into its folder; --force clears exactly these before a rerun (and, in the
 # subfolders `hil compare` writes, RUN_SUBFOLDERS, the same files), nothing else.
-RUN_FILES = ("bus.log", "bus.replayed.log", "trace.csv", "summary.json", "timing.json", "report.md",
+RUN_FILES = ("bus.log", "bus.log.gz", "bus_*_#*.log", "bus_*_#*.log.gz", "bus.replayed.log", "trace.csv", "summary.json", "timing.json", "report.md",
              "ecu_trace.csv", "plant_trace.csv", "ecu_stats.json", "plant_stats.json", "ecu_config.json",
              "plant_config.json", "ecu.stderr", "plant.stderr", "interrupted.txt", "failed.txt", "*.png")
 RUN_SUBFOLDERS = ("proposed", "traditional", *SURFACES)   # <law>/ and <surface>/<law>/ of `hil compare`

@@ -17,6 +17,12 @@ def register(subparsers) -> None:
                                     "in lockstep, two threads in realtime), log the bus and write a run folder.")
     add_run_arguments(parser)
     add_bus_arguments(parser, default_clock=None)
+    parser.add_argument("--bus-log", choices=("log", "gz", "none"), default=None,
+                        help="the bus log: bus.log (candump -L, default), bus.log.gz (the same, gzip-compressed "
+                             "by python-can) or none (frames counted, not written)")
+    parser.add_argument("--bus-log-rotate", type=float, default=None, metavar="MB",
+                        help="rotate the bus log past MB megabytes of candump text (python-can's "
+                             "SizedRotatingLogger: bus_<time>_#NNN.log[.gz] pieces, then bus.log[.gz])")
     parser.set_defaults(func=run)
 
 

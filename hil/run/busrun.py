@@ -54,7 +54,7 @@ def _salvage(setup, bus: str, clock: str, out: Path, loop: str) -> RunResult | N
     notes: list[str] = []
     try:
         plant_stats, ecu_stats = _read_json(out / "plant_stats.json"), _read_json(out / "ecu_stats.json")
-        logger = BusLogger.replay(out / "bus.log", setup.db, notes)
+        logger = BusLogger.replay(out / (setup.config.bus_log_name or "bus.log"), setup.db, notes)
         if logger is None:
             return None
         result = _merged_result(setup, bus, clock, out, logger, 0.0, plant_stats, ecu_stats, loop, notes)
@@ -69,7 +69,7 @@ def run_single_thread(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -
     from hil.nodes.tick import TicksInterrupted, run_ticks
     from hil.run.sim import CoreRun, build_cores, open_trace_stream
 
-    logger = BusLogger(None, out / "bus.log", setup.db, threaded=False, channel=bus.channel)
+    logger = open_logger(setup, None, out, threaded=False, channel=bus.channel)
     plant, ecu = build_cores(setup, exact=False)
     sink = open_trace_stream(setup, out) if setup.config.streamed else None
     started = time.perf_counter()
@@ -96,6 +96,7 @@ def run_single_thread(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -
                                   loop_wall_s=run.loop_wall_s, log_time_base="simulated",
                                   stream=None if sink is None else sink.summary)
     summary["loop"] = "single-thread"
+    _log_summary(summary, logger)
     if sink is not None:
         summary["trace_decimate"] = sink.decimate
         summary["trace_rows"] = sink.rows_written
@@ -114,7 +115,7 @@ def run_threads(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -> RunR
 
     config = setup.config
     log_bus, ecu_bus, plant_bus = open_bus(bus), open_bus(bus), open_bus(bus)
-    logger = BusLogger(log_bus, out / "bus.log", setup.db, threaded=True)
+    logger = open_logger(setup, log_bus, out, threaded=True)
     ecu = EcuNode(ecu_bus, setup.db, setup.controller, codec=config.make_codec(setup.db),
                   trace_path=out / "ecu_trace.csv")
     plant = PlantNode(plant_bus, setup.db, setup.vehicle, setup.settings, codec=config.make_codec(setup.db),
@@ -171,7 +172,7 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
     config = setup.config.replace(bus=str(bus), clock=clock)
     log_bus = open_bus(bus)
     motion = setup.db.get_message_by_name("REF_VehicleMotion")
-    logger = BusLogger(log_bus, out / "bus.log", setup.db, watch_id=motion.frame_id)
+    logger = open_logger(setup, log_bus, out, watch_id=motion.frame_id)
 
     def on_poll():
         frame = logger.watched
@@ -195,6 +196,19 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
     return _merged_result(setup, str(bus), clock, out, logger, loop_wall_s, plant_stats, ecu_stats, "processes")
 
 
+def open_logger(setup, bus, out: Path, **kwargs) -> BusLogger:
+    """The run's bus logger: bus.log, bus.log.gz or no file (--bus-log), rotated by size (--bus-log-rotate)."""
+    config = setup.config
+    name = config.bus_log_name
+    rotate = int(config.bus_log_rotate_mb * 1e6) if config.bus_log_rotate_mb else 0
+    return BusLogger(bus, out / name if name else None, setup.db, rotate_bytes=rotate, **kwargs)
+
+
+def _log_summary(summary: dict, logger: BusLogger) -> None:
+    summary["bus_log"] = logger.path.name if logger.path is not None else None
+    summary["bus_log_pieces"] = logger.pieces()
+
+
 def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: float, plant_stats: dict,
                    ecu_stats: dict, loop: str, notes: list[str] | None = None) -> RunResult:
     trace = merge_traces(read_node_trace(out / "plant_trace.csv", notes), read_node_trace(out / "ecu_trace.csv", notes),
@@ -203,6 +217,7 @@ def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: 
                                   plant_stats=plant_stats, ecu_stats=ecu_stats, logger=logger,
                                   loop_wall_s=loop_wall_s, log_time_base="wall")
     summary["loop"] = loop
+    _log_summary(summary, logger)
     return RunResult(trace, summary, timing)
 
 

@@ -27,7 +27,8 @@ CODECS = ("fast", "reference")
 DISTURBANCE_RANGE_NM = (-5000.0, 5000.0)
 TIME_SCALE_RANGE = (1e-4, 100.0)   # simulated per wall time; K < 1 is slow motion for slow hardware
 MAX_TRACE_DECIMATE = 100_000
-STREAMED_SCENARIOS = ("us06-full", "cycle")   # long by nature: their trace is always streamed
+STREAMED_SCENARIOS = ("us06-full", "cycle")
+BUS_LOGS = {"log": "bus.log", "gz": "bus.log.gz", "none": None}   # --bus-log -> the file in the run folder   # long by nature: their trace is always streamed
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,8 @@ class RunConfig:
     repeat: int = 1                      # full drive cycles (us06-full, cycle) driven back to back
     cycle_file: str | None = None        # the scenario "cycle": the user's speed trace (CSV)
     trace_decimate: int | None = None    # stream trace.csv, every K-th row; None: in memory (full cycles: K = 1)
+    bus_log: str = "log"                 # hil run's bus log: "log" (bus.log), "gz" (bus.log.gz), "none"
+    bus_log_rotate_mb: float | None = None   # start a new bus-log piece past this many MB (python-can's rotation)
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2 ** 63:
@@ -70,6 +73,13 @@ class RunConfig:
         if self.trace_decimate is not None and (isinstance(self.trace_decimate, bool) or not isinstance(
                 self.trace_decimate, int) or not 1 <= self.trace_decimate <= MAX_TRACE_DECIMATE):
             raise HilError(f"--trace-decimate must be an integer in 1..{MAX_TRACE_DECIMATE}, got {self.trace_decimate!r}")
+        if self.bus_log not in BUS_LOGS:
+            raise HilError(f"--bus-log must be one of {', '.join(BUS_LOGS)}, got {self.bus_log!r}")
+        if self.bus_log_rotate_mb is not None and not (math.isfinite(self.bus_log_rotate_mb)
+                                                       and self.bus_log_rotate_mb >= 0.01):
+            raise HilError(f"--bus-log-rotate must be a size in MB >= 0.01, got {self.bus_log_rotate_mb!r}")
+        if self.bus_log_rotate_mb is not None and self.bus_log == "none":
+            raise HilError("--bus-log-rotate needs a bus log (--bus-log log or gz), not --bus-log none")
         if self.codec not in CODECS:
             raise HilError(f"--codec must be one of {', '.join(CODECS)}, got {self.codec!r}")
 
@@ -82,7 +92,8 @@ class RunConfig:
                  "disturbance_nm": "disturbance", "vehicle_file": "vehicle", "controller_file": "controller_config",
                  "dbc_file": "dbc", "codec": "codec", "quantize": "quantize", "bus": "bus", "clock": "clock",
                  "time_scale": "time_scale", "startup_timeout_s": "startup_timeout", "repeat": "repeat",
-                 "cycle_file": "cycle", "trace_decimate": "trace_decimate"}
+                 "cycle_file": "cycle", "trace_decimate": "trace_decimate", "bus_log": "bus_log",
+                 "bus_log_rotate_mb": "bus_log_rotate"}
         values = {field: getattr(args, option) for field, option in names.items()
                   if getattr(args, option, None) is not None}
         if getattr(args, "no_noise", False):
@@ -120,6 +131,11 @@ class RunConfig:
         """The trace goes to trace.csv as the run makes it, and the summary is computed on the way
         (fixed memory): with --trace-decimate, and always for the full drive cycles."""
         return self.trace_decimate is not None or self.scenario in STREAMED_SCENARIOS
+
+    @property
+    def bus_log_name(self) -> str | None:
+        """The bus log's file name in the run folder (None: --bus-log none)."""
+        return BUS_LOGS[self.bus_log]
 
     @property
     def trace_every(self) -> int:

@@ -6,6 +6,8 @@ message in a bus run's summary is what the logger saw on the wire.
 """
 from __future__ import annotations
 
+import gzip
+import shutil
 from pathlib import Path
 
 import can
@@ -14,6 +16,9 @@ from hil.errors import HilError
 from hil.nodes.streamstats import IntervalStats
 from hil.wire.codec import FrameCodec
 from hil.wire.signals import STATUS_MESSAGES
+
+
+GZIP_LEVEL = 6   # the rotated pieces of a .gz log: most of level 9's ratio at a fraction of its CPU time
 
 
 class BusLogger(can.Listener):
@@ -26,12 +31,33 @@ class BusLogger(can.Listener):
     """
 
     def __init__(self, bus: can.BusABC | None, path: Path | None, db, *, threaded: bool = True,
-                 watch_id: int | None = None, channel: str = "brake-hil"):
-        """``path`` None: count and check the frames, write no file (replaying a log)."""
+                 watch_id: int | None = None, channel: str = "brake-hil", rotate_bytes: int = 0):
+        """``path`` None: count and check the frames, write no file (replaying a log, --bus-log none).
+
+        The file's suffix picks python-can's writer: ``.log`` candump -L, ``.log.gz`` the same through
+        gzip. ``rotate_bytes`` > 0: python-can's :class:`can.SizedRotatingLogger` starts a new piece
+        once the current one holds that many bytes of candump text (before compression): the full
+        pieces are renamed ``bus_<time>_#NNN.log[.gz]`` (NNN counts from 000), the newest stays ``path``.
+        """
         self.bus = bus
         self.codec = FrameCodec(db)
         self._checked = frozenset(db.get_message_by_name(name).frame_id for name in STATUS_MESSAGES)
-        self.writer = can.Logger(str(path)) if path is not None else None
+        self.path = path
+        self.rotating = rotate_bytes > 0 and path is not None
+        self._compress_pieces = self.rotating and path.suffix == ".gz"
+        if path is None:
+            self.writer = None
+        elif self._compress_pieces:
+            # python-can's SizedRotatingLogger writes only uncompressed formats; its documented hooks
+            # (namer, rotator) compress each piece as it is rotated out, like logging's handlers
+            self.writer = can.SizedRotatingLogger(str(path.with_suffix("")), max_bytes=rotate_bytes)
+            self.writer.namer = lambda name: f"{name}.gz"
+            self.writer.rotator = gzip_piece
+        elif self.rotating:
+            self.writer = can.SizedRotatingLogger(str(path), max_bytes=rotate_bytes)
+        else:
+            self.writer = can.Logger(str(path))
+
         self.channel = channel
         self.count = 0
         self.watch_id = watch_id
@@ -91,7 +117,7 @@ class BusLogger(can.Listener):
         as the lines python-can's candump writer makes of them (:func:`candump_line`, held to
         ``CanutilsLogWriter`` by a test), without building a ``can.Message`` per frame.
         """
-        write = self.writer.file.write
+        write = self._candump_file().write if self.writer is not None else _no_file
         checked, intervals = self._checked, self.intervals
         if self.first_timestamp is None:
             self.first_timestamp = time_s
@@ -105,6 +131,17 @@ class BusLogger(can.Listener):
                 stamps.add(time_s)
                 if arbitration_id in checked:
                     self.codec.decode(arbitration_id, data, time_s)
+        if self.rotating and self.writer.should_rollover(None):
+            self._rotate()
+
+    def _candump_file(self):
+        writer = self.writer.writer if self.rotating else self.writer
+        return writer.file
+
+    def _rotate(self) -> None:
+        """python-can's own rollover (what SizedRotatingLogger does on a message), for the direct writes."""
+        self.writer.do_rollover()
+        self.writer.rollover_count += 1
 
     def on_frames(self, time_s: float, sensor, commands) -> None:
         """The tick core's ``on_frames`` hook."""
@@ -133,6 +170,41 @@ class BusLogger(can.Listener):
             self.drain()
         if self.writer is not None:
             self.writer.stop()
+            if self._compress_pieces:   # the last piece too: every piece of a .gz log is gzip
+                gzip_piece(self.path.with_suffix(""), self.path)
+            self.writer = None
+
+    def pieces(self) -> list[str]:
+        """The bus log's files in the run folder, oldest first: the rotated pieces, then the current one."""
+        if self.path is None:
+            return []
+        return [path.name for path in log_pieces(self.path)]
+
+
+def log_pieces(path: Path) -> list[Path]:
+    """``path`` (bus.log or bus.log.gz) and the pieces python-can's SizedRotatingLogger rotated out of it
+    (``bus_<time>_#NNN<suffixes>``), oldest first."""
+    path = Path(path)
+    suffixes = "".join(path.suffixes[-2:])
+    stem = path.name.split(".")[0]
+    rotated = [item for item in path.parent.glob(f"{stem}_*_#*{suffixes}")
+               if item.name[len(stem) + 1:].split("_#")[-1][:-len(suffixes)].isdigit()]
+    rotated.sort(key=lambda item: int(item.name.split("_#")[-1][:-len(suffixes)]))
+    return rotated + ([path] if path.is_file() else [])
+
+
+def gzip_piece(source, dest) -> None:
+    """Compress the finished log piece ``source`` into ``dest`` (gzip) and remove ``source``."""
+    source = Path(source)
+    if not source.exists():
+        return
+    with open(source, "rb") as plain, gzip.open(dest, "wb", compresslevel=GZIP_LEVEL) as packed:
+        shutil.copyfileobj(plain, packed, 1 << 20)
+    source.unlink()
+
+
+def _no_file(line: str) -> None:
+    """--bus-log none: the frames are counted and checked, not written."""
 
 
 def candump_line(time_s: float, channel: str, arbitration_id: int, data: bytes) -> str:

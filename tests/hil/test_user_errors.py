@@ -107,6 +107,10 @@ OPTION_CASES = [
     ("startup-timeout-negative", ["--startup-timeout", "-1"], ("run",), ["--startup-timeout"]),
     ("time-scale-zero", ["--time-scale", "0"], ("run",), ["--time-scale"]),
     ("unknown-surface", ["--surface", "mud"], ("sim", "run", "compare"), ["unknown surface 'mud'"]),
+    ("trace-decimate-zero", ["--trace-decimate", "0"], ("sim", "run"), ["--trace-decimate", "0"]),
+    ("bus-log-rotate-negative", ["--bus-log-rotate", "-1"], ("run",), ["--bus-log-rotate", "-1"]),
+    ("bus-log-unknown", ["--bus-log", "xz"], ("run",), ["--bus-log", "xz"]),
+    ("repeat-not-a-cycle", ["--repeat", "2"], ("sim", "run"), ["--repeat applies to the full drive cycles"]),
 ]
 CASES = [pytest.param(command, extra, needles, id=f"{command}-{name}")
          for name, extra, commands, needles in OPTION_CASES for command in commands]
