@@ -211,13 +211,30 @@ def _log_summary(summary: dict, logger: BusLogger) -> None:
 
 def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: float, plant_stats: dict,
                    ecu_stats: dict, loop: str, notes: list[str] | None = None) -> RunResult:
-    trace = merge_traces(read_node_trace(out / "plant_trace.csv", notes), read_node_trace(out / "ecu_trace.csv", notes),
-                         clock)
+    sink = None
+    if setup.config.streamed:   # row by row into trace.csv and the streaming summary: fixed memory
+        from hil.run.sim import open_trace_stream
+        from hil.run.tracestream import stream_merge
+
+        sink = open_trace_stream(setup, out)
+        try:
+            stream_merge(out / "plant_trace.csv", out / "ecu_trace.csv", clock, sink, notes)
+        finally:
+            sink.close()
+        trace = None
+    else:
+        trace = merge_traces(read_node_trace(out / "plant_trace.csv", notes),
+                             read_node_trace(out / "ecu_trace.csv", notes), clock)
     summary, timing = bus_summary(setup, bus=bus, clock=clock, time_scale=setup.config.time_scale, trace=trace,
                                   plant_stats=plant_stats, ecu_stats=ecu_stats, logger=logger,
-                                  loop_wall_s=loop_wall_s, log_time_base="wall")
+                                  loop_wall_s=loop_wall_s, log_time_base="wall",
+                                  stream=None if sink is None else sink.summary)
     summary["loop"] = loop
     _log_summary(summary, logger)
+    if sink is not None:
+        summary["trace_decimate"] = sink.decimate
+        summary["trace_rows"] = sink.rows_written
+        return RunResult(None, summary, timing, trace_file=sink.path)
     return RunResult(trace, summary, timing)
 
 

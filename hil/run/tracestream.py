@@ -82,3 +82,74 @@ class StreamedTrace:
         self._file.flush()
         self._file.close()
         self._file = None
+
+
+def node_rows(path: Path, notes: list[str] | None = None):
+    """(header, iterator of float rows) of a node's own trace, read as it streams: a last row cut short
+    (a node killed mid-write) is left out with a note, as :func:`hil.run.runlog.read_node_trace` does."""
+    from hil.errors import HilError
+
+    if not path.is_file():
+        raise HilError(f"{path}: missing (the node did not write its trace)")
+    handle = open(path, newline="")
+    reader = csv.reader(handle)
+    header = next(reader, None)
+    if header is None:
+        handle.close()
+        raise HilError(f"{path}: empty (the node did not write its trace)")
+
+    def rows():
+        with handle:
+            pending = None     # a bad row is an error only if another row follows it
+            for number, row in enumerate(reader, start=2):
+                if pending is not None:
+                    raise HilError(f"{path}: line {pending[0]}: {pending[1]}")
+                try:
+                    if len(row) != len(header):
+                        raise ValueError(f"{len(row)} fields, expected {len(header)}")
+                    values = [float(cell) for cell in row]
+                except ValueError as exc:
+                    pending = (number, exc)
+                    continue
+                yield values
+            if pending is not None and notes is not None:
+                notes.append(f"{path.name}: its last row was cut short (left out)")
+
+    return header, rows()
+
+
+def stream_merge(plant_path: Path, ecu_path: Path, clock: str, sink: StreamedTrace,
+                 notes: list[str] | None = None) -> None:
+    """:func:`hil.run.bussummary.merge_traces` row by row, into ``sink``: each plant row with the ECU's
+    row of the same tick (lockstep) or its latest row by wall time (realtime); the ECU's columns are 0
+    where there is none. Reads both node traces once, keeps one row of each."""
+    plant_header, plant_rows = node_rows(plant_path, notes)
+    ecu_header, ecu_rows = node_rows(ecu_path, notes)
+    key = "tick" if clock == "lockstep" else "wall_s"
+    plant_key, ecu_key = plant_header.index(key), ecu_header.index(key)
+    sources = []
+    for name in sink.columns:
+        if name in plant_header:
+            sources.append((0, plant_header.index(name)))
+        elif name in ecu_header:
+            sources.append((1, ecu_header.index(name)))
+        else:
+            sources.append((2, 0))
+    current = None                 # the ECU row joined to the present plant row
+    upcoming = next(ecu_rows, None)
+    for plant_row in plant_rows:
+        target = plant_row[plant_key]
+        if clock == "lockstep":
+            while upcoming is not None and upcoming[ecu_key] < target:
+                upcoming = next(ecu_rows, None)
+            matched = upcoming if upcoming is not None and upcoming[ecu_key] == target else None
+        else:
+            while upcoming is not None and upcoming[ecu_key] <= target:
+                current, upcoming = upcoming, next(ecu_rows, None)
+            matched = current
+        rows = (plant_row, matched)
+        sink.add_values([rows[0][index] if source == 0 else
+                         (rows[1][index] if rows[1] is not None else 0.0) if source == 1 else 0.0
+                         for source, index in sources])
+    for _ in ecu_rows:   # read to the end: a broken ECU row is reported like the in-memory merge does
+        pass

@@ -58,3 +58,48 @@ def test_streamed_single_thread_lockstep_equals_the_in_memory_run(tmp_path):
     for file in ("trace.csv", "bus.log"):
         assert (tmp_path / "streamed" / file).read_bytes() == (tmp_path / "whole" / file).read_bytes(), file
     _same_summary(results["streamed"].summary, results["whole"].summary)
+
+
+@pytest.fixture(scope="module")
+def node_files(tmp_path_factory):
+    """The node traces of a realtime threads run (virtual bus), in memory and as files."""
+    out = tmp_path_factory.mktemp("threads")
+    setup = RunConfig("emergency").replace(clock="realtime").load()
+    run_on_bus(setup, resolve_bus("virtual:stream-threads"), "realtime", out)
+    return out
+
+
+@pytest.mark.parametrize("clock", ["lockstep", "realtime"])
+def test_streamed_merge_equals_the_in_memory_merge(node_files, tmp_path, clock):
+    from hil.analysis.streammetrics import TraceSummary
+    from hil.run.bussummary import merge_traces
+    from hil.run.runlog import read_node_trace, write_trace
+    from hil.run.tracestream import StreamedTrace, stream_merge
+
+    plant, ecu = node_files / "plant_trace.csv", node_files / "ecu_trace.csv"
+    merged = merge_traces(read_node_trace(plant), read_node_trace(ecu), clock)
+    write_trace(tmp_path / "whole.csv", merged)
+    sink = StreamedTrace(tmp_path / "streamed.csv", TraceSummary(slip_opt=-0.1, ideal_stopping_distance_m=36.0,
+                                                                  drive_cycle=False, locked_start=False),
+                         chunk_rows=100)
+    stream_merge(plant, ecu, clock, sink)
+    sink.close()
+    assert (tmp_path / "streamed.csv").read_bytes() == (tmp_path / "whole.csv").read_bytes()
+    assert sink.rows == len(merged["time_s"]) > 1000
+    # the ECU's columns really were joined (not all zero)
+    assert np.count_nonzero(merged["slip_ref_front"]) > 100
+
+
+def test_streamed_merge_leaves_out_a_cut_short_last_row(node_files, tmp_path):
+    from hil.analysis.streammetrics import TraceSummary
+    from hil.run.tracestream import StreamedTrace, stream_merge
+
+    plant = tmp_path / "plant_trace.csv"
+    text = (node_files / "plant_trace.csv").read_text()
+    plant.write_text(text[:-25])     # a node killed mid-write
+    notes: list[str] = []
+    sink = StreamedTrace(tmp_path / "t.csv", TraceSummary(slip_opt=-0.1, ideal_stopping_distance_m=36.0,
+                                                           drive_cycle=False, locked_start=False))
+    stream_merge(plant, node_files / "ecu_trace.csv", "realtime", sink, notes)
+    sink.close()
+    assert sink.rows == len(text.splitlines()) - 2 and notes == ["plant_trace.csv: its last row was cut short (left out)"]
