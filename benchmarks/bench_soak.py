@@ -87,6 +87,8 @@ def last_time_s(path: Path, column: str = "time_s") -> float | None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeat", type=int, default=6, help="US06 cycles of 600 s (default 6: one hour)")
+    parser.add_argument("--scenario", choices=("us06-full", "us06"), default="us06-full",
+                        help="us06-full (600 s per cycle, default) or the 35 s US06 leg (a quick look; --repeat ignored)")
     parser.add_argument("--realtime", action="store_true", help="realtime two processes (needs --netns here)")
     parser.add_argument("--netns", action="store_true", help="udp_multicast in a fresh network namespace (root)")
     parser.add_argument("--trace-decimate", type=int, default=10, metavar="K", help="trace.csv every K-th tick")
@@ -99,7 +101,8 @@ def main() -> int:
 
     temporary = None if args.out else tempfile.TemporaryDirectory(prefix="bench-soak-")
     out = Path(args.out) if args.out else Path(temporary.name) / "run"
-    command = [sys.executable, "-m", "hil", "run", "us06-full", "--repeat", str(args.repeat),
+    leg = args.scenario == "us06"
+    command = [sys.executable, "-m", "hil", "run", args.scenario, *([] if leg else ["--repeat", str(args.repeat)]),
                "--trace-decimate", str(args.trace_decimate), "--out", str(out), "--force", "--no-report", "--quiet"]
     if args.bus_log:
         command += ["--bus-log", args.bus_log]
@@ -113,26 +116,29 @@ def main() -> int:
                                                                   "--clock", "realtime" if args.realtime else "lockstep"]
     else:
         command += ["--bus", "virtual", "--clock", "lockstep"]
-    duration_s = 600.0 * args.repeat
+    duration_s = 35.0 if leg else 600.0 * args.repeat
     samples: dict[int, list[tuple[float, float, int]]] = {}   # pid -> (wall_s, sim_s, rss_kb)
     names: dict[int, str] = {}
     started = time.monotonic()
+    reached_s = None
     try:
         process = subprocess.Popen(command, stdout=subprocess.DEVNULL)
         root = process.pid
         while process.poll() is None:
             time.sleep(0.5)
-            sim_s = last_time_s(out / "trace.csv")
+            # the plant's own trace first (two processes: the runner writes trace.csv only when merging)
+            sim_s = last_time_s(out / "plant_trace.csv")
             if sim_s is None:
-                sim_s = last_time_s(out / "plant_trace.csv")
+                sim_s = last_time_s(out / "trace.csv")
             if sim_s is None:
                 continue
+            reached_s = sim_s = sim_s if reached_s is None else max(reached_s, sim_s)
             pids = [root] + children(root)
             if namespace:   # `ip netns exec` execs the runner itself; its children are the nodes
                 pids += [grandchild for child in children(root) for grandchild in children(child)]
             for pid in dict.fromkeys(pids):
                 kb = rss_kb(pid)
-                if kb is None:
+                if not kb:   # gone, or a zombie that has released its memory
                     continue
                 names.setdefault(pid, process_name(pid))
                 samples.setdefault(pid, []).append((time.monotonic() - started, sim_s, kb))
@@ -149,22 +155,24 @@ def main() -> int:
     mode = ("realtime, two processes on udp_multicast in a network namespace" if args.realtime else
             "lockstep, two processes on udp_multicast in a network namespace" if args.netns else
             "single-thread lockstep on python-can's virtual bus")
-    print(f"hil run us06-full --repeat {args.repeat} ({mode}), --trace-decimate {args.trace_decimate}"
+    print(f"hil run {args.scenario}{'' if leg else f' --repeat {args.repeat}'} ({mode}), --trace-decimate {args.trace_decimate}"
           + (f", --bus-log {args.bus_log}" if args.bus_log else "")
           + f": {simulated_s:.0f} s simulated in {wall_s:.0f} s of wall time "
             f"({simulated_s / wall_s:.2f}x real time; measured on a shared, loaded 2-core VM)")
     worst = 0.0
-    print(f"  {'process':18s} {'RSS at 10 %':>12s} {'RSS at end':>11s} {'growth':>9s} {'per sim. hour':>14s}")
+    print(f"  {'process':18s} {'RSS at 10 %':>12s} {'at 90 %':>9s} {'RSS at end':>11s} {'growth':>9s} {'per sim. hour':>14s}"
+          "   (growth: 10 % -> end; 90 % is inside the tick loop, the end includes the run's wrap-up)")
     for pid, rows in samples.items():
         if names[pid].startswith("ip") or len(rows) < 2:
             continue
         at_10 = next((row for row in rows if row[1] >= 0.1 * duration_s), rows[0])
+        at_90 = next((row for row in rows if row[1] >= 0.9 * duration_s), rows[-1])
         end = rows[-1]
         span_s = end[1] - at_10[1]
         growth_mb = (end[2] - at_10[2]) / 1024.0
         per_hour = growth_mb / span_s * 3600.0 if span_s > 0 else float("nan")
         worst = max(worst, per_hour)
-        print(f"  {names[pid]:18s} {at_10[2] / 1024:9.1f} MB {end[2] / 1024:8.1f} MB {growth_mb:+7.2f} MB "
+        print(f"  {names[pid]:18s} {at_10[2] / 1024:9.1f} MB {at_90[2] / 1024:6.1f} MB {end[2] / 1024:8.1f} MB {growth_mb:+7.2f} MB "
               f"{per_hour:+9.2f} MB/h   (10 % at t = {at_10[1]:.0f} s, end sample at t = {end[1]:.0f} s)")
     print(f"  target: <= {TARGET_MB:g} MB per simulated hour per process: {'met' if worst <= TARGET_MB else 'MISSED'}")
     hours = simulated_s / 3600.0
