@@ -26,6 +26,10 @@ from hil.run.config import RunSetup
 from hil.run.logger import BusLogger
 from hil.run.result import RunInterrupted, RunResult
 from hil.run.runlog import read_node_trace, write_json
+# imported before any loop starts: the end-of-run merge then allocates only its one chunk
+from hil.analysis.streammetrics import TraceSummary  # noqa: F401
+from hil.run.metadata import trace_summary  # noqa: F401
+from hil.run.tracestream import open_trace_stream, stream_merge
 from hil.wire.bus import BusSpec, open_bus
 
 RUN_TIMEOUT_S = 3600.0   # a two-process run that has not finished after an hour is stuck
@@ -67,7 +71,7 @@ def _salvage(setup, bus: str, clock: str, out: Path, loop: str) -> RunResult | N
 def run_single_thread(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -> RunResult:
     """Both cores by direct calls in this thread; every frame to bus.log at simulated time."""
     from hil.nodes.tick import TicksInterrupted, run_ticks
-    from hil.run.sim import CoreRun, build_cores, open_trace_stream
+    from hil.run.sim import CoreRun, build_cores
 
     logger = open_logger(setup, None, out, threaded=False, channel=bus.channel)
     plant, ecu = build_cores(setup, exact=False)
@@ -213,9 +217,6 @@ def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: 
                    ecu_stats: dict, loop: str, notes: list[str] | None = None) -> RunResult:
     sink = None
     if setup.config.streamed:   # row by row into trace.csv and the streaming summary: fixed memory
-        from hil.run.sim import open_trace_stream
-        from hil.run.tracestream import stream_merge
-
         sink = open_trace_stream(setup, out)
         try:
             stream_merge(out / "plant_trace.csv", out / "ecu_trace.csv", clock, sink, notes)

@@ -20,7 +20,8 @@ from hil.nodes.ecu_side import EcuCore
 from hil.nodes.plant_side import PlantCore
 from hil.nodes.tick import run_ticks
 from hil.run.config import RunConfig, RunSetup
-from hil.run.metadata import run_summary, streamed_run_summary, trace_summary
+from hil.run.metadata import run_summary, streamed_run_summary
+from hil.run.tracestream import open_trace_stream
 from hil.run.result import RunResult
 
 
@@ -53,13 +54,6 @@ def simulate(config: RunConfig, *, setup: RunSetup | None = None,
         summary["trace_decimate"] = sink.decimate
         summary["trace_rows"] = sink.rows_written
     return RunResult(run.trace, summary, trace_file=None if sink is None else sink.path)
-
-
-def open_trace_stream(setup: RunSetup, out_dir: Path):
-    """The streamed trace.csv of a run into ``out_dir`` (every K-th row) with its streaming summary."""
-    from hil.run.tracestream import StreamedTrace
-
-    return StreamedTrace(Path(out_dir) / "trace.csv", trace_summary(setup), decimate=setup.config.trace_every)
 
 
 @dataclass

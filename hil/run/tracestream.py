@@ -20,6 +20,13 @@ from hil.run.runlog import format_trace_value
 CHUNK_ROWS = 4096
 
 
+def open_trace_stream(setup, out_dir: Path) -> "StreamedTrace":
+    """The streamed trace.csv of a run into ``out_dir`` (every K-th row) with its streaming summary."""
+    from hil.run.metadata import trace_summary
+
+    return StreamedTrace(Path(out_dir) / "trace.csv", trace_summary(setup), decimate=setup.config.trace_every)
+
+
 class StreamedTrace:
     def __init__(self, path: Path, summary, *, decimate: int = 1, chunk_rows: int = CHUNK_ROWS,
                  columns: tuple[str, ...] = TRACE_COLUMNS):
