@@ -30,7 +30,8 @@ from hil.run.runlog import read_node_trace, write_json
 from hil.analysis.streammetrics import TraceSummary  # noqa: F401
 from hil.run.metadata import trace_summary  # noqa: F401
 from hil.run.tracestream import open_trace_stream, stream_merge
-from hil.wire.bus import BusSpec, open_bus
+from hil.wire.bus import BusSpec, dbc_is_fd, open_bus
+from hil.wire.signals import rig_messages
 
 RUN_TIMEOUT_S = 3600.0   # a two-process run that has not finished after an hour is stuck
 
@@ -118,7 +119,8 @@ def run_threads(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -> RunR
     from hil.run.clock import RealtimeClock
 
     config = setup.config
-    log_bus, ecu_bus, plant_bus = open_bus(bus), open_bus(bus), open_bus(bus)
+    fd = dbc_is_fd(setup.db)
+    log_bus, ecu_bus, plant_bus = open_bus(bus, fd=fd), open_bus(bus, fd=fd), open_bus(bus, fd=fd)
     logger = open_logger(setup, log_bus, out, threaded=True)
     ecu = EcuNode(ecu_bus, setup.db, setup.controller, codec=config.make_codec(setup.db),
                   trace_path=out / "ecu_trace.csv")
@@ -174,8 +176,8 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
     from hil.run.supervise import NodeProcesses
 
     config = setup.config.replace(bus=str(bus), clock=clock)
-    log_bus = open_bus(bus)
-    motion = setup.db.get_message_by_name("REF_VehicleMotion")
+    log_bus = open_bus(bus, fd=dbc_is_fd(setup.db))
+    motion = setup.db.get_message_by_name(rig_messages(setup.db).message_of("VehicleSpeed"))
     logger = open_logger(setup, log_bus, out, watch_id=motion.frame_id)
 
     def on_poll():

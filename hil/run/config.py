@@ -55,6 +55,7 @@ class RunConfig:
     trace_decimate: int | None = None    # stream trace.csv, every K-th row; None: in memory (full cycles: K = 1)
     bus_log: str = "log"                 # hil run's bus log: "log" (bus.log), "gz" (bus.log.gz), "none"
     bus_log_rotate_mb: float | None = None   # start a new bus-log piece past this many MB (python-can's rotation)
+    key_file: str | None = None          # SecOC key file (32 hex digits); None: $HIL_SECOC_KEY, else no key
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2 ** 63:
@@ -91,14 +92,14 @@ class RunConfig:
         names = {"scenario": "scenario", "law": "controller", "surface": "surface", "seed": "seed",
                  "disturbance_nm": "disturbance", "vehicle_file": "vehicle", "controller_file": "controller_config",
                  "dbc_file": "dbc", "codec": "codec", "quantize": "quantize", "bus": "bus", "clock": "clock",
-                 "time_scale": "time_scale", "startup_timeout_s": "startup_timeout", "repeat": "repeat",
-                 "cycle_file": "cycle", "trace_decimate": "trace_decimate", "bus_log": "bus_log",
+                 "time_scale": "time_scale", "startup_timeout_s": "startup_timeout", "key_file": "key",
+                 "repeat": "repeat", "cycle_file": "cycle", "trace_decimate": "trace_decimate", "bus_log": "bus_log",
                  "bus_log_rotate_mb": "bus_log_rotate"}
         values = {field: getattr(args, option) for field, option in names.items()
                   if getattr(args, option, None) is not None}
         if getattr(args, "no_noise", False):
             values["noise"] = False
-        for key in ("vehicle_file", "controller_file", "dbc_file", "cycle_file"):
+        for key in ("vehicle_file", "controller_file", "dbc_file", "key_file", "cycle_file"):
             if key in values:
                 values[key] = str(values[key])
         return cls(**values)
@@ -110,7 +111,7 @@ class RunConfig:
             argv.append(self.scenario)
         options = {"--surface": self.surface, "--codec": self.codec, "--bus": self.bus, "--clock": self.clock,
                    "--time-scale": repr(self.time_scale), "--startup-timeout": repr(self.startup_timeout_s),
-                   "--dbc": self.dbc_file}
+                   "--dbc": self.dbc_file, "--key": self.key_file}   # the key's file, never the key
         if kind == "plant":
             options.update({"--seed": str(self.seed), "--disturbance": repr(self.disturbance_nm),
                             "--vehicle": self.vehicle_file, "--cycle": self.cycle_file,
@@ -155,7 +156,30 @@ class RunConfig:
 
         db = load_dbc(self.dbc_file)
         check_rig_dbc(db)
+        self.secoc_key(db)      # a missing or malformed key is refused before any run starts
         return db
+
+    def secoc_key(self, db):
+        """The SecOC key (``key_file``, else ``$HIL_SECOC_KEY``), or None: the profile runs unauthenticated.
+
+        A key for a DBC without authenticated messages is refused (one line), as is a malformed key.
+        """
+        from hil.wire.codec import dbc_label
+        from hil.wire.secoc import KEY_ENV, load_key, secoc_profile
+
+        key = load_key(self.key_file)
+        if key is not None and secoc_profile(db) is None:
+            where = f"--key {self.key_file}" if self.key_file else f"${KEY_ENV}"
+            raise HilError(f"{where}: {dbc_label(db)} declares no authenticated (SecOC) message")
+        return key
+
+    def secoc_state(self, db) -> str | None:
+        """What the summary says of SecOC: None (the DBC has none), "authenticated" or "unauthenticated (no key)"."""
+        from hil.wire.secoc import secoc_profile
+
+        if secoc_profile(db) is None:
+            return None
+        return "authenticated (AES-128-CMAC)" if self.secoc_key(db) is not None else "unauthenticated (no key)"
 
     def make_codec(self, db, *, exact: bool = False):
         """A node's codec: the fast codec derived from the DBC, cantools' (``codec="reference"``), or the
@@ -165,8 +189,13 @@ class RunConfig:
 
             return ExactCodec(db)
         from hil.wire.codec import FrameCodec
+        from hil.wire.secoc import SecOC, secoc_profile
 
-        return FrameCodec(db, reference=self.codec == "reference")
+        codec = FrameCodec(db, reference=self.codec == "reference")
+        profile = secoc_profile(db)
+        if profile is not None:
+            codec.attach_secoc(SecOC(profile, self.secoc_key(db)))
+        return codec
 
     def load_plant(self, db=None) -> "PlantSetup":
         """The plant's side: vehicle, scenario and run settings (never imports the controller)."""
@@ -219,27 +248,15 @@ def check_rig_dbc(db) -> None:
     one line naming the file, not half-way through a run."""
     from hil.wire.codec import dbc_label
     from hil.wire.protocol import ProtocolConstants
-    from hil.wire.signals import (COMMAND_MESSAGES, CONTROL_PERIOD_MESSAGE, SENSOR_MESSAGES, STATUS_MESSAGES,
-                                  SYNC_ACK_MESSAGE, SYNC_MESSAGE)
+    from hil.wire.signals import rig_messages
 
     label = dbc_label(db)
+    rig = rig_messages(db)        # every signal the rig needs is carried by some message (else one line)
     messages = {message.name: message for message in db.messages}
-    needed = {**{name: (signals, True) for name, signals in (*SENSOR_MESSAGES.items(), *COMMAND_MESSAGES.items())},
-              **{name: (signals, False) for name, signals in STATUS_MESSAGES.items()},
-              SYNC_MESSAGE: ({}, False), SYNC_ACK_MESSAGE: ({}, False)}
-    absent = [name for name in needed if name not in messages]
-    if absent:
-        raise HilError(f"{label}: lacks CAN message{'s' if len(absent) > 1 else ''} {', '.join(absent)}, "
-                       "which the rig needs")
-    for name, (signals, periodic) in needed.items():
+    for name in (*rig.sensor, *rig.command):
         message = messages[name]
-        present = {signal.name for signal in message.signals}
-        missing = [signal for signal in signals if signal not in present]
-        if missing:
-            raise HilError(f"{label}: CAN message {name} lacks signal{'s' if len(missing) > 1 else ''} "
-                           f"{', '.join(missing)}, which the rig needs")
-        if periodic and not message.cycle_time:
-            role = ("its cycle time is the ECU's control period" if name == CONTROL_PERIOD_MESSAGE
+        if not message.cycle_time:
+            role = ("its cycle time is the ECU's control period" if name in rig.command
                     else "the rig sends it periodically")
             raise HilError(f"{label}: CAN message {name} has GenMsgCycleTime {message.cycle_time or 0} ms; "
                            f"{role}, so it must be > 0")

@@ -15,7 +15,7 @@ import can
 from hil.errors import HilError
 from hil.nodes.streamstats import IntervalStats
 from hil.wire.codec import FrameCodec
-from hil.wire.signals import STATUS_MESSAGES
+from hil.wire.signals import rig_messages
 
 
 GZIP_LEVEL = 6   # the rotated pieces of a .gz log: most of level 9's ratio at a fraction of its CPU time
@@ -41,7 +41,8 @@ class BusLogger(can.Listener):
         """
         self.bus = bus
         self.codec = FrameCodec(db)
-        self._checked = frozenset(db.get_message_by_name(name).frame_id for name in STATUS_MESSAGES)
+        self._checked = frozenset(db.get_message_by_name(name).frame_id for name in rig_messages(db).status)
+        self._fd_ids = frozenset(message.frame_id for message in db.messages if message.is_fd)
         self.path = path
         self.rotating = rotate_bytes > 0 and path is not None
         self._compress_pieces = self.rotating and path.suffix == ".gz"
@@ -118,12 +119,12 @@ class BusLogger(can.Listener):
         ``CanutilsLogWriter`` by a test), without building a ``can.Message`` per frame.
         """
         write = self._candump_file().write if self.writer is not None else _no_file
-        checked, intervals = self._checked, self.intervals
+        checked, intervals, fd_ids = self._checked, self.intervals, self._fd_ids
         if self.first_timestamp is None:
             self.first_timestamp = time_s
         for frames in groups:
             for arbitration_id, data in frames:
-                write(candump_line(time_s, self.channel, arbitration_id, data))
+                write(candump_line(time_s, self.channel, arbitration_id, data, arbitration_id in fd_ids))
                 self.count += 1
                 stamps = intervals.get(arbitration_id)
                 if stamps is None:
@@ -207,6 +208,9 @@ def _no_file(line: str) -> None:
     """--bus-log none: the frames are counted and checked, not written."""
 
 
-def candump_line(time_s: float, channel: str, arbitration_id: int, data: bytes) -> str:
-    """One received standard-ID data frame as a ``candump -L`` line, exactly as python-can writes it."""
+def candump_line(time_s: float, channel: str, arbitration_id: int, data: bytes, fd: bool = False) -> str:
+    """One received standard-ID data frame as a ``candump -L`` line, exactly as python-can writes it
+    (``fd``: a CAN FD frame with bit-rate switching, ``ID##1DATA``)."""
+    if fd:
+        return f"({time_s:f}) {channel} {arbitration_id:03X}##1{data.hex().upper()} R\n"
     return f"({time_s:f}) {channel} {arbitration_id:03X}#{data.hex().upper()} R\n"

@@ -43,6 +43,8 @@ def simulate(config: RunConfig, *, setup: RunSetup | None = None,
             sink.close()
     summary = run_summary(setup, run.trace) if sink is None else streamed_run_summary(setup, sink.summary)
     summary["quantized"] = not run.exact
+    if run.exact and summary.get("secoc"):
+        summary["secoc"] = "not used (no frames on a wire: hil sim without --quantize)"
     summary["loop_wall_s"] = run.loop_wall_s
     if not run.exact:
         clamped: dict[str, int] = {}
