@@ -29,7 +29,7 @@ import tempfile
 import uuid
 from pathlib import Path
 
-import numpy as np
+from hil.nodes.streamstats import StreamStats
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import results_table as base  # noqa: E402  (the per-run table's runner and formatting)
@@ -99,13 +99,13 @@ def realtime(dbc: Path, work: Path, key_file: Path | None, scenario: str) -> dic
     jitter = 0.0
     for node in ("ecu", "plant"):
         stats = json.loads((out / f"{node}_stats.json").read_text())
-        lateness = np.abs(np.array(stats["lateness_us"]))
-        ticks += len(lateness)
+        lateness = StreamStats.from_dict(stats["lateness_abs_us"])   # fixed-size summaries, p within 0.5 %
+        ticks += lateness.count
         misses += int(stats["deadline_misses"])
-        jitter = max(jitter, float(np.percentile(lateness, 99)))
+        jitter = max(jitter, float(lateness.percentile(99)))
         if node == "ecu":
-            compute = float(np.percentile(stats["compute_us"], 99))
-            compute_cpu = float(np.percentile(stats["compute_cpu_us"], 99))
+            compute = float(StreamStats.from_dict(stats["compute_us"]).percentile(99))
+            compute_cpu = float(StreamStats.from_dict(stats["compute_cpu_us"]).percentile(99))
     return {"misses_pct": 100.0 * misses / max(ticks, 1), "jitter_pct": 100.0 * jitter / period_us,
             "compute_p99_us": compute, "compute_cpu_p99_us": compute_cpu}
 

@@ -68,20 +68,49 @@ def make_figures(
     """
     run_dir = Path(run_dir)
     title = run_title(summary)
+    trace, step = plot_rows(trace)
+    if step > 1:
+        title += f" (every {step}th trace row plotted)"
     single = {"": (trace, summary)}
     written = [
-        _save(speed_figure(trace, summary, title), run_dir / "speed.png"),
+        _save(_mark_cycles(speed_figure(trace, summary, title), summary), run_dir / "speed.png"),
         _save(slip_figure(single, title), run_dir / "slip.png"),
         _save(sliding_figure(single, title), run_dir / "sliding.png"),
         _save(smc_figure(single, title), run_dir / "smc_terms.png"),
         _save(torque_figure(single, title), run_dir / "torques.png"),
-        _save(energy_figure(trace, title), run_dir / "energy.png"),
+        _save(_mark_cycles(energy_figure(trace, title), summary), run_dir / "energy.png"),
     ]
     if us06_cycle is not None:
         written.append(_save(us06_figure(us06_cycle, trace, summary, title), run_dir / "us06_cycle.png"))
     if timing is not None:
         written.append(_save(timing_figure(timing, title), run_dir / "timing.png"))
     return written
+
+
+MAX_PLOT_ROWS = 20_000   # a long run's figures draw at most this many rows (every k-th; the metrics use all)
+
+
+def plot_rows(trace: dict[str, np.ndarray], max_rows: int = MAX_PLOT_ROWS) -> tuple[dict[str, np.ndarray], int]:
+    """The trace decimated for plotting (every k-th row and the last, k the smallest that fits) and k."""
+    n = len(trace["time_s"])
+    step = -(-n // max_rows) if n > max_rows else 1
+    if step == 1:
+        return trace, 1
+    rows = np.unique(np.append(np.arange(0, n, step), n - 1))
+    return {name: np.asarray(values)[rows] for name, values in trace.items()}, step
+
+
+def _mark_cycles(fig, summary: dict):
+    """Dotted vertical lines where each drive cycle after the first starts (``summary["per_cycle"]``)."""
+    starts = [row.get("start_s") for row in summary.get("per_cycle") or ()][1:]
+    starts = [float(value) for value in starts if _is_number(value)]
+    for ax in fig.axes if starts else ():
+        for index, start in enumerate(starts):
+            ax.axvline(start, color="0.5", ls=":", lw=1.0, gid="cycle_start",
+                       label="drive cycle starts" if index == 0 and ax is fig.axes[0] else None)
+    if starts:
+        fig.axes[0].legend(loc="best", fontsize=8)
+    return fig
 
 
 def make_comparison_figures(
@@ -327,20 +356,21 @@ def us06_figure(cycle, trace, summary, title):
 
 
 def timing_figure(timing, title):
-    cycles = dict(timing.get("cycle_times_ms") or {})
+    # a run's fixed-size summaries (StreamStats.to_dict), or the per-frame lists of an older run folder
+    cycles = dict(timing.get("cycle_time_summary_ms") or timing.get("cycle_times_ms") or {})
     expected = dict(timing.get("expected_cycle_ms") or {})
     panels = 1 + len(cycles)
     cols = 1 if panels == 1 else 2 if panels <= 4 else 3
     rows = -(-panels // cols)
     fig, axes = _figure(title, rows=rows, cols=cols, squeeze=False)
     flat = list(axes.ravel())
-    latency = np.asarray(timing.get("tick_latency_us", []), dtype=float)
+    latency = timing.get("tick_latency_summary_us") or timing.get("tick_latency_us", [])
     _histogram(flat[0], latency, "tab:blue")
     flat[0].set_title("ECU compute time per control tick", fontsize=9)
     flat[0].set_xlabel("compute time [µs]", fontsize=8)
     flat[0].set_ylabel("ticks", fontsize=8)
     for ax, (message, values) in zip(flat[1:], cycles.items()):
-        _histogram(ax, np.asarray(values, dtype=float), "tab:green")
+        _histogram(ax, values, "tab:green")
         if message in expected:
             scale = float(timing.get("wall_per_simulated_s", 1.0))
             nominal = float(expected[message]) / scale if scale > 0 else float(expected[message])
@@ -527,8 +557,17 @@ def _slip_limits(ax, traces, scales, slip_min_speed_mps: float = SLIP_CONTROL_MI
 
 
 def _histogram(ax, values, colour):
-    values = values[np.isfinite(values)]
+    weights = None
+    if isinstance(values, dict) and "bins" in values:    # a StreamStats summary: its bins, weighted
+        from hil.nodes.streamstats import StreamStats
+
+        centres, counts = StreamStats.from_dict(values).bins()
+        values, weights = np.asarray(centres, dtype=float), np.asarray(counts, dtype=float)
+    values = np.asarray(values, dtype=float)
+    finite = np.isfinite(values)
+    values = values[finite]
+    weights = None if weights is None else weights[finite]
     if values.size:
-        ax.hist(values, bins=50, color=colour, alpha=0.8)
+        ax.hist(values, bins=50, weights=weights, color=colour, alpha=0.8)
     else:
         ax.text(0.5, 0.5, "no samples", ha="center", va="center", transform=ax.transAxes)

@@ -18,7 +18,7 @@ CODEC_HELP = ("frame codec: 'fast' (derived from the DBC when it loads) or 'refe
               "encode/decode and E2E, to cross-check the fast path); default fast")
 # What a run writes into its folder; --force clears exactly these before a rerun (and, in the
 # subfolders `hil compare` writes, RUN_SUBFOLDERS, the same files), nothing else.
-RUN_FILES = ("bus.log", "bus.replayed.log", "trace.csv", "summary.json", "timing.json", "report.md",
+RUN_FILES = ("bus.log", "bus.log.gz", "bus_*_#*.log", "bus_*_#*.log.gz", "bus.replayed.log", "trace.csv", "summary.json", "timing.json", "report.md",
              "ecu_trace.csv", "plant_trace.csv", "ecu_stats.json", "plant_stats.json", "ecu_config.json",
              "plant_config.json", "ecu.stderr", "plant.stderr", "interrupted.txt", "failed.txt", "*.png")
 RUN_SUBFOLDERS = ("proposed", "traditional", *SURFACES)   # <law>/ and <surface>/<law>/ of `hil compare`
@@ -55,6 +55,11 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, *, with_controller: 
                         help="unknown constant torque on each axle in the plant, positive = driving, "
                              "in [-5000, 5000] N*m (default 0)")
     parser.add_argument("--no-noise", action="store_true", help="switch off the 5 %% slip-feedback noise")
+    parser.add_argument("--repeat", type=int, default=None, metavar="N",
+                        help="drive a full cycle (us06-full, cycle) N times back to back; SOC and the "
+                             "controller's state carry over (default 1)")
+    parser.add_argument("--cycle", default=None, metavar="FILE.csv",
+                        help="the scenario 'cycle': your own speed trace, header time_s,speed_<mph|kmh|mps>")
     parser.add_argument("--vehicle", default=None, metavar="TOML",
                         help="plant vehicle parameters (default: the packaged lyriq_awd.toml)")
     parser.add_argument("--controller-config", default=None, metavar="TOML",
@@ -78,6 +83,9 @@ def add_wire_arguments(parser: argparse.ArgumentParser) -> None:
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_arguments(parser)
     add_output_arguments(parser)
+    parser.add_argument("--trace-decimate", type=int, default=None, metavar="K",
+                        help="write trace.csv as the run goes, every K-th control tick (and the last); the "
+                             "summary still counts every tick. Full drive cycles always stream (default K 1)")
     parser.add_argument("--no-report", action="store_true", help="skip the figures and report.md")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
 

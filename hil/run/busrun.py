@@ -26,6 +26,10 @@ from hil.run.config import RunSetup
 from hil.run.logger import BusLogger
 from hil.run.result import RunInterrupted, RunResult
 from hil.run.runlog import read_node_trace, write_json
+# imported before any loop starts: the end-of-run merge then allocates only its one chunk
+from hil.analysis.streammetrics import TraceSummary  # noqa: F401
+from hil.run.metadata import trace_summary  # noqa: F401
+from hil.run.tracestream import open_trace_stream, stream_merge
 from hil.wire.bus import BusSpec, dbc_is_fd, open_bus
 from hil.wire.signals import rig_messages
 
@@ -55,7 +59,7 @@ def _salvage(setup, bus: str, clock: str, out: Path, loop: str) -> RunResult | N
     notes: list[str] = []
     try:
         plant_stats, ecu_stats = _read_json(out / "plant_stats.json"), _read_json(out / "ecu_stats.json")
-        logger = BusLogger.replay(out / "bus.log", setup.db, notes)
+        logger = BusLogger.replay(out / (setup.config.bus_log_name or "bus.log"), setup.db, notes)
         if logger is None:
             return None
         result = _merged_result(setup, bus, clock, out, logger, 0.0, plant_stats, ecu_stats, loop, notes)
@@ -70,29 +74,38 @@ def run_single_thread(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -
     from hil.nodes.tick import TicksInterrupted, run_ticks
     from hil.run.sim import CoreRun, build_cores
 
-    logger = BusLogger(None, out / "bus.log", setup.db, threaded=False, channel=bus.channel)
+    logger = open_logger(setup, None, out, threaded=False, channel=bus.channel)
     plant, ecu = build_cores(setup, exact=False)
+    sink = open_trace_stream(setup, out) if setup.config.streamed else None
     started = time.perf_counter()
     interrupted = None
     try:
         trace = run_ticks(plant, ecu, on_frames=logger.on_frames,
-                          on_tick=progress.update if progress is not None else None)
+                          on_tick=progress.update if progress is not None else None, sink=sink)
     except TicksInterrupted as exc:
         trace, interrupted = exc.trace, exc
     finally:
         logger.close()
+        if sink is not None:
+            sink.close()
     run = CoreRun(trace, plant, ecu, False, time.perf_counter() - started)
-    plant_stats = {"ticks": len(run.trace["time_s"]), "finished": interrupted is None, **run.plant.stats()}
+    ticks = sink.rows if sink is not None else len(run.trace["time_s"])
+    plant_stats = {"ticks": ticks, "finished": interrupted is None, **run.plant.stats()}
     ecu_stats = run.ecu.stats()
     write_json(out / "plant_stats.json", plant_stats)
     write_json(out / "ecu_stats.json", ecu_stats)
-    if interrupted is not None and not len(trace["time_s"]):
+    if interrupted is not None and not ticks:
         raise RunInterrupted(None)
     summary, timing = bus_summary(setup, bus=str(bus), clock="lockstep", time_scale=1.0, trace=run.trace,
                                   plant_stats=plant_stats, ecu_stats=ecu_stats, logger=logger,
-                                  loop_wall_s=run.loop_wall_s, log_time_base="simulated")
+                                  loop_wall_s=run.loop_wall_s, log_time_base="simulated",
+                                  stream=None if sink is None else sink.summary)
     summary["loop"] = "single-thread"
-    result = RunResult(run.trace, summary, timing)
+    _log_summary(summary, logger)
+    if sink is not None:
+        summary["trace_decimate"] = sink.decimate
+        summary["trace_rows"] = sink.rows_written
+    result = RunResult(run.trace, summary, timing, trace_file=None if sink is None else sink.path)
     if interrupted is not None:
         summary["interrupted"] = True
         raise RunInterrupted(result)
@@ -108,7 +121,7 @@ def run_threads(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -> RunR
     config = setup.config
     fd = dbc_is_fd(setup.db)
     log_bus, ecu_bus, plant_bus = open_bus(bus, fd=fd), open_bus(bus, fd=fd), open_bus(bus, fd=fd)
-    logger = BusLogger(log_bus, out / "bus.log", setup.db, threaded=True)
+    logger = open_logger(setup, log_bus, out, threaded=True)
     ecu = EcuNode(ecu_bus, setup.db, setup.controller, codec=config.make_codec(setup.db),
                   trace_path=out / "ecu_trace.csv")
     plant = PlantNode(plant_bus, setup.db, setup.vehicle, setup.settings, codec=config.make_codec(setup.db),
@@ -165,7 +178,7 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
     config = setup.config.replace(bus=str(bus), clock=clock)
     log_bus = open_bus(bus, fd=dbc_is_fd(setup.db))
     motion = setup.db.get_message_by_name(rig_messages(setup.db).message_of("VehicleSpeed"))
-    logger = BusLogger(log_bus, out / "bus.log", setup.db, watch_id=motion.frame_id)
+    logger = open_logger(setup, log_bus, out, watch_id=motion.frame_id)
 
     def on_poll():
         frame = logger.watched
@@ -189,14 +202,42 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
     return _merged_result(setup, str(bus), clock, out, logger, loop_wall_s, plant_stats, ecu_stats, "processes")
 
 
+def open_logger(setup, bus, out: Path, **kwargs) -> BusLogger:
+    """The run's bus logger: bus.log, bus.log.gz or no file (--bus-log), rotated by size (--bus-log-rotate)."""
+    config = setup.config
+    name = config.bus_log_name
+    rotate = int(config.bus_log_rotate_mb * 1e6) if config.bus_log_rotate_mb else 0
+    return BusLogger(bus, out / name if name else None, setup.db, rotate_bytes=rotate, **kwargs)
+
+
+def _log_summary(summary: dict, logger: BusLogger) -> None:
+    summary["bus_log"] = logger.path.name if logger.path is not None else None
+    summary["bus_log_pieces"] = logger.pieces()
+
+
 def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: float, plant_stats: dict,
                    ecu_stats: dict, loop: str, notes: list[str] | None = None) -> RunResult:
-    trace = merge_traces(read_node_trace(out / "plant_trace.csv", notes), read_node_trace(out / "ecu_trace.csv", notes),
-                         clock)
+    sink = None
+    if setup.config.streamed:   # row by row into trace.csv and the streaming summary: fixed memory
+        sink = open_trace_stream(setup, out)
+        try:
+            stream_merge(out / "plant_trace.csv", out / "ecu_trace.csv", clock, sink, notes)
+        finally:
+            sink.close()
+        trace = None
+    else:
+        trace = merge_traces(read_node_trace(out / "plant_trace.csv", notes),
+                             read_node_trace(out / "ecu_trace.csv", notes), clock)
     summary, timing = bus_summary(setup, bus=bus, clock=clock, time_scale=setup.config.time_scale, trace=trace,
                                   plant_stats=plant_stats, ecu_stats=ecu_stats, logger=logger,
-                                  loop_wall_s=loop_wall_s, log_time_base="wall")
+                                  loop_wall_s=loop_wall_s, log_time_base="wall",
+                                  stream=None if sink is None else sink.summary)
     summary["loop"] = loop
+    _log_summary(summary, logger)
+    if sink is not None:
+        summary["trace_decimate"] = sink.decimate
+        summary["trace_rows"] = sink.rows_written
+        return RunResult(None, summary, timing, trace_file=sink.path)
     return RunResult(trace, summary, timing)
 
 

@@ -26,6 +26,9 @@ CODECS = ("fast", "reference")
 # 440 N*m x 11 = 4840 N*m, so +-5000 N*m covers any disturbance the drivetrain can meet.
 DISTURBANCE_RANGE_NM = (-5000.0, 5000.0)
 TIME_SCALE_RANGE = (1e-4, 100.0)   # simulated per wall time; K < 1 is slow motion for slow hardware
+MAX_TRACE_DECIMATE = 100_000
+STREAMED_SCENARIOS = ("us06-full", "cycle")
+BUS_LOGS = {"log": "bus.log", "gz": "bus.log.gz", "none": None}   # --bus-log -> the file in the run folder   # long by nature: their trace is always streamed
 
 
 @dataclass(frozen=True)
@@ -47,6 +50,11 @@ class RunConfig:
     clock: str | None = None             # "lockstep" / "realtime"; None: lockstep on virtual, else realtime
     time_scale: float = 1.0              # realtime: simulated time per wall time
     startup_timeout_s: float = 120.0     # how long a node waits for its peer [s of wall time]
+    repeat: int = 1                      # full drive cycles (us06-full, cycle) driven back to back
+    cycle_file: str | None = None        # the scenario "cycle": the user's speed trace (CSV)
+    trace_decimate: int | None = None    # stream trace.csv, every K-th row; None: in memory (full cycles: K = 1)
+    bus_log: str = "log"                 # hil run's bus log: "log" (bus.log), "gz" (bus.log.gz), "none"
+    bus_log_rotate_mb: float | None = None   # start a new bus-log piece past this many MB (python-can's rotation)
     key_file: str | None = None          # SecOC key file (32 hex digits); None: $HIL_SECOC_KEY, else no key
 
     def __post_init__(self) -> None:
@@ -63,6 +71,16 @@ class RunConfig:
             raise HilError(f"--startup-timeout must be a positive number of seconds, got {self.startup_timeout_s!r}")
         if self.clock is not None and self.clock not in CLOCKS:
             raise HilError(f"--clock must be one of {', '.join(CLOCKS)}, got {self.clock!r}")
+        if self.trace_decimate is not None and (isinstance(self.trace_decimate, bool) or not isinstance(
+                self.trace_decimate, int) or not 1 <= self.trace_decimate <= MAX_TRACE_DECIMATE):
+            raise HilError(f"--trace-decimate must be an integer in 1..{MAX_TRACE_DECIMATE}, got {self.trace_decimate!r}")
+        if self.bus_log not in BUS_LOGS:
+            raise HilError(f"--bus-log must be one of {', '.join(BUS_LOGS)}, got {self.bus_log!r}")
+        if self.bus_log_rotate_mb is not None and not (math.isfinite(self.bus_log_rotate_mb)
+                                                       and self.bus_log_rotate_mb >= 0.01):
+            raise HilError(f"--bus-log-rotate must be a size in MB >= 0.01, got {self.bus_log_rotate_mb!r}")
+        if self.bus_log_rotate_mb is not None and self.bus_log == "none":
+            raise HilError("--bus-log-rotate needs a bus log (--bus-log log or gz), not --bus-log none")
         if self.codec not in CODECS:
             raise HilError(f"--codec must be one of {', '.join(CODECS)}, got {self.codec!r}")
 
@@ -74,12 +92,14 @@ class RunConfig:
         names = {"scenario": "scenario", "law": "controller", "surface": "surface", "seed": "seed",
                  "disturbance_nm": "disturbance", "vehicle_file": "vehicle", "controller_file": "controller_config",
                  "dbc_file": "dbc", "codec": "codec", "quantize": "quantize", "bus": "bus", "clock": "clock",
-                 "time_scale": "time_scale", "startup_timeout_s": "startup_timeout", "key_file": "key"}
+                 "time_scale": "time_scale", "startup_timeout_s": "startup_timeout", "key_file": "key",
+                 "repeat": "repeat", "cycle_file": "cycle", "trace_decimate": "trace_decimate", "bus_log": "bus_log",
+                 "bus_log_rotate_mb": "bus_log_rotate"}
         values = {field: getattr(args, option) for field, option in names.items()
                   if getattr(args, option, None) is not None}
         if getattr(args, "no_noise", False):
             values["noise"] = False
-        for key in ("vehicle_file", "controller_file", "dbc_file", "key_file"):
+        for key in ("vehicle_file", "controller_file", "dbc_file", "key_file", "cycle_file"):
             if key in values:
                 values[key] = str(values[key])
         return cls(**values)
@@ -94,7 +114,8 @@ class RunConfig:
                    "--dbc": self.dbc_file, "--key": self.key_file}   # the key's file, never the key
         if kind == "plant":
             options.update({"--seed": str(self.seed), "--disturbance": repr(self.disturbance_nm),
-                            "--vehicle": self.vehicle_file})
+                            "--vehicle": self.vehicle_file, "--cycle": self.cycle_file,
+                            "--repeat": str(self.repeat) if self.repeat != 1 else None})
         else:
             options.update({"--controller": self.law, "--controller-config": self.controller_file})
         if out_dir is not None:
@@ -105,6 +126,22 @@ class RunConfig:
         if kind == "plant" and not self.noise:
             argv.append("--no-noise")
         return argv
+
+    @property
+    def streamed(self) -> bool:
+        """The trace goes to trace.csv as the run makes it, and the summary is computed on the way
+        (fixed memory): with --trace-decimate, and always for the full drive cycles."""
+        return self.trace_decimate is not None or self.scenario in STREAMED_SCENARIOS
+
+    @property
+    def bus_log_name(self) -> str | None:
+        """The bus log's file name in the run folder (None: --bus-log none)."""
+        return BUS_LOGS[self.bus_log]
+
+    @property
+    def trace_every(self) -> int:
+        """K of --trace-decimate: trace.csv keeps every K-th tick (and the last)."""
+        return self.trace_decimate or 1
 
     def replace(self, **changes) -> "RunConfig":
         values = {f.name: getattr(self, f.name) for f in fields(self)}
@@ -171,7 +208,7 @@ class RunConfig:
         db = self.load_dbc() if db is None else db
         period = control_period_from_dbc(db)
         try:
-            scenario = get_scenario(self.scenario)
+            scenario = get_scenario(self.scenario, repeat=self.repeat, cycle_file=self.cycle_file)
             vehicle = load_vehicle(self.vehicle_file or DEFAULT_VEHICLE_FILE)
             vehicle.surface(self.surface)
         except (ScenarioError, ParameterError) as exc:

@@ -6,13 +6,19 @@ message in a bus run's summary is what the logger saw on the wire.
 """
 from __future__ import annotations
 
+import gzip
+import shutil
 from pathlib import Path
 
 import can
 
 from hil.errors import HilError
+from hil.nodes.streamstats import IntervalStats
 from hil.wire.codec import FrameCodec
 from hil.wire.signals import rig_messages
+
+
+GZIP_LEVEL = 6   # the rotated pieces of a .gz log: most of level 9's ratio at a fraction of its CPU time
 
 
 class BusLogger(can.Listener):
@@ -25,19 +31,41 @@ class BusLogger(can.Listener):
     """
 
     def __init__(self, bus: can.BusABC | None, path: Path | None, db, *, threaded: bool = True,
-                 watch_id: int | None = None, channel: str = "brake-hil"):
-        """``path`` None: count and check the frames, write no file (replaying a log)."""
+                 watch_id: int | None = None, channel: str = "brake-hil", rotate_bytes: int = 0):
+        """``path`` None: count and check the frames, write no file (replaying a log, --bus-log none).
+
+        The file's suffix picks python-can's writer: ``.log`` candump -L, ``.log.gz`` the same through
+        gzip. ``rotate_bytes`` > 0: python-can's :class:`can.SizedRotatingLogger` starts a new piece
+        once the current one holds that many bytes of candump text (before compression): the full
+        pieces are renamed ``bus_<time>_#NNN.log[.gz]`` (NNN counts from 000), the newest stays ``path``.
+        """
         self.bus = bus
         self.codec = FrameCodec(db)
         self._checked = frozenset(db.get_message_by_name(name).frame_id for name in rig_messages(db).status)
         self._fd_ids = frozenset(message.frame_id for message in db.messages if message.is_fd)
-        self.writer = can.Logger(str(path)) if path is not None else None
+        self.path = path
+        self.rotating = rotate_bytes > 0 and path is not None
+        self._compress_pieces = self.rotating and path.suffix == ".gz"
+        if path is None:
+            self.writer = None
+        elif self._compress_pieces:
+            # python-can's SizedRotatingLogger writes only uncompressed formats; its documented hooks
+            # (namer, rotator) compress each piece as it is rotated out, like logging's handlers
+            self.writer = can.SizedRotatingLogger(str(path.with_suffix("")), max_bytes=rotate_bytes)
+            self.writer.namer = lambda name: f"{name}.gz"
+            self.writer.rotator = gzip_piece
+        elif self.rotating:
+            self.writer = can.SizedRotatingLogger(str(path), max_bytes=rotate_bytes)
+        else:
+            self.writer = can.Logger(str(path))
+
         self.channel = channel
         self.count = 0
         self.watch_id = watch_id
         self.watched: can.Message | None = None     # latest frame with ``watch_id`` (for progress)
         self.first_timestamp: float | None = None
-        self.timestamps: dict[int, list[float]] = {}   # per arbitration ID, for the cycle-time figures
+        # per arbitration ID: frame count and cycle times [ms], fixed size whatever the run length
+        self.intervals: dict[int, IntervalStats] = {}
         self.notifier = can.Notifier(bus, [self], timeout=0.05) if threaded and bus is not None else None
 
     @classmethod
@@ -74,7 +102,10 @@ class BusLogger(can.Listener):
         self.count += 1
         if self.first_timestamp is None:
             self.first_timestamp = msg.timestamp
-        self.timestamps.setdefault(msg.arbitration_id, []).append(msg.timestamp)
+        stamps = self.intervals.get(msg.arbitration_id)
+        if stamps is None:
+            stamps = self.intervals[msg.arbitration_id] = IntervalStats()
+        stamps.add(msg.timestamp)
         if msg.arbitration_id in self._checked:
             self.codec.decode(msg.arbitration_id, bytes(msg.data), msg.timestamp)
         if msg.arbitration_id == self.watch_id:
@@ -87,20 +118,31 @@ class BusLogger(can.Listener):
         as the lines python-can's candump writer makes of them (:func:`candump_line`, held to
         ``CanutilsLogWriter`` by a test), without building a ``can.Message`` per frame.
         """
-        write = self.writer.file.write
-        checked, timestamps, fd_ids = self._checked, self.timestamps, self._fd_ids
+        write = self._candump_file().write if self.writer is not None else _no_file
+        checked, intervals, fd_ids = self._checked, self.intervals, self._fd_ids
         if self.first_timestamp is None:
             self.first_timestamp = time_s
         for frames in groups:
             for arbitration_id, data in frames:
                 write(candump_line(time_s, self.channel, arbitration_id, data, arbitration_id in fd_ids))
                 self.count += 1
-                stamps = timestamps.get(arbitration_id)
+                stamps = intervals.get(arbitration_id)
                 if stamps is None:
-                    stamps = timestamps[arbitration_id] = []
-                stamps.append(time_s)
+                    stamps = intervals[arbitration_id] = IntervalStats()
+                stamps.add(time_s)
                 if arbitration_id in checked:
                     self.codec.decode(arbitration_id, data, time_s)
+        if self.rotating and self.writer.should_rollover(None):
+            self._rotate()
+
+    def _candump_file(self):
+        writer = self.writer.writer if self.rotating else self.writer
+        return writer.file
+
+    def _rotate(self) -> None:
+        """python-can's own rollover (what SizedRotatingLogger does on a message), for the direct writes."""
+        self.writer.do_rollover()
+        self.writer.rollover_count += 1
 
     def on_frames(self, time_s: float, sensor, commands) -> None:
         """The tick core's ``on_frames`` hook."""
@@ -112,7 +154,11 @@ class BusLogger(can.Listener):
 
     def frames_on_bus(self, db) -> dict[str, int]:
         """Frames logged per message name."""
-        return {message.name: len(self.timestamps.get(message.frame_id, ())) for message in db.messages}
+        return {message.name: self.frames_with_id(message.frame_id) for message in db.messages}
+
+    def frames_with_id(self, arbitration_id: int) -> int:
+        stamps = self.intervals.get(arbitration_id)
+        return stamps.count if stamps is not None else 0
 
     def stop(self) -> None:
         """Listener protocol (the Notifier calls it on its own stop): the file is closed by :meth:`close`."""
@@ -125,6 +171,41 @@ class BusLogger(can.Listener):
             self.drain()
         if self.writer is not None:
             self.writer.stop()
+            if self._compress_pieces:   # the last piece too: every piece of a .gz log is gzip
+                gzip_piece(self.path.with_suffix(""), self.path)
+            self.writer = None
+
+    def pieces(self) -> list[str]:
+        """The bus log's files in the run folder, oldest first: the rotated pieces, then the current one."""
+        if self.path is None:
+            return []
+        return [path.name for path in log_pieces(self.path)]
+
+
+def log_pieces(path: Path) -> list[Path]:
+    """``path`` (bus.log or bus.log.gz) and the pieces python-can's SizedRotatingLogger rotated out of it
+    (``bus_<time>_#NNN<suffixes>``), oldest first."""
+    path = Path(path)
+    suffixes = "".join(path.suffixes[-2:])
+    stem = path.name.split(".")[0]
+    rotated = [item for item in path.parent.glob(f"{stem}_*_#*{suffixes}")
+               if item.name[len(stem) + 1:].split("_#")[-1][:-len(suffixes)].isdigit()]
+    rotated.sort(key=lambda item: int(item.name.split("_#")[-1][:-len(suffixes)]))
+    return rotated + ([path] if path.is_file() else [])
+
+
+def gzip_piece(source, dest) -> None:
+    """Compress the finished log piece ``source`` into ``dest`` (gzip) and remove ``source``."""
+    source = Path(source)
+    if not source.exists():
+        return
+    with open(source, "rb") as plain, gzip.open(dest, "wb", compresslevel=GZIP_LEVEL) as packed:
+        shutil.copyfileobj(plain, packed, 1 << 20)
+    source.unlink()
+
+
+def _no_file(line: str) -> None:
+    """--bus-log none: the frames are counted and checked, not written."""
 
 
 def candump_line(time_s: float, channel: str, arbitration_id: int, data: bytes, fd: bool = False) -> str:

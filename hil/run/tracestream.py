@@ -1,0 +1,162 @@
+"""A run's trace written as it goes, in fixed memory: ``trace.csv`` rows and the streaming summary.
+
+:class:`StreamedTrace` is the ``sink`` of :func:`hil.nodes.tick.run_ticks`: each row goes into a
+small buffer; every ``chunk_rows`` rows the buffer becomes one numpy block that feeds the
+:class:`hil.analysis.streammetrics.TraceSummary` (every row counts in the summary) and every K-th
+row of it is written to ``trace.csv`` (``--trace-decimate K``; the last row of the run is always
+written). Memory stays at one chunk whatever the run length. The file has the columns and number
+format of :func:`hil.run.runlog.write_trace`, so with K = 1 it is the same file byte for byte.
+"""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from hil.nodes.trace import TRACE_COLUMNS
+from hil.run.runlog import format_trace_value
+
+CHUNK_ROWS = 4096
+
+
+def open_trace_stream(setup, out_dir: Path) -> "StreamedTrace":
+    """The streamed trace.csv of a run into ``out_dir`` (every K-th row) with its streaming summary."""
+    from hil.run.metadata import trace_summary
+
+    return StreamedTrace(Path(out_dir) / "trace.csv", trace_summary(setup), decimate=setup.config.trace_every)
+
+
+class StreamedTrace:
+    def __init__(self, path: Path, summary, *, decimate: int = 1, chunk_rows: int = CHUNK_ROWS,
+                 columns: tuple[str, ...] = TRACE_COLUMNS):
+        if decimate < 1:
+            raise ValueError("decimate must be >= 1")
+        self.path = Path(path)
+        self.summary = summary
+        self.decimate = decimate
+        self.columns = columns
+        self.chunk_rows = chunk_rows
+        self.rows = 0                    # rows added (every tick)
+        self.rows_written = 0            # rows in trace.csv
+        self._buffer: list[list[float]] = []
+        self._first_in_buffer = 0        # the row number of the buffer's first row
+        self._last_written = -1
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "w", newline="")
+        self._writer = csv.writer(self._file)
+        self._writer.writerow(columns)
+
+    def add(self, row: dict) -> None:
+        self._buffer.append([row[name] for name in self.columns])
+        self.rows += 1
+        if len(self._buffer) >= self.chunk_rows:
+            self._flush_chunk()
+
+    def add_values(self, values: list[float]) -> None:
+        """One row as values in :attr:`columns` order."""
+        self._buffer.append(values)
+        self.rows += 1
+        if len(self._buffer) >= self.chunk_rows:
+            self._flush_chunk()
+
+    def _flush_chunk(self) -> None:
+        if not self._buffer:
+            return
+        block = np.array(self._buffer, dtype=float)
+        self.summary.add({name: block[:, index] for index, name in enumerate(self.columns)})
+        start = self._first_in_buffer
+        first = (-start) % self.decimate
+        for offset in range(first, len(block), self.decimate):
+            self._write(block[offset], start + offset)
+        self._pending_last = (block[-1], start + len(block) - 1)
+        self._first_in_buffer += len(block)
+        self._buffer = []
+
+    def _write(self, values, number: int) -> None:
+        self._writer.writerow([format_trace_value(value) for value in values])
+        self.rows_written += 1
+        self._last_written = number
+
+    def close(self) -> None:
+        """Feed the last rows to the summary, write the run's last row if decimation skipped it, close."""
+        if self._file is None:
+            return
+        self._flush_chunk()
+        pending = getattr(self, "_pending_last", None)
+        if pending is not None and pending[1] != self._last_written:
+            self._write(*pending)
+        self._file.flush()
+        self._file.close()
+        self._file = None
+
+
+def node_rows(path: Path, notes: list[str] | None = None):
+    """(header, iterator of float rows) of a node's own trace, read as it streams: a last row cut short
+    (a node killed mid-write) is left out with a note, as :func:`hil.run.runlog.read_node_trace` does."""
+    from hil.errors import HilError
+
+    if not path.is_file():
+        raise HilError(f"{path}: missing (the node did not write its trace)")
+    handle = open(path, newline="")
+    reader = csv.reader(handle)
+    header = next(reader, None)
+    if header is None:
+        handle.close()
+        raise HilError(f"{path}: empty (the node did not write its trace)")
+
+    def rows():
+        with handle:
+            pending = None     # a bad row is an error only if another row follows it
+            for number, row in enumerate(reader, start=2):
+                if pending is not None:
+                    raise HilError(f"{path}: line {pending[0]}: {pending[1]}")
+                try:
+                    if len(row) != len(header):
+                        raise ValueError(f"{len(row)} fields, expected {len(header)}")
+                    values = [float(cell) for cell in row]
+                except ValueError as exc:
+                    pending = (number, exc)
+                    continue
+                yield values
+            if pending is not None and notes is not None:
+                notes.append(f"{path.name}: its last row was cut short (left out)")
+
+    return header, rows()
+
+
+def stream_merge(plant_path: Path, ecu_path: Path, clock: str, sink: StreamedTrace,
+                 notes: list[str] | None = None) -> None:
+    """:func:`hil.run.bussummary.merge_traces` row by row, into ``sink``: each plant row with the ECU's
+    row of the same tick (lockstep) or its latest row by wall time (realtime); the ECU's columns are 0
+    where there is none. Reads both node traces once, keeps one row of each."""
+    plant_header, plant_rows = node_rows(plant_path, notes)
+    ecu_header, ecu_rows = node_rows(ecu_path, notes)
+    key = "tick" if clock == "lockstep" else "wall_s"
+    plant_key, ecu_key = plant_header.index(key), ecu_header.index(key)
+    sources = []
+    for name in sink.columns:
+        if name in plant_header:
+            sources.append((0, plant_header.index(name)))
+        elif name in ecu_header:
+            sources.append((1, ecu_header.index(name)))
+        else:
+            sources.append((2, 0))
+    current = None                 # the ECU row joined to the present plant row
+    upcoming = next(ecu_rows, None)
+    for plant_row in plant_rows:
+        target = plant_row[plant_key]
+        if clock == "lockstep":
+            while upcoming is not None and upcoming[ecu_key] < target:
+                upcoming = next(ecu_rows, None)
+            matched = upcoming if upcoming is not None and upcoming[ecu_key] == target else None
+        else:
+            while upcoming is not None and upcoming[ecu_key] <= target:
+                current, upcoming = upcoming, next(ecu_rows, None)
+            matched = current
+        rows = (plant_row, matched)
+        sink.add_values([rows[0][index] if source == 0 else
+                         (rows[1][index] if rows[1] is not None else 0.0) if source == 1 else 0.0
+                         for source, index in sources])
+    for _ in ecu_rows:   # read to the end: a broken ECU row is reported like the in-memory merge does
+        pass
