@@ -53,6 +53,12 @@ class ControllerParams:
     surface: SurfaceParams      # the road the controller assumes (the paper assumes mu is known)
     surface_name: str
     control_period_s: float     # from the DBC (GenMsgCycleTime of the command frames)
+    controller_spec: str = ""   # the controller the ECU runs (hil.nodes.controllers); "": the built-in `law`
+
+    @property
+    def controller_name(self) -> str:
+        """The controller's name in reports: its spec, or the built-in law."""
+        return self.controller_spec or self.law
 
     @property
     def eta_traditional_per_s(self) -> float:

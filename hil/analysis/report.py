@@ -124,6 +124,9 @@ def build_report(run_dir: Path) -> Path:
     written = {path.stem for path in make_figures(run_dir, trace, summary, timing=timing, us06_cycle=cycle)}
 
     lines = [f"# Run report: {run_title(summary)}", "", _paper_line(summary.get("controller")), ""]
+    faults = controller_fault_lines(summary)
+    if faults:
+        lines += ["## Controller faults", "", *(f"- {line}" for line in faults), ""]
     lines += ["## Run conditions", ""]
     lines += _markdown_table(["condition", "value"], [[label, value] for label, value in condition_rows(summary)])
     per_message = _per_message_frames(summary.get("frames"))
@@ -204,7 +207,26 @@ def format_summary_table(summary: dict) -> str:
     lines = [f"{label.ljust(label_w)}  {value.rjust(value_w)} {unit}".rstrip() for label, value, unit in rows]
     if per_message:
         lines += _frame_lines(per_message)
+    lines += controller_fault_lines(summary)
     return "\n".join(lines)
+
+
+def controller_fault_lines(summary: dict) -> list[str]:
+    """One line per kind of controller fault the ECU contained (summary ``controller_faults``); none: []."""
+    record = summary.get("controller_faults")
+    if not isinstance(record, dict) or not any((record.get("faults") or {}).values()):
+        return []
+    name = record.get("name", summary.get("controller"))
+    meaning = {"raised": "raised an exception", "bad_output": "returned no valid ControllerOutput",
+               "non_finite": "returned a NaN/inf command", "out_of_range": "returned a command outside the DBC range"}
+    action = {"out_of_range": "clamped"}
+    lines = []
+    for kind, count in record["faults"].items():
+        if count:
+            first = record.get("first", {}).get(kind, "")
+            lines.append(f"controller fault: {name} {meaning.get(kind, kind)} in {count} tick(s), "
+                         f"{action.get(kind, 'ECU safe state')}; first at {first}")
+    return lines
 
 
 def format_comparison_table(rows: dict[str, dict]) -> str:
@@ -330,6 +352,10 @@ def _definition_lines(labels: list[str]) -> list[str]:
 def _paper_line(law) -> str:
     laws = {"proposed": "the proposed law, Ṡ = −(η/V)·sat(S/φ), Eq. 17",
             "traditional": "the traditional law, Ṡ = −η·sat(S/φ), Eq. 18"}
+    from controller.params import LAWS
+
+    if law is not None and law not in LAWS:
+        return f"Controller: `{law}` (a controller plugged in through `--controller`)."
     which = f" ({laws[law]})" if law in laws else ""
     return (f"Controller: the sliding-mode wheel-slip controller of “{PAPER_TITLE}”{which}; slip is "
             "normalised by |λ_opt| in the figures, torques by τ_peak·G.")

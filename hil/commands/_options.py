@@ -47,8 +47,7 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, *, with_controller: 
 
     parser.add_argument("scenario", help=f"scenario: {', '.join(scenario_names())}")
     if with_controller:
-        parser.add_argument("--controller", default=None, choices=("proposed", "traditional"),
-                            help="sliding-mode law (default: the controller file's, 'proposed')")
+        add_controller_argument(parser)
     add_surface_argument(parser)
     parser.add_argument("--seed", type=int, default=1, help="seed of the slip-feedback noise, >= 0 (default 1)")
     parser.add_argument("--disturbance", type=float, default=0.0, metavar="NM",
@@ -60,6 +59,15 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, *, with_controller: 
     parser.add_argument("--controller-config", default=None, metavar="TOML",
                         help="controller parameters (default: the packaged brake_ecu.toml)")
     add_wire_arguments(parser)
+
+
+CONTROLLER_HELP = ("the controller: a built-in law (proposed: reaching law scaled by 1/V; traditional: constant "
+                   "gain), an entry point of the group brake_hil.controllers, or package.module:factory "
+                   "(see controller/protocol.py); default: the controller file's law, proposed")
+
+
+def add_controller_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--controller", default=None, metavar="NAME|MODULE:FACTORY", help=CONTROLLER_HELP)
 
 
 def add_surface_argument(parser: argparse.ArgumentParser, help_text: str = "road surface") -> None:

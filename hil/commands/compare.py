@@ -19,6 +19,9 @@ def register(subparsers) -> None:
                     f"on {', '.join(SURFACES)}.")
     add_scenario_arguments(parser, with_controller=False)
     add_output_arguments(parser)
+    parser.add_argument("--controllers", default="proposed,traditional", metavar="A,B,...",
+                        help="the controllers to compare, comma-separated: built-in laws, entry points of "
+                             "brake_hil.controllers or package.module:factory (default proposed,traditional)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     parser.set_defaults(func=run)
 
@@ -33,8 +36,12 @@ def run(args: argparse.Namespace) -> int:
     if args.surface != "all" and args.surface not in SURFACES:
         raise HilError(f"unknown surface {args.surface!r} (known: {', '.join(SURFACES)}, all)")
     config = RunConfig.from_args(argparse.Namespace(**{**vars(args), "surface": surfaces[0]}))
+    laws = tuple(name.strip() for name in args.controllers.split(",") if name.strip())
+    if len(laws) < 1 or len(set(laws)) != len(laws):
+        raise HilError(f"--controllers {args.controllers}: expected distinct comma-separated controller names")
     for surface in surfaces:   # every file and name checked before anything is written
-        config.replace(surface=surface).load()
+        for law in laws:
+            config.replace(surface=surface, law=law).load()
     out = OutDir(Path(args.out) if args.out else (
         Path("runs") / f"compare-{args.scenario}-{args.surface}-{time.strftime('%Y%m%d-%H%M%S')}"), force=args.force)
     out.prepare()
@@ -49,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
         return progress[-1].update
 
     try:
-        summaries = compare(config, surfaces, out.path, on_run=on_run)
+        summaries = compare(config, surfaces, out.path, laws=laws, on_run=on_run)
     except KeyboardInterrupt:
         out.failed()
         raise HilError("interrupted before the comparison finished; nothing kept") from None

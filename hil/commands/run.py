@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     bus = resolve_bus(args.bus)
     check_available(bus)
     clock = config.clock or ("lockstep" if bus.interface == "virtual" else "realtime")
-    out = OutDir(Path(args.out) if args.out else config.default_out_dir("run", setup.controller.law), force=args.force)
+    out = OutDir(Path(args.out) if args.out else config.default_out_dir("run", setup.controller.controller_name), force=args.force)
     out.prepare()
     if bus.source == "default" and bus.interface == "virtual":
         print(f"hil: no vcan0 and no --bus: using python-can's virtual bus in this process, {clock}", file=sys.stderr)

@@ -24,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
 
     config = RunConfig.from_args(args)
     setup = config.load()
-    out = OutDir(Path(args.out) if args.out else config.default_out_dir("sim", setup.controller.law), force=args.force)
+    out = OutDir(Path(args.out) if args.out else config.default_out_dir("sim", setup.controller.controller_name), force=args.force)
     out.prepare()
     progress = progress_line(args.quiet)
     try:

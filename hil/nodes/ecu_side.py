@@ -15,10 +15,11 @@ from __future__ import annotations
 
 from operator import attrgetter
 
-from controller.brake_controller import ControllerOutput, ControllerState, Measurements, safe_state_output
-from controller.brake_controller import step as controller_step
+from controller.brake_controller import ControllerOutput, Measurements, safe_state_output
 from controller.params import ControllerParams
 from hil.errors import HilError
+from hil.nodes.controller_guard import ControllerGuard
+from hil.nodes.controllers import build_controller
 from hil.wire.codec import ReceiveSupervisor, cycle_time_s, get_message
 from hil.wire.protocol import ProtocolConstants
 from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES, signals_from_fields
@@ -34,7 +35,8 @@ class EcuCore:
         self.codec = codec
         self.protocol = ProtocolConstants.from_dbc(db)
         self.supervisor = ReceiveSupervisor(codec, timeout_cycles)
-        self.state = ControllerState()
+        self.controller, self.state = build_controller(params.controller_name, params)   # hil.nodes.controllers
+        self.guard = ControllerGuard(db, params.controller_name)
         self.inputs = tuple(SENSOR_MESSAGES)
         self.input_ids = frozenset(get_message(db, name).frame_id for name in SENSOR_MESSAGES)
         period = params.control_period_s
@@ -73,7 +75,7 @@ class EcuCore:
             self.safe_state_ticks += 1
         else:
             self.in_safe_state = False
-            output, self.state = controller_step(self._measurements(), self.state, self.params)
+            output, self.state = self.guard.step(self.controller, self._measurements(), self.state, tick, self.params)
         self.output = output
         self.ticks += 1
         encode = self.codec.encode
@@ -129,7 +131,7 @@ class EcuCore:
         """Tick, safe-state and frame counters for the ECU's stats file."""
         return {"ticks": self.ticks, "safe_state_ticks": self.safe_state_ticks,
                 "safe_state_entries": self.safe_state_entries, "codec": self.codec.stats(),
-                "receive": self.supervisor.stats()}
+                "receive": self.supervisor.stats(), "controller": self.guard.stats()}
 
 
 def controller_trace_columns(command: ControllerOutput) -> dict[str, float]:

@@ -114,6 +114,7 @@ def bus_summary(setup, *, bus: str, clock: str, time_scale: float, trace, plant_
         "deadline_misses_ecu": ecu_stats.get("deadline_misses"),
         "deadline_misses_plant": plant_stats.get("deadline_misses"),
         "ecu_safe_state_ticks": ecu_stats.get("safe_state_ticks"),
+        "controller_faults": ecu_stats.get("controller"),
         "plant_safe_state_ticks": plant_stats.get("safe_state_ticks"),
         "startup_wait_s": plant_stats.get("startup_wait_s"),
         "logged_frames": logger.count,

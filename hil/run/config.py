@@ -13,6 +13,7 @@ only :meth:`RunConfig.load_plant`, `hil ecu` only :meth:`RunConfig.load_controll
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, fields
@@ -33,7 +34,7 @@ class RunConfig:
     """One closed-loop run: scenario, road, controller, noise, bus and clock, and the files."""
 
     scenario: str = "emergency"
-    law: str | None = None               # "proposed" / "traditional"; None: the controller file's law
+    law: str | None = None               # controller: a built-in law, a registered name or module:factory; None: the file's law
     surface: str = "dry"                 # the road surface (the vehicle file's surfaces)
     seed: int = 1                        # seed of the slip-feedback noise
     noise: bool = True                   # the paper's 5 % slip-feedback noise
@@ -157,12 +158,18 @@ class RunConfig:
         from hil.wire.signals import control_period_from_dbc
         from plant.params import ParameterError
 
+        from hil.nodes.controllers import check_controller_spec, is_builtin
+
         db = self.load_dbc() if db is None else db
+        # a user's controller (`law` = package.module:factory or a registered name) runs on the file's parameters
+        builtin = self.law is None or is_builtin(self.law)
+        spec = "" if builtin else check_controller_spec(self.law)
         try:
-            return load_controller(control_period_from_dbc(db), self.surface,
-                                   self.controller_file or DEFAULT_CONTROLLER_FILE, law=self.law)
+            params = load_controller(control_period_from_dbc(db), self.surface,
+                                     self.controller_file or DEFAULT_CONTROLLER_FILE, law=self.law if builtin else None)
         except ParameterError as exc:
             raise HilError(str(exc)) from None
+        return dataclasses.replace(params, controller_spec=spec) if spec else params
 
     def load(self) -> "RunSetup":
         """Both sides, on one DBC."""
@@ -173,6 +180,7 @@ class RunConfig:
 
     def default_out_dir(self, kind: str, law: str) -> Path:
         stamp = time.strftime("%Y%m%d-%H%M%S")
+        law = "".join(c if c.isalnum() or c in "._" else "-" for c in law)   # module:factory -> module-factory
         return Path("runs") / f"{kind}-{self.scenario}-{law}-{self.surface}-{stamp}"
 
 

@@ -26,7 +26,7 @@ def run_metadata(setup) -> dict:
     scenario = settings.scenario
     return {
         "scenario": scenario.name,
-        "controller": controller.law,
+        "controller": controller.controller_name,
         "surface": settings.surface_name,
         "seed": settings.seed,
         "noise": settings.noise.enabled,

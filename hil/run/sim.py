@@ -35,6 +35,7 @@ def simulate(config: RunConfig, *, setup: RunSetup | None = None,
     summary = run_summary(setup, run.trace)
     summary["quantized"] = not run.exact
     summary["loop_wall_s"] = run.loop_wall_s
+    summary["controller_faults"] = run.ecu.guard.stats()
     if not run.exact:
         clamped: dict[str, int] = {}
         for codec in (run.plant.codec, run.ecu.codec):
