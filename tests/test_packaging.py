@@ -187,3 +187,24 @@ def test_installed_wheel_runs_sim_and_run_from_outside_the_checkout(installed, t
         message = completed.stderr.strip()
         assert completed.returncode == 2 and "\n" not in message, completed.stderr
         assert message.endswith(f"{elsewhere}: is a directory (expected a TOML file)"), message
+
+
+def test_installed_wheel_gives_pytest_the_hil_rig_fixture(installed, tmp_path):
+    """A user with only the wheel: a ten-line test file in an empty folder, `pytest`, passes (entry point pytest11)."""
+    python, site, _wheel = installed
+    env = _clean_env(tmp_path)
+    suite = tmp_path / "my-suite"
+    suite.mkdir()
+    (suite / "test_mine.py").write_text(
+        "from controller.protocol import SlidingModeLaw\n"
+        "from hil.testing import assert_stable, assert_stops_within\n\n"
+        "def make(params):\n"
+        "    return SlidingModeLaw(params.with_law('traditional'))\n\n"
+        "def test_mine(hil_rig):\n"
+        "    result = hil_rig.run('emergency', controller=make)\n"
+        "    assert_stops_within(result, 1.02)\n"
+        "    assert_stable(result)\n")
+    completed = _run([str(python), "-m", "pytest", "-p", "no:cacheprovider", "-q", "-rN"], cwd=suite, env=env)
+    assert "1 passed" in completed.stdout, completed.stdout
+    plugin = _run([str(python), "-c", "import hil.testing.plugin as p; print(p.__file__)"], cwd=suite, env=env)
+    assert Path(plugin.stdout.strip()).is_relative_to(site)
