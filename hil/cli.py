@@ -24,6 +24,7 @@ SUBCOMMANDS = {
     "compare": "proposed vs traditional law on the same scenario, seed and disturbance",
     "report": "(re)build the figures and report.md of a run folder",
     "busload": "print the worst-case CAN bus load of the DBC's schedule",
+    "conformance": "check the ECU on a bus against the DBC (cycle times, E2E, ranges, safe state)",
     "vcan": "create (up) or remove (down) a vcan interface",
 }
 EPILOG = ("Typical use: `hil run emergency` (both nodes, logged); `hil ecu --bus socketcan:vcan0` and "

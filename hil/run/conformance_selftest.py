@@ -1,0 +1,161 @@
+"""`hil conformance --self-test`: the check against the built-in ECU (must pass) and five broken variants of it.
+
+Each variant breaks one rule the way a real ECU gets it wrong, on top of the built-in EBCM running
+as a realtime node on python-can's virtual bus in this process (the checker does not know which):
+
+- ``wrong-cycle-time``: the ECU's loop runs at 1.25 x its control period;
+- ``frozen-counter``: the alive counter of its fastest message stays at 0 (CRC recomputed, valid);
+- ``bad-crc``: the CRC byte of its fastest message is wrong;
+- ``out-of-range-torque``: its fastest message carries a value 20 % beyond its first payload signal's DBC
+  maximum (a motor torque request above the DBC's 500 N*m);
+- ``no-safe-state``: it ignores stale inputs and keeps controlling on the last frames it had.
+"""
+from __future__ import annotations
+
+import itertools
+import threading
+
+from hil.run.conformance import DEFAULT_NODE, SensorDriver, check_record, frame_table
+from hil.wire.codec import e2e_layout
+from hil.wire.fastcodec import profile2_crc
+
+VARIANTS = ("wrong-cycle-time", "frozen-counter", "bad-crc", "out-of-range-torque", "no-safe-state")
+# the check each variant must fail (the name of a conformance row starts with it)
+EXPECTED_FAILURE = {"wrong-cycle-time": "cycle time", "frozen-counter": "alive counter", "bad-crc": "E2E CRC",
+                    "out-of-range-torque": "signal ranges", "no-safe-state": "sensor timeout: safe state"}
+_channels = itertools.count()
+
+
+def _fastest_tx(db, node: str):
+    rows = [row.message for row in frame_table(db, node) if row.direction == "TX" and row.message.cycle_time]
+    return min(rows, key=lambda m: m.cycle_time)
+
+
+def _mutator(variant: str, db, node: str):
+    """A function frames -> frames that breaks the fastest TX message as ``variant`` says, or None."""
+    message = _fastest_tx(db, node)
+    layout = e2e_layout(message)
+
+    def reseal(data: bytes) -> bytes:
+        return bytes([profile2_crc(data, layout.data_id)]) + data[1:] if layout else data
+
+    if variant == "frozen-counter":
+        def change(data):
+            return reseal(data[:1] + bytes([data[1] & 0xF0]) + data[2:])
+    elif variant == "bad-crc":
+        def change(data):
+            return bytes([data[0] ^ 0x5A]) + data[1:]
+    elif variant == "out-of-range-torque":
+        skip = (layout.crc_signal, layout.counter_signal) if layout else ()
+        target = next(s for s in message.signals if s.name not in skip and s.maximum is not None)
+        too_high = target.maximum + 0.2 * abs(target.maximum)
+
+        def change(data):
+            signals = message.decode(data, decode_choices=False)
+            signals[target.name] = too_high
+            raw = message.encode(signals, strict=False)
+            return reseal(raw[:1] + bytes([(raw[1] & 0xF0) | (data[1] & 0x0F)]) + raw[2:])
+    else:
+        return None
+
+    def mutate(frames):
+        return [(i, change(d)) if i == message.frame_id else (i, d) for i, d in frames]
+    return mutate
+
+
+def run_builtin(db, variant: str | None = None, *, node: str = DEFAULT_NODE, time_scale: float = 1.0,
+                controller_file: str | None = None):
+    """Run the conformance drive against the built-in ECU (``variant``: one of :data:`VARIANTS`); the checks."""
+    from hil.nodes.ecu_node import EcuNode
+    from hil.run.clock import RealtimeClock
+    from hil.run.config import RunConfig
+    from hil.wire.bus import BusSpec, open_bus
+    from hil.wire.codec import FrameCodec
+
+    params = RunConfig(controller_file=controller_file).load_controller(db)
+    spec = BusSpec("virtual", f"conformance-{next(_channels)}", "self-test")
+    ecu_bus, driver_bus = open_bus(spec), open_bus(spec)
+    node_ = EcuNode(ecu_bus, db, params, codec=FrameCodec(db))
+    core = node_.core
+    compute = core.compute
+    mutate = _mutator(variant, db, node) if variant else None
+    state = {"first": True}
+
+    def broken_compute(tick, now_s, frames):
+        if variant == "no-safe-state" and state["first"]:
+            core.supervisor.stale_names = lambda names, now: ()   # from the first tick on: never stale
+            state["first"] = False
+        out = compute(tick, now_s, frames)
+        return mutate(out) if mutate is not None else out
+    core.compute = broken_compute
+    period = params.control_period_s * (1.25 if variant == "wrong-cycle-time" else 1.0)
+    clock = RealtimeClock(period, time_scale)
+    stop = threading.Event()
+    errors: list[BaseException] = []
+
+    def ecu_main():
+        try:
+            node_.run(clock, stop, 10.0)
+        except BaseException as exc:  # reported below
+            errors.append(exc)
+    thread = threading.Thread(target=ecu_main, name="EBCM-under-test", daemon=True)
+    thread.start()
+    try:
+        record = SensorDriver(driver_bus, db, node, time_scale).run()
+    finally:
+        stop.set()
+        thread.join(timeout=5.0)
+        node_.close()
+        ecu_bus.shutdown()
+        driver_bus.shutdown()
+    if errors:
+        raise errors[0]
+    return check_record(record, db, node)
+
+
+def self_test(db, *, node: str = DEFAULT_NODE, time_scale: float = 1.0):
+    """(checks of the built-in ECU, {variant: checks}) for the built-in and each broken variant."""
+    builtin = run_builtin(db, node=node, time_scale=time_scale)
+    return builtin, {variant: run_builtin(db, variant, node=node, time_scale=time_scale) for variant in VARIANTS}
+
+
+def simulate_builtin(db, variant: str | None = None, *, node: str = DEFAULT_NODE, controller_file: str | None = None,
+                     timeout_cycles: float = 3.0):
+    """The same drive in simulated time, no bus and no threads (deterministic): the ECU core's frames stamped
+    with the instant of the ECU tick that computed them. For tests of the checks and the variants."""
+    from hil.nodes.ecu_side import EcuCore
+    from hil.run.config import RunConfig
+    from hil.run.conformance import Record
+    from hil.wire.codec import FrameCodec
+
+    params = RunConfig(controller_file=controller_file).load_controller(db)
+    core = EcuCore(db, params, FrameCodec(db), timeout_cycles)
+    driver = SensorDriver(None, db, node)
+    mutate = _mutator(variant, db, node) if variant else None
+    ecu_period = params.control_period_s * (1.25 if variant == "wrong-cycle-time" else 1.0)
+    record = Record(stopped_input=driver.stopped.name)
+    pending: list = []
+    ecu_tick = 0
+    started = False
+    for tick in range(driver.ticks):
+        now = tick * driver.period_s
+        pending += driver.frames_for(tick)
+        while ecu_tick * ecu_period <= now + 1e-12:
+            ecu_now = ecu_tick * ecu_period
+            if not started:    # like the ECU node: start once every input is valid
+                for arbitration_id, data in pending:
+                    if arbitration_id in core.input_ids:
+                        core.supervisor.receive(arbitration_id, data, ecu_now)
+                started = core.supervisor.all_valid(core.inputs, ecu_now)
+                pending = []
+                ecu_tick += 1
+                if started and variant == "no-safe-state":
+                    core.supervisor.stale_names = lambda names, now_s: ()
+                continue
+            out = core.compute(ecu_tick, ecu_now, pending)
+            pending = []
+            for arbitration_id, data in (mutate(out) if mutate else out):
+                record.frames.append((ecu_now, arbitration_id, data))
+            ecu_tick += 1
+    record.events = driver.events_s(lambda tick: tick * driver.period_s)
+    return check_record(record, db, node)
