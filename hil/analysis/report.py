@@ -354,6 +354,9 @@ def _paper_line(law) -> str:
             "traditional": "the traditional law, Ṡ = −η·sat(S/φ), Eq. 18"}
     from controller.params import LAWS
 
+    if law == "external ECU":
+        return ("Controller: an external ECU on the bus (not the rig's); the plant's side is the whole record, and "
+                "the controller's terms (slip reference, sliding variable, u_SMC, net torque, mode) are absent.")
     if law is not None and law not in LAWS:
         return f"Controller: `{law}` (a controller plugged in through `--controller`)."
     which = f" ({laws[law]})" if law in laws else ""

@@ -198,7 +198,10 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
     interrupted = False
     try:
         if out:
-            write_json(out / f"{kind}_config.json", _config_record(config, bus_spec, clock_kind))
+            record = _config_record(config, bus_spec, clock_kind)
+            if getattr(args, "external_ecu", False):
+                record["external_ecu"] = True   # hil report: the plant's files are the whole run
+            write_json(out / f"{kind}_config.json", record)
         node.run(clock, startup_timeout_s=config.startup_timeout_s)
     except KeyboardInterrupt:
         interrupted = True
@@ -217,7 +220,8 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
     if out and kind == "plant":
         ended = "interrupted" if interrupted else ("finished" if node.finished else "stopped")
         notice(f"{ended} at t = {node.core.time_s:.2f} s after {node.ticks} ticks; node files in {out} "
-               f"(`hil report {out}` once the ECU has stopped)")
+               + ("(`hil report " + str(out) + "`)" if getattr(args, "external_ecu", False)
+                  else f"(`hil report {out}` once the ECU has stopped)"))
     if interrupted:
         raise KeyboardInterrupt   # every log is flushed; the CLI exits 130 like any interrupted command
     return 0 if kind == "ecu" or node.finished else 1

@@ -16,8 +16,17 @@ def register(subparsers) -> None:
     add_bus_arguments(parser)
     parser.add_argument("--out", default=None, metavar="DIR", help="folder for this node's trace, stats and config")
     parser.add_argument("--force", action="store_true", help="overwrite this node's files in --out")
+    parser.add_argument("--external-ecu", action="store_true",
+                        help="the ECU is not the rig's (another process, language or real hardware): realtime "
+                             "only, and `hil report DIR` builds the run folder from the plant's files alone "
+                             "(the frames it must send and receive: `hil conformance --frames`)")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from hil.errors import HilError
+
+    if args.external_ecu and args.clock == "lockstep":
+        raise HilError("--external-ecu runs in realtime: an external ECU has no lockstep handshake (drop --clock "
+                       "lockstep)")
     return serve_node("plant", args)

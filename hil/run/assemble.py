@@ -34,6 +34,9 @@ NODE_FILE_SUFFIXES = ("trace.csv", "stats.json", "config.json")
 # RunConfig fields that both nodes must have been started with (else they were not one run)
 SHARED_FIELDS = ("bus", "clock", "time_scale", "dbc_file", "codec")
 ECU_FIELDS = ("law", "controller_file")   # the ECU's side of the config; the rest is the plant's
+EXTERNAL_ECU = "external ECU"             # summary["controller"] of a plant run against an ECU not the rig's
+# the summary metrics that need the controller's own terms (slip reference, net torque, mode): absent for it
+ECU_TERM_METRICS = ("max_abs_slip_error", "net_torque_ratio_rear_front", "handover_time_s", "max_abs_s_by_speed")
 
 
 @dataclass
@@ -102,6 +105,13 @@ def assemble(run_dir: Path) -> Assembled:
     notes: list[str] = []
     configs = {kind: _read_config(run_dir, kind) for kind in NODE_KINDS}
     missing = [kind for kind, config in configs.items() if config is None]
+    external = missing == ["ecu"] and _external_ecu(run_dir)
+    if external:
+        # `hil plant` against an ECU that is not the rig's: the plant's files are the whole record
+        configs["ecu"] = {**configs["plant"], "law": None, "controller_file": None}
+        notes.append("the ECU was an external one (no ecu_* files): the controller's terms (slip reference, "
+                     "sliding variable, u_SMC, net torque, mode) are absent, not zero")
+        missing = []
     if missing:
         present = [kind for kind in NODE_KINDS if kind not in missing]
         raise HilError(f"{run_dir}: has the {' and '.join(present)} node's files but no "
@@ -126,12 +136,23 @@ def assemble(run_dir: Path) -> Assembled:
     clock = config.clock or "realtime"
 
     plant_trace = read_node_trace(run_dir / "plant_trace.csv", notes)
-    ecu_trace = read_node_trace(run_dir / "ecu_trace.csv", notes)
+    if external:
+        import numpy as np
+
+        ecu_trace = {"tick": np.zeros(0), "wall_s": np.zeros(0)}
+    else:
+        ecu_trace = read_node_trace(run_dir / "ecu_trace.csv", notes)
     if not len(plant_trace.get("tick", ())):
         raise HilError(f"{run_dir / 'plant_trace.csv'}: no tick logged (the plant never ran: nothing to report)")
     trace = merge_traces(plant_trace, ecu_trace, clock)
+    if external:
+        from hil.nodes.ecu_node import ECU_TRACE_FIELDS
+
+        for name in ECU_TRACE_FIELDS[5:]:
+            if name in trace:
+                trace[name] = trace[name] * math.nan
     plant_stats = _read_stats(run_dir / "plant_stats.json", notes)
-    ecu_stats = _read_stats(run_dir / "ecu_stats.json", notes)
+    ecu_stats = {} if external else _read_stats(run_dir / "ecu_stats.json", notes)
     wall = plant_trace.get("wall_s")
     loop_wall_s = float(wall[-1] - wall[0]) if wall is not None and len(wall) > 1 else 0.0
 
@@ -142,11 +163,24 @@ def assemble(run_dir: Path) -> Assembled:
                                   trace=trace, plant_stats=plant_stats, ecu_stats=ecu_stats, logger=logger,
                                   loop_wall_s=loop_wall_s, log_time_base="wall")
     summary["loop"] = "processes"
-    summary["assembled_from"] = "node files (by hand): plant_*, ecu_*" + (", bus.log" if logger.count else "")
+    summary["assembled_from"] = ("node files (by hand): plant_*" + ("" if external else ", ecu_*")
+                                 + (", bus.log" if logger.count else ""))
+    if external:
+        summary["controller"] = EXTERNAL_ECU
+        summary["external_ecu"] = True
+        for key in ECU_TERM_METRICS:   # computed from the controller's terms, which an external ECU did not give
+            if key in summary:
+                summary[key] = None
     summary["bus_log"] = BUS_LOG if logger.count else None
     if not logger.count:
         summary["frames"], summary["status_frames_sent"] = _frames_from_node_stats(plant_stats, ecu_stats)
         summary["logged_frames"] = None
+        if external:   # only the plant counted: what it received (sent = received + dropped + rejected, by the counter)
+            summary["frames"] = {name: {**row, "sent": row["received"] + row["dropped"] + row["rejected"]}
+                                 for name, row in summary["frames"].items() if row["receiver"] == "plant"}
+            summary["status_frames_sent"] = None
+            notes.append("without a bus log and without the ECU's own counters only the command frames the plant "
+                         "received are counted")
         notes.append(f"no {BUS_LOG} in {run_dir}: the frame counters are the nodes' own (sent as counted by the "
                      "sender, received/dropped/rejected at the receiver; BMS_Limits, which the kernel's broadcast "
                      "manager sends, as the ECU saw it; the ECU's status frames, which only a bus logger receives, "
@@ -188,6 +222,12 @@ def _frames_from_node_stats(plant_stats: dict, ecu_stats: dict) -> tuple[dict, d
         }
     status_sent = {name: int(ecu_stats.get("codec", {}).get("sent", {}).get(name, 0)) for name in STATUS_MESSAGES}
     return counters, status_sent
+
+
+def _external_ecu(run_dir: Path) -> bool:
+    """The plant ran against an ECU that is not the rig's: its config says so (``hil plant --external-ecu``)."""
+    config = _read_config(run_dir, "plant") or {}
+    return bool(config.get("external_ecu"))
 
 
 def _read_config(run_dir: Path, kind: str) -> dict | None:
