@@ -18,7 +18,7 @@ import math
 
 from controller.brake_controller import ControllerOutput, Mode, safe_state_output
 from hil.wire.codec import get_message
-from hil.wire.signals import COMMAND_MESSAGES
+from hil.wire.signals import rig_messages
 
 FAULT_KINDS = ("raised", "bad_output", "non_finite", "out_of_range")
 _MODES = frozenset(int(mode) for mode in Mode)
@@ -31,7 +31,7 @@ class ControllerGuard:
         self.name = name
         # (output field, minimum, maximum) of every command signal, from the DBC
         limits = []
-        for message_name, mapping in COMMAND_MESSAGES.items():
+        for message_name, mapping in rig_messages(db).command.items():
             signals = {signal.name: signal for signal in get_message(db, message_name).signals}
             for signal_name, field in mapping.items():
                 signal = signals[signal_name]

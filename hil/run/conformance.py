@@ -144,9 +144,7 @@ class SensorDriver:
                             for name, (a, b) in PHASES_S.items()}
 
     def _signals(self, message) -> dict[str, float]:
-        from hil.wire.signals import SENSOR_MESSAGES
-
-        mapping = SENSOR_MESSAGES.get(message.name, {})
+        from hil.wire.signals import SENSOR_SIGNALS as mapping   # signal -> measurement field
         layout = e2e_layout(message)
         skip = (layout.crc_signal, layout.counter_signal) if layout else ()
         values = {}
