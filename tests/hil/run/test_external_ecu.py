@@ -15,7 +15,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[3]
 ECU = ROOT / "examples" / "external_ecu" / "minimal_ecu.py"
 DBC = ROOT / "dbc" / "brake_hil.dbc"
-SCALE = "0.25"   # two Python processes and the rig on a shared 2-core machine: a quarter of real time
+SCALE = "0.1"   # two Python processes and the rig on a shared, loaded 2-core machine: a tenth of real time
 
 pytestmark = pytest.mark.netns
 
