@@ -46,6 +46,7 @@ def simulate(config: RunConfig, *, setup: RunSetup | None = None,
     if run.exact and summary.get("secoc"):
         summary["secoc"] = "not used (no frames on a wire: hil sim without --quantize)"
     summary["loop_wall_s"] = run.loop_wall_s
+    summary["controller_faults"] = run.ecu.guard.stats()
     if not run.exact:
         clamped: dict[str, int] = {}
         for codec in (run.plant.codec, run.ecu.codec):
