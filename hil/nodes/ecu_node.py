@@ -4,8 +4,23 @@ Lockstep: the plant's RIG_Sync(k) frame is tick k (simulated time k x T); the EC
 frames received since the last sync, sends its commands and answers EBCM_SyncAck(k). Before tick 0
 it announces itself (AckTick = the DBC's "Ready" value) until the first RIG_Sync arrives.
 Realtime: ticks on absolute deadlines of a :class:`hil.run.clock.RealtimeClock`; tick k is at
-simulated time k x T of the ECU's clock. RunState = Stop (from the DBC's value table) ends both.
-The ECU imports nothing from the plant's dynamics.
+simulated time k x T of the ECU's clock. The ECU imports nothing from the plant's dynamics.
+
+The end of a run, and why no single frame can cause it (RIG_Sync carries E2E Profile 2):
+
+* lockstep: the ECU computes only the tick it expects next (the last acknowledged + 1; a
+  repeated, replayed or skipped SyncTick is ignored and counted), and ends on an E2E-valid
+  RunState = Stop whose SyncTick is the tick it acknowledged last: the plant's last tick.
+* realtime: RunState = Stop alone ends nothing. The plant's end-of-run protocol is "Stop, then
+  silence": it stops its periodic senders, sends one E2E-valid Stop and sends nothing more. The
+  ECU ends once it has seen a Stop, no input frame was accepted after it, and every input sent at
+  the control period (the wheel speeds and the vehicle motion: a genuine plant sends them every
+  cycle) has since gone stale, i.e. three cycles of silence; an input frame accepted after a Stop
+  cancels it (counted in ``stops_cancelled``). A forged Stop therefore ends nothing while the plant runs, and a plant
+  that has fallen silent leaves the ECU in its safe state anyway.
+
+A loop that leaves any other way raises a one-line :class:`HilError` (the node exits 2 with it).
+
 """
 from __future__ import annotations
 
@@ -20,7 +35,7 @@ from hil.errors import HilError
 from hil.nodes.ecu_side import EcuCore
 from hil.nodes.node import Node
 from hil.wire.bus import drain
-from hil.wire.codec import FrameCodec, get_message
+from hil.wire.codec import FrameCodec, cycle_time_s, get_message
 from hil.wire.signals import SENSOR_MESSAGES, SYNC_ACK_MESSAGE, SYNC_MESSAGE
 
 ECU_TRACE_FIELDS = ("tick", "wall_s", "sim_time_s", "compute_us", "fault_flags") + (
@@ -44,6 +59,13 @@ class EcuNode(Node):
         self.protocol = self.core.protocol
         self.period_s = controller.control_period_s
         self._sync_id = get_message(db, SYNC_MESSAGE).frame_id
+        self.end_reason: str | None = None       # how the loop ended (None: it has not)
+        self.last_tick = -1                      # the tick computed and acknowledged last
+        self.ignored_syncs = 0                   # RIG_Sync frames not for the expected tick
+        self.stops_cancelled = 0                 # realtime Stops an input frame after them cancelled
+        self._stop_at_s: float | None = None     # realtime: simulated time of a Stop not yet cancelled
+        self._every_cycle = tuple(name for name in SENSOR_MESSAGES
+                                  if abs(cycle_time_s(db, name) - self.period_s) < 1e-9)   # silent at the end
         self.compute_us: list[float] = []       # wall time of decode + control + encode [us]
         self.compute_cpu_us: list[float] = []   # the same in this thread's CPU time [us]
 
@@ -108,9 +130,17 @@ class EcuNode(Node):
             started = True
             tick, stopping = sync
             if stopping:
-                return
+                if self.last_tick >= 0 and tick == self.last_tick:
+                    self.end_reason = f"plant's Stop after tick {tick} (lockstep)"
+                    return
+                self.ignored_syncs += 1
+                continue
+            if tick != self.last_tick + 1:
+                self.ignored_syncs += 1   # a repeated, replayed or out-of-order tick
+                continue
             self.control_tick(tick, tick * self.period_s, pending)
             pending = []
+            self.last_tick = tick
             self._ack(tick)
 
     # -- realtime -------------------------------------------------------------------------------------
@@ -137,16 +167,36 @@ class EcuNode(Node):
 
     def _tick(self, tick: int, clock) -> bool:
         messages = []
+        now_s = tick * clock.period_s
         for message in drain(self.bus):
             if message.arbitration_id != self._sync_id:
                 messages.append(message)
                 continue
             sync = self._sync(message)
-            if sync is not None and sync[1]:
-                return True
-        self.control_tick(tick, tick * clock.period_s, messages)
+            if sync is not None and sync[1] and self._stop_at_s is None:
+                self._stop_at_s = now_s
+        self.control_tick(tick, now_s, messages)
+        self.last_tick = tick
+        return self._stop_and_silence(now_s)
+
+    def _stop_and_silence(self, now_s: float) -> bool:
+        """Realtime end of run: a Stop seen, no input accepted since, and every input stale now."""
+        if self._stop_at_s is None:
+            return False
+        supervisor, inputs = self.core.supervisor, self.core.inputs
+        for name in inputs:
+            frame = supervisor.latest_frame(name)
+            if frame is not None and frame.time_s > self._stop_at_s:
+                self.stops_cancelled += 1   # the plant still talks: that Stop was not its end of run
+                self._stop_at_s = None
+                return False
+        if len(supervisor.stale_names(self._every_cycle, now_s)) == len(self._every_cycle):
+            self.end_reason = (f"plant's Stop at t = {self._stop_at_s:.3f} s, then its every-cycle inputs silent "
+                               f"(realtime, tick {self.last_tick})")
+            return True
         return False
 
     def _stats(self) -> dict:
-        return {**self.core.stats(), "compute_us": [round(value, 1) for value in self.compute_us],
+        return {**self.core.stats(), "end_reason": self.end_reason, "last_tick": self.last_tick,
+                "ignored_syncs": self.ignored_syncs, "stops_cancelled": self.stops_cancelled, "compute_us": [round(value, 1) for value in self.compute_us],
                 "compute_cpu_us": [round(value, 1) for value in self.compute_cpu_us]}

@@ -19,6 +19,7 @@ from controller.brake_controller import ControllerOutput, ControllerState, Measu
 from controller.brake_controller import step as controller_step
 from controller.params import ControllerParams
 from hil.errors import HilError
+from hil.nodes.plausibility import InputPlausibility, PlausibilityBounds
 from hil.wire.codec import ReceiveSupervisor, cycle_time_s, get_message
 from hil.wire.protocol import ProtocolConstants
 from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES, signals_from_fields
@@ -33,7 +34,8 @@ class EcuCore:
         self.params = params
         self.codec = codec
         self.protocol = ProtocolConstants.from_dbc(db)
-        self.supervisor = ReceiveSupervisor(codec, timeout_cycles)
+        self.plausibility = InputPlausibility(PlausibilityBounds.from_vehicle(params.model, db))
+        self.supervisor = ReceiveSupervisor(codec, timeout_cycles, plausible=self.plausibility)
         self.state = ControllerState()
         self.inputs = tuple(SENSOR_MESSAGES)
         self.input_ids = frozenset(get_message(db, name).frame_id for name in SENSOR_MESSAGES)
@@ -98,7 +100,7 @@ class EcuCore:
         for entry in self._input_counters:
             crc += entry.rejected_crc
             jumps += entry.counter_jumps
-            out_of_range += entry.out_of_range
+            out_of_range += entry.implausible
         seen = (crc, jumps, out_of_range)
         protocol = self.protocol
         for now, before, bit in zip(seen, self._seen, (protocol.fault_crc_error, protocol.fault_counter_jump,
@@ -129,7 +131,8 @@ class EcuCore:
         """Tick, safe-state and frame counters for the ECU's stats file."""
         return {"ticks": self.ticks, "safe_state_ticks": self.safe_state_ticks,
                 "safe_state_entries": self.safe_state_entries, "codec": self.codec.stats(),
-                "receive": self.supervisor.stats()}
+                "receive": self.supervisor.stats(),
+                "implausible": dict(sorted(self.plausibility.rejected.items()))}
 
 
 def controller_trace_columns(command: ControllerOutput) -> dict[str, float]:

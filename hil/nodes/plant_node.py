@@ -27,7 +27,7 @@ from hil.nodes.node import Node
 from hil.nodes.plant_side import PlantCore, RunSettings, sensor_frames
 from hil.nodes.trace import TRACE_COLUMNS
 from hil.wire.bus import drain
-from hil.wire.codec import COUNTER_MODULUS, FrameCodec, cycle_time_s, get_message
+from hil.wire.codec import COUNTER_MODULUS, SYNC_FRAMES, FrameCodec, cycle_time_s, get_message
 from hil.wire.protocol import ProtocolConstants
 from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, SYNC_ACK_MESSAGE, SYNC_MESSAGE, signals_from_fields
 from plant.params import VehicleParams
@@ -84,16 +84,21 @@ class PlantNode(Node):
         self.send([self.codec.encode(SYNC_MESSAGE, {"SyncTick": tick, "RunState": run_state})])
 
     def _finish(self) -> None:
-        try:
-            self._send_sync(self.core.tick, self.protocol.run_state_stop)
-        except HilError:
-            pass
+        """The end-of-run protocol: the periodic senders stop first, then the Stop, then silence (a
+        realtime ECU ends on a Stop followed by silence on its inputs, see hil.nodes.ecu_node). The Stop
+        goes out SYNC_FRAMES + 1 times (alive counter advancing): an ECU whose E2E receiver is
+        resynchronising after a disturbed RIG_Sync sequence still accepts the last of them."""
         for task in self._bcm_tasks.values():
             try:
                 task.stop()
             except can.CanError:
                 pass
         self._bcm_tasks.clear()
+        try:
+            for _ in range(SYNC_FRAMES + 1):
+                self._send_sync(self.core.tick, self.protocol.run_state_stop)
+        except HilError:
+            pass
 
     # -- lockstep -------------------------------------------------------------------------------------
 

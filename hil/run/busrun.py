@@ -121,6 +121,9 @@ def run_threads(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -> RunR
     def ecu_main():
         try:
             ecu.run(ecu_clock, stop, config.startup_timeout_s)
+            if not stop.is_set() and not plant.finished:
+                raise HilError(f"EBCM left its loop early at tick {ecu.last_tick} while the plant was running "
+                               f"({ecu.end_reason or 'no reason'})")
         except BaseException as exc:  # reported by the main thread
             errors.append(exc)
             stop.set()
@@ -184,6 +187,9 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
         log_bus.shutdown()
     plant_stats = _read_json(out / "plant_stats.json")
     ecu_stats = _read_json(out / "ecu_stats.json")
+    if "end_reason" in ecu_stats and not ecu_stats["end_reason"]:
+        raise HilError(f"ecu process left its loop early (after tick {ecu_stats.get('last_tick')}) without the "
+                       "plant's end of run")
     return _merged_result(setup, str(bus), clock, out, logger, loop_wall_s, plant_stats, ecu_stats, "processes")
 
 
@@ -195,6 +201,7 @@ def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: 
                                   plant_stats=plant_stats, ecu_stats=ecu_stats, logger=logger,
                                   loop_wall_s=loop_wall_s, log_time_base="wall")
     summary["loop"] = loop
+    summary["ecu_end"] = ecu_stats.get("end_reason")
     return RunResult(trace, summary, timing)
 
 

@@ -117,6 +117,8 @@ def bus_summary(setup, *, bus: str, clock: str, time_scale: float, trace, plant_
         "plant_safe_state_ticks": plant_stats.get("safe_state_ticks"),
         "startup_wait_s": plant_stats.get("startup_wait_s"),
         "logged_frames": logger.count,
+        "logger_socket_drops": getattr(logger, "socket_drops", None),
+        "logger_receive_buffer_bytes": getattr(logger, "receive_buffer_bytes", None),
         "loop_wall_s": loop_wall_s,
         "frames": frame_counters(plant_stats, ecu_stats, logger),
         "cycle_time_median_ms": {name: float(np.median(values)) for name, values in cycle_ms.items()},

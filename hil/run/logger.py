@@ -3,6 +3,12 @@
 It is also the receiver of the EBCM's status frames, which it checks (CRC, counters) as the nodes
 check theirs, and it counts every frame on the bus per arbitration ID: the "sent" figure of every
 message in a bus run's summary is what the logger saw on the wire.
+
+Losing no frame: the receive path does no decoding (the status frames are checked when the log is
+closed, :meth:`BusLogger.check_status_frames`), the logger asks the kernel for a large socket
+receive buffer (:func:`hil.wire.bus.enlarge_receive_buffer`), and what the kernel still drops
+at its socket is counted (:func:`hil.wire.bus.socket_drops`, udp_multicast) and reported as
+``socket_drops`` in the run's summary, so ``count + socket_drops`` is every frame on the bus.
 """
 from __future__ import annotations
 
@@ -11,6 +17,7 @@ from pathlib import Path
 import can
 
 from hil.errors import HilError
+from hil.wire.bus import enlarge_receive_buffer, socket_drops
 from hil.wire.codec import FrameCodec
 from hil.wire.signals import STATUS_MESSAGES
 
@@ -37,6 +44,10 @@ class BusLogger(can.Listener):
         self.watched: can.Message | None = None     # latest frame with ``watch_id`` (for progress)
         self.first_timestamp: float | None = None
         self.timestamps: dict[int, list[float]] = {}   # per arbitration ID, for the cycle-time figures
+        self._unchecked: list[tuple[int, bytes, float]] = []   # status frames not yet checked
+        self.receive_buffer_bytes = enlarge_receive_buffer(bus) if bus is not None else None
+        self._drops_at_start = socket_drops(bus) if bus is not None else None
+        self.socket_drops: int | None = None if self._drops_at_start is None else 0
         self.notifier = can.Notifier(bus, [self], timeout=0.05) if threaded and bus is not None else None
 
     @classmethod
@@ -65,6 +76,7 @@ class BusLogger(can.Listener):
         if not logger.count:
             notes.append(f"{path}: holds no CAN frame")
             return None
+        logger.check_status_frames()
         return logger
 
     def on_message_received(self, msg: can.Message) -> None:
@@ -75,7 +87,7 @@ class BusLogger(can.Listener):
             self.first_timestamp = msg.timestamp
         self.timestamps.setdefault(msg.arbitration_id, []).append(msg.timestamp)
         if msg.arbitration_id in self._checked:
-            self.codec.decode(msg.arbitration_id, bytes(msg.data), msg.timestamp)
+            self._unchecked.append((msg.arbitration_id, msg.data, msg.timestamp))
         if msg.arbitration_id == self.watch_id:
             self.watched = msg
 
@@ -99,11 +111,18 @@ class BusLogger(can.Listener):
                     stamps = timestamps[arbitration_id] = []
                 stamps.append(time_s)
                 if arbitration_id in checked:
-                    self.codec.decode(arbitration_id, data, time_s)
+                    self._unchecked.append((arbitration_id, data, time_s))
 
     def on_frames(self, time_s: float, sensor, commands) -> None:
         """The tick core's ``on_frames`` hook."""
         self.log_frames(time_s, sensor, commands)
+
+    def check_status_frames(self) -> None:
+        """Check (CRC, counters) the status frames logged so far, off the receive path."""
+        pending, self._unchecked = self._unchecked, []
+        decode = self.codec.decode
+        for arbitration_id, data, time_s in pending:
+            decode(arbitration_id, bytes(data), time_s)
 
     def drain(self) -> None:
         while (message := self.bus.recv(timeout=0.0)) is not None:
@@ -122,6 +141,10 @@ class BusLogger(can.Listener):
             self.notifier = None
         if self.bus is not None:
             self.drain()
+            drops = socket_drops(self.bus)
+            if drops is not None and self._drops_at_start is not None:
+                self.socket_drops = drops - self._drops_at_start
+        self.check_status_frames()
         if self.writer is not None:
             self.writer.stop()
 

@@ -146,3 +146,58 @@ def drain(bus: can.BusABC) -> list[can.Message]:
     while (message := bus.recv(timeout=0.0)) is not None:
         messages.append(message)
     return messages
+
+
+LOGGER_RECEIVE_BUFFER_BYTES = 64 * 1024 * 1024   # the logger's socket buffer: seconds of a flooded bus
+
+
+def _socket_of(bus: can.BusABC):
+    """The OS socket under a python-can bus (SocketCAN, udp_multicast), or None (virtual: a queue)."""
+    sock = getattr(bus, "socket", None)
+    if sock is None:
+        sock = getattr(getattr(bus, "_multicast", None), "_socket", None)
+    return sock if hasattr(sock, "setsockopt") else None
+
+
+def enlarge_receive_buffer(bus: can.BusABC, size_bytes: int = LOGGER_RECEIVE_BUFFER_BYTES) -> int | None:
+    """Ask for a ``size_bytes`` kernel receive buffer on the bus's socket (SO_RCVBUFFORCE as root, past
+    net.core.rmem_max; else SO_RCVBUF, capped by it); the size the kernel granted, None without a socket.
+
+    The default buffer (~200 kB) holds ~150 udp_multicast datagrams: a reader that falls behind for a
+    fraction of a second on a loaded machine loses frames in the kernel."""
+    import socket
+
+    sock = _socket_of(bus)
+    if sock is None:
+        return None
+    force = getattr(socket, "SO_RCVBUFFORCE", 33)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, force, size_bytes)
+    except OSError:
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size_bytes)
+        except OSError:
+            pass
+    return int(sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF))
+
+
+def socket_drops(bus: can.BusABC) -> int | None:
+    """Datagrams the kernel dropped at this bus's UDP socket (its receive buffer was full), from the
+    ``drops`` column of /proc/net/udp{,6}; None where the kernel keeps no such count (SocketCAN, virtual)."""
+    sock = _socket_of(bus)
+    if sock is None or sock.type != 2:   # SOCK_DGRAM over IP only (a CAN_RAW socket is SOCK_RAW)
+        return None
+    try:
+        inode = os.fstat(sock.fileno()).st_ino
+    except OSError:
+        return None
+    for table in ("/proc/net/udp", "/proc/net/udp6"):
+        try:
+            lines = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            fields = line.split()
+            if len(fields) >= 13 and fields[9] == str(inode):
+                return int(fields[-1])
+    return None

@@ -44,6 +44,15 @@ from hil.errors import HilError
 from hil.wire.fastcodec import CompiledMessage, check_number, compile_message, signal_set_error
 
 COUNTER_MODULUS = 16  # Profile 2 alive counter is 4 bit (AUTOSAR E2E spec, not a tunable)
+# AUTOSAR E2E Profile 2 receiver configuration (the rig's contract, documented in the README):
+# MaxDeltaCounter: a counter step of 2..3 (one or two frames lost, the most the 3-cycle freshness
+# timeout tolerates) is OK-SOME-LOST and accepted; a larger step is WRONG-SEQUENCE: rejected, and
+# the receiver resynchronises: it accepts again with the SYNC_FRAMES-th consecutive in-sequence
+# frame (E2E_P02 SyncCounter). Every CRC-valid frame moves the reference counter, so a burst of
+# forged frames with the right CRC cannot lock the genuine sender out: SYNC_FRAMES of its frames
+# after the burst and it is back.
+MAX_DELTA_COUNTER = 3
+SYNC_FRAMES = 2
 
 # Name of the attribute load_dbc sets on the cantools Database: the Path it was read from.
 DBC_PATH_ATTRIBUTE = "hil_dbc_path"
@@ -200,10 +209,14 @@ class DecodedFrame:
 class RxCounters:
     """Mutable per-message receive statistics (explicit codec state).
 
-    ``received`` counts accepted frames only; rejected ones are in ``rejected_crc``,
-    ``repeated`` (same counter twice) and ``malformed`` (wrong DLC / undecodable).
-    ``counter_jumps`` counts the events where the alive counter skipped, ``lost_frames`` the
-    frames it skipped (a jump from 3 to 6 is one event and two lost frames).
+    ``received`` counts frames the codec accepted; rejected ones are in ``rejected_crc``,
+    ``repeated`` (same counter twice), ``malformed`` (wrong DLC / undecodable),
+    ``wrong_sequence`` (counter step beyond :data:`MAX_DELTA_COUNTER`) and ``resync`` (in-sequence
+    frames still rejected while resynchronising). ``counter_jumps`` counts the events where the
+    alive counter skipped (accepted or not), ``lost_frames`` the frames an accepted jump skipped
+    (a jump from 3 to 6 is one event and two lost frames). ``implausible`` counts frames the
+    codec accepted but the receiver's plausibility check rejected (out of the DBC range, a
+    physically impossible change); they do not refresh the input, so they count toward staleness.
     """
 
     received: int = 0
@@ -213,6 +226,59 @@ class RxCounters:
     repeated: int = 0
     malformed: int = 0
     out_of_range: int = 0
+    wrong_sequence: int = 0
+    resync: int = 0
+    implausible: int = 0
+
+
+class _Sequence:
+    """The receiver's E2E Profile 2 counter state of one message (see :func:`check_sequence`)."""
+
+    __slots__ = ("last", "sync_left")
+
+    def __init__(self) -> None:
+        self.last: int | None = None    # reference counter: that of the last CRC-valid frame
+        self.sync_left = 0              # in-sequence frames still needed to resynchronise (0 = in sync)
+
+
+def check_sequence(sequence: _Sequence, counter: int, stats: RxCounters) -> int:
+    """The E2E state machine for one CRC-valid frame: its lost-frame count, or -1 to reject it.
+
+    REPEATED (step 0): rejected, counted, the reference stays. OK / OK-SOME-LOST (step 1..
+    MAX_DELTA_COUNTER): accepted (a step > 1 counts a jump and its lost frames). WRONG-SEQUENCE
+    (larger step): rejected, and the next SYNC_FRAMES frames must each be in sequence; the last
+    of them is accepted again. A first frame is accepted as it is.
+    """
+    last = sequence.last
+    if last is None:
+        sequence.last = counter
+        return 0
+    delta = (counter - last) % COUNTER_MODULUS
+    if delta == 0:
+        stats.repeated += 1
+        return -1
+    sequence.last = counter
+    if delta > MAX_DELTA_COUNTER:
+        stats.counter_jumps += 1
+        stats.wrong_sequence += 1
+        sequence.sync_left = SYNC_FRAMES
+        return -1
+    if sequence.sync_left:
+        if delta != 1:
+            stats.counter_jumps += 1
+            stats.wrong_sequence += 1
+            sequence.sync_left = SYNC_FRAMES
+            return -1
+        sequence.sync_left -= 1
+        if sequence.sync_left:
+            stats.resync += 1
+            return -1
+        return 0
+    if delta == 1:
+        return 0
+    stats.counter_jumps += 1
+    stats.lost_frames += delta - 1
+    return delta - 1
 
 
 class _FastState:
@@ -220,7 +286,7 @@ class _FastState:
     so that the hot path does one dict lookup per frame (by name on transmit, id on receive)."""
 
     __slots__ = ("name", "frame_id", "length", "protected", "encode", "decode", "stats",
-                 "next_counter", "last_counter")
+                 "next_counter", "sequence")
 
     def __init__(self, compiled: CompiledMessage, protected: bool, stats: RxCounters) -> None:
         self.name, self.frame_id, self.length = compiled.name, compiled.frame_id, compiled.length
@@ -228,7 +294,7 @@ class _FastState:
         self.encode, self.decode = compiled.encode, compiled.decode
         self.stats = stats
         self.next_counter = 0                   # alive counter of the next transmission
-        self.last_counter: int | None = None    # alive counter last accepted
+        self.sequence = _Sequence()             # receiver's E2E counter state
 
 
 class FrameCodec:
@@ -263,7 +329,7 @@ class FrameCodec:
         self._messages: dict[str, Message] = {m.name: m for m in db.messages}
         self._signals = {m.name: {sig.name: sig for sig in m.signals} for m in db.messages}
         self._tx_counter: dict[str, int] = {}      # reference-path state
-        self._rx_counter: dict[str, int] = {}
+        self._rx_sequence: dict[str, _Sequence] = {m.name: _Sequence() for m in db.messages}
         self.sent: dict[str, int] = {}
         self.clamped: dict[str, int] = {}          # "Message.Signal" -> count
         self.rx: dict[str, RxCounters] = {m.name: RxCounters() for m in db.messages}
@@ -410,8 +476,9 @@ class FrameCodec:
     def decode(self, arbitration_id: int, data: bytes, now_s: float) -> DecodedFrame | None:
         """Check and decode a received frame; ``None`` if it is rejected.
 
-        Order: unknown ID -> length -> CRC -> counter. A repeated counter rejects the
-        frame; a jump (> 1) is counted but the frame is accepted.
+        Order: unknown ID -> length -> CRC -> counter (the E2E state machine of
+        :func:`check_sequence`: a repeat or a wrong sequence rejects the frame, a jump of up to
+        :data:`MAX_DELTA_COUNTER` is counted and the frame accepted).
         """
         state = self._by_id.get(arbitration_id)
         if state is None:
@@ -436,17 +503,9 @@ class FrameCodec:
         values, counter, out_of_range = result
         lost = 0
         if counter is not None:
-            last = state.last_counter
-            if last is not None:
-                delta = (counter - last) % COUNTER_MODULUS
-                if delta != 1:
-                    if delta == 0:
-                        stats.repeated += 1
-                        return None
-                    stats.counter_jumps += 1
-                    lost = delta - 1
-                    stats.lost_frames += lost
-            state.last_counter = counter
+            lost = check_sequence(state.sequence, counter, stats)
+            if lost < 0:
+                return None
         if out_of_range:
             stats.out_of_range += 1
         stats.received += 1
@@ -474,17 +533,9 @@ class FrameCodec:
         lost = 0
         if layout is not None:
             counter = int(decoded[layout.counter_signal])
-            last = self._rx_counter.get(message.name)
-            if last is not None:
-                delta = (counter - last) % COUNTER_MODULUS
-                if delta == 0:
-                    stats.repeated += 1
-                    return None
-                if delta > 1:
-                    stats.counter_jumps += 1
-                    lost = delta - 1
-                    stats.lost_frames += lost
-            self._rx_counter[message.name] = counter
+            lost = check_sequence(self._rx_sequence[message.name], counter, stats)
+            if lost < 0:
+                return None
         values = {name: float(decoded[name]) for name in self._payload[message.name]}
         out_of_range = tuple(
             name for name in self._payload[message.name]
@@ -540,12 +591,19 @@ class ReceiveSupervisor:
     Default ``timeout_cycles = 3``: tolerates two consecutive lost frames. A
     ``stale_event`` is counted on each observed valid -> stale transition, i.e. when
     :meth:`is_stale` / :meth:`all_valid` (polled every control tick) first sees it.
+
+    Plausibility, as a production gateway does it: a frame the codec accepted but with a value
+    outside its DBC range is rejected (counted in ``implausible``), and so is one the optional
+    ``plausible(frame, previous, latest_frame) -> bool`` refuses (``previous``: the message's
+    last accepted frame; ``latest_frame``: :meth:`latest_frame`, for cross-message checks). A
+    rejected frame does not refresh the input, so it counts toward staleness like a lost one.
     """
 
-    def __init__(self, codec: FrameCodec, timeout_cycles: float = 3.0) -> None:
+    def __init__(self, codec: FrameCodec, timeout_cycles: float = 3.0, plausible=None) -> None:
         if not timeout_cycles > 0:
             raise HilError(f"receive timeout must be > 0 cycles, got {timeout_cycles}")
         self.codec = codec
+        self.plausible = plausible
         self.timeout_cycles = timeout_cycles
         self._tracks: dict[str, _Track] = {m.name: _Track() for m in codec.db.messages}
         self._timeouts: dict[str, float] = {}
@@ -555,6 +613,10 @@ class ReceiveSupervisor:
         frame = self.codec.decode(arbitration_id, data, now_s)
         if frame is not None:
             track = self._tracks[frame.name]
+            if frame.out_of_range or (self.plausible is not None
+                                      and not self.plausible(frame, track.frame, self.latest_frame)):
+                self.codec.rx[frame.name].implausible += 1
+                return None
             track.frame = frame
             track.stale = False
         return frame

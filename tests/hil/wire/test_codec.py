@@ -32,7 +32,7 @@ GOLDEN = {
                            "6800891310ff90e8"),
     "EBCM_SmcTermsRear": ({"USmcXRear": 1500.0, "USmcSRear": 60.5, "TorqueNetRear": -1800.5},
                           "e300b80b7900eff1"),
-    "RIG_Sync": ({"SyncTick": 123456, "RunState": 1}, "40e2010001"),
+    "RIG_Sync": ({"SyncTick": 123456, "RunState": 1}, "970040e201000100"),
     "EBCM_SyncAck": ({"AckTick": 123456}, "40e20100"),
 }
 
@@ -124,11 +124,54 @@ def test_counter_jump_counted_frame_accepted():
     assert frame is not None and frame.lost_frames == 2
     stats = supervisor.stats()["messages"][WHEELS]
     assert stats["counter_jumps"] == 1 and stats["lost_frames"] == 2   # one event, two frames
-    for _ in range(3):
-        codec.encode(WHEELS, WHEEL_SIGNALS)                   # three more lost
-    supervisor.receive(*codec.encode(WHEELS, WHEEL_SIGNALS), now_s=0.04)
+    codec.encode(WHEELS, WHEEL_SIGNALS)                       # one more lost: still OK-SOME-LOST
+    supervisor.receive(*codec.encode(WHEELS, WHEEL_SIGNALS), now_s=0.03)
     stats = supervisor.stats()["messages"][WHEELS]
-    assert stats["counter_jumps"] == 2 and stats["lost_frames"] == 5
+    assert stats["counter_jumps"] == 2 and stats["lost_frames"] == 3
+
+
+def test_wrong_sequence_rejected_then_resynchronised_after_sync_frames():
+    from hil.wire.codec import MAX_DELTA_COUNTER, SYNC_FRAMES
+
+    codec = FrameCodec(DB)
+    supervisor = ReceiveSupervisor(codec)
+    supervisor.receive(*codec.encode(WHEELS, WHEEL_SIGNALS), now_s=0.0)
+    for _ in range(MAX_DELTA_COUNTER):                        # a step of MAX_DELTA_COUNTER + 1
+        codec.encode(WHEELS, WHEEL_SIGNALS)
+    assert supervisor.receive(*codec.encode(WHEELS, WHEEL_SIGNALS), now_s=0.01) is None
+    accepted = [supervisor.receive(*codec.encode(WHEELS, WHEEL_SIGNALS), now_s=0.012 + 0.002 * k) is not None
+                for k in range(SYNC_FRAMES + 1)]
+    assert accepted == [False] * (SYNC_FRAMES - 1) + [True, True]
+    stats = supervisor.stats()["messages"][WHEELS]
+    assert stats["wrong_sequence"] == 1 and stats["resync"] == SYNC_FRAMES - 1 and stats["lost_frames"] == 0
+
+
+@pytest.mark.parametrize("reference", [False, True], ids=["fast", "reference"])
+def test_burst_of_forged_right_crc_frames_does_not_lock_out_the_genuine_sender(reference):
+    import numpy as np
+
+    from hil.wire.codec import SYNC_FRAMES
+
+    genuine, forger = FrameCodec(DB), FrameCodec(DB)
+    receiver = FrameCodec(DB, reference=reference)
+    supervisor = ReceiveSupervisor(receiver)
+    rng = np.random.default_rng(3)
+    t = 0.0
+    for _ in range(5):
+        t += 0.002
+        assert supervisor.receive(*genuine.encode(WHEELS, WHEEL_SIGNALS), now_s=t) is not None
+    for _ in range(200):                                      # interleaved forged frames, right CRC, any counter
+        t += 0.001
+        supervisor.receive(*forger.encode(WHEELS, {"WheelSpeedFront": 10.0, "WheelSpeedRear": 10.0},
+                                          counter=int(rng.integers(16))), now_s=t)
+        if rng.random() < 0.5:
+            supervisor.receive(*genuine.encode(WHEELS, WHEEL_SIGNALS), now_s=t)
+    results = []
+    for _ in range(SYNC_FRAMES + 3):                          # the burst is over: only the genuine sender
+        t += 0.002
+        results.append(supervisor.receive(*genuine.encode(WHEELS, WHEEL_SIGNALS), now_s=t) is not None)
+    assert all(results[SYNC_FRAMES:])
+    assert supervisor.latest(WHEELS) == WHEEL_SIGNALS
 
 
 def test_repeated_counter_rejected():

@@ -45,7 +45,8 @@ def test_schedule_matches_spec():
 def test_e2e_messages_have_crc_counter_and_unique_data_id():
     codec = FrameCodec(DB)
     protected = {m.name for m in DB.messages if codec.e2e(m.name) is not None}
-    assert protected == {m.name for m in DB.messages} - EVENT_MESSAGES
+    # every message but the ECU's lockstep acknowledgement; the rig's control frame RIG_Sync too
+    assert protected == {m.name for m in DB.messages} - {"EBCM_SyncAck"}
     ids = [codec.e2e(name).data_id for name in protected]
     assert len(set(ids)) == len(ids)
     for name in protected:

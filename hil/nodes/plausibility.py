@@ -1,0 +1,158 @@
+"""The ECU's input plausibility: physical bounds on what one sensor frame may say, from the car's data.
+
+A production gateway rejects an input that no physics can produce, not only one with a bad CRC
+(a frame with a right CRC may still be forged, stuck or replayed). The checks here are bounds,
+not estimators, and each comes from the controller's own copy of the vehicle parameters
+(``ControllerParams.model``), never from the plant:
+
+* **wheel-speed rate** (``WSS_WheelSpeeds``): one axle's angular acceleration is bounded by the
+  largest torque that can act on it, ``|d omega/dt| <= (T_fric,max + 2 T_motor,peak*g + mu_max*M*g0*r)
+  / J_axle`` (Eq. 3: J_w omega' = torques on the axle; the road term takes the whole car's weight on
+  one axle and the highest adhesion of any surface in the vehicle file). With the LYRIQ-like car:
+  (9000 + 2 x 4840 + 9620) N m / 6.24 kg m^2 = 4.54e3 rad/s^2 front, i.e. 9.1 rad/s in one 2 ms
+  cycle (the second 4840 N m: the unknown axle disturbance, bounded by the motor's peak axle torque).
+  To that the wheel-speed sensor's own error is added: the rig's WSS reports slip with a 5 %
+  relative noise (plant.sensors), so two readings may differ by up to ``6 x 0.05 x |lambda| x D / r``
+  more (6 sigma of the difference of two draws, D the Eq. 7 denominator), plus two raw LSB.
+* **motor-speed rate** (``MCU_MotorSpeeds``): the same axle bound times the gear ratio.
+* **vehicle-speed rate** (``REF_VehicleMotion``): ``|dV/dt| <= mu_max*g0 + F_aero(V)/M + 0.05*g0``
+  (Eq. 1: the tyres, drag, and a margin for rolling resistance and grade), and ``|a| <= the same``
+  bound for the acceleration signal.
+* **vehicle speed vs wheel speeds**: not checked, because no such bound holds on every road the
+  rig drives. Measured on the packaged car: on ice under us06 both axles spin with more than 90 %
+  traction slip; with a driving axle disturbance (+1000 N m) the wheels run ahead of the car while
+  the ECU brakes (us06 on dry, wet, snow and ice); and a locked wheel reports ~0 at any speed. A
+  check of one against the other would reject genuine frames there and put the ECU in its safe
+  state; the rate bounds on each of them are what catches a forged wheel or vehicle speed.
+
+A bound is measured from the last *accepted* frame of the message and grows with the time since
+it, so a rejected value never becomes the reference, and the genuine sender is accepted again as
+soon as its value is reachable from the last accepted one (rejections cannot lock it out).
+Rejected frames do not refresh the input (see :class:`hil.wire.codec.ReceiveSupervisor`): a run of
+them makes it stale and the ECU goes to its safe state within the freshness timeout.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+SENSOR_NOISE_SIGMAS = 6.0        # how many sigma of the WSS slip noise a reading may differ by
+WSS_SLIP_NOISE_RELATIVE = 0.05   # the WSS's relative slip error (its data sheet: plant.sensors)
+GRADE_MARGIN_G = 0.05            # rolling resistance and road grade, as a fraction of g [-]
+
+
+@dataclass(frozen=True)
+class PlausibilityBounds:
+    """Physical bounds of the ECU's inputs (SI units); see the module docstring for each."""
+
+    wheel_accel_front_radps2: float
+    wheel_accel_rear_radps2: float
+    gear_ratio_front: float
+    gear_ratio_rear: float
+    vehicle_accel_mps2: float          # at zero speed; drag adds F_aero(V)/M
+    drag_per_mass_per_v2: float        # 0.5 rho c_d A / M [1/m]
+    radius_front_m: float
+    radius_rear_m: float
+    wheel_lsb_radps: float
+    motor_lsb_radps: float
+    speed_lsb_mps: float
+
+    @classmethod
+    def from_vehicle(cls, vehicle, db) -> "PlausibilityBounds":
+        """The bounds of ``vehicle`` (a plant.params.VehicleParams: the controller's own copy)."""
+        body = vehicle.body
+        g0 = body.gravity_mps2
+        mu_max = max(surface.peak_d * surface.mu_scale for surface in vehicle.surfaces.values())
+        brakes = vehicle.friction_brake
+
+        def axle(brake_nm: float, motor, wheel, name: str) -> float:
+            road_nm = mu_max * body.mass_kg * g0 * wheel.loaded_radius_m
+            # the unknown axle disturbance is bounded like the rig's (hil.run.config): by the motor's
+            # peak axle torque, so it counts as a second motor
+            torque = brake_nm + 2.0 * motor.peak_torque_nm * motor.gear_ratio + road_nm
+            return torque / vehicle.axle_inertia_kgm2(name)
+
+        def lsb(message: str, signal: str) -> float:
+            return float(db.get_message_by_name(message).get_signal_by_name(signal).scale)
+
+        return cls(
+            wheel_accel_front_radps2=axle(brakes.max_torque_front_nm, vehicle.front_motor, vehicle.front_wheel, "front"),
+            wheel_accel_rear_radps2=axle(brakes.max_torque_rear_nm, vehicle.rear_motor, vehicle.rear_wheel, "rear"),
+            gear_ratio_front=vehicle.front_motor.gear_ratio,
+            gear_ratio_rear=vehicle.rear_motor.gear_ratio,
+            vehicle_accel_mps2=(mu_max + GRADE_MARGIN_G) * g0,
+            drag_per_mass_per_v2=0.5 * body.air_density_kgpm3 * body.drag_coefficient * body.frontal_area_m2
+            / body.mass_kg,
+            radius_front_m=vehicle.front_wheel.loaded_radius_m,
+            radius_rear_m=vehicle.rear_wheel.loaded_radius_m,
+            wheel_lsb_radps=lsb("WSS_WheelSpeeds", "WheelSpeedFront"),
+            motor_lsb_radps=lsb("MCU_MotorSpeeds", "MotorSpeedFront"),
+            speed_lsb_mps=lsb("REF_VehicleMotion", "VehicleSpeed"),
+        )
+
+
+class InputPlausibility:
+    """``plausible(frame, previous, latest_frame) -> bool`` for :class:`hil.wire.codec.ReceiveSupervisor`.
+
+    Counts its rejections per check in :attr:`rejected` (for the ECU's stats).
+    """
+
+    def __init__(self, bounds: PlausibilityBounds):
+        self.bounds = bounds
+        self.rejected: dict[str, int] = {}
+        self._checks = {"WSS_WheelSpeeds": self._wheels, "MCU_MotorSpeeds": self._motors,
+                        "REF_VehicleMotion": self._motion}
+
+    def __call__(self, frame, previous, latest_frame) -> bool:
+        check = self._checks.get(frame.name)
+        if check is None:
+            return True
+        reason = check(frame, previous, latest_frame)
+        if reason is None:
+            return True
+        self.rejected[reason] = self.rejected.get(reason, 0) + 1
+        return False
+
+    def _speed(self, latest_frame) -> float | None:
+        motion = latest_frame("REF_VehicleMotion")
+        return None if motion is None else motion.signals["VehicleSpeed"]
+
+    def _wheels(self, frame, previous, latest_frame) -> str | None:
+        b = self.bounds
+        speed = self._speed(latest_frame)
+        values = frame.signals
+        pairs = (("WheelSpeedFront", b.wheel_accel_front_radps2, b.radius_front_m),
+                 ("WheelSpeedRear", b.wheel_accel_rear_radps2, b.radius_rear_m))
+        if previous is not None:
+            dt = max(frame.time_s - previous.time_s, 0.0)
+            for name, accel, radius in pairs:
+                old, new = previous.signals[name], values[name]
+                surface = max(abs(old * radius), abs(speed) if speed is not None else 0.0)
+                slip = abs(old * radius - (speed if speed is not None else old * radius)) / max(surface, 1e-6)
+                noise = SENSOR_NOISE_SIGMAS * WSS_SLIP_NOISE_RELATIVE * slip * surface / radius
+                if abs(new - old) > accel * dt + noise + 2 * b.wheel_lsb_radps:
+                    return "wheel_speed_rate"
+        return None
+
+    def _motors(self, frame, previous, latest_frame) -> str | None:
+        if previous is None:
+            return None
+        b = self.bounds
+        dt = max(frame.time_s - previous.time_s, 0.0)
+        for name, bound in (("MotorSpeedFront", b.wheel_accel_front_radps2 * b.gear_ratio_front),
+                            ("MotorSpeedRear", b.wheel_accel_rear_radps2 * b.gear_ratio_rear)):
+            if abs(frame.signals[name] - previous.signals[name]) > bound * dt + 2 * b.motor_lsb_radps:
+                return "motor_speed_rate"
+        return None
+
+    def _motion(self, frame, previous, latest_frame) -> str | None:
+        b = self.bounds
+        speed = frame.signals["VehicleSpeed"]
+        accel_bound = b.vehicle_accel_mps2 + b.drag_per_mass_per_v2 * speed * speed
+        if not math.isfinite(speed) or abs(frame.signals["VehicleAccel"]) > accel_bound:
+            return "vehicle_accel_range"
+        if previous is not None:
+            dt = max(frame.time_s - previous.time_s, 0.0)
+            if abs(speed - previous.signals["VehicleSpeed"]) > accel_bound * dt + 2 * b.speed_lsb_mps:
+                return "vehicle_speed_rate"
+        return None
