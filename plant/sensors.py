@@ -81,3 +81,46 @@ def _wheel_speed_for_slip(slip: float, omega_true: float, speed: float, radius: 
     """
     denominator = max(abs(omega_true * radius), abs(speed), floor)
     return (speed + slip * denominator) / radius
+
+
+@dataclass(frozen=True)
+class SensorFault:
+    """A fault of one sensor reading over a window of simulated time [s].
+
+    ``field``: a :class:`SensorReadings` field (``wheel_speed_front_radps``, ``vehicle_speed_mps``,
+    ...); ``mode``: ``stuck`` (the reading at the window's start, held), ``dropout`` (reads 0),
+    ``offset`` (+ ``value``, the field's unit), ``scale`` (x ``value``), ``noise`` (+ white noise of
+    standard deviation ``value``, drawn from the fault's own generator so the slip noise is unchanged).
+    """
+
+    field: str
+    mode: str
+    value: float
+    start_s: float
+    end_s: float
+
+
+def apply_sensor_faults(readings: SensorReadings, faults: tuple[SensorFault, ...], time_s: float,
+                        held: dict, rng: np.random.Generator) -> SensorReadings:
+    """``readings`` with the faults active at ``time_s``; ``held`` keeps the stuck values (caller's state)."""
+    changes: dict[str, float] = {}
+    for index, fault in enumerate(faults):
+        if not fault.start_s <= time_s < fault.end_s:
+            continue
+        value = changes.get(fault.field, getattr(readings, fault.field))
+        if fault.mode == "stuck":
+            value = held.setdefault(index, value)
+        elif fault.mode == "dropout":
+            value = 0.0
+        elif fault.mode == "offset":
+            value = value + fault.value
+        elif fault.mode == "scale":
+            value = value * fault.value
+        elif fault.mode == "noise":
+            value = value + fault.value * float(rng.standard_normal())
+        changes[fault.field] = value
+    if not changes:
+        return readings
+    from dataclasses import replace
+
+    return replace(readings, **changes)

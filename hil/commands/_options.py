@@ -71,6 +71,25 @@ def add_wire_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--codec", choices=("fast", "reference"), default="fast", help=CODEC_HELP)
 
 
+FAULT_HELP = ("insert a fault, repeatable: KIND:TARGET:ARG[,KEY=VALUE...][@T0-T1]. Frame faults (TARGET a DBC "
+              "message or *, ARG a probability per frame): drop, duplicate, reorder, corrupt[,bits=N], "
+              "stuck[,counter=hold|advance], forge[,SIGNAL=VALUE|,scale=F], replay[,lag=100ms]; delay (ARG a time, "
+              "5ms[,p=P]); babble (ARG a rate, 2000/s; with * random IDs/DLC/payloads). Sensor faults: "
+              "sensor:wheel_speed_front|wheel_speed_rear|vehicle_speed|vehicle_accel:stuck|dropout|offset=X|scale=F|"
+              "noise=SIGMA. Node faults (single-thread lockstep): node:ecu:kill|restart|freeze=50ms@T, "
+              "node:plant:freeze=50ms@T. @T0-T1 is a window of simulated time [s]. E.g. drop:*:0.1, "
+              "delay:EBCM_MotorTorqueReq:5ms@0.5-1.0")
+
+
+def add_fault_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--fault", action="append", default=None, metavar="SPEC", help=FAULT_HELP)
+    parser.add_argument("--faults", default=None, metavar="TOML",
+                        help="a fault schedule: [[fault]] tables with kind, target, arg, options, window "
+                             "(and an optional seed); see the README")
+    parser.add_argument("--fault-seed", type=int, default=None, metavar="N",
+                        help="seed of every fault (default: the schedule's seed, else --seed)")
+
+
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_arguments(parser)
     add_output_arguments(parser)

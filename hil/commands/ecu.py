@@ -4,14 +4,15 @@ from __future__ import annotations
 import argparse
 
 from hil.commands._node import add_bus_arguments, serve_node
-from hil.commands._options import add_parser, add_surface_argument, add_wire_arguments
+from hil.commands._options import add_fault_arguments, add_parser, add_surface_argument, add_wire_arguments
 
 
 def register(subparsers) -> None:
     parser = add_parser(subparsers, "ecu", help="run the brake ECU node on a bus",
                         description="Read sensor frames, run the sliding-mode controller, publish motor and "
-                                    "friction-brake torque frames (cycle times from the DBC). Stops when the plant "
-                                    "sends RunState=Stop.")
+                                    "friction-brake torque frames (cycle times from the DBC). Ends on the plant's end of run: in "
+                                    "lockstep its E2E-protected RunState=Stop for the last tick, in realtime its Stop "
+                                    "followed by silence (a Stop alone ends nothing).")
     add_bus_arguments(parser)
     parser.add_argument("--controller", default=None, choices=("proposed", "traditional"),
                         help="sliding-mode law: proposed (reaching law scaled by 1/V) or traditional (constant "
@@ -21,6 +22,7 @@ def register(subparsers) -> None:
                         help="controller parameters (default: the packaged brake_ecu.toml)")
     add_wire_arguments(parser)
     parser.add_argument("--out", default=None, metavar="DIR", help="folder for this node's trace, stats and config")
+    add_fault_arguments(parser)
     parser.add_argument("--force", action="store_true", help="overwrite this node's files in --out")
     parser.set_defaults(func=run)
 

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from hil.commands._node import add_bus_arguments, terminate_on_sigterm
-from hil.commands._options import OutDir, add_parser, add_run_arguments, finish_run, progress_line
+from hil.commands._options import add_fault_arguments, OutDir, add_parser, add_run_arguments, finish_run, progress_line
 from hil.errors import HilError
 
 
@@ -17,6 +17,7 @@ def register(subparsers) -> None:
                                     "in lockstep, two threads in realtime), log the bus and write a run folder.")
     add_run_arguments(parser)
     add_bus_arguments(parser, default_clock=None)
+    add_fault_arguments(parser)
     parser.set_defaults(func=run)
 
 

@@ -59,6 +59,7 @@ class EcuNode(Node):
         self.protocol = self.core.protocol
         self.period_s = controller.control_period_s
         self._sync_id = get_message(db, SYNC_MESSAGE).frame_id
+        self._faulty = hasattr(bus, "now_s")     # a hil.wire.faults.FaultyBus
         self.end_reason: str | None = None       # how the loop ended (None: it has not)
         self.last_tick = -1                      # the tick computed and acknowledged last
         self.ignored_syncs = 0                   # RIG_Sync frames not for the expected tick
@@ -71,6 +72,8 @@ class EcuNode(Node):
 
     def control_tick(self, tick: int, now_s: float, messages: list[can.Message]) -> ControllerOutput:
         """Compute tick ``tick`` at simulated time ``now_s`` [s] from ``messages`` and send the frames."""
+        if self._faulty:
+            self.bus.now_s = now_s   # the fault layer's windows are in simulated time
         started = time.perf_counter()
         started_cpu = time.thread_time()
         frames = self.core.compute(tick, now_s, self.frames_of(messages))
@@ -197,6 +200,7 @@ class EcuNode(Node):
         return False
 
     def _stats(self) -> dict:
-        return {**self.core.stats(), "end_reason": self.end_reason, "last_tick": self.last_tick,
+        faults = self.bus.layer.stats() if self._faulty else None
+        return {**self.core.stats(), "faults": faults, "end_reason": self.end_reason, "last_tick": self.last_tick,
                 "ignored_syncs": self.ignored_syncs, "stops_cancelled": self.stops_cancelled, "compute_us": [round(value, 1) for value in self.compute_us],
                 "compute_cpu_us": [round(value, 1) for value in self.compute_cpu_us]}

@@ -21,7 +21,7 @@ from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, signals_from_fie
 from plant.driver import PedalCommand
 from plant.params import VehicleParams
 from plant.scenarios import Scenario
-from plant.sensors import SensorReadings, SlipNoise, measure
+from plant.sensors import SensorFault, SensorReadings, SlipNoise, apply_sensor_faults, measure
 from plant.vehicle import PlantInputs, PlantOutputs, PlantState, VehicleModel
 
 Frame = tuple[int, bytes]   # (arbitration_id, payload): what the tick core hands to and takes from a bus
@@ -37,6 +37,8 @@ class RunSettings:
     disturbance_nm: float     # unknown constant axle torque on each axle, positive = driving
     noise: SlipNoise
     control_period_s: float
+    sensor_faults: tuple[SensorFault, ...] = ()   # faults of the sensor readings (hil.wire.faultspec)
+    fault_seed: int = 0                            # seed of the sensor faults' own generator
 
 
 def period_ticks(cycle_time_s: float, control_period_s: float) -> int:
@@ -106,6 +108,8 @@ class PlantSide:
         self.inputs = self.safe_inputs(0.0)
         self.last_pedals = PedalCommand(0.0, 0.0, float("nan"))
         self.sensed_outputs: PlantOutputs | None = None   # outputs at the last sense (inputs of the tick before)
+        self.fault_rng = np.random.default_rng([settings.fault_seed, 1 << 20])   # apart from the slip noise
+        self._held_readings: dict = {}
 
     @property
     def time_s(self) -> float:
@@ -127,6 +131,9 @@ class PlantSide:
         outputs = self.sensed_outputs = self.model.outputs(self.state, self.inputs)
         readings = measure(self.state, outputs, self.vehicle, self.settings.noise, self.rng,
                            self.model.settings.slip_speed_floor_mps)
+        if self.settings.sensor_faults:
+            readings = apply_sensor_faults(readings, self.settings.sensor_faults, self.time_s,
+                                           self._held_readings, self.fault_rng)
         pedals, self.driver_state = self.settings.scenario.driver.command(
             self.time_s, self.state.speed_mps, self.driver_state, self.settings.control_period_s)
         self.last_pedals = pedals

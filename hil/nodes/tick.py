@@ -37,25 +37,32 @@ TickHook = Callable[[float, float, float], None]
 
 
 def run_ticks(plant: PlantCore, ecu: EcuCore, *, on_frames: FramesHook | None = None,
-              on_tick: TickHook | None = None) -> dict[str, np.ndarray]:
+              on_tick: TickHook | None = None, link=None) -> dict[str, np.ndarray]:
     """Step the plant and the ECU by direct calls, one thread, until the scenario ends; the trace.
 
     ``on_frames(t_s, sensor_frames, command_frames)`` sees every frame of a tick (the bus logger of
     the single-thread lockstep); ``on_tick(t_s, speed_mps, distance_m)`` drives a progress line.
+    ``link`` (a :class:`hil.wire.faults.FaultLink`) is the bus between the two: the frames of steps
+    1 and 2 pass its fault layer on their way (``to_ecu``, ``to_plant``), and ``on_frames`` sees
+    them as the bus carried them.
     """
     rows: list[dict[str, float]] = []
     try:
         while True:
             now_s = plant.time_s
             sensor = plant.sense()                                  # 1
+            if link is not None:
+                sensor = link.to_ecu(now_s, sensor)
             commands = ecu.compute(plant.tick, now_s, sensor)       # 2
+            if link is not None:
+                commands = link.to_plant(now_s, commands)
             plant.receive(commands)                                 # 3
             plant.apply()
             row = plant.row()                                       # 4
             row.update(ecu.row())
             rows.append(row)
             if on_frames is not None:
-                on_frames(now_s, sensor, commands)
+                on_frames(now_s, *((sensor, commands) if link is None else link.on_bus(sensor, commands)))
             if on_tick is not None:
                 on_tick(now_s, row["speed_mps"], row["distance_m"])
             if plant.finished():

@@ -40,6 +40,10 @@ def run_on_bus(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress=No
     out.mkdir(parents=True, exist_ok=True)
     if not bus.crosses_processes and clock == "lockstep":
         return run_single_thread(setup, bus, out, progress)
+    node_faults = [fault for fault in setup.config.faults if fault.kind == "node"]
+    if node_faults:
+        raise HilError(f"--fault {node_faults[0].text!r}: node faults run in the single-thread lockstep only "
+                       "(`hil run --bus virtual --clock lockstep`)")
     loop = "processes" if bus.crosses_processes else "threads"
     try:
         if bus.crosses_processes:
@@ -70,12 +74,18 @@ def run_single_thread(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -
     from hil.run.sim import CoreRun, build_cores
 
     logger = BusLogger(None, out / "bus.log", setup.db, threaded=False, channel=bus.channel)
-    plant, ecu = build_cores(setup, exact=False)
+    link = None
+    if setup.config.faults:
+        from hil.run.faultrun import FaultPlan, build_faulty_cores
+
+        plant, ecu, link = build_faulty_cores(setup, FaultPlan.of(setup.config.faults, setup.config.faults_seed))
+    else:
+        plant, ecu = build_cores(setup, exact=False)
     started = time.perf_counter()
     interrupted = None
     try:
         trace = run_ticks(plant, ecu, on_frames=logger.on_frames,
-                          on_tick=progress.update if progress is not None else None)
+                          on_tick=progress.update if progress is not None else None, link=link)
     except TicksInterrupted as exc:
         trace, interrupted = exc.trace, exc
     finally:
@@ -91,6 +101,8 @@ def run_single_thread(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -
                                   plant_stats=plant_stats, ecu_stats=ecu_stats, logger=logger,
                                   loop_wall_s=run.loop_wall_s, log_time_base="simulated")
     summary["loop"] = "single-thread"
+    if link is not None:
+        summary["faults"] = fault_summary(setup.config, link.layer.stats(), ecu_stats, plant_stats)
     result = RunResult(run.trace, summary, timing)
     if interrupted is not None:
         summary["interrupted"] = True
@@ -104,8 +116,11 @@ def run_threads(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -> RunR
     from hil.nodes.plant_node import PlantNode
     from hil.run.clock import RealtimeClock
 
+    from hil.commands._node import wrap_in_faults
+
     config = setup.config
     log_bus, ecu_bus, plant_bus = open_bus(bus), open_bus(bus), open_bus(bus)
+    ecu_bus = wrap_in_faults(ecu_bus, bus, config, setup.db)
     logger = BusLogger(log_bus, out / "bus.log", setup.db, threaded=True)
     ecu = EcuNode(ecu_bus, setup.db, setup.controller, codec=config.make_codec(setup.db),
                   trace_path=out / "ecu_trace.csv")
@@ -202,7 +217,30 @@ def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: 
                                   loop_wall_s=loop_wall_s, log_time_base="wall")
     summary["loop"] = loop
     summary["ecu_end"] = ecu_stats.get("end_reason")
+    if setup.config.faults:
+        summary["faults"] = fault_summary(setup.config, ecu_stats.get("faults") or {}, ecu_stats, plant_stats)
     return RunResult(trace, summary, timing)
+
+
+def fault_summary(config, layer_stats: dict, ecu_stats: dict, plant_stats: dict) -> dict:
+    """What the fault layer did, beside what the receivers counted (summary["faults"])."""
+    def receivers(stats: dict) -> dict:
+        return {name: {key: value for key, value in entry.items()
+                       if key in ("received", "rejected_crc", "repeated", "malformed", "wrong_sequence", "resync",
+                                  "counter_jumps", "lost_frames", "implausible", "stale_events") and value}
+                for name, entry in stats.get("receive", {}).get("messages", {}).items()}
+    return {
+        "specs": [fault.text for fault in config.faults],
+        "seed": config.faults_seed,
+        "inserted": layer_stats.get("counts", {}),
+        "held_at_end": layer_stats.get("held_at_end", 0),
+        "ecu_received": receivers(ecu_stats),
+        "ecu_unknown_ids": ecu_stats.get("receive", {}).get("unknown_ids", 0),
+        "ecu_implausible": ecu_stats.get("implausible", {}),
+        "plant_received": receivers(plant_stats),
+        "ecu_exit_s": ecu_stats.get("ecu_exit_s"),
+        "ecu_restarts": ecu_stats.get("restarts", 0),
+    }
 
 
 def _read_json(path: Path) -> dict:

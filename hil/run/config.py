@@ -47,6 +47,8 @@ class RunConfig:
     clock: str | None = None             # "lockstep" / "realtime"; None: lockstep on virtual, else realtime
     time_scale: float = 1.0              # realtime: simulated time per wall time
     startup_timeout_s: float = 120.0     # how long a node waits for its peer [s of wall time]
+    faults: tuple = ()                   # hil.wire.faultspec.FaultSpec of --fault / --faults, parsed once
+    fault_seed: int | None = None        # seed of every fault; None: --seed
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2 ** 63:
@@ -64,6 +66,15 @@ class RunConfig:
             raise HilError(f"--clock must be one of {', '.join(CLOCKS)}, got {self.clock!r}")
         if self.codec not in CODECS:
             raise HilError(f"--codec must be one of {', '.join(CODECS)}, got {self.codec!r}")
+        if self.fault_seed is not None and (isinstance(self.fault_seed, bool) or not isinstance(self.fault_seed, int)
+                                            or not 0 <= self.fault_seed < 2 ** 63):
+            raise HilError(f"--fault-seed must be an integer in 0..2^63-1, got {self.fault_seed!r}")
+        object.__setattr__(self, "faults", tuple(self.faults))
+
+    @property
+    def faults_seed(self) -> int:
+        """The seed every fault draws from: --fault-seed, else the schedule's, else --seed."""
+        return self.seed if self.fault_seed is None else self.fault_seed
 
     # -- the command line ------------------------------------------------------------------------
 
@@ -78,6 +89,13 @@ class RunConfig:
                   if getattr(args, option, None) is not None}
         if getattr(args, "no_noise", False):
             values["noise"] = False
+        faults, schedule_seed = _faults_from_args(args)
+        if faults:
+            values["faults"] = faults
+        if getattr(args, "fault_seed", None) is not None:
+            values["fault_seed"] = args.fault_seed
+        elif schedule_seed is not None:
+            values["fault_seed"] = schedule_seed
         for key in ("vehicle_file", "controller_file", "dbc_file"):
             if key in values:
                 values[key] = str(values[key])
@@ -103,6 +121,11 @@ class RunConfig:
                 argv.append(f"{option}={value}")
         if kind == "plant" and not self.noise:
             argv.append("--no-noise")
+        mine = [fault for fault in self.faults if (fault.kind == "sensor") == (kind == "plant")
+                and fault.kind != "node"]
+        argv.extend(f"--fault={fault.text}" for fault in mine)
+        if mine:
+            argv.append(f"--fault-seed={self.faults_seed}")
         return argv
 
     def replace(self, **changes) -> "RunConfig":
@@ -116,8 +139,11 @@ class RunConfig:
         """The DBC, checked for everything the rig needs before any run starts (one-line errors naming it)."""
         from hil.wire.codec import load_dbc
 
+        from hil.wire.faultspec import check_against_dbc
+
         db = load_dbc(self.dbc_file)
         check_rig_dbc(db)
+        check_against_dbc(self.faults, db)
         return db
 
     def make_codec(self, db, *, exact: bool = False):
@@ -147,8 +173,11 @@ class RunConfig:
             vehicle.surface(self.surface)
         except (ScenarioError, ParameterError) as exc:
             raise HilError(str(exc)) from None
+        from hil.run.faultrun import FaultPlan
+
+        plan = FaultPlan.of(self.faults, self.faults_seed)
         settings = RunSettings(scenario, self.surface, self.seed, self.disturbance_nm,
-                               SlipNoise(enabled=self.noise), period)
+                               SlipNoise(enabled=self.noise), period, plan.sensor_faults(), self.faults_seed)
         return PlantSetup(vehicle, settings, db)
 
     def load_controller(self, db=None):
@@ -174,6 +203,16 @@ class RunConfig:
     def default_out_dir(self, kind: str, law: str) -> Path:
         stamp = time.strftime("%Y%m%d-%H%M%S")
         return Path("runs") / f"{kind}-{self.scenario}-{law}-{self.surface}-{stamp}"
+
+
+def _faults_from_args(args) -> tuple[tuple, int | None]:
+    """The faults of ``--faults FILE`` then every ``--fault SPEC``, and the schedule's seed."""
+    from hil.wire.faultspec import load_schedule, parse_fault
+
+    faults, seed = (), None
+    if getattr(args, "faults", None):
+        faults, seed = load_schedule(args.faults)
+    return faults + tuple(parse_fault(text) for text in (getattr(args, "fault", None) or ())), seed
 
 
 def check_rig_dbc(db) -> None:

@@ -1,0 +1,115 @@
+"""Faults in a run: the fault plan of a config, and the node faults of the single-thread lockstep loop.
+
+:class:`FaultPlan` splits a run's fault specs (``--fault``/``--faults``, :mod:`hil.wire.faultspec`)
+into what goes where: frame faults into the fault layer between the nodes (:mod:`hil.wire.faults`),
+sensor faults into the plant's sensor model (:func:`plant.sensors.apply_sensor_faults`), and node
+faults into the run loop (:class:`FaultyEcu` and the plant freeze of :class:`NodeFaultLink`).
+
+Node faults (single-thread lockstep): ``kill`` - from T on the ECU computes and sends nothing (it
+has left its loop: ``ecu_exit`` 1); ``freeze=D`` - from T for D the ECU neither reads nor sends (the
+frames it would have read are lost), then it goes on from its state; ``restart`` - at T the ECU
+starts afresh (new controller state, new alive counters: its receivers resynchronise); plant
+``freeze=D`` - for D the plant sends no sensor frame and takes in no command (its physics goes on
+under its own supervision, i.e. its safe state once the commands are stale).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from hil.wire.faults import FaultLayer, FaultLink
+from hil.wire.faultspec import SENSOR_TARGETS, FaultSpec
+
+
+@dataclass(frozen=True)
+class FaultPlan:
+    frame: tuple[FaultSpec, ...]
+    sensor: tuple[FaultSpec, ...]
+    node: tuple[FaultSpec, ...]
+    seed: int
+
+    @classmethod
+    def of(cls, faults: tuple[FaultSpec, ...], seed: int) -> "FaultPlan":
+        return cls(tuple(f for f in faults if f.is_frame_fault), tuple(f for f in faults if f.kind == "sensor"),
+                   tuple(f for f in faults if f.kind == "node"), seed)
+
+    def sensor_faults(self):
+        """The plant's :class:`plant.sensors.SensorFault` list."""
+        from plant.sensors import SensorFault
+
+        return tuple(SensorFault(SENSOR_TARGETS[f.target], f.mode, f.value, *f.window) for f in self.sensor)
+
+
+class FaultyEcu:
+    """An :class:`hil.nodes.ecu_side.EcuCore` under node faults (the run loop's side of them)."""
+
+    def __init__(self, make_core, faults: tuple[FaultSpec, ...]):
+        self._make = make_core
+        self.core = make_core()
+        self.faults = tuple(f for f in faults if f.target == "ecu")
+        self.exited_at_s: float | None = None
+        self.restarts = 0
+        self.frozen_ticks = 0
+        self._restarted: set[FaultSpec] = set()
+
+    def __getattr__(self, name):
+        return getattr(self.core, name)
+
+    def compute(self, tick: int, now_s: float, frames):
+        for fault in self.faults:
+            start = fault.window[0]
+            if fault.mode == "kill" and now_s >= start:
+                if self.exited_at_s is None:
+                    self.exited_at_s = now_s
+                return []
+            if fault.mode == "freeze" and start <= now_s < start + fault.delay_s:
+                self.frozen_ticks += 1
+                return []
+            if fault.mode == "restart" and now_s >= start and fault not in self._restarted:
+                self._restarted.add(fault)
+                previous = self.core
+                self.core = self._make()
+                self.core.output = previous.output
+                self.restarts += 1
+        return self.core.compute(tick, now_s, frames)
+
+    def row(self):
+        return self.core.row()
+
+    def stats(self) -> dict:
+        return {**self.core.stats(), "ecu_exit_s": self.exited_at_s, "restarts": self.restarts,
+                "frozen_ticks": self.frozen_ticks}
+
+
+class NodeFaultLink(FaultLink):
+    """The fault link of the single-thread lockstep with the plant's freeze."""
+
+    def __init__(self, layer: FaultLayer, faults: tuple[FaultSpec, ...]):
+        super().__init__(layer)
+        self.freezes = tuple(f for f in faults if f.target == "plant" and f.mode == "freeze")
+        self.frozen_ticks = 0
+
+    def _plant_frozen(self, now_s: float) -> bool:
+        return any(f.window[0] <= now_s < f.window[0] + f.delay_s for f in self.freezes)
+
+    def to_ecu(self, now_s: float, frames):
+        if self._plant_frozen(now_s):
+            self.frozen_ticks += 1
+            frames = []
+        return super().to_ecu(now_s, frames)
+
+    def to_plant(self, now_s: float, frames):
+        delivered = super().to_plant(now_s, frames)
+        return [] if self._plant_frozen(now_s) else delivered
+
+
+def build_faulty_cores(setup, plan: FaultPlan, *, exact: bool = False):
+    """(plant core, ECU, link) of a single-thread lockstep run under ``plan``."""
+    from hil.nodes.ecu_side import EcuCore
+    from hil.nodes.plant_side import PlantCore
+
+    config = setup.config
+    plant = PlantCore(setup.vehicle, setup.settings, setup.db, config.make_codec(setup.db, exact=exact))
+    make = lambda: EcuCore(setup.db, setup.controller, config.make_codec(setup.db, exact=exact))   # noqa: E731
+    ecu = FaultyEcu(make, plan.node) if plan.node else make()
+    link = NodeFaultLink(FaultLayer(setup.db, plan.frame, plan.seed), plan.node)
+    return plant, ecu, link
