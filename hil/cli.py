@@ -23,6 +23,7 @@ SUBCOMMANDS = {
     "plant": "run the plant-emulator node on a bus (another terminal)",
     "compare": "proposed vs traditional law on the same scenario, seed and disturbance",
     "report": "(re)build the figures and report.md of a run folder",
+    "faults": "fault campaign: fault x rate x message x road x seed, with figures",
     "busload": "print the worst-case CAN bus load of the DBC's schedule",
     "vcan": "create (up) or remove (down) a vcan interface",
 }

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import json
 import os
+
+import cantools
 import threading
 import time
 from pathlib import Path
@@ -186,7 +188,10 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
     def on_poll():
         frame = logger.watched
         if progress is not None and frame is not None and logger.first_timestamp is not None:
-            speed = motion.decode(bytes(frame.data))["VehicleSpeed"]
+            try:
+                speed = motion.decode(bytes(frame.data))["VehicleSpeed"]
+            except (cantools.database.DecodeError, ValueError, KeyError):   # a fuzzed frame on that ID
+                return
             progress.update((frame.timestamp - logger.first_timestamp) * config.time_scale, speed, None)
 
     started = time.perf_counter()

@@ -299,6 +299,7 @@ class FaultyBus(can.BusABC):
                            timestamp=message.timestamp), False
 
     def set_filters(self, filters=None) -> None:
+        self._filters = None              # the inner bus filters; the wrapper passes what it gets
         self.inner.set_filters(filters)
 
     def send_periodic(self, *args, **kwargs):
