@@ -60,10 +60,13 @@ class PlausibilityBounds:
     @classmethod
     def from_vehicle(cls, vehicle, db) -> "PlausibilityBounds":
         """The bounds of ``vehicle`` (a plant.params.VehicleParams: the controller's own copy)."""
+        from hil.wire.signals import rig_messages
+
         body = vehicle.body
         g0 = body.gravity_mps2
         mu_max = max(surface.peak_d * surface.mu_scale for surface in vehicle.surfaces.values())
         brakes = vehicle.friction_brake
+        rig = rig_messages(db)
 
         def axle(brake_nm: float, motor, wheel, name: str) -> float:
             road_nm = mu_max * body.mass_kg * g0 * wheel.loaded_radius_m
@@ -72,8 +75,12 @@ class PlausibilityBounds:
             torque = brake_nm + 2.0 * motor.peak_torque_nm * motor.gear_ratio + road_nm
             return torque / vehicle.axle_inertia_kgm2(name)
 
-        def lsb(message: str, signal: str) -> float:
-            return float(db.get_message_by_name(message).get_signal_by_name(signal).scale)
+        def lsb(field: str) -> float:
+            for name, mapping in rig.sensor.items():
+                for signal, mapped in mapping.items():
+                    if mapped == field:
+                        return float(db.get_message_by_name(name).get_signal_by_name(signal).scale)
+            return 0.0
 
         return cls(
             wheel_accel_front_radps2=axle(brakes.max_torque_front_nm, vehicle.front_motor, vehicle.front_wheel, "front"),
@@ -85,9 +92,9 @@ class PlausibilityBounds:
             / body.mass_kg,
             radius_front_m=vehicle.front_wheel.loaded_radius_m,
             radius_rear_m=vehicle.rear_wheel.loaded_radius_m,
-            wheel_lsb_radps=lsb("WSS_WheelSpeeds", "WheelSpeedFront"),
-            motor_lsb_radps=lsb("MCU_MotorSpeeds", "MotorSpeedFront"),
-            speed_lsb_mps=lsb("REF_VehicleMotion", "VehicleSpeed"),
+            wheel_lsb_radps=lsb("wheel_speed_front_radps"),
+            motor_lsb_radps=lsb("motor_speed_front_radps"),
+            speed_lsb_mps=lsb("vehicle_speed_mps"),
         )
 
 
@@ -97,62 +104,79 @@ class InputPlausibility:
     Counts its rejections per check in :attr:`rejected` (for the ECU's stats).
     """
 
-    def __init__(self, bounds: PlausibilityBounds):
+    def __init__(self, bounds: PlausibilityBounds, db):
+        from hil.wire.signals import rig_messages
+
         self.bounds = bounds
         self.rejected: dict[str, int] = {}
-        self._checks = {"WSS_WheelSpeeds": self._wheels, "MCU_MotorSpeeds": self._motors,
-                        "REF_VehicleMotion": self._motion}
+        rig = rig_messages(db)
+        # per sensor message, the signals (by measurement field) the checks need: DBC-driven, so the same
+        # checks hold for any profile's layout (one message per quantity or one fast frame for all)
+        self._fields = {name: {field: signal for signal, field in mapping.items()} for name, mapping in rig.sensor.items()}
+        self._speed_message = next((name for name, fields in self._fields.items() if "vehicle_speed_mps" in fields), None)
 
     def __call__(self, frame, previous, latest_frame) -> bool:
-        check = self._checks.get(frame.name)
-        if check is None:
+        fields = self._fields.get(frame.name)
+        if not fields:
             return True
-        reason = check(frame, previous, latest_frame)
+        reason = (self._motion(frame, previous, fields) or self._wheels(frame, previous, fields, latest_frame)
+                  or self._motors(frame, previous, fields))
         if reason is None:
             return True
         self.rejected[reason] = self.rejected.get(reason, 0) + 1
         return False
 
-    def _speed(self, latest_frame) -> float | None:
-        motion = latest_frame("REF_VehicleMotion")
-        return None if motion is None else motion.signals["VehicleSpeed"]
+    def _speed(self, frame, fields, latest_frame) -> float | None:
+        if "vehicle_speed_mps" in fields:
+            return frame.signals[fields["vehicle_speed_mps"]]
+        motion = latest_frame(self._speed_message) if self._speed_message else None
+        return None if motion is None else motion.signals[self._fields[self._speed_message]["vehicle_speed_mps"]]
 
-    def _wheels(self, frame, previous, latest_frame) -> str | None:
+    def _wheels(self, frame, previous, fields, latest_frame) -> str | None:
+        if previous is None or "wheel_speed_front_radps" not in fields:
+            return None
         b = self.bounds
-        speed = self._speed(latest_frame)
-        values = frame.signals
-        pairs = (("WheelSpeedFront", b.wheel_accel_front_radps2, b.radius_front_m),
-                 ("WheelSpeedRear", b.wheel_accel_rear_radps2, b.radius_rear_m))
-        if previous is not None:
-            dt = max(frame.time_s - previous.time_s, 0.0)
-            for name, accel, radius in pairs:
-                old, new = previous.signals[name], values[name]
-                surface = max(abs(old * radius), abs(speed) if speed is not None else 0.0)
-                slip = abs(old * radius - (speed if speed is not None else old * radius)) / max(surface, 1e-6)
-                noise = SENSOR_NOISE_SIGMAS * WSS_SLIP_NOISE_RELATIVE * slip * surface / radius
-                if abs(new - old) > accel * dt + noise + 2 * b.wheel_lsb_radps:
-                    return "wheel_speed_rate"
+        speed = self._speed(previous, fields, latest_frame)
+        dt = max(frame.time_s - previous.time_s, 0.0)
+        for field, accel, radius in (("wheel_speed_front_radps", b.wheel_accel_front_radps2, b.radius_front_m),
+                                     ("wheel_speed_rear_radps", b.wheel_accel_rear_radps2, b.radius_rear_m)):
+            signal = fields.get(field)
+            if signal is None:
+                continue
+            old, new = previous.signals[signal], frame.signals[signal]
+            reference = speed if speed is not None else old * radius
+            surface = max(abs(old * radius), abs(reference))
+            slip = abs(old * radius - reference) / max(surface, 1e-6)
+            noise = SENSOR_NOISE_SIGMAS * WSS_SLIP_NOISE_RELATIVE * slip * surface / radius
+            if abs(new - old) > accel * dt + noise + 2 * b.wheel_lsb_radps:
+                return "wheel_speed_rate"
         return None
 
-    def _motors(self, frame, previous, latest_frame) -> str | None:
+    def _motors(self, frame, previous, fields) -> str | None:
         if previous is None:
             return None
         b = self.bounds
         dt = max(frame.time_s - previous.time_s, 0.0)
-        for name, bound in (("MotorSpeedFront", b.wheel_accel_front_radps2 * b.gear_ratio_front),
-                            ("MotorSpeedRear", b.wheel_accel_rear_radps2 * b.gear_ratio_rear)):
-            if abs(frame.signals[name] - previous.signals[name]) > bound * dt + 2 * b.motor_lsb_radps:
+        for field, bound in (("motor_speed_front_radps", b.wheel_accel_front_radps2 * b.gear_ratio_front),
+                             ("motor_speed_rear_radps", b.wheel_accel_rear_radps2 * b.gear_ratio_rear)):
+            signal = fields.get(field)
+            if signal is not None and abs(frame.signals[signal] - previous.signals[signal]) > \
+                    bound * dt + 2 * b.motor_lsb_radps:
                 return "motor_speed_rate"
         return None
 
-    def _motion(self, frame, previous, latest_frame) -> str | None:
+    def _motion(self, frame, previous, fields) -> str | None:
+        signal = fields.get("vehicle_speed_mps")
+        if signal is None:
+            return None
         b = self.bounds
-        speed = frame.signals["VehicleSpeed"]
+        speed = frame.signals[signal]
         accel_bound = b.vehicle_accel_mps2 + b.drag_per_mass_per_v2 * speed * speed
-        if not math.isfinite(speed) or abs(frame.signals["VehicleAccel"]) > accel_bound:
+        accel_signal = fields.get("vehicle_accel_mps2")
+        if not math.isfinite(speed) or (accel_signal is not None and abs(frame.signals[accel_signal]) > accel_bound):
             return "vehicle_accel_range"
         if previous is not None:
             dt = max(frame.time_s - previous.time_s, 0.0)
-            if abs(speed - previous.signals["VehicleSpeed"]) > accel_bound * dt + 2 * b.speed_lsb_mps:
+            if abs(speed - previous.signals[signal]) > accel_bound * dt + 2 * b.speed_lsb_mps:
                 return "vehicle_speed_rate"
         return None

@@ -16,7 +16,7 @@ from hil.nodes.plant_side import sensor_frames, sensor_schedule
 from hil.nodes.plausibility import PlausibilityBounds
 from hil.wire.codec import FrameCodec, get_message, load_dbc
 from hil.wire.protocol import ProtocolConstants
-from hil.wire.signals import SYNC_ACK_MESSAGE, SYNC_MESSAGE
+from hil.wire.signals import rig_messages
 from plant.params import load_vehicle
 
 DB = load_dbc()
@@ -28,6 +28,7 @@ SENSORS = {
     "soc": 0.5, "battery_voltage_v": 360.0, "battery_current_a": -100.0, "charge_current_limit_a": 550.0,
     "discharge_current_limit_a": 1500.0, "brake_pedal": 0.8, "accel_pedal": 0.0,
 }
+SYNC_MESSAGE, SYNC_ACK_MESSAGE = rig_messages(DB).sync, rig_messages(DB).sync_ack
 SYNC_ID = get_message(DB, SYNC_MESSAGE).frame_id
 
 
