@@ -253,13 +253,15 @@ class _Sequence:
         self.sync_left = 0              # in-sequence frames still needed to resynchronise (0 = in sync)
 
 
-def check_sequence(sequence: _Sequence, counter: int, stats: RxCounters) -> int:
+def check_sequence(sequence: _Sequence, counter: int, stats: RxCounters, authenticated: bool = False) -> int:
     """The E2E state machine for one CRC-valid frame: its lost-frame count, or -1 to reject it.
 
     REPEATED (step 0): rejected, counted, the reference stays. OK / OK-SOME-LOST (step 1..
     MAX_DELTA_COUNTER): accepted (a step > 1 counts a jump and its lost frames). WRONG-SEQUENCE
     (larger step): rejected, and the next SYNC_FRAMES frames must each be in sequence; the last
-    of them is accepted again. A first frame is accepted as it is.
+    of them is accepted again. A first frame is accepted as it is. ``authenticated`` (the frame
+    passed SecOC, whose freshness value and acceptance window are then the sequence check): a
+    larger step is counted as a jump and its lost frames, and the frame is accepted.
     """
     last = sequence.last
     if last is None:
@@ -270,6 +272,10 @@ def check_sequence(sequence: _Sequence, counter: int, stats: RxCounters) -> int:
         stats.repeated += 1
         return -1
     sequence.last = counter
+    if authenticated and delta > 1:
+        stats.counter_jumps += 1
+        stats.lost_frames += delta - 1
+        return delta - 1
     if delta > MAX_DELTA_COUNTER:
         stats.counter_jumps += 1
         stats.wrong_sequence += 1
@@ -547,7 +553,7 @@ class FrameCodec:
         values, counter, out_of_range = result
         lost = 0
         if counter is not None:
-            lost = check_sequence(state.sequence, counter, stats)
+            lost = check_sequence(state.sequence, counter, stats, state.verify is not None)
             if lost < 0:
                 return None
         if out_of_range:
@@ -581,7 +587,8 @@ class FrameCodec:
         lost = 0
         if layout is not None:
             counter = int(decoded[layout.counter_signal])
-            lost = check_sequence(self._rx_sequence[message.name], counter, stats)
+            lost = check_sequence(self._rx_sequence[message.name], counter, stats,
+                                  message.frame_id in self._secoc_reference)
             if lost < 0:
                 return None
         values = {name: float(decoded[name]) for name in self._payload[message.name]}
