@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from hil.commands._node import add_bus_arguments, terminate_on_sigterm
-from hil.commands._options import OutDir, add_parser, add_run_arguments, finish_run, progress_line
+from hil.commands._options import add_fault_arguments, OutDir, add_parser, add_run_arguments, finish_run, progress_line
 from hil.errors import HilError
 
 
@@ -23,6 +23,7 @@ def register(subparsers) -> None:
     parser.add_argument("--bus-log-rotate", type=float, default=None, metavar="MB",
                         help="rotate the bus log past MB megabytes of candump text (python-can's "
                              "SizedRotatingLogger: bus_<time>_#NNN.log[.gz] pieces, then bus.log[.gz])")
+    add_fault_arguments(parser)
     parser.set_defaults(func=run)
 
 

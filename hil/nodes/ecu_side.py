@@ -20,6 +20,7 @@ from controller.params import ControllerParams
 from hil.errors import HilError
 from hil.nodes.controller_guard import ControllerGuard
 from hil.nodes.controllers import build_controller
+from hil.nodes.plausibility import InputPlausibility, PlausibilityBounds
 from hil.wire.codec import ReceiveSupervisor, cycle_time_s, get_message
 from hil.wire.protocol import ProtocolConstants
 from hil.wire.signals import PEDAL_SIGNAL, rig_messages, signals_from_fields
@@ -34,7 +35,8 @@ class EcuCore:
         self.params = params
         self.codec = codec
         self.protocol = ProtocolConstants.from_dbc(db)
-        self.supervisor = ReceiveSupervisor(codec, timeout_cycles)
+        self.plausibility = InputPlausibility(PlausibilityBounds.from_vehicle(params.model, db), db)
+        self.supervisor = ReceiveSupervisor(codec, timeout_cycles, plausible=self.plausibility)
         self.controller, self.state = build_controller(params.controller_name, params)   # hil.nodes.controllers
         self.guard = ControllerGuard(db, params.controller_name)
         rig = self.rig = rig_messages(db)
@@ -101,7 +103,7 @@ class EcuCore:
         for entry in self._input_counters:
             crc += entry.rejected_crc
             jumps += entry.counter_jumps
-            out_of_range += entry.out_of_range
+            out_of_range += entry.implausible
         seen = (crc, jumps, out_of_range)
         protocol = self.protocol
         for now, before, bit in zip(seen, self._seen, (protocol.fault_crc_error, protocol.fault_counter_jump,
@@ -132,7 +134,8 @@ class EcuCore:
         """Tick, safe-state and frame counters for the ECU's stats file."""
         return {"ticks": self.ticks, "safe_state_ticks": self.safe_state_ticks,
                 "safe_state_entries": self.safe_state_entries, "codec": self.codec.stats(),
-                "receive": self.supervisor.stats(), "controller": self.guard.stats()}
+                "receive": self.supervisor.stats(), "controller": self.guard.stats(),
+                "implausible": dict(sorted(self.plausibility.rejected.items()))}
 
 
 def _getter(fields):

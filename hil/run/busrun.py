@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import json
 import os
+
+import cantools
 import threading
 import time
 from pathlib import Path
@@ -45,6 +47,10 @@ def run_on_bus(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress=No
     out.mkdir(parents=True, exist_ok=True)
     if not bus.crosses_processes and clock == "lockstep":
         return run_single_thread(setup, bus, out, progress)
+    node_faults = [fault for fault in setup.config.faults if fault.kind == "node"]
+    if node_faults:
+        raise HilError(f"--fault {node_faults[0].text!r}: node faults run in the single-thread lockstep only "
+                       "(`hil run --bus virtual --clock lockstep`)")
     loop = "processes" if bus.crosses_processes else "threads"
     try:
         if bus.crosses_processes:
@@ -75,13 +81,19 @@ def run_single_thread(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -
     from hil.run.sim import CoreRun, build_cores
 
     logger = open_logger(setup, None, out, threaded=False, channel=bus.channel)
-    plant, ecu = build_cores(setup, exact=False)
+    link = None
+    if setup.config.faults:
+        from hil.run.faultrun import FaultPlan, build_faulty_cores
+
+        plant, ecu, link = build_faulty_cores(setup, FaultPlan.of(setup.config.faults, setup.config.faults_seed))
+    else:
+        plant, ecu = build_cores(setup, exact=False)
     sink = open_trace_stream(setup, out) if setup.config.streamed else None
     started = time.perf_counter()
     interrupted = None
     try:
         trace = run_ticks(plant, ecu, on_frames=logger.on_frames,
-                          on_tick=progress.update if progress is not None else None, sink=sink)
+                          on_tick=progress.update if progress is not None else None, sink=sink, link=link)
     except TicksInterrupted as exc:
         trace, interrupted = exc.trace, exc
     finally:
@@ -102,6 +114,8 @@ def run_single_thread(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -
                                   stream=None if sink is None else sink.summary)
     summary["loop"] = "single-thread"
     _log_summary(summary, logger)
+    if link is not None:
+        summary["faults"] = fault_summary(setup.config, link.layer.stats(), ecu_stats, plant_stats)
     if sink is not None:
         summary["trace_decimate"] = sink.decimate
         summary["trace_rows"] = sink.rows_written
@@ -118,9 +132,12 @@ def run_threads(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -> RunR
     from hil.nodes.plant_node import PlantNode
     from hil.run.clock import RealtimeClock
 
+    from hil.commands._node import wrap_in_faults
+
     config = setup.config
     fd = dbc_is_fd(setup.db)
     log_bus, ecu_bus, plant_bus = open_bus(bus, fd=fd), open_bus(bus, fd=fd), open_bus(bus, fd=fd)
+    ecu_bus = wrap_in_faults(ecu_bus, bus, config, setup.db)
     logger = open_logger(setup, log_bus, out, threaded=True)
     ecu = EcuNode(ecu_bus, setup.db, setup.controller, codec=config.make_codec(setup.db),
                   trace_path=out / "ecu_trace.csv")
@@ -136,6 +153,9 @@ def run_threads(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -> RunR
     def ecu_main():
         try:
             ecu.run(ecu_clock, stop, config.startup_timeout_s)
+            if not stop.is_set() and not plant.finished:
+                raise HilError(f"EBCM left its loop early at tick {ecu.last_tick} while the plant was running "
+                               f"({ecu.end_reason or 'no reason'})")
         except BaseException as exc:  # reported by the main thread
             errors.append(exc)
             stop.set()
@@ -183,7 +203,10 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
     def on_poll():
         frame = logger.watched
         if progress is not None and frame is not None and logger.first_timestamp is not None:
-            speed = motion.decode(bytes(frame.data))["VehicleSpeed"]
+            try:
+                speed = motion.decode(bytes(frame.data))["VehicleSpeed"]
+            except (cantools.database.DecodeError, ValueError, KeyError):   # a fuzzed frame on that ID
+                return
             progress.update((frame.timestamp - logger.first_timestamp) * config.time_scale, speed, None)
 
     started = time.perf_counter()
@@ -199,6 +222,9 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
         log_bus.shutdown()
     plant_stats = _read_json(out / "plant_stats.json")
     ecu_stats = _read_json(out / "ecu_stats.json")
+    if "end_reason" in ecu_stats and not ecu_stats["end_reason"]:
+        raise HilError(f"ecu process left its loop early (after tick {ecu_stats.get('last_tick')}) without the "
+                       "plant's end of run")
     return _merged_result(setup, str(bus), clock, out, logger, loop_wall_s, plant_stats, ecu_stats, "processes")
 
 
@@ -233,12 +259,36 @@ def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: 
                                   loop_wall_s=loop_wall_s, log_time_base="wall",
                                   stream=None if sink is None else sink.summary)
     summary["loop"] = loop
+    summary["ecu_end"] = ecu_stats.get("end_reason")
+    if setup.config.faults:
+        summary["faults"] = fault_summary(setup.config, ecu_stats.get("faults") or {}, ecu_stats, plant_stats)
     _log_summary(summary, logger)
     if sink is not None:
         summary["trace_decimate"] = sink.decimate
         summary["trace_rows"] = sink.rows_written
         return RunResult(None, summary, timing, trace_file=sink.path)
     return RunResult(trace, summary, timing)
+
+
+def fault_summary(config, layer_stats: dict, ecu_stats: dict, plant_stats: dict) -> dict:
+    """What the fault layer did, beside what the receivers counted (summary["faults"])."""
+    def receivers(stats: dict) -> dict:
+        return {name: {key: value for key, value in entry.items()
+                       if key in ("received", "rejected_crc", "repeated", "malformed", "wrong_sequence", "resync",
+                                  "counter_jumps", "lost_frames", "implausible", "stale_events") and value}
+                for name, entry in stats.get("receive", {}).get("messages", {}).items()}
+    return {
+        "specs": [fault.text for fault in config.faults],
+        "seed": config.faults_seed,
+        "inserted": layer_stats.get("counts", {}),
+        "held_at_end": layer_stats.get("held_at_end", 0),
+        "ecu_received": receivers(ecu_stats),
+        "ecu_unknown_ids": ecu_stats.get("receive", {}).get("unknown_ids", 0),
+        "ecu_implausible": ecu_stats.get("implausible", {}),
+        "plant_received": receivers(plant_stats),
+        "ecu_exit_s": ecu_stats.get("ecu_exit_s"),
+        "ecu_restarts": ecu_stats.get("restarts", 0),
+    }
 
 
 def _read_json(path: Path) -> dict:

@@ -56,6 +56,8 @@ class RunConfig:
     trace_decimate: int | None = None    # stream trace.csv, every K-th row; None: in memory (full cycles: K = 1)
     bus_log: str = "log"                 # hil run's bus log: "log" (bus.log), "gz" (bus.log.gz), "none"
     bus_log_rotate_mb: float | None = None   # start a new bus-log piece past this many MB (python-can's rotation)
+    faults: tuple = ()                   # hil.wire.faultspec.FaultSpec of --fault / --faults, parsed once
+    fault_seed: int | None = None        # seed of every fault; None: --seed
     key_file: str | None = None          # SecOC key file (32 hex digits); None: $HIL_SECOC_KEY, else no key
 
     def __post_init__(self) -> None:
@@ -84,6 +86,15 @@ class RunConfig:
             raise HilError("--bus-log-rotate needs a bus log (--bus-log log or gz), not --bus-log none")
         if self.codec not in CODECS:
             raise HilError(f"--codec must be one of {', '.join(CODECS)}, got {self.codec!r}")
+        if self.fault_seed is not None and (isinstance(self.fault_seed, bool) or not isinstance(self.fault_seed, int)
+                                            or not 0 <= self.fault_seed < 2 ** 63):
+            raise HilError(f"--fault-seed must be an integer in 0..2^63-1, got {self.fault_seed!r}")
+        object.__setattr__(self, "faults", tuple(self.faults))
+
+    @property
+    def faults_seed(self) -> int:
+        """The seed every fault draws from: --fault-seed, else the schedule's, else --seed."""
+        return self.seed if self.fault_seed is None else self.fault_seed
 
     # -- the command line ------------------------------------------------------------------------
 
@@ -100,6 +111,13 @@ class RunConfig:
                   if getattr(args, option, None) is not None}
         if getattr(args, "no_noise", False):
             values["noise"] = False
+        faults, schedule_seed = _faults_from_args(args)
+        if faults:
+            values["faults"] = faults
+        if getattr(args, "fault_seed", None) is not None:
+            values["fault_seed"] = args.fault_seed
+        elif schedule_seed is not None:
+            values["fault_seed"] = schedule_seed
         for key in ("vehicle_file", "controller_file", "dbc_file", "key_file", "cycle_file"):
             if key in values:
                 values[key] = str(values[key])
@@ -126,6 +144,11 @@ class RunConfig:
                 argv.append(f"{option}={value}")
         if kind == "plant" and not self.noise:
             argv.append("--no-noise")
+        mine = [fault for fault in self.faults if (fault.kind == "sensor") == (kind == "plant")
+                and fault.kind != "node"]
+        argv.extend(f"--fault={fault.text}" for fault in mine)
+        if mine:
+            argv.append(f"--fault-seed={self.faults_seed}")
         return argv
 
     @property
@@ -155,8 +178,11 @@ class RunConfig:
         """The DBC, checked for everything the rig needs before any run starts (one-line errors naming it)."""
         from hil.wire.codec import load_dbc
 
+        from hil.wire.faultspec import check_against_dbc
+
         db = load_dbc(self.dbc_file)
         check_rig_dbc(db)
+        check_against_dbc(self.faults, db)
         self.secoc_key(db)      # a missing or malformed key is refused before any run starts
         return db
 
@@ -214,8 +240,11 @@ class RunConfig:
             vehicle.surface(self.surface)
         except (ScenarioError, ParameterError) as exc:
             raise HilError(str(exc)) from None
+        from hil.run.faultrun import FaultPlan
+
+        plan = FaultPlan.of(self.faults, self.faults_seed)
         settings = RunSettings(scenario, self.surface, self.seed, self.disturbance_nm,
-                               SlipNoise(enabled=self.noise), period)
+                               SlipNoise(enabled=self.noise), period, plan.sensor_faults(), self.faults_seed)
         return PlantSetup(vehicle, settings, db)
 
     def load_controller(self, db=None):
@@ -248,6 +277,16 @@ class RunConfig:
         stamp = time.strftime("%Y%m%d-%H%M%S")
         law = "".join(c if c.isalnum() or c in "._" else "-" for c in law)   # module:factory -> module-factory
         return Path("runs") / f"{kind}-{self.scenario}-{law}-{self.surface}-{stamp}"
+
+
+def _faults_from_args(args) -> tuple[tuple, int | None]:
+    """The faults of ``--faults FILE`` then every ``--fault SPEC``, and the schedule's seed."""
+    from hil.wire.faultspec import load_schedule, parse_fault
+
+    faults, seed = (), None
+    if getattr(args, "faults", None):
+        faults, seed = load_schedule(args.faults)
+    return faults + tuple(parse_fault(text) for text in (getattr(args, "fault", None) or ())), seed
 
 
 def check_rig_dbc(db) -> None:
