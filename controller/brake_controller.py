@@ -106,8 +106,10 @@ def _next_mode(meas: Measurements, state: ControllerState, params: ControllerPar
     return Mode.STANDBY
 
 
-def step(meas: Measurements, state: ControllerState, params: ControllerParams) -> tuple[ControllerOutput, ControllerState]:
-    """One control tick."""
+def step(meas: Measurements, state: ControllerState, params: ControllerParams, *,
+         release_rear: bool = False) -> tuple[ControllerOutput, ControllerState]:
+    """One control tick. ``release_rear``: in slip control, hold the rear axle's net torque at zero
+    (the speed estimator's free-rolling wheel, :mod:`controller.estimation`)."""
     mode = _next_mode(meas, state, params)
     new_state = ControllerState(mode)
     model = params.model
@@ -138,7 +140,7 @@ def step(meas: Measurements, state: ControllerState, params: ControllerParams) -
                              reaching_rate=rate, boundary_layer=params.smc.boundary_layer, model=model,
                              surface=params.surface, slip_speed_floor_mps=params.model_settings.slip_speed_floor_mps)
     output = _split_output(
-        mode, meas, params, front.net_torque_nm, rear.net_torque_nm,
+        mode, meas, params, front.net_torque_nm, 0.0 if release_rear else rear.net_torque_nm,
         slip_ref_front=reference.slip_ref, slip_ref_rear=reference.slip_ref,
         slip_front=front.slip, slip_rear=rear.slip, sliding_front=front.sliding, sliding_rear=rear.sliding,
         u_state_front_nm=front.u_state_nm, u_state_rear_nm=rear.u_state_nm,

@@ -11,6 +11,7 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
+from controller.estimation import EstimatorParams
 from plant.params import (ParameterError, SurfaceParams, VehicleParams, build_section, load_vehicle, read_toml,
                           shipped_file, vehicle_file)
 
@@ -53,6 +54,8 @@ class ControllerParams:
     surface: SurfaceParams      # the road the controller assumes (the paper assumes mu is known)
     surface_name: str
     control_period_s: float     # from the DBC (GenMsgCycleTime of the command frames)
+    estimator: EstimatorParams | None = None   # [estimation] of the file (None: the file has none)
+    estimation: bool = False    # estimate V from wheel, motor and accelerometer signals (no reference speed)
 
     @property
     def eta_traditional_per_s(self) -> float:
@@ -72,6 +75,12 @@ class ControllerParams:
         """
         return self.smc.eta_mps2 * self.control_period_s / (self.smc.max_gain_per_tick * self.smc.boundary_layer)
 
+    def with_estimation(self, estimation: bool) -> "ControllerParams":
+        """The same controller, estimating the vehicle speed (True) or told it (False, the paper)."""
+        if estimation and self.estimator is None:
+            raise ParameterError("--estimation on: the controller file has no [estimation] section")
+        return dataclasses.replace(self, estimation=bool(estimation))
+
     def with_law(self, law: str) -> "ControllerParams":
         if law not in LAWS:
             raise ParameterError(f"unknown controller {law!r} (known: {', '.join(LAWS)})")
@@ -86,7 +95,7 @@ def load_controller(control_period_s: float, surface_name: str, path: Path | str
     try:
         allowed = ("law", "smc", "low_speed", "model")
         for key in data:
-            if key not in allowed:
+            if key not in allowed and key != "estimation":
                 raise ParameterError(f"{key}: unknown key")
         for key in allowed:
             if key not in data:
@@ -105,6 +114,7 @@ def load_controller(control_period_s: float, surface_name: str, path: Path | str
             raise ParameterError("low_speed.release_speed_mps: must exceed handover_speed_mps > 0")
         if not 0 < low.standstill_speed_mps < low.handover_speed_mps:
             raise ParameterError("low_speed.standstill_speed_mps: must be in (0, handover_speed_mps)")
+        estimator = _estimator_params(data["estimation"]) if "estimation" in data else None
         model_settings = build_section(ModelParams, data["model"], "model")
         if not model_settings.slip_speed_floor_mps > 0:
             raise ParameterError("model.slip_speed_floor_mps: must be positive")
@@ -114,4 +124,17 @@ def load_controller(control_period_s: float, surface_name: str, path: Path | str
         raise ParameterError(f"control period must be positive, got {control_period_s!r}")
     model = load_vehicle(vehicle_file(model_settings.vehicle_file))  # relative: shipped in plant/vehicles/
     return ControllerParams(chosen, smc, low, model_settings, model, model.surface(surface_name), surface_name,
-                            control_period_s)
+                            control_period_s, estimator)
+
+
+def _estimator_params(table) -> EstimatorParams:
+    """[estimation] (optional: the paper's controller is told V and needs none)."""
+    params = build_section(EstimatorParams, table, "estimation")
+    for name in ("accel_noise_mps2", "bias_prior_mps2", "wheel_speed_noise_mps", "initial_speed_sigma_mps",
+                 "probe_rel_sigma", "probe_max_s", "probe_resync_accel_mps2", "probe_measure_ticks"):
+        if not getattr(params, name) > 0:
+            raise ParameterError(f"estimation.{name}: must be positive")
+    for name in ("bias_walk_mps2_per_sqrt_s", "probe_min_speed_mps", "probe_min_interval_s"):
+        if not getattr(params, name) >= 0:
+            raise ParameterError(f"estimation.{name}: must be non-negative")
+    return params

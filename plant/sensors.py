@@ -40,6 +40,7 @@ class SensorReadings:
     discharge_current_limit_a: float
     slip_meas_front: float   # the noisy slip encoded into the wheel speed (for traces)
     slip_meas_rear: float
+    long_accel_mps2: float = float("nan")   # accelerometer reading (Accelerometer); NaN when not fitted
 
 
 def measure(state: PlantState, outputs: PlantOutputs, vehicle: VehicleParams, noise: SlipNoise,
@@ -81,3 +82,24 @@ def _wheel_speed_for_slip(slip: float, omega_true: float, speed: float, radius: 
     """
     denominator = max(abs(omega_true * radius), abs(speed), floor)
     return (speed + slip * denominator) / radius
+
+
+@dataclass(frozen=True)
+class Accelerometer:
+    """The longitudinal accelerometer of the ESC sensor cluster (used with ``--estimation on``).
+
+    It reads the specific force along the body x axis, on a level road the vehicle acceleration
+    V' (Eq. 12), plus a constant offset and white noise: a_meas = V' + bias + sigma*n, n ~ N(0, 1),
+    drawn from its own seeded generator (the slip noise's sequence is untouched). Defaults: an
+    offset of 0.1 m/s^2 (~0.01 g) and 0.05 m/s^2 rms noise, the order of an automotive MEMS
+    accelerometer's residual zero-g offset and noise at a 100 Hz output (estimates; body pitch,
+    which adds g*sin(pitch) under braking, is not modelled).
+    """
+
+    bias_mps2: float = 0.1
+    noise_sigma_mps2: float = 0.05
+
+
+def accelerometer_reading(true_accel_mps2: float, sensor: Accelerometer, rng: np.random.Generator) -> float:
+    """One accelerometer sample [m/s^2]; draws one normal sample from ``rng``."""
+    return true_accel_mps2 + sensor.bias_mps2 + sensor.noise_sigma_mps2 * float(rng.standard_normal())

@@ -40,7 +40,7 @@ from hil.analysis.metrics import (  # noqa: E402
 
 FIGURE_SIZE_IN = (10.0, 7.0)
 FIGURE_DPI = 100
-FIGURE_NAMES = ("speed", "slip", "sliding", "smc_terms", "torques", "energy", "us06_cycle", "timing")
+FIGURE_NAMES = ("speed", "slip", "sliding", "smc_terms", "torques", "energy", "speed_estimate", "us06_cycle", "timing")
 COMPARISON_FIGURE_NAMES = ("compare_speed", "compare_slip", "compare_smc_terms", "compare_torques")
 TORQUE_SIGN_CONVENTION = ("Torques act on the wheel: negative brakes it, positive drives it; the friction "
                           "brake torque τ_b (logged as a magnitude) is drawn as −τ_b and the motor torque at "
@@ -77,6 +77,8 @@ def make_figures(
         _save(torque_figure(single, title), run_dir / "torques.png"),
         _save(energy_figure(trace, title), run_dir / "energy.png"),
     ]
+    if summary.get("max_speed_estimate_error") is not None:
+        written.append(_save(speed_estimate_figure(trace, summary, title), run_dir / "speed_estimate.png"))
     if us06_cycle is not None:
         written.append(_save(us06_figure(us06_cycle, trace, summary, title), run_dir / "us06_cycle.png"))
     if timing is not None:
@@ -158,6 +160,10 @@ def figure_caption(name: str, summary: dict, names: tuple[str, ...] = ()) -> str
                    + TORQUE_SIGN_CONVENTION,
         "energy": "Battery current (negative = charging), state of charge, and the cumulative energy regenerated "
                   "into the battery (∫max(0, −V_b·i_batt) dt) and dissipated by the friction brakes.",
+        "speed_estimate": "Top: the true vehicle speed V (black, the plant's) and the ECU's estimate V_est from "
+                          "wheel, motor and accelerometer signals (dashed); shaded: the rear axle released to "
+                          "re-measure V. Bottom: the relative error (V_est − V)/V in %, with the ±2 % target "
+                          "above 5 m/s.",
         "us06_cycle": "The whole US06 cycle's target speed (grey) with the simulated window shaded, and the "
                       "simulated vehicle speed V over it.",
         "timing": "Histograms of the ECU's compute time per control tick (decode + control + encode) and of the "
@@ -200,6 +206,29 @@ def speed_figure(trace, summary, title):
     ax.set_ylabel("speed [m/s]")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
+    return fig
+
+
+def speed_estimate_figure(trace, summary, title):
+    fig, (top, bottom) = _figure(title, rows=2)
+    t = _col(trace, "time_s")
+    speed, estimate = _col(trace, "speed_mps"), _col(trace, "speed_est_mps")
+    probe = _col(trace, "speed_probe") > 0.5
+    top.plot(t, speed, color="black", lw=2, label="true V (plant)")
+    top.plot(t, estimate, color="tab:orange", lw=1.2, ls="--", label="estimate V_est (ECU)")
+    for ax in (top, bottom):
+        ax.fill_between(t, 0, 1, where=probe, color="tab:blue", alpha=0.15, transform=ax.get_xaxis_transform(),
+                        label="rear axle released" if ax is top else None)
+        ax.grid(True, alpha=0.3)
+    moving = speed > 5.0
+    error = np.where(moving, 100.0 * (estimate - speed) / np.where(moving, speed, 1.0), np.nan)
+    bottom.plot(t, error, color="tab:orange", lw=1)
+    for level in (-2.0, 2.0):
+        bottom.axhline(level, color="tab:red", ls=":", lw=1)
+    top.set_ylabel("speed [m/s]")
+    bottom.set_ylabel("(V_est − V)/V [%], V > 5 m/s")
+    bottom.set_xlabel("time [s]")
+    top.legend(loc="best", fontsize=8)
     return fig
 
 

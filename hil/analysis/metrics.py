@@ -30,6 +30,10 @@ Definitions (the report prints them under its tables):
 - *Rear/front net torque ratio*: mean rear net torque request over mean front, over the ticks
   in SMC braking (mode 3) with V > ``TORQUE_RATIO_MIN_SPEED_MPS`` (5 m/s) after the first 0.2 s
   (with equal slip on both axles it follows the axle loads; the paper's Fig. 5). None without such ticks.
+- *Speed estimate error* (``--estimation on`` only; the keys are absent otherwise): the largest
+  relative error |V_est − V|/V of the controller's speed estimate against the true speed, while the
+  brake pedal is pressed and V > ``SPEED_ESTIMATE_MIN_SPEED_MPS`` (5 m/s). *Speed probes*: how many
+  times the estimator released the rear axle to re-measure V.
 - *Hand-over*: the first tick the controller enters ``LOW_SPEED_HOLD_MODE`` (mode 4,
   pedal-only friction braking below 1 m/s) from another mode.
 """
@@ -49,6 +53,7 @@ LOCKED_SLIP_MAGNITUDE = 0.99      # |λ| at or above this on the first tick, bot
 LOW_SPEED_HOLD_MODE = 4           # controller.brake_controller.Mode.LOW_SPEED_HOLD (trace column "mode")
 SMC_BRAKING_MODE = 3              # controller.brake_controller.Mode.SMC_BRAKING
 TORQUE_RATIO_MIN_SPEED_MPS = 5.0  # the rear/front torque ratio averages SMC braking above this speed [m/s]
+SPEED_ESTIMATE_MIN_SPEED_MPS = 5.0  # the speed-estimate error counts above this speed [m/s]
 SPEED_BANDS_MPS: tuple[tuple[float, float | None], ...] = ((20.0, None), (10.0, 20.0), (5.0, 10.0), (1.0, 5.0))
 
 
@@ -71,6 +76,7 @@ def summarize(
     friction_used_min_energy_j: float = FRICTION_USED_MIN_ENERGY_J,
     drive_cycle: bool | None = None,
     locked_start: bool | None = None,
+    estimation: bool = False,
 ) -> dict:
     """Summary metrics of one run (definitions in the module docstring).
 
@@ -81,7 +87,8 @@ def summarize(
     low-speed end, where slip is ill-conditioned (Eq. 7 divides by V) and the ECU hands over
     to pedal-only friction braking (wheels may lock there, as under any ABS below its cut-out
     speed). ``drive_cycle`` / ``locked_start``: None = decided from the trace
-    (:func:`is_drive_cycle`, :func:`is_locked_start`).
+    (:func:`is_drive_cycle`, :func:`is_locked_start`). ``estimation``: the ECU estimated V
+    (adds the speed-estimate keys).
     """
     time_s = _column(trace, "time_s")
     if time_s.size == 0:
@@ -94,7 +101,7 @@ def summarize(
     ideal = None if cycle else float(ideal_stopping_distance_m)
     recovery = (recovery_times_s(trace, slip_opt) if locked else {axle: None for axle in AXLES})
     moving_friction_j = friction_energy_j(trace, min_speed_mps=stop_speed_mps)
-    return {
+    summary = {
         "stopped": stop is not None,
         "stop_time_s": None if braking_stop is None else braking_stop.time_s,
         "stopping_distance_m": stopping_distance,
@@ -120,6 +127,10 @@ def summarize(
         "handover_time_s": first_or_none(handover_times_s(trace)),
         "duration_s": float(time_s[-1] - time_s[0]),
     }
+    if estimation:
+        summary["max_speed_estimate_error"] = max_speed_estimate_error(trace)
+        summary["speed_probes"] = speed_probes(trace)
+    return summary
 
 
 # --- what kind of run ---------------------------------------------------------------------
@@ -308,6 +319,22 @@ def max_speed_error_mps(trace: dict[str, np.ndarray]) -> float | None:
     if not np.any(has_ref):
         return None
     return float(np.max(np.abs(_column(trace, "speed_mps")[has_ref] - speed_ref[has_ref])))
+
+
+def max_speed_estimate_error(trace: dict[str, np.ndarray],
+                             min_speed_mps: float = SPEED_ESTIMATE_MIN_SPEED_MPS) -> float | None:
+    """max |V_est - V|/V while braking above ``min_speed_mps`` [-]; None without such ticks."""
+    speed = _column(trace, "speed_mps")
+    mask = (speed > min_speed_mps) & (_column(trace, "brake_pedal") > 0.0)
+    if not np.any(mask):
+        return None
+    return float(np.max(np.abs(_column(trace, "speed_est_mps")[mask] - speed[mask]) / speed[mask]))
+
+
+def speed_probes(trace: dict[str, np.ndarray]) -> float:
+    """How many times the speed estimator released the rear axle (rising edges of ``speed_probe``)."""
+    probe = _column(trace, "speed_probe") > 0.5
+    return float(np.count_nonzero(probe[1:] & ~probe[:-1]) + (1 if probe.size and probe[0] else 0))
 
 
 def peak_decel_mps2(trace: dict[str, np.ndarray]) -> float:

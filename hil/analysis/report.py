@@ -64,8 +64,11 @@ _METRIC_ROWS = (
     ("friction used", "friction_used", "", 1.0, "{}"),
     ("peak deceleration", "peak_decel_mps2", "m/s²", 1.0, "{:.2f}"),
     ("rear/front net torque ratio", "net_torque_ratio_rear_front", "", 1.0, "{:.3f}"),
+    ("max speed estimate error", "max_speed_estimate_error", "%", 100.0, "{:.2f}"),
+    ("speed probes", "speed_probes", "", 1.0, "{:d}"),
 )
-_OPTIONAL_KEYS = ("friction_energy_moving_j", "net_torque_ratio_rear_front")   # rows only when the summary has them
+_OPTIONAL_KEYS = ("friction_energy_moving_j", "net_torque_ratio_rear_front", "max_speed_estimate_error",
+                  "speed_probes")   # rows only when the summary has them
 _FRAME_COUNTERS = ("sent", "received", "dropped", "rejected")
 _MISSING = "—"
 
@@ -102,6 +105,10 @@ def _definitions() -> dict[str, str]:
                                        f"{metrics.TORQUE_RATIO_MIN_SPEED_MPS:g} m/s after the first {settle} "
                                        "(with equal slip on both axles it follows the axle loads).",
         "max speed error": "the largest |V − V_target| against the driver's target speed.",
+        "max speed estimate error": "with --estimation on: the largest |V_est − V|/V of the ECU's speed estimate "
+                                    "while braking above 5 m/s.",
+        "speed probes": "with --estimation on: how often the speed estimator released the rear axle to "
+                        "re-measure V from its freely rolling wheel.",
         "tick latency": "the ECU's wall-clock time per control tick for decode + control + encode "
                         "(50th / 99th percentile).",
         "cycle jitter p99": "99th percentile of |wake-up time − deadline| of the ECU's control ticks against its "
@@ -260,7 +267,8 @@ def with_trace_metrics(summary: dict, trace: dict[str, np.ndarray]) -> dict:
     metric existed); the values the summary has are kept as recorded."""
     ideal = summary.get("ideal_stopping_distance_m")
     computed = metrics.summarize(trace, slip_opt=float(summary["slip_opt"]),
-                                 ideal_stopping_distance_m=float(ideal) if _is_number(ideal) else 0.0)
+                                 ideal_stopping_distance_m=float(ideal) if _is_number(ideal) else 0.0,
+                                 estimation=summary.get("estimation") is True)
     return {**computed, **summary}
 
 

@@ -55,11 +55,19 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, *, with_controller: 
                         help="unknown constant torque on each axle in the plant, positive = driving, "
                              "in [-5000, 5000] N*m (default 0)")
     parser.add_argument("--no-noise", action="store_true", help="switch off the 5 %% slip-feedback noise")
+    add_estimation_argument(parser)
     parser.add_argument("--vehicle", default=None, metavar="TOML",
                         help="plant vehicle parameters (default: the packaged lyriq_awd.toml)")
     parser.add_argument("--controller-config", default=None, metavar="TOML",
                         help="controller parameters (default: the packaged brake_ecu.toml)")
     add_wire_arguments(parser)
+
+
+def add_estimation_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--estimation", choices=("off", "on"), default=None,
+                        help="'on': the ECU estimates the vehicle speed from wheel, motor and accelerometer "
+                             "signals (IMU_Accel on the bus instead of the reference speed); 'off' (default): "
+                             "the paper's reference speed")
 
 
 def add_surface_argument(parser: argparse.ArgumentParser, help_text: str = "road surface") -> None:

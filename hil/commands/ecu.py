@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 
 from hil.commands._node import add_bus_arguments, serve_node
-from hil.commands._options import add_parser, add_surface_argument, add_wire_arguments
+from hil.commands._options import add_estimation_argument, add_parser, add_surface_argument, add_wire_arguments
 
 
 def register(subparsers) -> None:
@@ -17,6 +17,7 @@ def register(subparsers) -> None:
                         help="sliding-mode law: proposed (reaching law scaled by 1/V) or traditional (constant "
                              "gain); default: the controller file's, proposed")
     add_surface_argument(parser, "the road surface the controller assumes (the paper's known mu)")
+    add_estimation_argument(parser)
     parser.add_argument("--controller-config", default=None, metavar="TOML",
                         help="controller parameters (default: the packaged brake_ecu.toml)")
     add_wire_arguments(parser)

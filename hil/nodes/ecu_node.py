@@ -21,11 +21,12 @@ from hil.nodes.ecu_side import EcuCore
 from hil.nodes.node import Node
 from hil.wire.bus import drain
 from hil.wire.codec import FrameCodec, get_message
-from hil.wire.signals import SENSOR_MESSAGES, SYNC_ACK_MESSAGE, SYNC_MESSAGE
+from hil.wire.signals import SYNC_ACK_MESSAGE, SYNC_MESSAGE, sensor_messages
 
 ECU_TRACE_FIELDS = ("tick", "wall_s", "sim_time_s", "compute_us", "fault_flags") + (
     "slip_ref_front", "slip_ref_rear", "sliding_front", "sliding_rear", "u_smc_x_front_nm", "u_smc_x_rear_nm",
-    "u_smc_s_front_nm", "u_smc_s_rear_nm", "torque_net_front_nm", "torque_net_rear_nm", "mode")
+    "u_smc_s_front_nm", "u_smc_s_rear_nm", "torque_net_front_nm", "torque_net_rear_nm", "mode",
+    "speed_est_mps", "accel_bias_est_mps2", "speed_probe")
 LOCKSTEP_IDLE_TIMEOUT_S = 60.0   # a running lockstep plant sends a RIG_Sync every tick
 READY_INTERVAL_S = 0.05          # how often a waiting lockstep ECU repeats its Ready announcement
 
@@ -38,7 +39,8 @@ class EcuNode(Node):
 
     def __init__(self, bus: can.BusABC, db, controller: ControllerParams, *, codec=None,
                  trace_path: Path | None = None, timeout_cycles: float = 3.0, notice=None):
-        super().__init__(bus, db, (*SENSOR_MESSAGES, SYNC_MESSAGE), trace_path=trace_path, notice=notice)
+        super().__init__(bus, db, (*sensor_messages(controller.estimation), SYNC_MESSAGE), trace_path=trace_path,
+                         notice=notice)
         self.core = EcuCore(db, controller, codec if codec is not None else FrameCodec(db), timeout_cycles)
         self.codec = self.core.codec
         self.protocol = self.core.protocol

@@ -17,11 +17,12 @@ from operator import attrgetter
 
 from controller.brake_controller import ControllerOutput, ControllerState, Measurements, safe_state_output
 from controller.brake_controller import step as controller_step
+from controller.estimation import SpeedEstimate, estimate_speed
 from controller.params import ControllerParams
 from hil.errors import HilError
 from hil.wire.codec import ReceiveSupervisor, cycle_time_s, get_message
 from hil.wire.protocol import ProtocolConstants
-from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES, signals_from_fields
+from hil.wire.signals import COMMAND_MESSAGES, STATUS_MESSAGES, sensor_messages, signals_from_fields
 
 Frame = tuple[int, bytes]
 
@@ -35,8 +36,11 @@ class EcuCore:
         self.protocol = ProtocolConstants.from_dbc(db)
         self.supervisor = ReceiveSupervisor(codec, timeout_cycles)
         self.state = ControllerState()
-        self.inputs = tuple(SENSOR_MESSAGES)
-        self.input_ids = frozenset(get_message(db, name).frame_id for name in SENSOR_MESSAGES)
+        self.estimating = params.estimation      # V from wheels, motors and accelerometer (no reference speed)
+        self.estimate = SpeedEstimate()
+        inputs = sensor_messages(self.estimating)
+        self.inputs = tuple(inputs)
+        self.input_ids = frozenset(get_message(db, name).frame_id for name in inputs)
         period = params.control_period_s
         self._status_names = tuple(STATUS_MESSAGES)
         self.status_ticks = max(1, round(cycle_time_s(db, self._status_names[0]) / period))
@@ -45,11 +49,12 @@ class EcuCore:
             raise HilError("DBC: the EBCM status frames must share one cycle time of at least "
                            f"{len(self._status_names)} control periods")
         # hot path: which signal carries which field, laid out once
-        self._input_fields = tuple((name, tuple(mapping.items())) for name, mapping in SENSOR_MESSAGES.items())
+        self._input_fields = tuple((name, tuple(mapping.items())) for name, mapping in inputs.items())
         self._commands = tuple((name, tuple(mapping), attrgetter(*mapping.values()))
                                for name, mapping in COMMAND_MESSAGES.items())
-        self._input_counters = tuple(codec.rx[name] for name in SENSOR_MESSAGES)
+        self._input_counters = tuple(codec.rx[name] for name in inputs)
         self.output: ControllerOutput | None = None
+        self.speed_used_mps = float("nan")
         self.fault_flags = 0
         self.in_safe_state = False
         self.ticks = 0
@@ -73,7 +78,10 @@ class EcuCore:
             self.safe_state_ticks += 1
         else:
             self.in_safe_state = False
-            output, self.state = controller_step(self._measurements(), self.state, self.params)
+            measurements = self._measurements()
+            output, self.state = controller_step(measurements, self.state, self.params,
+                                                 release_rear=self.estimate.releases_rear)
+            self.speed_used_mps = measurements.vehicle_speed_mps
         self.output = output
         self.ticks += 1
         encode = self.codec.encode
@@ -91,7 +99,24 @@ class EcuCore:
             signals = latest(name).signals
             for signal, field in pairs:
                 values[field] = signals[signal]
+        if self.estimating:
+            self._estimate(values)
         return Measurements(**values)
+
+    def _estimate(self, values: dict[str, float]) -> None:
+        """Replace the reference speed the paper assumes by the estimate (controller.estimation)."""
+        model = self.params.model
+        accel = values.pop("long_accel_mps2")
+        braking = values["brake_pedal"] > 0.0
+        self.estimate = estimate_speed(
+            self.estimate, wheel_front_radps=values["wheel_speed_front_radps"],
+            wheel_rear_radps=values["wheel_speed_rear_radps"], motor_front_radps=values["motor_speed_front_radps"],
+            motor_rear_radps=values["motor_speed_rear_radps"], accel_mps2=accel, braking=braking,
+            free_rolling=not braking and values["accel_pedal"] <= 0.0,
+            model=model, surface=self.params.surface, params=self.params.estimator,
+            period_s=self.params.control_period_s)
+        values["vehicle_speed_mps"] = self.estimate.speed_mps
+        values["vehicle_accel_mps2"] = accel - self.estimate.bias_mps2
 
     def _fault_flags(self, stale: bool) -> int:
         crc = jumps = out_of_range = 0
@@ -123,11 +148,15 @@ class EcuCore:
 
     def row(self) -> dict[str, float]:
         """The controller's trace columns of the last computed tick."""
-        return controller_trace_columns(self.output)
+        row = controller_trace_columns(self.output)
+        row["speed_est_mps"] = self.speed_used_mps
+        row["accel_bias_est_mps2"] = self.estimate.bias_mps2 if self.estimating else float("nan")
+        row["speed_probe"] = float(self.estimate.releases_rear)
+        return row
 
     def stats(self) -> dict:
         """Tick, safe-state and frame counters for the ECU's stats file."""
-        return {"ticks": self.ticks, "safe_state_ticks": self.safe_state_ticks,
+        return {"ticks": self.ticks, "safe_state_ticks": self.safe_state_ticks, "speed_probes": self.estimate.probes,
                 "safe_state_entries": self.safe_state_entries, "codec": self.codec.stats(),
                 "receive": self.supervisor.stats()}
 

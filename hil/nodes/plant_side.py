@@ -11,17 +11,18 @@ This module never imports the controller: the plant node shares only the DBC wit
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from hil.wire.codec import ReceiveSupervisor, cycle_time_s, get_message
-from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, signals_from_fields
+from hil.wire.signals import COMMAND_MESSAGES, IMU_MESSAGES, SENSOR_MESSAGES, sensor_messages, signals_from_fields
 from plant.driver import PedalCommand
 from plant.params import VehicleParams
 from plant.scenarios import Scenario
-from plant.sensors import SensorReadings, SlipNoise, measure
+from plant.sensors import Accelerometer, SensorReadings, SlipNoise, accelerometer_reading, measure
 from plant.vehicle import PlantInputs, PlantOutputs, PlantState, VehicleModel
 
 Frame = tuple[int, bytes]   # (arbitration_id, payload): what the tick core hands to and takes from a bus
@@ -37,6 +38,8 @@ class RunSettings:
     disturbance_nm: float     # unknown constant axle torque on each axle, positive = driving
     noise: SlipNoise
     control_period_s: float
+    estimation: bool = False  # the car's sensors (IMU_Accel, no reference speed on the bus), for an estimating ECU
+    accelerometer: Accelerometer = Accelerometer()
 
 
 def period_ticks(cycle_time_s: float, control_period_s: float) -> int:
@@ -48,9 +51,10 @@ def period_ticks(cycle_time_s: float, control_period_s: float) -> int:
     return ticks
 
 
-def sensor_schedule(db, control_period_s: float) -> dict[str, int]:
-    """Sensor message -> its cycle time in control ticks, from the DBC's GenMsgCycleTime."""
-    return {name: period_ticks(cycle_time_s(db, name), control_period_s) for name in SENSOR_MESSAGES}
+def sensor_schedule(db, control_period_s: float, estimation: bool = False) -> dict[str, int]:
+    """Sensor message -> its cycle time in control ticks, from the DBC's GenMsgCycleTime (the paper's
+    sensor set, or with ``estimation`` the car's: :func:`hil.wire.signals.sensor_messages`)."""
+    return {name: period_ticks(cycle_time_s(db, name), control_period_s) for name in sensor_messages(estimation)}
 
 
 def sensor_fields(readings: SensorReadings, pedals: PedalCommand) -> dict[str, float]:
@@ -59,6 +63,7 @@ def sensor_fields(readings: SensorReadings, pedals: PedalCommand) -> dict[str, f
         "wheel_speed_front_radps", "wheel_speed_rear_radps", "vehicle_speed_mps", "vehicle_accel_mps2",
         "motor_speed_front_radps", "motor_speed_rear_radps", "soc", "battery_voltage_v", "battery_current_a",
         "charge_current_limit_a", "discharge_current_limit_a")}
+    values["long_accel_mps2"] = readings.long_accel_mps2
     values["brake_pedal"] = pedals.brake_pedal
     values["accel_pedal"] = pedals.accel_pedal
     return values
@@ -71,10 +76,11 @@ def sensor_frames(tick: int, values: dict[str, float], schedule: dict[str, int],
     Physical values are clamped to their DBC range on the way out (a sensor saturates); ``skip``
     names messages another sender owns (the broadcast manager's periodic ``BMS_Limits``).
     """
-    return [codec.encode(name, signals_from_fields(SENSOR_MESSAGES[name], values), clamp=True)
+    return [codec.encode(name, signals_from_fields(_ALL_SENSOR_MESSAGES[name], values), clamp=True)
             for name, ticks in schedule.items() if tick % ticks == 0 and name not in skip]
 
 
+_ALL_SENSOR_MESSAGES = {**SENSOR_MESSAGES, **IMU_MESSAGES}
 _COMMAND_FIELDS = tuple((name, tuple(mapping.items())) for name, mapping in COMMAND_MESSAGES.items())
 
 
@@ -101,6 +107,7 @@ class PlantSide:
         self.model = VehicleModel(vehicle, self.surface)
         self.state: PlantState = settings.scenario.initial_state(vehicle)
         self.rng = np.random.default_rng(settings.seed)
+        self.imu_rng = np.random.default_rng((settings.seed, 1))   # its own stream: the slip noise is unchanged
         self.driver_state = settings.scenario.driver.initial_state()
         self.tick = 0
         self.inputs = self.safe_inputs(0.0)
@@ -127,6 +134,9 @@ class PlantSide:
         outputs = self.sensed_outputs = self.model.outputs(self.state, self.inputs)
         readings = measure(self.state, outputs, self.vehicle, self.settings.noise, self.rng,
                            self.model.settings.slip_speed_floor_mps)
+        if self.settings.estimation:
+            readings = dataclasses.replace(readings, long_accel_mps2=accelerometer_reading(
+                outputs.acceleration_mps2, self.settings.accelerometer, self.imu_rng))
         pedals, self.driver_state = self.settings.scenario.driver.command(
             self.time_s, self.state.speed_mps, self.driver_state, self.settings.control_period_s)
         self.last_pedals = pedals
@@ -167,7 +177,7 @@ class PlantCore:
         self.side = PlantSide(vehicle, settings)
         self.codec = codec
         self.supervisor = ReceiveSupervisor(codec, timeout_cycles)
-        self.schedule = sensor_schedule(db, settings.control_period_s)
+        self.schedule = sensor_schedule(db, settings.control_period_s, settings.estimation)
         self.command_ids = frozenset(get_message(db, name).frame_id for name in COMMAND_MESSAGES)
         self.values: dict[str, float] = {}
         self.readings: SensorReadings | None = None
@@ -252,4 +262,5 @@ def plant_trace_columns(time_s: float, plant_state: PlantState, outputs: PlantOu
         "friction_power_w": applied.friction_torque_front_nm * abs(plant_state.omega_front_radps)
         + applied.friction_torque_rear_nm * abs(plant_state.omega_rear_radps),
         "distance_m": plant_state.distance_m,
+        "accel_meas_mps2": readings.long_accel_mps2,
     }

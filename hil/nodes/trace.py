@@ -41,6 +41,11 @@ TRACE_COLUMNS: tuple[str, ...] = (
     "friction_power_w",          # power dissipated by the friction brakes [W] (>= 0)
     "distance_m",                # distance travelled [m]
     "mode",                      # controller mode code (see controller.brake_controller.Mode)
+    "accel_meas_mps2",           # accelerometer reading sent in IMU_Accel [m/s^2] (NaN without --estimation on)
+    "speed_est_mps",             # the vehicle speed the controller used: estimated with --estimation on, else
+                                 # the received reference speed [m/s]
+    "accel_bias_est_mps2",       # the estimator's accelerometer offset [m/s^2] (NaN without --estimation on)
+    "speed_probe",               # 1 while the estimator releases the rear axle to re-measure V, else 0
 )
 
 

@@ -168,12 +168,15 @@ def _frames_from_node_stats(plant_stats: dict, ecu_stats: dict) -> tuple[dict, d
     """Per-message frame counters from the nodes' stats alone (no bus log): the sensor and command
     messages (sender's codec, receiver's counters), and what the ECU sent of its status messages,
     which nobody received."""
-    from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES
+    from hil.wire.signals import COMMAND_MESSAGES, IMU_MESSAGES, STATUS_MESSAGES, sensor_messages
 
+    # the plant sent the car's sensor set (IMU_Accel, no reference speed) for an estimating ECU
+    sensors = sensor_messages(any(plant_stats.get("codec", {}).get("sent", {}).get(name, 0)
+                                  for name in IMU_MESSAGES))
     by_bcm = set(plant_stats.get("sent_by_bcm", ()))
     counters = {}
-    for name in list(SENSOR_MESSAGES) + list(COMMAND_MESSAGES):
-        sender, receiver = (plant_stats, ecu_stats) if name in SENSOR_MESSAGES else (ecu_stats, plant_stats)
+    for name in list(sensors) + list(COMMAND_MESSAGES):
+        sender, receiver = (plant_stats, ecu_stats) if name in sensors else (ecu_stats, plant_stats)
         rx = receiver.get("codec", {}).get("rx", {}).get(name, {})
         received = int(rx.get("received", 0))
         dropped = int(rx.get("lost_frames", rx.get("counter_jumps", 0)))
@@ -182,8 +185,8 @@ def _frames_from_node_stats(plant_stats: dict, ecu_stats: dict) -> tuple[dict, d
         if name in by_bcm:
             sent = received + rejected
         counters[name] = {
-            "sender": "plant" if name in SENSOR_MESSAGES else "ecu",
-            "receiver": "ecu" if name in SENSOR_MESSAGES else "plant",
+            "sender": "plant" if name in sensors else "ecu",
+            "receiver": "ecu" if name in sensors else "plant",
             "sent": sent, "received": received, "dropped": dropped, "rejected": rejected,
         }
     status_sent = {name: int(ecu_stats.get("codec", {}).get("sent", {}).get(name, 0)) for name in STATUS_MESSAGES}

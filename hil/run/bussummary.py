@@ -6,7 +6,7 @@ import numpy as np
 from hil.nodes.trace import TRACE_COLUMNS
 from hil.run.metadata import run_summary
 from hil.wire.codec import cycle_time_s
-from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES, STATUS_MESSAGES
+from hil.wire.signals import COMMAND_MESSAGES, STATUS_MESSAGES, sensor_messages
 
 
 def merge_traces(plant: dict[str, np.ndarray], ecu: dict[str, np.ndarray], clock: str) -> dict[str, np.ndarray]:
@@ -45,7 +45,7 @@ def message_cycle_times_ms(timestamps: dict[int, list[float]], db) -> dict[str, 
     return cycle_ms
 
 
-def frame_counters(plant_stats: dict, ecu_stats: dict, logger) -> dict:
+def frame_counters(plant_stats: dict, ecu_stats: dict, logger, estimation: bool = False) -> dict:
     """Per message: what its sender put on the bus and what its receiver did with it.
 
     ``sent``: frames of that message on the bus, as the rig's logger saw them (so the frames the
@@ -54,19 +54,20 @@ def frame_counters(plant_stats: dict, ecu_stats: dict, logger) -> dict:
     ``rejected`` (bad CRC, repeated counter, wrong length) and ``dropped`` (frames the alive counter
     says were lost). ``sent - received - rejected`` is what was lost or still in flight at the end.
     """
+    sensors = sensor_messages(estimation)   # the run's sensor set (``estimation``: the car's)
     on_bus = {}
     for message in logger.codec.db.messages:
         on_bus[message.name] = len(logger.timestamps.get(message.frame_id, ()))
     counters = {}
-    for name in list(SENSOR_MESSAGES) + list(COMMAND_MESSAGES) + list(STATUS_MESSAGES):
+    for name in list(sensors) + list(COMMAND_MESSAGES) + list(STATUS_MESSAGES):
         if name in STATUS_MESSAGES:
             rx = logger.codec.stats().get("rx", {}).get(name, {})
         else:
-            receiver = ecu_stats if name in SENSOR_MESSAGES else plant_stats
+            receiver = ecu_stats if name in sensors else plant_stats
             rx = receiver.get("codec", {}).get("rx", {}).get(name, {})
         counters[name] = {
-            "sender": "plant" if name in SENSOR_MESSAGES else "ecu",
-            "receiver": "ecu" if name in SENSOR_MESSAGES else ("plant" if name in COMMAND_MESSAGES else "rig"),
+            "sender": "plant" if name in sensors else "ecu",
+            "receiver": "ecu" if name in sensors else ("plant" if name in COMMAND_MESSAGES else "rig"),
             "sent": on_bus.get(name, 0),
             "received": rx.get("received", 0),
             "dropped": rx.get("lost_frames", 0),
@@ -118,7 +119,7 @@ def bus_summary(setup, *, bus: str, clock: str, time_scale: float, trace, plant_
         "startup_wait_s": plant_stats.get("startup_wait_s"),
         "logged_frames": logger.count,
         "loop_wall_s": loop_wall_s,
-        "frames": frame_counters(plant_stats, ecu_stats, logger),
+        "frames": frame_counters(plant_stats, ecu_stats, logger, bool(getattr(setup.settings, "estimation", False))),
         "cycle_time_median_ms": {name: float(np.median(values)) for name, values in cycle_ms.items()},
     })
     timing = {"tick_latency_us": compute, "cycle_times_ms": cycle_ms, "expected_cycle_ms": expected_ms,

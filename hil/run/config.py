@@ -47,6 +47,7 @@ class RunConfig:
     clock: str | None = None             # "lockstep" / "realtime"; None: lockstep on virtual, else realtime
     time_scale: float = 1.0              # realtime: simulated time per wall time
     startup_timeout_s: float = 120.0     # how long a node waits for its peer [s of wall time]
+    estimation: bool = False             # the ECU estimates V (wheels, motors, accelerometer); False: the paper's
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2 ** 63:
@@ -78,6 +79,8 @@ class RunConfig:
                   if getattr(args, option, None) is not None}
         if getattr(args, "no_noise", False):
             values["noise"] = False
+        if getattr(args, "estimation", None) is not None:
+            values["estimation"] = args.estimation == "on"
         for key in ("vehicle_file", "controller_file", "dbc_file"):
             if key in values:
                 values[key] = str(values[key])
@@ -103,6 +106,8 @@ class RunConfig:
                 argv.append(f"{option}={value}")
         if kind == "plant" and not self.noise:
             argv.append("--no-noise")
+        if self.estimation:
+            argv.append("--estimation=on")
         return argv
 
     def replace(self, **changes) -> "RunConfig":
@@ -148,7 +153,7 @@ class RunConfig:
         except (ScenarioError, ParameterError) as exc:
             raise HilError(str(exc)) from None
         settings = RunSettings(scenario, self.surface, self.seed, self.disturbance_nm,
-                               SlipNoise(enabled=self.noise), period)
+                               SlipNoise(enabled=self.noise), period, estimation=self.estimation)
         return PlantSetup(vehicle, settings, db)
 
     def load_controller(self, db=None):
@@ -160,7 +165,8 @@ class RunConfig:
         db = self.load_dbc() if db is None else db
         try:
             return load_controller(control_period_from_dbc(db), self.surface,
-                                   self.controller_file or DEFAULT_CONTROLLER_FILE, law=self.law)
+                                   self.controller_file or DEFAULT_CONTROLLER_FILE,
+                                   law=self.law).with_estimation(self.estimation)
         except ParameterError as exc:
             raise HilError(str(exc)) from None
 

@@ -32,6 +32,7 @@ def run_metadata(setup) -> dict:
         "noise": settings.noise.enabled,
         "noise_relative_sigma": settings.noise.relative_sigma,
         "disturbance_nm": settings.disturbance_nm,
+        "estimation": bool(getattr(settings, "estimation", False)),
         "control_period_s": settings.control_period_s,
         "dbc": str(getattr(setup.db, "path", None) or config.dbc_file or "brake_hil.dbc (packaged)"),
         "codec": config.codec,
@@ -61,5 +62,6 @@ def run_summary(setup, trace) -> dict:
     surface = setup.vehicle.surface(setup.settings.surface_name)
     ideal = ideal_stopping_distance_m(scenario.initial_speed_mps, setup.vehicle.body, surface)
     summary.update(summarize(trace, slip_opt=summary["slip_opt"], ideal_stopping_distance_m=ideal,
-                             drive_cycle=scenario.cycle_csv is not None, locked_start=scenario.initial_slip <= -1.0))
+                             drive_cycle=scenario.cycle_csv is not None, locked_start=scenario.initial_slip <= -1.0,
+                             estimation=bool(getattr(setup.settings, "estimation", False))))
     return summary

@@ -17,6 +17,24 @@ SENSOR_MESSAGES: dict[str, dict[str, str]] = {
                    "DischargeCurrentLimit": "discharge_current_limit_a"},
 }
 
+# plant -> ECU with --estimation on: the inertial sensor, sent instead of the reference speed
+# (REFERENCE_MOTION_MESSAGE), which stays in the plant's trace only
+IMU_MESSAGES: dict[str, dict[str, str]] = {
+    "IMU_Accel": {"LongAccel": "long_accel_mps2"},
+}
+REFERENCE_MOTION_MESSAGE = "REF_VehicleMotion"
+
+
+def sensor_messages(estimation: bool) -> dict[str, dict[str, str]]:
+    """The sensor messages of a run: the paper's set (with the reference speed), or with ``estimation``
+    the car's own (the same without REF_VehicleMotion, plus the accelerometer of IMU_MESSAGES)."""
+    if not estimation:
+        return SENSOR_MESSAGES
+    chosen = {name: mapping for name, mapping in SENSOR_MESSAGES.items() if name != REFERENCE_MOTION_MESSAGE}
+    chosen.update(IMU_MESSAGES)
+    return chosen
+
+
 # ECU -> plant: message -> {signal: controller output field}
 COMMAND_MESSAGES: dict[str, dict[str, str]] = {
     "EBCM_MotorTorqueReq": {"MotorTorqueReqFront": "motor_torque_front_nm", "MotorTorqueReqRear": "motor_torque_rear_nm"},

@@ -19,6 +19,7 @@ GOLDEN = {
                               "e80000fab10c0000"),
     "WSS_WheelSpeeds": ({"WheelSpeedFront": 0.0, "WheelSpeedRear": -1.25}, "8c00000006ff0000"),
     "REF_VehicleMotion": ({"VehicleSpeed": 26.822, "VehicleAccel": -9.5}, "4200c668e4da0000"),
+    "IMU_Accel": ({"LongAccel": -9.5}, "9800e4da00000000"),   # -9500 = 0xdae4, Intel, at byte 2
     "DRV_Pedals": ({"BrakePedal": 0.75, "AccelPedal": 0.0}, "0f00ee0200000000"),
     "MCU_MotorSpeeds": ({"MotorSpeedFront": 812.5, "MotorSpeedRear": -3.2}, "6a007a3fc0ff0000"),
     "BMS_PackStatus": ({"PackSoc": 0.5, "PackVoltage": 396.48, "PackCurrent": -250.5},

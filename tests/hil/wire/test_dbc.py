@@ -37,7 +37,7 @@ def test_cycle_time_or_event():
 
 
 def test_schedule_matches_spec():
-    expected = {0x0A0: 2, 0x0A1: 2, 0x0C0: 2, 0x0C1: 2, 0x120: 10, 0x140: 10,
+    expected = {0x0A0: 2, 0x0A1: 2, 0x0C0: 2, 0x0C1: 2, 0x0C2: 10, 0x120: 10, 0x140: 10,
                 0x150: 20, 0x151: 100, 0x200: 20, 0x201: 20, 0x202: 20, 0x203: 20}
     assert {m.frame_id: m.cycle_time for m in DB.messages if m.cycle_time} == expected
 

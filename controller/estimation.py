@@ -1,0 +1,194 @@
+r"""Vehicle-speed estimation in the ECU from the signals a car has (``--estimation on``).
+
+Inputs: the two axle speeds (WSS_WheelSpeeds), the two motor speeds (MCU_MotorSpeeds) and the
+longitudinal accelerometer (IMU_Accel, with an unknown offset and noise). No reference speed.
+
+Method: a two-state Kalman filter on x = [V, b] (speed and accelerometer offset) that integrates
+the accelerometer and takes the wheel speeds as a measurement of V only while a wheel is known
+to roll freely, the fusion of Daiss & Kiencke (A. Daiss, U. Kiencke, "Estimation of vehicle
+speed: fuzzy-estimation in comparison with Kalman-filtering", Proc. 4th IEEE Conf. on Control
+Applications, 1995, pp. 281-284; likewise Kobayashi, Cheok, Watanabe, ACC 1995), where the
+wheel-speed measurement is weighted by how far the wheel is from free rolling. With all four
+wheels under continuous slip control (an AWD car braking on both axles) no wheel ever rolls
+freely by itself, so the estimator asks for one, as a production ABS does for its reference
+speed on a four-wheel-drive car (the "under-braked wheel"; Bosch, Automotive Handbook, ABS
+reference speed; Savaresi & Tanelli, *Active Braking Control Systems Design for Vehicles*,
+Springer 2010, ch. 2, who note that the wheel's re-acceleration phases are what make the speed
+observable): when the filter's own speed uncertainty exceeds ``probe_rel_sigma`` x V, the
+controller releases the rear axle (net torque 0) until its wheel has re-synchronised with the
+body (r*omega' - a_meas below ``probe_resync_accel_mps2``, the wheel no longer spinning up), the
+filter takes ``probe_measure_ticks`` measurements of V from it, and slip control resumes.
+
+    predict   V <- V + T*(a_meas - b),  P <- F P F' + Q,  F = [[1, -T], [0, 1]]
+    update    z = r_w*omega_wss/(1 + lambda_free) of a freely rolling axle, H = [1, 0]
+    bound     while braking, V >= the fastest wheel's r_w*omega (a braked wheel never runs ahead): a wheel
+              faster than the estimate is a measurement of V (an update, so the offset learns from it)
+
+A released wheel still runs slightly slow: with no drive torque Eq. 2 leaves the road force
+F_x = -(J_w*omega' + tau_roll + b_w*omega)/r_w that decelerates it (or, at the end of its
+spin-up, still accelerates it) and overcomes its rolling resistance (Eq. 8), so it rolls at the
+slip lambda_free = mu^-1(F_x/F_z) (Eq. 6 on the stable branch, F_z from Eq. 3-4 at the measured
+deceleration, omega' from the motor speed): once rolling along with the body 0.07 % on dry, 0.4 %
+on snow, 1.6 % on ice at 25 m/s. The measurement is corrected by it, with the road the controller
+assumes; so the release may end while the wheel still spins up slowly (the tail of its recovery
+on ice has a time constant J_w*V/(r_w^2*F_z*mu') of 0.12 s at 25 m/s).
+
+Pure: no bus, no clock; one function :func:`estimate_speed` over an explicit frozen state.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from plant.equations import axle_loads_n, rolling_resistance_torque_nm
+from plant.params import SurfaceParams, VehicleParams
+from plant.tire import optimal_slip, slip_for_friction
+
+PROBE_IDLE = 0        # slip control on both axles
+PROBE_RELEASE = 1     # the rear axle is released and spinning up
+PROBE_MEASURE = 2     # the rear wheel rolls freely: its speed measures V
+DERIVATIVE_TICKS = 11  # the rear axle's acceleration: motor speed over the last 10 control periods (20 ms:
+                       # two MCU_MotorSpeeds frames at 10 ms, noise-free and finer than the WSS quantisation)
+GATE_SIGMAS = 3.0      # a wheel slower than V by more than this many sigma has not re-synchronised yet
+VALID_SLIP_FRACTION = 0.5  # the free-wheel slip correction is trusted up to this fraction of lambda_opt
+
+
+@dataclass(frozen=True)
+class EstimatorParams:
+    """``[estimation]`` of the controller TOML."""
+
+    accel_noise_mps2: float         # white noise of the accelerometer the filter assumes (1 sigma)
+    bias_prior_mps2: float          # 1 sigma of the accelerometer offset before any wheel fix
+    bias_walk_mps2_per_sqrt_s: float  # random walk of the offset
+    wheel_speed_noise_mps: float    # 1 sigma of a freely rolling wheel's speed as a measure of V
+    initial_speed_sigma_mps: float  # 1 sigma of the first estimate (wheels rolling at the start)
+    probe_rel_sigma: float          # release the rear axle when sigma_V > this x V
+    probe_min_speed_mps: float      # no releases below this speed
+    probe_min_interval_s: float     # at least this long between releases
+    probe_max_s: float              # a release that has not re-synchronised by then is abandoned
+    probe_resync_accel_mps2: float  # re-synchronised: r*omega' - a_meas below this [m/s^2]
+    probe_measure_ticks: int        # measurements taken from the freely rolling wheel
+
+
+@dataclass(frozen=True)
+class SpeedEstimate:
+    """The filter's state."""
+
+    speed_mps: float = math.nan
+    bias_mps2: float = 0.0
+    p_vv: float = 0.0              # covariance of [V, b]
+    p_vb: float = 0.0
+    p_bb: float = 0.0
+    phase: int = PROBE_IDLE
+    phase_ticks: int = 0
+    since_probe_s: float = math.inf           # since the last release ended [s]
+    probe_s: float = 0.0                      # into the present release [s]
+    rear_history_mps: tuple[float, ...] = ()   # the last DERIVATIVE_TICKS rear motor speeds as r*omega_m/g [m/s]
+    probes: int = 0
+    spun_up: bool = False                     # the released wheel has been seen re-accelerating
+
+    @property
+    def initialized(self) -> bool:
+        return not math.isnan(self.speed_mps)
+
+    @property
+    def speed_sigma_mps(self) -> float:
+        return math.sqrt(max(self.p_vv, 0.0))
+
+    @property
+    def releases_rear(self) -> bool:
+        """The controller shall hold the rear axle's net torque at zero this tick."""
+        return self.phase != PROBE_IDLE
+
+
+def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear_radps: float,
+                   motor_front_radps: float, motor_rear_radps: float, accel_mps2: float, braking: bool,
+                   free_rolling: bool, model: VehicleParams, surface: SurfaceParams, params: EstimatorParams,
+                   period_s: float) -> SpeedEstimate:
+    """One control period of the filter. ``braking``: the brake pedal is applied (slip control may
+    run); ``free_rolling``: neither pedal is applied (no torque: every wheel measures V)."""
+    # V from a freely rolling axle: the wheel-speed sensor (fresh every period; the motor speed frame is
+    # up to 10 ms old, 0.09 m/s at 9 m/s^2); the motor speeds give the noise-free spin-up derivative
+    radius_f, radius_r = model.front_wheel.loaded_radius_m, model.rear_wheel.loaded_radius_m
+    axle_f = radius_f * wheel_front_radps
+    axle_r = radius_r * wheel_rear_radps
+    history = (state.rear_history_mps + (radius_r * motor_rear_radps / model.rear_motor.gear_ratio,))[-DERIVATIVE_TICKS:]
+    if not state.initialized:
+        return SpeedEstimate(max(axle_f, axle_r), 0.0, params.initial_speed_sigma_mps ** 2, 0.0,
+                             params.bias_prior_mps2 ** 2, rear_history_mps=history)
+    dt = period_s
+    # predict: V' = a_meas - b
+    speed = state.speed_mps + dt * (accel_mps2 - state.bias_mps2)
+    p_vv = (state.p_vv - 2.0 * dt * state.p_vb + dt * dt * state.p_bb + (params.accel_noise_mps2 * dt) ** 2)
+    p_vb = state.p_vb - dt * state.p_bb
+    p_bb = state.p_bb + params.bias_walk_mps2_per_sqrt_s ** 2 * dt
+    bias = state.bias_mps2
+    phase, phase_ticks, since, probes = state.phase, state.phase_ticks + 1, state.since_probe_s + dt, state.probes
+    probe_s = state.probe_s + dt if phase != PROBE_IDLE else 0.0
+    spun_up = state.spun_up
+    measurements: list[float] = []
+    if free_rolling or phase == PROBE_MEASURE:
+        accel = accel_mps2 - bias
+        load_f, load_r = axle_loads_n(accel, model.body)                                    # Eq. 3-4
+        rear_accel = _wheel_acceleration(history, dt) if phase == PROBE_MEASURE else accel
+        slip_r = free_wheel_slip(speed, wheel_rear_radps, rear_accel, load_r, "rear", model, surface)
+        free_r = axle_r / (1.0 + slip_r)
+    if free_rolling:
+        free_f = axle_f / (1.0 + free_wheel_slip(speed, wheel_front_radps, accel, load_f, "front", model, surface))
+        measurements = [free_f, free_r]
+        phase, phase_ticks = PROBE_IDLE, 0
+    elif not braking:
+        phase, phase_ticks = PROBE_IDLE, 0
+    elif phase == PROBE_IDLE:
+        if (speed > params.probe_min_speed_mps and since >= params.probe_min_interval_s
+                and math.sqrt(max(p_vv, 0.0)) > params.probe_rel_sigma * speed):
+            phase, phase_ticks, probes, probe_s, spun_up = PROBE_RELEASE, 0, probes + 1, 0.0, False
+    elif probe_s > params.probe_max_s:
+        phase, phase_ticks, since = PROBE_IDLE, 0, 0.0     # not re-synchronised in time: abandoned
+    elif phase == PROBE_RELEASE:
+        # re-synchronised: seen spinning up (the derivative lags by the 20 ms window and the motor
+        # frame's age, so a slow start must not pass for the end), then no longer
+        spin_up = _wheel_acceleration(history, dt) - accel_mps2
+        spun_up = spun_up or spin_up >= params.probe_resync_accel_mps2
+        if spun_up and phase_ticks >= DERIVATIVE_TICKS and spin_up < params.probe_resync_accel_mps2:
+            phase, phase_ticks = PROBE_MEASURE, 0
+    elif abs(slip_r) > VALID_SLIP_FRACTION * optimal_slip(surface):
+        phase, phase_ticks = PROBE_RELEASE, 0    # still far from rolling freely: no measurement yet
+    else:  # PROBE_MEASURE
+        measurements = [free_r]
+        if phase_ticks >= params.probe_measure_ticks:
+            phase, phase_ticks, since = PROBE_IDLE, 0, 0.0
+    if braking and not free_rolling and max(axle_f, axle_r) > speed and not measurements:
+        measurements = [max(axle_f, axle_r)]  # a braked wheel never runs ahead of the car: a one-sided measurement
+    noise = params.wheel_speed_noise_mps ** 2
+    for z in measurements:
+        innovation_var = p_vv + noise
+        gain_v, gain_b = p_vv / innovation_var, p_vb / innovation_var
+        residual = z - speed
+        if residual < -GATE_SIGMAS * math.sqrt(innovation_var) and not free_rolling:
+            phase, phase_ticks = PROBE_RELEASE, 0     # still slipping: keep the axle released
+            break
+        speed += gain_v * residual
+        bias += gain_b * residual      # p_vb < 0 after a prediction: a positive residual lowers b
+        p_vv, p_vb, p_bb = (1.0 - gain_v) * p_vv, (1.0 - gain_v) * p_vb, p_bb - gain_b * p_vb
+    return SpeedEstimate(max(speed, 0.0), bias, p_vv, p_vb, p_bb, phase, phase_ticks, since, probe_s, history,
+                         probes, spun_up)
+
+
+def free_wheel_slip(speed_mps: float, omega_radps: float, wheel_accel_mps2: float, load_n: float, axle: str,
+                    model: VehicleParams, surface: SurfaceParams) -> float:
+    """The slip of a wheel with no drive or brake torque whose tread accelerates at ``wheel_accel_mps2``
+    (r_w*omega'; the body's acceleration once it rolls along) [-] (Eq. 2, 6, 8)."""
+    wheel = model.front_wheel if axle == "front" else model.rear_wheel
+    rolling = rolling_resistance_torque_nm(load_n, speed_mps, wheel, model.rolling_resistance)     # Eq. 8
+    omega_dot = wheel_accel_mps2 / wheel.loaded_radius_m
+    force = -(model.axle_inertia_kgm2(axle) * omega_dot + rolling + wheel.damping_nmspr * omega_radps) \
+        / wheel.loaded_radius_m                                                                    # Eq. 2, tau_n = 0
+    return slip_for_friction(force / max(load_n, 1.0), surface)                                    # Eq. 6 inverted
+
+
+def _wheel_acceleration(history: tuple[float, ...], dt: float) -> float:
+    """r*omega' over the history [m/s^2] (a difference over several periods beats the WSS quantisation)."""
+    if len(history) < 2:
+        return 0.0
+    return (history[-1] - history[0]) / ((len(history) - 1) * dt)

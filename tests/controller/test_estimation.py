@@ -1,0 +1,157 @@
+"""The ECU's vehicle-speed estimator (controller/estimation.py), on its own and against the plant."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from controller.estimation import (PROBE_IDLE, PROBE_MEASURE, PROBE_RELEASE, SpeedEstimate, estimate_speed,
+                                   free_wheel_slip)
+from controller.params import load_controller
+from plant.equations import axle_loads_n
+from plant.params import load_vehicle
+from plant.vehicle import PlantInputs, PlantState, VehicleModel
+
+PERIOD_S = 0.002
+CONTROLLER = load_controller(PERIOD_S, "dry")
+ESTIMATOR = CONTROLLER.estimator
+VEHICLE = load_vehicle()
+RADIUS = VEHICLE.rear_wheel.loaded_radius_m
+GEAR = VEHICLE.rear_motor.gear_ratio
+
+
+def _tick(state, speed, slip_front, slip_rear, accel, *, braking=True, free=False, surface="dry"):
+    wheel_f = speed * (1.0 + slip_front) / RADIUS
+    wheel_r = speed * (1.0 + slip_rear) / RADIUS
+    return estimate_speed(state, wheel_front_radps=wheel_f, wheel_rear_radps=wheel_r, motor_front_radps=wheel_f * GEAR,
+                          motor_rear_radps=wheel_r * GEAR, accel_mps2=accel, braking=braking, free_rolling=free,
+                          model=VEHICLE, surface=VEHICLE.surface(surface), params=ESTIMATOR, period_s=PERIOD_S)
+
+
+def test_first_estimate_is_the_fastest_wheel_then_the_accelerometer_is_integrated():
+    state = _tick(SpeedEstimate(), 25.0, 0.0, -0.01, -5.0)
+    assert state.speed_mps == pytest.approx(25.0)
+    assert state.speed_sigma_mps == pytest.approx(ESTIMATOR.initial_speed_sigma_mps)
+    # both wheels slip 10 %: no wheel measures V, the filter integrates a_meas - b (b = 0 so far)
+    state = _tick(state, 24.99, -0.1, -0.1, -5.0)
+    assert state.speed_mps == pytest.approx(25.0 - 5.0 * PERIOD_S)
+    assert state.phase == PROBE_IDLE
+
+
+def test_a_braked_wheel_bounds_the_estimate_from_below():
+    state = _tick(SpeedEstimate(), 20.0, 0.0, 0.0, 0.0)
+    for _ in range(50):
+        state = _tick(state, 20.0, -0.05, -0.05, -30.0)   # an accelerometer reading far too negative
+    # the accelerometer alone would say 20 - 50 * 0.06 = 17 m/s; the wheels at 19 m/s hold it up (a one-sided
+    # measurement, so the offset learns the error: it moves towards the -30 m/s^2 reading)
+    assert 19.0 - 0.6 < state.speed_mps < 19.0
+    assert state.bias_mps2 < -1.0
+
+
+def test_closed_loop_with_synthetic_releases_tracks_speed_and_learns_the_offset():
+    """A stop at -6 m/s^2 from 25 m/s with a +0.15 m/s^2 accelerometer offset; the rear wheel rolls
+    freely (after a 40 ms spin-up) whenever the estimator releases it, slips 10 % otherwise."""
+    bias, decel = 0.15, -6.0
+    speed, released_for = 25.0, 0
+    state = _tick(SpeedEstimate(), speed, 0.0, 0.0, 0.0, braking=False, free=True)   # rolling before the stop
+    worst = 0.0
+    while speed > 5.0:
+        released_for = released_for + 1 if state.releases_rear else 0
+        rear_slip = -0.1 if released_for < 20 else free_wheel_slip(speed, speed / RADIUS, decel, axle_loads_n(
+            decel, VEHICLE.body)[1], "rear", VEHICLE, VEHICLE.surface("dry"))
+        state = _tick(state, speed, -0.1, rear_slip, decel + bias)
+        speed += decel * PERIOD_S
+        worst = max(worst, abs(state.speed_mps - speed) / speed)
+    assert state.probes >= 2
+    assert worst < 0.01
+    assert state.bias_mps2 == pytest.approx(bias, abs=0.05)
+    # without the releases the same offset drifts by bias * t = 0.5 m/s, 10 % at 5 m/s
+    assert bias * (20.0 / 6.0) / 5.0 > 0.09
+
+
+def test_a_wheel_that_does_not_resynchronise_is_not_believed_and_the_release_ends():
+    """The released rear wheel keeps slipping 10 %: its speed fails the gate, V stays the integral of
+    the accelerometer, and the release is abandoned after probe_max_s."""
+    state = _tick(SpeedEstimate(), 25.0, 0.0, 0.0, -5.0)
+    speed = 25.0
+    phases = []
+    for _ in range(int(2.0 / PERIOD_S)):
+        speed -= 5.0 * PERIOD_S
+        state = _tick(state, speed, -0.1, -0.1, -5.0)
+        phases.append(state.phase)
+    start = phases.index(PROBE_RELEASE)
+    end = start + phases[start:].index(PROBE_IDLE)
+    assert (end - start) * PERIOD_S == pytest.approx(ESTIMATOR.probe_max_s, abs=2 * PERIOD_S)
+    assert state.speed_mps == pytest.approx(speed, abs=1e-9)   # the accelerometer alone (no offset here)
+    assert state.bias_mps2 == 0.0
+
+
+@pytest.mark.parametrize("surface", ["dry", "snow", "ice"])
+def test_free_wheel_slip_matches_the_plant(surface):
+    """A coasting car (no torque anywhere): the plant's settled wheel slip equals free_wheel_slip."""
+    model = VehicleModel(VEHICLE, VEHICLE.surface(surface))
+    state = PlantState(25.0, 25.0 / RADIUS, 25.0 / RADIUS, 0.0, 0.5)
+    inputs = PlantInputs(0.0, 0.0, 0.0, 0.0)
+    for _ in range(500):   # 1 s: many wheel time constants
+        state = model.step(state, inputs, PERIOD_S)
+    outputs = model.outputs(state, inputs)
+    predicted = free_wheel_slip(state.speed_mps, state.omega_rear_radps, outputs.acceleration_mps2,
+                                outputs.load_rear_n, "rear", VEHICLE, VEHICLE.surface(surface))
+    assert predicted < 0.0
+    assert predicted == pytest.approx(outputs.slip_rear, rel=0.05)
+
+
+def test_free_wheel_slip_grows_as_the_road_gets_slippery():
+    args = (25.0, 25.0 / RADIUS, -0.3, 12000.0, "rear", VEHICLE)
+    dry, ice = (free_wheel_slip(*args, VEHICLE.surface(name)) for name in ("dry", "ice"))
+    assert abs(ice) > 10 * abs(dry)
+    assert 0.005 < abs(ice) < 0.03
+
+
+def test_estimation_needs_the_estimation_section(tmp_path):
+    text = (CONTROLLER_FILE := _controller_text())
+    stripped = text.split("[estimation]")[0]
+    path = tmp_path / "ecu.toml"
+    path.write_text(stripped)
+    params = load_controller(PERIOD_S, "dry", path)
+    assert params.estimator is None and params.estimation is False
+    with pytest.raises(ValueError, match=r"--estimation on: the controller file has no \[estimation\] section"):
+        params.with_estimation(True)
+    assert load_controller(PERIOD_S, "dry").with_estimation(True).estimation is True
+    bad = CONTROLLER_FILE.replace("probe_rel_sigma = 0.004", "probe_rel_sigma = 0")
+    path.write_text(bad)
+    with pytest.raises(ValueError, match="estimation.probe_rel_sigma: must be positive"):
+        load_controller(PERIOD_S, "dry", path)
+
+
+def _controller_text() -> str:
+    from controller.params import DEFAULT_CONTROLLER_FILE
+
+    text = DEFAULT_CONTROLLER_FILE.read_text()
+    assert "[estimation]" in text
+    return text.replace('vehicle_file = "lyriq_awd.toml"', f'vehicle_file = "{_vehicle_path()}"')
+
+
+def _vehicle_path() -> str:
+    from plant.params import DEFAULT_VEHICLE_FILE
+
+    return str(DEFAULT_VEHICLE_FILE)
+
+
+def test_release_holds_the_rear_net_torque_at_zero():
+    from controller.brake_controller import ControllerState, Measurements, Mode, step
+
+    meas = Measurements(wheel_speed_front_radps=60.0, wheel_speed_rear_radps=60.0, vehicle_speed_mps=25.0,
+                        vehicle_accel_mps2=-8.0, motor_speed_front_radps=660.0, motor_speed_rear_radps=660.0,
+                        brake_pedal=1.0, accel_pedal=0.0, soc=0.5, battery_voltage_v=380.0, battery_current_a=0.0,
+                        charge_current_limit_a=500.0, discharge_current_limit_a=1500.0)
+    state = ControllerState(Mode.SMC_BRAKING)
+    normal, _ = step(meas, state, CONTROLLER)
+    released, _ = step(meas, state, CONTROLLER, release_rear=True)
+    assert normal.net_torque_rear_nm < -500.0
+    assert released.net_torque_rear_nm == 0.0
+    assert released.motor_torque_rear_nm == 0.0 and released.friction_torque_rear_nm == 0.0
+    assert dataclasses.replace(released, net_torque_rear_nm=normal.net_torque_rear_nm, motor_torque_rear_nm=normal.motor_torque_rear_nm,
+                               friction_torque_rear_nm=normal.friction_torque_rear_nm) == normal
+    assert math.isfinite(released.sliding_rear)

@@ -1,0 +1,109 @@
+"""`--estimation on`: the ECU without the reference speed (the speed-estimate target on every surface),
+on the bus as in `hil sim`; the paper mode is untouched."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from hil.cli import main
+from hil.run.config import RunConfig
+from hil.run.runlog import read_trace
+from hil.run.sim import run_cores, simulate
+from hil.wire.codec import load_dbc
+from hil.wire.signals import sensor_messages
+from plant.sensors import Accelerometer
+from rig_testkit import fresh_virtual_channel, run_cli
+
+SPEED_ERROR_TARGET = 0.02   # |V_est - V|/V above 5 m/s in an emergency stop, every surface
+
+
+@pytest.mark.parametrize("surface", ["dry", "wet", "snow", "ice"])
+def test_speed_estimate_within_two_percent_on_every_surface(surface):
+    result = simulate(RunConfig("emergency", surface=surface, estimation=True))
+    summary = result.summary
+    assert summary["estimation"] is True
+    assert summary["stopped"]
+    assert summary["max_speed_estimate_error"] <= SPEED_ERROR_TARGET
+    assert summary["speed_probes"] >= 1
+    assert summary["time_unstable_s"] == 0.0
+    assert summary["distance_ratio"] <= 1.03
+    trace = result.trace
+    # the true speed stays in the plant's trace; the ECU's is the estimate, and the IMU reading is offset
+    assert not np.array_equal(trace["speed_est_mps"], trace["speed_mps"])
+    braking = (trace["speed_mps"] > 5.0) & (trace["time_s"] > 0.1)
+    offset = np.mean(trace["accel_meas_mps2"][braking]) - np.mean(np.gradient(trace["speed_mps"], trace["time_s"])[braking])
+    assert offset == pytest.approx(Accelerometer().bias_mps2, abs=0.02)
+
+
+@pytest.mark.parametrize("surface", ["dry", "ice"])
+@pytest.mark.parametrize("bias_mps2", [-0.1, 0.3])
+def test_speed_estimate_target_holds_for_other_accelerometer_offsets(surface, bias_mps2):
+    setup = RunConfig("emergency", surface=surface, estimation=True, seed=2).load()
+    setup = dataclasses.replace(setup, settings=dataclasses.replace(
+        setup.settings, accelerometer=Accelerometer(bias_mps2=bias_mps2)))
+    trace = run_cores(setup, exact=True).trace
+    speed = trace["speed_mps"]
+    mask = (speed > 5.0) & (trace["brake_pedal"] > 0.0)
+    assert np.max(np.abs(trace["speed_est_mps"][mask] - speed[mask]) / speed[mask]) <= SPEED_ERROR_TARGET
+
+
+def test_paper_mode_has_no_estimator_and_uses_the_reference_speed():
+    result = simulate(RunConfig("emergency", surface="wet"))
+    summary, trace = result.summary, result.trace
+    assert summary["estimation"] is False
+    assert "max_speed_estimate_error" not in summary and "speed_probes" not in summary
+    np.testing.assert_array_equal(trace["speed_est_mps"], trace["speed_mps"])
+    assert np.all(np.isnan(trace["accel_meas_mps2"])) and np.all(np.isnan(trace["accel_bias_est_mps2"]))
+    assert not np.any(trace["speed_probe"])
+
+
+def test_the_car_sensor_set_has_no_reference_speed():
+    paper, car = sensor_messages(False), sensor_messages(True)
+    assert "REF_VehicleMotion" in paper and "IMU_Accel" not in paper
+    assert "REF_VehicleMotion" not in car and "IMU_Accel" in car
+    assert set(car) - {"IMU_Accel"} == set(paper) - {"REF_VehicleMotion"}
+    db = load_dbc(None)
+    assert db.get_message_by_name("IMU_Accel").cycle_time == 10
+
+
+def test_lockstep_bus_run_with_estimation_equals_quantized_sim_bit_for_bit(tmp_path):
+    args = ["emergency", "--estimation", "on"]
+    bus_summary, bus_trace = run_cli(["run", *args, "--bus", fresh_virtual_channel(), "--clock", "lockstep"],
+                                     tmp_path / "bus")
+    sim_summary, sim_trace = run_cli(["sim", *args, "--quantize"], tmp_path / "simq")
+    for name, column in sim_trace.items():
+        np.testing.assert_array_equal(bus_trace[name], column, err_msg=name)
+    assert bus_summary["max_speed_estimate_error"] == sim_summary["max_speed_estimate_error"] <= SPEED_ERROR_TARGET
+    frames = bus_summary["frames"]
+    assert "REF_VehicleMotion" not in frames
+    assert frames["IMU_Accel"]["received"] == frames["IMU_Accel"]["sent"] > 0
+    log = (tmp_path / "bus" / "bus.log").read_text().splitlines()
+    assert not any(" 0C1#" in line for line in log)      # no reference speed on the wire
+    imu = [line for line in log if " 0C2#" in line]
+    wheels = [line for line in log if " 0C0#" in line]
+    assert len(imu) == pytest.approx(len(wheels) / 5, abs=1)   # 10 ms against the 2 ms wheel speeds
+
+
+@pytest.mark.netns
+def test_two_processes_with_estimation_equal_the_single_thread_lockstep(tmp_path, namespace):
+    out = tmp_path / "two"
+    command = ["ip", "netns", "exec", namespace, sys.executable, "-m", "hil", "run", "emergency", "--surface", "snow",
+               "--estimation", "on", "--bus", "udp_multicast", "--clock", "lockstep", "--out", str(out),
+               "--no-report", "--quiet"]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=600, env=dict(os.environ))
+    assert result.returncode == 0, result.stderr
+    reference = tmp_path / "single-thread"
+    assert main(["run", "emergency", "--surface", "snow", "--estimation", "on", "--bus", "virtual", "--clock",
+                 "lockstep", "--out", str(reference), "--no-report", "--quiet"]) == 0
+    expected, got = read_trace(reference / "trace.csv"), read_trace(out / "trace.csv")
+    for name, column in expected.items():
+        np.testing.assert_array_equal(got[name], column, err_msg=name)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["max_speed_estimate_error"] <= SPEED_ERROR_TARGET
+    assert summary["frames"]["IMU_Accel"]["received"] > 0
