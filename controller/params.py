@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from controller.estimation import EstimatorParams
+from plant.road import parse_road
 from plant.params import (ParameterError, SurfaceParams, VehicleParams, build_section, load_vehicle, read_toml,
                           shipped_file, vehicle_file)
 
@@ -52,7 +53,7 @@ class ControllerParams:
     model_settings: ModelParams
     model: VehicleParams        # the controller's own copy of the vehicle parameters
     surface: SurfaceParams      # the road the controller assumes (the paper assumes mu is known)
-    surface_name: str
+    surface_name: str           # --surface: a surface, or a road of pieces (plant.road: A:B@X, A:B@X/L)
     control_period_s: float     # from the DBC (GenMsgCycleTime of the command frames)
     estimator: EstimatorParams | None = None   # [estimation] of the file (None: the file has none)
     estimation: bool = False    # estimate V from wheel, motor and accelerometer signals (no reference speed)
@@ -123,7 +124,8 @@ def load_controller(control_period_s: float, surface_name: str, path: Path | str
     if not control_period_s > 0:
         raise ParameterError(f"control period must be positive, got {control_period_s!r}")
     model = load_vehicle(vehicle_file(model_settings.vehicle_file))  # relative: shipped in plant/vehicles/
-    return ControllerParams(chosen, smc, low, model_settings, model, model.surface(surface_name), surface_name,
+    road = parse_road(surface_name, tuple(model.surfaces))   # the first piece's surface; EcuCore follows the rest
+    return ControllerParams(chosen, smc, low, model_settings, model, model.surface(road.first), surface_name,
                             control_period_s, estimator)
 
 

@@ -34,6 +34,9 @@ Definitions (the report prints them under its tables):
   relative error |V_est − V|/V of the controller's speed estimate against the true speed, while the
   brake pedal is pressed and V > ``SPEED_ESTIMATE_MIN_SPEED_MPS`` (5 m/s). *Speed probes*: how many
   times the estimator released the rear axle to re-measure V.
+- *Recovery after a road change* (a road of pieces only): :func:`jump_recovery_s`; the ideal
+  stopping distance then follows the pieces (``plant.road.ideal_stopping_distance_m``) and *time
+  unstable* uses the λ_opt of the piece under the car.
 - *Hand-over*: the first tick the controller enters ``LOW_SPEED_HOLD_MODE`` (mode 4,
   pedal-only friction braking below 1 m/s) from another mode.
 """
@@ -99,7 +102,7 @@ def summarize(
     braking_stop = None if cycle else stop
     stopping_distance = None if braking_stop is None else braking_stop.distance_m
     ideal = None if cycle else float(ideal_stopping_distance_m)
-    recovery = (recovery_times_s(trace, slip_opt) if locked else {axle: None for axle in AXLES})
+    recovery = (recovery_times_s(trace, float(np.ravel(slip_opt)[0])) if locked else {axle: None for axle in AXLES})
     moving_friction_j = friction_energy_j(trace, min_speed_mps=stop_speed_mps)
     summary = {
         "stopped": stop is not None,
@@ -253,10 +256,34 @@ def worst_abs_slip(trace: dict[str, np.ndarray]) -> np.ndarray:
 
 def time_unstable_s(trace: dict[str, np.ndarray], slip_opt: float, *, settle_time_s: float = SETTLE_TIME_S,
                     min_speed_mps: float = SLIP_CONTROL_MIN_SPEED_MPS) -> float:
-    """Time [s] with either axle's |λ| > |λ_opt| in the slip-metric ticks."""
+    """Time [s] with either axle's |λ| > |λ_opt| in the slip-metric ticks (``slip_opt``: one value, or
+    one per tick on a road of pieces)."""
     mask = slip_metric_mask(trace, settle_time_s=settle_time_s, min_speed_mps=min_speed_mps)
-    unstable = mask & (worst_abs_slip(trace) > abs(float(slip_opt)))
+    unstable = mask & (worst_abs_slip(trace) > np.abs(np.asarray(slip_opt, dtype=float)))
     return float(np.sum(tick_durations_s(_column(trace, "time_s"))[unstable]))
+
+
+def jump_recovery_s(trace: dict[str, np.ndarray], slip_opt_per_tick: np.ndarray, jumps_m: list[float], *,
+                    window_s: float = 2.0, min_speed_mps: float = SLIP_CONTROL_MIN_SPEED_MPS) -> float | None:
+    """On a road of pieces: the longest time [s] from a surface change until both axles are back in
+    the stable region |λ| <= |λ_opt| of the new piece for good (within ``window_s`` after the change,
+    or until the next one; V > ``min_speed_mps``). 0 if neither axle left it; None if the car never
+    reached a change while moving."""
+    time_s, distance = _column(trace, "time_s"), _column(trace, "distance_m")
+    unstable = (worst_abs_slip(trace) > np.abs(slip_opt_per_tick)) & (_column(trace, "speed_mps") > min_speed_mps)
+    durations = tick_durations_s(time_s)
+    worst = None
+    for index, jump in enumerate(jumps_m):
+        crossed = np.flatnonzero(distance >= jump)
+        if crossed.size == 0 or _column(trace, "speed_mps")[crossed[0]] <= min_speed_mps:
+            break
+        start = crossed[0]
+        following = jumps_m[index + 1] if index + 1 < len(jumps_m) else math.inf
+        window = (time_s >= time_s[start]) & (time_s < time_s[start] + window_s) & (distance < following)
+        late = np.flatnonzero(window & unstable)
+        recovery = 0.0 if late.size == 0 else float(time_s[late[-1]] + durations[late[-1]] - time_s[start])
+        worst = recovery if worst is None else max(worst, recovery)
+    return worst
 
 
 def recovery_times_s(trace: dict[str, np.ndarray], slip_opt: float) -> dict[str, float | None]:

@@ -66,9 +66,10 @@ _METRIC_ROWS = (
     ("rear/front net torque ratio", "net_torque_ratio_rear_front", "", 1.0, "{:.3f}"),
     ("max speed estimate error", "max_speed_estimate_error", "%", 100.0, "{:.2f}"),
     ("speed probes", "speed_probes", "", 1.0, "{:d}"),
+    ("recovery after a road change", "jump_recovery_s", "s", 1.0, "{:.3f}"),
 )
 _OPTIONAL_KEYS = ("friction_energy_moving_j", "net_torque_ratio_rear_front", "max_speed_estimate_error",
-                  "speed_probes")   # rows only when the summary has them
+                  "speed_probes", "jump_recovery_s")   # rows only when the summary has them
 _FRAME_COUNTERS = ("sent", "received", "dropped", "rejected")
 _MISSING = "—"
 
@@ -107,6 +108,9 @@ def _definitions() -> dict[str, str]:
         "max speed error": "the largest |V − V_target| against the driver's target speed.",
         "max speed estimate error": "with --estimation on: the largest |V_est − V|/V of the ECU's speed estimate "
                                     "while braking above 5 m/s.",
+        "recovery after a road change": "on a road of pieces (--surface A:B@X or A:B@X/L): the longest time from "
+                                        "a surface change until both axles are back inside the new piece's stable "
+                                        "region |λ| ≤ |λ_opt| for good (within 2 s, V > 1 m/s).",
         "speed probes": "with --estimation on: how often the speed estimator released the rear axle to "
                         "re-measure V from its freely rolling wheel.",
         "tick latency": "the ECU's wall-clock time per control tick for decode + control + encode "

@@ -71,7 +71,9 @@ def add_estimation_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def add_surface_argument(parser: argparse.ArgumentParser, help_text: str = "road surface") -> None:
-    parser.add_argument("--surface", default="dry", help=f"{help_text}: {', '.join(SURFACES)} (default dry)")
+    parser.add_argument("--surface", default="dry", help=f"{help_text}: {', '.join(SURFACES)} (default dry); "
+                        "or a mu-jump A:B@X (road A, then B from X m on, e.g. dry:ice@20) or a checkerboard A:B@X/L "
+                        "(B and A alternating every L m from X m on)")
 
 
 def add_wire_arguments(parser: argparse.ArgumentParser) -> None:

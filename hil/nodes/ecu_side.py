@@ -13,6 +13,7 @@ plant's pure model functions with its own parameter copy, see controller/params.
 """
 from __future__ import annotations
 
+import dataclasses
 from operator import attrgetter
 
 from controller.brake_controller import ControllerOutput, ControllerState, Measurements, safe_state_output
@@ -23,6 +24,7 @@ from hil.errors import HilError
 from hil.wire.codec import ReceiveSupervisor, cycle_time_s, get_message
 from hil.wire.protocol import ProtocolConstants
 from hil.wire.signals import COMMAND_MESSAGES, STATUS_MESSAGES, sensor_messages, signals_from_fields
+from plant.road import parse_road
 
 Frame = tuple[int, bytes]
 
@@ -55,6 +57,13 @@ class EcuCore:
         self._input_counters = tuple(codec.rx[name] for name in inputs)
         self.output: ControllerOutput | None = None
         self.speed_used_mps = float("nan")
+        # a road of pieces: told the surface under the car (the paper's known mu), found from the ECU's own
+        # odometer (the integral of the speed it uses)
+        self.road = parse_road(params.surface_name, tuple(params.model.surfaces))
+        self._piece_params = {name: dataclasses.replace(params, surface=params.model.surface(name))
+                              for name in self.road.names}
+        self.odometer_m = 0.0
+        self._params_now = params
         self.fault_flags = 0
         self.in_safe_state = False
         self.ticks = 0
@@ -78,10 +87,13 @@ class EcuCore:
             self.safe_state_ticks += 1
         else:
             self.in_safe_state = False
+            params = self.params if self.road.uniform else self._piece_params[self.road.surface_at(self.odometer_m)]
+            self._params_now = params
             measurements = self._measurements()
-            output, self.state = controller_step(measurements, self.state, self.params,
+            output, self.state = controller_step(measurements, self.state, params,
                                                  release_rear=self.estimate.releases_rear)
             self.speed_used_mps = measurements.vehicle_speed_mps
+            self.odometer_m += measurements.vehicle_speed_mps * self.params.control_period_s
         self.output = output
         self.ticks += 1
         encode = self.codec.encode
@@ -113,7 +125,7 @@ class EcuCore:
             wheel_rear_radps=values["wheel_speed_rear_radps"], motor_front_radps=values["motor_speed_front_radps"],
             motor_rear_radps=values["motor_speed_rear_radps"], accel_mps2=accel, braking=braking,
             free_rolling=not braking and values["accel_pedal"] <= 0.0,
-            model=model, surface=self.params.surface, params=self.params.estimator,
+            model=model, surface=self._params_now.surface, params=self.params.estimator,
             period_s=self.params.control_period_s)
         values["vehicle_speed_mps"] = self.estimate.speed_mps
         values["vehicle_accel_mps2"] = accel - self.estimate.bias_mps2

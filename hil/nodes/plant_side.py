@@ -21,6 +21,7 @@ from hil.wire.codec import ReceiveSupervisor, cycle_time_s, get_message
 from hil.wire.signals import COMMAND_MESSAGES, IMU_MESSAGES, SENSOR_MESSAGES, sensor_messages, signals_from_fields
 from plant.driver import PedalCommand
 from plant.params import VehicleParams
+from plant.road import parse_road
 from plant.scenarios import Scenario
 from plant.sensors import Accelerometer, SensorReadings, SlipNoise, accelerometer_reading, measure
 from plant.vehicle import PlantInputs, PlantOutputs, PlantState, VehicleModel
@@ -103,8 +104,10 @@ class PlantSide:
     def __init__(self, vehicle: VehicleParams, settings: RunSettings):
         self.vehicle = vehicle
         self.settings = settings
-        self.surface = vehicle.surface(settings.surface_name)
-        self.model = VehicleModel(vehicle, self.surface)
+        self.road = parse_road(settings.surface_name, tuple(vehicle.surfaces))   # a surface, a jump, a checkerboard
+        self.models = {name: VehicleModel(vehicle, vehicle.surface(name)) for name in self.road.names}
+        self.surface = vehicle.surface(self.road.first)
+        self.model = self.models[self.road.first]
         self.state: PlantState = settings.scenario.initial_state(vehicle)
         self.rng = np.random.default_rng(settings.seed)
         self.imu_rng = np.random.default_rng((settings.seed, 1))   # its own stream: the slip noise is unchanged
@@ -131,6 +134,8 @@ class PlantSide:
         The sensors see the instant just before this tick's commands take effect: the battery
         current is the one of the inputs still held from the last tick.
         """
+        if not self.road.uniform:   # the road under the car for this period (at its start)
+            self.model = self.models[self.road.surface_at(self.state.distance_m)]
         outputs = self.sensed_outputs = self.model.outputs(self.state, self.inputs)
         readings = measure(self.state, outputs, self.vehicle, self.settings.noise, self.rng,
                            self.model.settings.slip_speed_floor_mps)

@@ -141,6 +141,7 @@ class RunConfig:
         from hil.nodes.plant_side import RunSettings
         from hil.wire.signals import control_period_from_dbc
         from plant.params import DEFAULT_VEHICLE_FILE, ParameterError, load_vehicle
+        from plant.road import parse_road
         from plant.scenarios import ScenarioError, get_scenario
         from plant.sensors import SlipNoise
 
@@ -149,7 +150,7 @@ class RunConfig:
         try:
             scenario = get_scenario(self.scenario)
             vehicle = load_vehicle(self.vehicle_file or DEFAULT_VEHICLE_FILE)
-            vehicle.surface(self.surface)
+            parse_road(self.surface, tuple(vehicle.surfaces))
         except (ScenarioError, ParameterError) as exc:
             raise HilError(str(exc)) from None
         settings = RunSettings(scenario, self.surface, self.seed, self.disturbance_nm,
@@ -179,7 +180,7 @@ class RunConfig:
 
     def default_out_dir(self, kind: str, law: str) -> Path:
         stamp = time.strftime("%Y%m%d-%H%M%S")
-        return Path("runs") / f"{kind}-{self.scenario}-{law}-{self.surface}-{stamp}"
+        return Path("runs") / f"{kind}-{self.scenario}-{law}-{self.surface.replace('/', '-')}-{stamp}"
 
 
 def check_rig_dbc(db) -> None:

@@ -4,8 +4,12 @@ from __future__ import annotations
 import platform
 from importlib import metadata as package_metadata
 
+import numpy as np
+
 from plant.tire import optimal_slip, peak_friction
 from plant.equations import ideal_stopping_distance_m
+from plant.road import ideal_stopping_distance_m as road_ideal_stopping_distance_m
+from plant.road import parse_road
 
 
 def versions() -> dict[str, str]:
@@ -22,7 +26,8 @@ def versions() -> dict[str, str]:
 def run_metadata(setup) -> dict:
     """The summary keys that describe a run (``setup``: a :class:`hil.run.config.RunSetup`)."""
     vehicle, settings, controller, config = setup.vehicle, setup.settings, setup.controller, setup.config
-    surface = vehicle.surface(settings.surface_name)
+    road = parse_road(settings.surface_name, tuple(vehicle.surfaces))
+    surface = vehicle.surface(road.first)   # a road of pieces: slip_opt and mu_peak of the first piece
     scenario = settings.scenario
     return {
         "scenario": scenario.name,
@@ -59,9 +64,22 @@ def run_summary(setup, trace) -> dict:
 
     summary = run_metadata(setup)
     scenario = setup.settings.scenario
-    surface = setup.vehicle.surface(setup.settings.surface_name)
-    ideal = ideal_stopping_distance_m(scenario.initial_speed_mps, setup.vehicle.body, surface)
-    summary.update(summarize(trace, slip_opt=summary["slip_opt"], ideal_stopping_distance_m=ideal,
+    road = parse_road(setup.settings.surface_name, tuple(setup.vehicle.surfaces))
+    slip_opt = summary["slip_opt"]
+    if road.uniform:
+        surface = setup.vehicle.surface(road.first)
+        ideal = ideal_stopping_distance_m(scenario.initial_speed_mps, setup.vehicle.body, surface)
+    else:   # each piece at its own tyre-curve peak; the stable region of the piece under the car
+        ideal = road_ideal_stopping_distance_m(scenario.initial_speed_mps, setup.vehicle.body, road,
+                                               setup.vehicle.surfaces)
+        slip_opt = np.array([-optimal_slip(setup.vehicle.surface(road.surface_at(x))) for x in trace["distance_m"]])
+    summary.update(summarize(trace, slip_opt=slip_opt, ideal_stopping_distance_m=ideal,
                              drive_cycle=scenario.cycle_csv is not None, locked_start=scenario.initial_slip <= -1.0,
                              estimation=bool(getattr(setup.settings, "estimation", False))))
+    if not road.uniform:
+        from hil.analysis.metrics import jump_recovery_s
+
+        jumps = road.jumps_m(float(trace["distance_m"][-1]))
+        summary["road_jumps_m"] = jumps
+        summary["jump_recovery_s"] = jump_recovery_s(trace, slip_opt, jumps)
     return summary
