@@ -2,11 +2,18 @@
 paper mode on every surface, and the mu-jump / checkerboard roads (fresh `hil sim` runs, seed 1).
 
     python3 scripts/estimation_table.py            # both tables (Markdown)
+    python3 scripts/estimation_table.py --offsets  # the speed estimate under other accelerometer offsets
 """
 from __future__ import annotations
 
+import dataclasses
+import sys
+
+import numpy as np
+
 from hil.run.config import RunConfig
-from hil.run.sim import simulate
+from hil.run.sim import run_cores, simulate
+from plant.sensors import Accelerometer
 
 SURFACES = ("dry", "wet", "snow", "ice")
 ROADS = ("dry:ice@20", "ice:dry@20", "dry:ice@20/10", "ice:dry@20/10")
@@ -33,7 +40,26 @@ HEADER = ("| road | estimation | stop | ideal | ratio | max slip error | time un
           "|---|---|---|---|---|---|---|---|---|---|---|---|")
 
 
+def offsets() -> None:
+    """max |V_est - V|/V above 5 m/s while braking, for accelerometer offsets other than the default."""
+    print("| surface | offset | seed | speed estimate error | stop |\n|---|---|---|---|---|")
+    for surface in ("dry", "ice"):
+        for bias in (-0.3, -0.1, 0.1, 0.3):
+            for seed in (1, 2):
+                setup = RunConfig("emergency", surface=surface, estimation=True, seed=seed).load()
+                setup = dataclasses.replace(setup, settings=dataclasses.replace(
+                    setup.settings, accelerometer=Accelerometer(bias_mps2=bias)))
+                trace = run_cores(setup, exact=True).trace
+                speed = trace["speed_mps"]
+                mask = (speed > 5.0) & (trace["brake_pedal"] > 0.0)
+                error = np.max(np.abs(trace["speed_est_mps"][mask] - speed[mask]) / speed[mask])
+                print(f"| {surface} | {bias:+.1f} m/s² | {seed} | {error:.2%} | {trace['distance_m'][-1]:.2f} m |")
+
+
 def main() -> None:
+    if "--offsets" in sys.argv[1:]:
+        offsets()
+        return
     print(HEADER)
     for name in SURFACES + ROADS:
         for estimation in (False, True):
