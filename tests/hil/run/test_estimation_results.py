@@ -16,7 +16,7 @@ from hil.run.config import RunConfig
 from hil.run.runlog import read_trace
 from hil.run.sim import run_cores, simulate
 from hil.wire.codec import load_dbc
-from hil.wire.signals import sensor_messages
+from hil.wire.signals import rig_messages
 from plant.sensors import Accelerometer
 from rig_testkit import fresh_virtual_channel, run_cli
 
@@ -64,7 +64,8 @@ def test_paper_mode_has_no_estimator_and_uses_the_reference_speed():
 
 
 def test_the_car_sensor_set_has_no_reference_speed():
-    paper, car = sensor_messages(False), sensor_messages(True)
+    rig = rig_messages(load_dbc(None))
+    paper, car = rig.sensors(False), rig.sensors(True)
     assert "REF_VehicleMotion" in paper and "IMU_Accel" not in paper
     assert "REF_VehicleMotion" not in car and "IMU_Accel" in car
     assert set(car) - {"IMU_Accel"} == set(paper) - {"REF_VehicleMotion"}
