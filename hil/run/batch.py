@@ -32,7 +32,7 @@ from controller import batch as controller_batch
 from hil.errors import HilError
 from hil.run.config import RunSetup
 from hil.wire.quantize import message_quantizers
-from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES
+from hil.wire.signals import rig_messages
 from plant.batch import (BatchInputs, BatchPlant, BatchPlantParams, BatchState, charge_current_limit_a,
                          discharge_current_limit_a)
 from plant.driver import StepBrake
@@ -106,8 +106,9 @@ class _Wire:
 
     def __init__(self, db, quantize: bool):
         self.quantize = quantize
-        self.sensor = {name: message_quantizers(db, name, tuple(fields)) for name, fields in SENSOR_MESSAGES.items()}
-        self.command = {name: message_quantizers(db, name, tuple(fields)) for name, fields in COMMAND_MESSAGES.items()}
+        rig = rig_messages(db)
+        self.sensor = {name: message_quantizers(db, name, tuple(fields)) for name, fields in rig.sensor.items()}
+        self.command = {name: message_quantizers(db, name, tuple(fields)) for name, fields in rig.command.items()}
 
     def carry(self, quantizers: dict, signal: str, values: np.ndarray) -> np.ndarray:
         return quantizers[signal](values) if self.quantize else values
@@ -138,6 +139,7 @@ def _simulate_batch(setups: list[RunSetup], *, quantize: bool) -> list[dict]:
     period = _uniform(setups, "control period", lambda s: s.settings.control_period_s)
     db = setups[0].db
     schedule = sensor_schedule(db, period)
+    sensor_messages, command_messages = rig_messages(db).sensor, rig_messages(db).command
     for setup in setups:
         if not isinstance(setup.settings.scenario.driver, StepBrake):
             raise HilError(f"scenario {setup.settings.scenario.name!r} has no batch form "
@@ -168,7 +170,7 @@ def _simulate_batch(setups: list[RunSetup], *, quantize: bool) -> list[dict]:
     generators = [np.random.default_rng(s.settings.seed) for s in setups]
     draws = np.zeros((n, NOISE_BLOCK_TICKS, 2))
     mode = np.full(n, controller_batch._INIT)
-    held = {field: np.full(n, np.nan) for fields in SENSOR_MESSAGES.values() for field in fields.values()}
+    held = {field: np.full(n, np.nan) for fields in sensor_messages.values() for field in fields.values()}
     floor = params.slip_floor_mps
     gear_f, gear_r = params.gear_front, params.gear_rear
 
@@ -213,7 +215,7 @@ def _simulate_batch(setups: list[RunSetup], *, quantize: bool) -> list[dict]:
         }
         for name, ticks in schedule.items():
             if tick % ticks == 0:
-                for signal, field in SENSOR_MESSAGES[name].items():
+                for signal, field in sensor_messages[name].items():
                     held[field][active] = wire.carry(wire.sensor[name], signal, values[field])
         # 2. compute
         meas = {field: column[active] for field, column in held.items()}
@@ -222,7 +224,7 @@ def _simulate_batch(setups: list[RunSetup], *, quantize: bool) -> list[dict]:
         mode[active] = out["mode"]
         # 3. apply (the plant holds max(request, 0) of the friction torques)
         commanded = {}
-        for name, fields in COMMAND_MESSAGES.items():
+        for name, fields in command_messages.items():
             for signal, field in fields.items():
                 commanded[field] = wire.carry(wire.command[name], signal, out[field])
         inputs = BatchInputs(commanded["motor_torque_front_nm"], commanded["motor_torque_rear_nm"],

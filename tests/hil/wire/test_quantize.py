@@ -7,9 +7,10 @@ import pytest
 from hil.run.config import RunConfig
 from hil.wire.codec import FrameCodec, get_message
 from hil.wire.quantize import message_quantizers
-from hil.wire.signals import COMMAND_MESSAGES, SENSOR_MESSAGES
+from hil.wire.signals import rig_messages
 
-MESSAGES = {**SENSOR_MESSAGES, **COMMAND_MESSAGES}
+_RIG = rig_messages(RunConfig().load_dbc())
+MESSAGES = {**_RIG.sensor, **_RIG.command}
 
 
 @pytest.mark.parametrize("message_name", sorted(MESSAGES))
