@@ -53,14 +53,19 @@ ControllerFactory = Callable[[ControllerParams], Controller]
 class SlidingModeLaw:
     """The paper's controller (Eq. 13-24) with the law ``params.law`` (proposed / traditional / ...)."""
 
+    ecu_context = True   # the ECU passes its road knowledge (paper mode, per road piece) and speed probes
+
     def __init__(self, params: ControllerParams):
         self.params = params
 
     def initial_state(self) -> ControllerState:
         return ControllerState()
 
-    def step(self, meas: Measurements, state: ControllerState) -> tuple[ControllerOutput, ControllerState]:
-        return law_step(meas, state, self.params)
+    def step(self, meas: Measurements, state: ControllerState, *, params: ControllerParams | None = None,
+             release_rear: bool = False) -> tuple[ControllerOutput, ControllerState]:
+        """``params``: the ECU's parameters for the road piece it is on (default: the factory's);
+        ``release_rear``: the speed estimator's rear-axle probe (controller.brake_controller.step)."""
+        return law_step(meas, state, self.params if params is None else params, release_rear=release_rear)
 
 
 def builtin_factory(law: str) -> ControllerFactory:

@@ -30,6 +30,13 @@ Definitions (the report prints them under its tables):
 - *Rear/front net torque ratio*: mean rear net torque request over mean front, over the ticks
   in SMC braking (mode 3) with V > ``TORQUE_RATIO_MIN_SPEED_MPS`` (5 m/s) after the first 0.2 s
   (with equal slip on both axles it follows the axle loads; the paper's Fig. 5). None without such ticks.
+- *Speed estimate error* (``--estimation on`` only; the keys are absent otherwise): the largest
+  relative error |V_est − V|/V of the controller's speed estimate against the true speed, while the
+  brake pedal is pressed and V > ``SPEED_ESTIMATE_MIN_SPEED_MPS`` (5 m/s). *Speed probes*: how many
+  times the estimator released the rear axle to re-measure V.
+- *Recovery after a road change* (a road of pieces only): :func:`jump_recovery_s`; the ideal
+  stopping distance then follows the pieces (``plant.road.ideal_stopping_distance_m``) and *time
+  unstable* uses the λ_opt of the piece under the car.
 - *Hand-over*: the first tick the controller enters ``LOW_SPEED_HOLD_MODE`` (mode 4,
   pedal-only friction braking below 1 m/s) from another mode.
 """
@@ -49,6 +56,7 @@ LOCKED_SLIP_MAGNITUDE = 0.99      # |λ| at or above this on the first tick, bot
 LOW_SPEED_HOLD_MODE = 4           # controller.brake_controller.Mode.LOW_SPEED_HOLD (trace column "mode")
 SMC_BRAKING_MODE = 3              # controller.brake_controller.Mode.SMC_BRAKING
 TORQUE_RATIO_MIN_SPEED_MPS = 5.0  # the rear/front torque ratio averages SMC braking above this speed [m/s]
+SPEED_ESTIMATE_MIN_SPEED_MPS = 5.0  # the speed-estimate error counts above this speed [m/s]
 SPEED_BANDS_MPS: tuple[tuple[float, float | None], ...] = ((20.0, None), (10.0, 20.0), (5.0, 10.0), (1.0, 5.0))
 
 
@@ -71,6 +79,7 @@ def summarize(
     friction_used_min_energy_j: float = FRICTION_USED_MIN_ENERGY_J,
     drive_cycle: bool | None = None,
     locked_start: bool | None = None,
+    estimation: bool = False,
 ) -> dict:
     """Summary metrics of one run (definitions in the module docstring).
 
@@ -81,7 +90,8 @@ def summarize(
     low-speed end, where slip is ill-conditioned (Eq. 7 divides by V) and the ECU hands over
     to pedal-only friction braking (wheels may lock there, as under any ABS below its cut-out
     speed). ``drive_cycle`` / ``locked_start``: None = decided from the trace
-    (:func:`is_drive_cycle`, :func:`is_locked_start`).
+    (:func:`is_drive_cycle`, :func:`is_locked_start`). ``estimation``: the ECU estimated V
+    (adds the speed-estimate keys).
     """
     time_s = _column(trace, "time_s")
     if time_s.size == 0:
@@ -92,9 +102,9 @@ def summarize(
     braking_stop = None if cycle else stop
     stopping_distance = None if braking_stop is None else braking_stop.distance_m
     ideal = None if cycle else float(ideal_stopping_distance_m)
-    recovery = (recovery_times_s(trace, slip_opt) if locked else {axle: None for axle in AXLES})
+    recovery = (recovery_times_s(trace, float(np.ravel(slip_opt)[0])) if locked else {axle: None for axle in AXLES})
     moving_friction_j = friction_energy_j(trace, min_speed_mps=stop_speed_mps)
-    return {
+    summary = {
         "stopped": stop is not None,
         "stop_time_s": None if braking_stop is None else braking_stop.time_s,
         "stopping_distance_m": stopping_distance,
@@ -120,6 +130,10 @@ def summarize(
         "handover_time_s": first_or_none(handover_times_s(trace)),
         "duration_s": float(time_s[-1] - time_s[0]),
     }
+    if estimation:
+        summary["max_speed_estimate_error"] = max_speed_estimate_error(trace)
+        summary["speed_probes"] = speed_probes(trace)
+    return summary
 
 
 # --- what kind of run ---------------------------------------------------------------------
@@ -242,10 +256,34 @@ def worst_abs_slip(trace: dict[str, np.ndarray]) -> np.ndarray:
 
 def time_unstable_s(trace: dict[str, np.ndarray], slip_opt: float, *, settle_time_s: float = SETTLE_TIME_S,
                     min_speed_mps: float = SLIP_CONTROL_MIN_SPEED_MPS) -> float:
-    """Time [s] with either axle's |λ| > |λ_opt| in the slip-metric ticks."""
+    """Time [s] with either axle's |λ| > |λ_opt| in the slip-metric ticks (``slip_opt``: one value, or
+    one per tick on a road of pieces)."""
     mask = slip_metric_mask(trace, settle_time_s=settle_time_s, min_speed_mps=min_speed_mps)
-    unstable = mask & (worst_abs_slip(trace) > abs(float(slip_opt)))
+    unstable = mask & (worst_abs_slip(trace) > np.abs(np.asarray(slip_opt, dtype=float)))
     return float(np.sum(tick_durations_s(_column(trace, "time_s"))[unstable]))
+
+
+def jump_recovery_s(trace: dict[str, np.ndarray], slip_opt_per_tick: np.ndarray, jumps_m: list[float], *,
+                    window_s: float = 2.0, min_speed_mps: float = SLIP_CONTROL_MIN_SPEED_MPS) -> float | None:
+    """On a road of pieces: the longest time [s] from a surface change until both axles are back in
+    the stable region |λ| <= |λ_opt| of the new piece for good (within ``window_s`` after the change,
+    or until the next one; V > ``min_speed_mps``). 0 if neither axle left it; None if the car never
+    reached a change while moving."""
+    time_s, distance = _column(trace, "time_s"), _column(trace, "distance_m")
+    unstable = (worst_abs_slip(trace) > np.abs(slip_opt_per_tick)) & (_column(trace, "speed_mps") > min_speed_mps)
+    durations = tick_durations_s(time_s)
+    worst = None
+    for index, jump in enumerate(jumps_m):
+        crossed = np.flatnonzero(distance >= jump)
+        if crossed.size == 0 or _column(trace, "speed_mps")[crossed[0]] <= min_speed_mps:
+            break
+        start = crossed[0]
+        following = jumps_m[index + 1] if index + 1 < len(jumps_m) else math.inf
+        window = (time_s >= time_s[start]) & (time_s < time_s[start] + window_s) & (distance < following)
+        late = np.flatnonzero(window & unstable)
+        recovery = 0.0 if late.size == 0 else float(time_s[late[-1]] + durations[late[-1]] - time_s[start])
+        worst = recovery if worst is None else max(worst, recovery)
+    return worst
 
 
 def recovery_times_s(trace: dict[str, np.ndarray], slip_opt: float) -> dict[str, float | None]:
@@ -308,6 +346,22 @@ def max_speed_error_mps(trace: dict[str, np.ndarray]) -> float | None:
     if not np.any(has_ref):
         return None
     return float(np.max(np.abs(_column(trace, "speed_mps")[has_ref] - speed_ref[has_ref])))
+
+
+def max_speed_estimate_error(trace: dict[str, np.ndarray],
+                             min_speed_mps: float = SPEED_ESTIMATE_MIN_SPEED_MPS) -> float | None:
+    """max |V_est - V|/V while braking above ``min_speed_mps`` [-]; None without such ticks."""
+    speed = _column(trace, "speed_mps")
+    mask = (speed > min_speed_mps) & (_column(trace, "brake_pedal") > 0.0)
+    if not np.any(mask):
+        return None
+    return float(np.max(np.abs(_column(trace, "speed_est_mps")[mask] - speed[mask]) / speed[mask]))
+
+
+def speed_probes(trace: dict[str, np.ndarray]) -> float:
+    """How many times the speed estimator released the rear axle (rising edges of ``speed_probe``)."""
+    probe = _column(trace, "speed_probe") > 0.5
+    return float(np.count_nonzero(probe[1:] & ~probe[:-1]) + (1 if probe.size and probe[0] else 0))
 
 
 def peak_decel_mps2(trace: dict[str, np.ndarray]) -> float:

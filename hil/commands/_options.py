@@ -59,6 +59,7 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, *, with_controller: 
                              "controller's state carry over (default 1)")
     parser.add_argument("--cycle", default=None, metavar="FILE.csv",
                         help="the scenario 'cycle': your own speed trace, header time_s,speed_<mph|kmh|mps>")
+    add_estimation_argument(parser)
     parser.add_argument("--vehicle", default=None, metavar="TOML",
                         help="plant vehicle parameters (default: the packaged lyriq_awd.toml)")
     parser.add_argument("--controller-config", default=None, metavar="TOML",
@@ -73,10 +74,17 @@ CONTROLLER_HELP = ("the controller: a built-in law (proposed: reaching law scale
 
 def add_controller_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--controller", default=None, metavar="NAME|MODULE:FACTORY", help=CONTROLLER_HELP)
+def add_estimation_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--estimation", choices=("off", "on"), default=None,
+                        help="'on': the ECU estimates the vehicle speed from wheel, motor and accelerometer "
+                             "signals (IMU_Accel on the bus instead of the reference speed); 'off' (default): "
+                             "the paper's reference speed")
 
 
 def add_surface_argument(parser: argparse.ArgumentParser, help_text: str = "road surface") -> None:
-    parser.add_argument("--surface", default="dry", help=f"{help_text}: {', '.join(SURFACES)} (default dry)")
+    parser.add_argument("--surface", default="dry", help=f"{help_text}: {', '.join(SURFACES)} (default dry); "
+                        "or a mu-jump A:B@X (road A, then B from X m on, e.g. dry:ice@20) or a checkerboard A:B@X/L "
+                        "(B and A alternating every L m from X m on)")
 
 
 def add_wire_arguments(parser: argparse.ArgumentParser) -> None:

@@ -4,8 +4,8 @@ from __future__ import annotations
 import argparse
 
 from hil.commands._node import add_bus_arguments, serve_node
-from hil.commands._options import (add_controller_argument, add_fault_arguments, add_parser, add_surface_argument,
-                                   add_wire_arguments)
+from hil.commands._options import (add_controller_argument, add_estimation_argument, add_fault_arguments, add_parser,
+                                   add_surface_argument, add_wire_arguments)
 
 
 def register(subparsers) -> None:
@@ -17,6 +17,7 @@ def register(subparsers) -> None:
     add_bus_arguments(parser)
     add_controller_argument(parser)
     add_surface_argument(parser, "the road surface the controller assumes (the paper's known mu)")
+    add_estimation_argument(parser)
     parser.add_argument("--controller-config", default=None, metavar="TOML",
                         help="controller parameters (default: the packaged brake_ecu.toml)")
     add_wire_arguments(parser)

@@ -44,10 +44,11 @@ class ControllerGuard:
         self.first: dict[str, str] = {}
         self.safe_state_ticks = 0
 
-    def step(self, controller, meas, state, tick: int, params):
-        """``(output, state)``: the controller's, clamped, or the safe state with ``state`` unchanged."""
+    def step(self, controller, meas, state, tick: int, params, context: dict | None = None):
+        """``(output, state)``: the controller's, clamped, or the safe state with ``state`` unchanged.
+        ``context``: keyword arguments for a controller that takes the ECU's context (the built-in laws)."""
         try:
-            result = controller.step(meas, state)
+            result = controller.step(meas, state) if context is None else controller.step(meas, state, **context)
         except Exception as exc:  # noqa: BLE001 -- containment is the point
             return self._safe(tick, "raised", f"{type(exc).__name__}: {exc}", meas, state, params)
         try:

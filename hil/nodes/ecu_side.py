@@ -13,17 +13,20 @@ plant's pure model functions with its own parameter copy, see controller/params.
 """
 from __future__ import annotations
 
+import dataclasses
 from operator import attrgetter
 
 from controller.brake_controller import ControllerOutput, Measurements, safe_state_output
+from controller.estimation import SpeedEstimate, estimate_speed
 from controller.params import ControllerParams
 from hil.errors import HilError
 from hil.nodes.controller_guard import ControllerGuard
 from hil.nodes.controllers import build_controller
 from hil.nodes.plausibility import InputPlausibility, PlausibilityBounds
-from hil.wire.codec import ReceiveSupervisor, cycle_time_s, get_message
+from hil.wire.codec import ReceiveSupervisor, cycle_time_s, dbc_label, get_message
 from hil.wire.protocol import ProtocolConstants
 from hil.wire.signals import PEDAL_SIGNAL, rig_messages, signals_from_fields
+from plant.road import parse_road
 
 Frame = tuple[int, bytes]
 
@@ -40,8 +43,13 @@ class EcuCore:
         self.controller, self.state = build_controller(params.controller_name, params)   # hil.nodes.controllers
         self.guard = ControllerGuard(db, params.controller_name)
         rig = self.rig = rig_messages(db)
-        self.inputs = tuple(rig.sensor)
-        self.input_ids = frozenset(get_message(db, name).frame_id for name in rig.sensor)
+        self.estimating = params.estimation      # V from wheels, motors and accelerometer (no reference speed)
+        self.estimate = SpeedEstimate()
+        if self.estimating:
+            rig.check_estimation(dbc_label(db))
+        inputs = rig.sensors(self.estimating)
+        self.inputs = tuple(inputs)
+        self.input_ids = frozenset(get_message(db, name).frame_id for name in inputs)
         period = params.control_period_s
         self._status_names = tuple(rig.status)
         self.status_ticks = max(1, round(cycle_time_s(db, self._status_names[0]) / period))
@@ -50,11 +58,19 @@ class EcuCore:
             raise HilError("DBC: the EBCM status frames must share one cycle time of at least "
                            f"{len(self._status_names)} control periods")
         # hot path: which signal carries which field, laid out once
-        self._input_fields = tuple((name, tuple(mapping.items())) for name, mapping in rig.sensor.items())
+        self._input_fields = tuple((name, tuple(mapping.items())) for name, mapping in inputs.items())
         self._commands = tuple((name, tuple(mapping), _getter(mapping.values()))
                                for name, mapping in rig.command.items())
-        self._input_counters = tuple(codec.rx[name] for name in rig.sensor)
+        self._input_counters = tuple(codec.rx[name] for name in inputs)
         self.output: ControllerOutput | None = None
+        self.speed_used_mps = float("nan")
+        # a road of pieces: told the surface under the car (the paper's known mu), found from the ECU's own
+        # odometer (the integral of the speed it uses)
+        self.road = parse_road(params.surface_name, tuple(params.model.surfaces))
+        self._piece_params = {name: dataclasses.replace(params, surface=params.model.surface(name))
+                              for name in self.road.names}
+        self.odometer_m = 0.0
+        self._params_now = params
         self.fault_flags = 0
         self.in_safe_state = False
         self.ticks = 0
@@ -78,7 +94,15 @@ class EcuCore:
             self.safe_state_ticks += 1
         else:
             self.in_safe_state = False
-            output, self.state = self.guard.step(self.controller, self._measurements(), self.state, tick, self.params)
+            params = self.params if self.road.uniform else self._piece_params[self.road.surface_at(self.odometer_m)]
+            self._params_now = params
+            measurements = self._measurements()
+            # the built-in laws take the ECU's road knowledge (paper mode) and its speed probes
+            context = ({"params": params, "release_rear": self.estimate.releases_rear}
+                       if getattr(self.controller, "ecu_context", False) else None)
+            output, self.state = self.guard.step(self.controller, measurements, self.state, tick, params, context)
+            self.speed_used_mps = measurements.vehicle_speed_mps
+            self.odometer_m += measurements.vehicle_speed_mps * self.params.control_period_s
         self.output = output
         self.ticks += 1
         encode = self.codec.encode
@@ -96,7 +120,24 @@ class EcuCore:
             signals = latest(name).signals
             for signal, field in pairs:
                 values[field] = signals[signal]
+        if self.estimating:
+            self._estimate(values)
         return Measurements(**values)
+
+    def _estimate(self, values: dict[str, float]) -> None:
+        """Replace the reference speed the paper assumes by the estimate (controller.estimation)."""
+        model = self.params.model
+        accel = values.pop("long_accel_mps2")
+        braking = values["brake_pedal"] > 0.0
+        self.estimate = estimate_speed(
+            self.estimate, wheel_front_radps=values["wheel_speed_front_radps"],
+            wheel_rear_radps=values["wheel_speed_rear_radps"], motor_front_radps=values["motor_speed_front_radps"],
+            motor_rear_radps=values["motor_speed_rear_radps"], accel_mps2=accel, braking=braking,
+            free_rolling=not braking and values["accel_pedal"] <= 0.0,
+            model=model, surface=self._params_now.surface, params=self.params.estimator,
+            period_s=self.params.control_period_s)
+        values["vehicle_speed_mps"] = self.estimate.speed_mps
+        values["vehicle_accel_mps2"] = accel - self.estimate.bias_mps2
 
     def _fault_flags(self, stale: bool) -> int:
         crc = jumps = out_of_range = 0
@@ -128,11 +169,15 @@ class EcuCore:
 
     def row(self) -> dict[str, float]:
         """The controller's trace columns of the last computed tick."""
-        return controller_trace_columns(self.output)
+        row = controller_trace_columns(self.output)
+        row["speed_est_mps"] = self.speed_used_mps
+        row["accel_bias_est_mps2"] = self.estimate.bias_mps2 if self.estimating else float("nan")
+        row["speed_probe"] = float(self.estimate.releases_rear)
+        return row
 
     def stats(self) -> dict:
         """Tick, safe-state and frame counters for the ECU's stats file."""
-        return {"ticks": self.ticks, "safe_state_ticks": self.safe_state_ticks,
+        return {"ticks": self.ticks, "safe_state_ticks": self.safe_state_ticks, "speed_probes": self.estimate.probes,
                 "safe_state_entries": self.safe_state_entries, "codec": self.codec.stats(),
                 "receive": self.supervisor.stats(), "controller": self.guard.stats(),
                 "implausible": dict(sorted(self.plausibility.rejected.items()))}

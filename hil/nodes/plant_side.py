@@ -11,6 +11,7 @@ This module never imports the controller: the plant node shares only the DBC wit
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -20,8 +21,10 @@ from hil.wire.codec import ReceiveSupervisor, cycle_time_s, get_message
 from hil.wire.signals import rig_messages, signals_from_fields
 from plant.driver import PedalCommand
 from plant.params import VehicleParams
+from plant.road import parse_road
 from plant.scenarios import Scenario
-from plant.sensors import SensorFault, SensorReadings, SlipNoise, apply_sensor_faults, measure
+from plant.sensors import (Accelerometer, SensorFault, SensorReadings, SlipNoise, accelerometer_reading,
+                           apply_sensor_faults, measure)
 from plant.vehicle import PlantInputs, PlantOutputs, PlantState, VehicleModel
 
 Frame = tuple[int, bytes]   # (arbitration_id, payload): what the tick core hands to and takes from a bus
@@ -39,6 +42,8 @@ class RunSettings:
     control_period_s: float
     sensor_faults: tuple[SensorFault, ...] = ()   # faults of the sensor readings (hil.wire.faultspec)
     fault_seed: int = 0                            # seed of the sensor faults' own generator
+    estimation: bool = False  # the car's sensors (IMU_Accel, no reference speed on the bus), for an estimating ECU
+    accelerometer: Accelerometer = Accelerometer()
 
 
 def period_ticks(cycle_time_s: float, control_period_s: float) -> int:
@@ -50,9 +55,11 @@ def period_ticks(cycle_time_s: float, control_period_s: float) -> int:
     return ticks
 
 
-def sensor_schedule(db, control_period_s: float) -> dict[str, int]:
-    """Sensor message -> its cycle time in control ticks, from the DBC's GenMsgCycleTime."""
-    return {name: period_ticks(cycle_time_s(db, name), control_period_s) for name in rig_messages(db).sensor}
+def sensor_schedule(db, control_period_s: float, estimation: bool = False) -> dict[str, int]:
+    """Sensor message -> its cycle time in control ticks, from the DBC's GenMsgCycleTime (the paper's
+    sensor set, or with ``estimation`` the car's: :meth:`hil.wire.signals.RigMessages.sensors`)."""
+    return {name: period_ticks(cycle_time_s(db, name), control_period_s)
+            for name in rig_messages(db).sensors(estimation)}
 
 
 def sensor_fields(readings: SensorReadings, pedals: PedalCommand) -> dict[str, float]:
@@ -61,6 +68,7 @@ def sensor_fields(readings: SensorReadings, pedals: PedalCommand) -> dict[str, f
         "wheel_speed_front_radps", "wheel_speed_rear_radps", "vehicle_speed_mps", "vehicle_accel_mps2",
         "motor_speed_front_radps", "motor_speed_rear_radps", "soc", "battery_voltage_v", "battery_current_a",
         "charge_current_limit_a", "discharge_current_limit_a")}
+    values["long_accel_mps2"] = readings.long_accel_mps2
     values["brake_pedal"] = pedals.brake_pedal
     values["accel_pedal"] = pedals.accel_pedal
     return values
@@ -73,7 +81,8 @@ def sensor_frames(tick: int, values: dict[str, float], schedule: dict[str, int],
     Physical values are clamped to their DBC range on the way out (a sensor saturates); ``skip``
     names messages another sender owns (the broadcast manager's periodic ``BMS_Limits``).
     """
-    sensor = rig_messages(codec.db).sensor
+    rig = rig_messages(codec.db)
+    sensor = {**rig.sensor, **rig.imu}
     return [codec.encode(name, signals_from_fields(sensor[name], values), clamp=True)
             for name, ticks in schedule.items() if tick % ticks == 0 and name not in skip]
 
@@ -106,10 +115,13 @@ class PlantSide:
     def __init__(self, vehicle: VehicleParams, settings: RunSettings):
         self.vehicle = vehicle
         self.settings = settings
-        self.surface = vehicle.surface(settings.surface_name)
-        self.model = VehicleModel(vehicle, self.surface)
+        self.road = parse_road(settings.surface_name, tuple(vehicle.surfaces))   # a surface, a jump, a checkerboard
+        self.models = {name: VehicleModel(vehicle, vehicle.surface(name)) for name in self.road.names}
+        self.surface = vehicle.surface(self.road.first)
+        self.model = self.models[self.road.first]
         self.state: PlantState = settings.scenario.initial_state(vehicle)
         self.rng = np.random.default_rng(settings.seed)
+        self.imu_rng = np.random.default_rng((settings.seed, 1))   # its own stream: the slip noise is unchanged
         self.driver_state = settings.scenario.driver.initial_state()
         self.tick = 0
         self.inputs = self.safe_inputs(0.0)
@@ -135,9 +147,14 @@ class PlantSide:
         The sensors see the instant just before this tick's commands take effect: the battery
         current is the one of the inputs still held from the last tick.
         """
+        if not self.road.uniform:   # the road under the car for this period (at its start)
+            self.model = self.models[self.road.surface_at(self.state.distance_m)]
         outputs = self.sensed_outputs = self.model.outputs(self.state, self.inputs)
         readings = measure(self.state, outputs, self.vehicle, self.settings.noise, self.rng,
                            self.model.settings.slip_speed_floor_mps)
+        if self.settings.estimation:
+            readings = dataclasses.replace(readings, long_accel_mps2=accelerometer_reading(
+                outputs.acceleration_mps2, self.settings.accelerometer, self.imu_rng))
         if self.settings.sensor_faults:
             readings = apply_sensor_faults(readings, self.settings.sensor_faults, self.time_s,
                                            self._held_readings, self.fault_rng)
@@ -181,7 +198,7 @@ class PlantCore:
         self.side = PlantSide(vehicle, settings)
         self.codec = codec
         self.supervisor = ReceiveSupervisor(codec, timeout_cycles)
-        self.schedule = sensor_schedule(db, settings.control_period_s)
+        self.schedule = sensor_schedule(db, settings.control_period_s, settings.estimation)
         self.command_fields = command_fields(db)
         self.command_names = tuple(name for name, _ in self.command_fields)
         self.command_ids = frozenset(get_message(db, name).frame_id for name in self.command_names)
@@ -268,4 +285,5 @@ def plant_trace_columns(time_s: float, plant_state: PlantState, outputs: PlantOu
         "friction_power_w": applied.friction_torque_front_nm * abs(plant_state.omega_front_radps)
         + applied.friction_torque_rear_nm * abs(plant_state.omega_rear_radps),
         "distance_m": plant_state.distance_m,
+        "accel_meas_mps2": readings.long_accel_mps2,
     }

@@ -206,10 +206,12 @@ def _frames_from_node_stats(plant_stats: dict, ecu_stats: dict, db) -> tuple[dic
     from hil.wire.signals import rig_messages
 
     rig = rig_messages(db)
+    # the plant sent the car's sensor set (IMU_Accel, no reference speed) for an estimating ECU
+    sensors = rig.sensors(any(plant_stats.get("codec", {}).get("sent", {}).get(name, 0) for name in rig.imu))
     by_bcm = set(plant_stats.get("sent_by_bcm", ()))
     counters = {}
-    for name in list(rig.sensor) + list(rig.command):
-        sender, receiver = (plant_stats, ecu_stats) if name in rig.sensor else (ecu_stats, plant_stats)
+    for name in list(sensors) + list(rig.command):
+        sender, receiver = (plant_stats, ecu_stats) if name in sensors else (ecu_stats, plant_stats)
         rx = receiver.get("codec", {}).get("rx", {}).get(name, {})
         received = int(rx.get("received", 0))
         dropped = int(rx.get("lost_frames", rx.get("counter_jumps", 0)))
@@ -219,8 +221,8 @@ def _frames_from_node_stats(plant_stats: dict, ecu_stats: dict, db) -> tuple[dic
         if name in by_bcm:
             sent = received + rejected
         counters[name] = {
-            "sender": "plant" if name in rig.sensor else "ecu",
-            "receiver": "ecu" if name in rig.sensor else "plant",
+            "sender": "plant" if name in sensors else "ecu",
+            "receiver": "ecu" if name in sensors else "plant",
             "sent": sent, "received": received, "dropped": dropped, "rejected": rejected,
         }
     status_sent = {name: int(ecu_stats.get("codec", {}).get("sent", {}).get(name, 0)) for name in rig.status}

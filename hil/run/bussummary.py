@@ -47,7 +47,7 @@ def message_cycle_times_ms(intervals: dict, db) -> dict:
     return cycle_ms
 
 
-def frame_counters(plant_stats: dict, ecu_stats: dict, logger) -> dict:
+def frame_counters(plant_stats: dict, ecu_stats: dict, logger, estimation: bool = False) -> dict:
     """Per message: what its sender put on the bus and what its receiver did with it.
 
     ``sent``: frames of that message on the bus, as the rig's logger saw them (so the frames the
@@ -61,15 +61,16 @@ def frame_counters(plant_stats: dict, ecu_stats: dict, logger) -> dict:
         on_bus[message.name] = logger.frames_with_id(message.frame_id)
     counters = {}
     rig = rig_messages(logger.codec.db)
-    for name in list(rig.sensor) + list(rig.command) + list(rig.status):
+    sensors = rig.sensors(estimation)   # the run's sensor set (``estimation``: the car's)
+    for name in list(sensors) + list(rig.command) + list(rig.status):
         if name in rig.status:
             rx = logger.codec.stats().get("rx", {}).get(name, {})
         else:
-            receiver = ecu_stats if name in rig.sensor else plant_stats
+            receiver = ecu_stats if name in sensors else plant_stats
             rx = receiver.get("codec", {}).get("rx", {}).get(name, {})
         counters[name] = {
-            "sender": "plant" if name in rig.sensor else "ecu",
-            "receiver": "ecu" if name in rig.sensor else ("plant" if name in rig.command else "rig"),
+            "sender": "plant" if name in sensors else "ecu",
+            "receiver": "ecu" if name in sensors else ("plant" if name in rig.command else "rig"),
             "sent": on_bus.get(name, 0),
             "received": rx.get("received", 0),
             "dropped": rx.get("lost_frames", 0),
@@ -133,7 +134,7 @@ def bus_summary(setup, *, bus: str, clock: str, time_scale: float, trace, plant_
         "logger_socket_drops": getattr(logger, "socket_drops", None),
         "logger_receive_buffer_bytes": getattr(logger, "receive_buffer_bytes", None),
         "loop_wall_s": loop_wall_s,
-        "frames": frame_counters(plant_stats, ecu_stats, logger),
+        "frames": frame_counters(plant_stats, ecu_stats, logger, bool(getattr(setup.settings, "estimation", False))),
         "cycle_time_median_ms": {name: stats.percentile(50) for name, stats in cycle_ms.items()},
     })
     # fixed-size summaries (StreamStats.to_dict: count, min, max, mean, percentiles, the bins in use)

@@ -59,6 +59,7 @@ class RunConfig:
     faults: tuple = ()                   # hil.wire.faultspec.FaultSpec of --fault / --faults, parsed once
     fault_seed: int | None = None        # seed of every fault; None: --seed
     key_file: str | None = None          # SecOC key file (32 hex digits); None: $HIL_SECOC_KEY, else no key
+    estimation: bool = False             # the ECU estimates V (wheels, motors, accelerometer); False: the paper's
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2 ** 63:
@@ -118,6 +119,8 @@ class RunConfig:
             values["fault_seed"] = args.fault_seed
         elif schedule_seed is not None:
             values["fault_seed"] = schedule_seed
+        if getattr(args, "estimation", None) is not None:
+            values["estimation"] = args.estimation == "on"
         for key in ("vehicle_file", "controller_file", "dbc_file", "key_file", "cycle_file"):
             if key in values:
                 values[key] = str(values[key])
@@ -149,6 +152,8 @@ class RunConfig:
         argv.extend(f"--fault={fault.text}" for fault in mine)
         if mine:
             argv.append(f"--fault-seed={self.faults_seed}")
+        if self.estimation:
+            argv.append("--estimation=on")
         return argv
 
     @property
@@ -229,6 +234,7 @@ class RunConfig:
         from hil.nodes.plant_side import RunSettings
         from hil.wire.signals import control_period_from_dbc
         from plant.params import DEFAULT_VEHICLE_FILE, ParameterError, load_vehicle
+        from plant.road import parse_road
         from plant.scenarios import ScenarioError, get_scenario
         from plant.sensors import SlipNoise
 
@@ -237,14 +243,15 @@ class RunConfig:
         try:
             scenario = get_scenario(self.scenario, repeat=self.repeat, cycle_file=self.cycle_file)
             vehicle = load_vehicle(self.vehicle_file or DEFAULT_VEHICLE_FILE)
-            vehicle.surface(self.surface)
+            parse_road(self.surface, tuple(vehicle.surfaces))
         except (ScenarioError, ParameterError) as exc:
             raise HilError(str(exc)) from None
         from hil.run.faultrun import FaultPlan
 
         plan = FaultPlan.of(self.faults, self.faults_seed)
         settings = RunSettings(scenario, self.surface, self.seed, self.disturbance_nm,
-                               SlipNoise(enabled=self.noise), period, plan.sensor_faults(), self.faults_seed)
+                               SlipNoise(enabled=self.noise), period, plan.sensor_faults(), self.faults_seed,
+                               estimation=self.estimation)
         return PlantSetup(vehicle, settings, db)
 
     def load_controller(self, db=None):
@@ -261,7 +268,8 @@ class RunConfig:
         spec = "" if builtin else check_controller_spec(self.law)
         try:
             params = load_controller(control_period_from_dbc(db), self.surface,
-                                     self.controller_file or DEFAULT_CONTROLLER_FILE, law=self.law if builtin else None)
+                                     self.controller_file or DEFAULT_CONTROLLER_FILE,
+                                     law=self.law if builtin else None).with_estimation(self.estimation)
         except ParameterError as exc:
             raise HilError(str(exc)) from None
         return dataclasses.replace(params, controller_spec=spec) if spec else params
@@ -276,7 +284,8 @@ class RunConfig:
     def default_out_dir(self, kind: str, law: str) -> Path:
         stamp = time.strftime("%Y%m%d-%H%M%S")
         law = "".join(c if c.isalnum() or c in "._" else "-" for c in law)   # module:factory -> module-factory
-        return Path("runs") / f"{kind}-{self.scenario}-{law}-{self.surface}-{stamp}"
+        surface = "".join(c if c.isalnum() or c in "._" else "-" for c in self.surface)   # dry:ice@20 -> dry-ice-20
+        return Path("runs") / f"{kind}-{self.scenario}-{law}-{surface}-{stamp}"
 
 
 def _faults_from_args(args) -> tuple[tuple, int | None]:

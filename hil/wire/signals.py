@@ -16,7 +16,7 @@ must all share it.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Mapping
 
@@ -29,6 +29,11 @@ SENSOR_SIGNALS: dict[str, str] = {
     "PackSoc": "soc", "PackVoltage": "battery_voltage_v", "PackCurrent": "battery_current_a",
     "ChargeCurrentLimit": "charge_current_limit_a", "DischargeCurrentLimit": "discharge_current_limit_a",
 }
+
+# plant -> ECU with --estimation on: the inertial sensor (IMU_Accel in the classical DBC), sent instead of
+# the message(s) carrying the reference speed (REFERENCE_SIGNALS), which stays in the plant's trace only
+IMU_SIGNALS: dict[str, str] = {"LongAccel": "long_accel_mps2"}
+REFERENCE_SIGNALS = ("VehicleSpeed", "VehicleAccel")
 
 # ECU -> plant: signal -> controller output field
 COMMAND_SIGNALS: dict[str, str] = {
@@ -69,6 +74,29 @@ class RigMessages:
     pedal_message: str                          # the sensor message carrying BrakePedal
     periodic_by_bcm: tuple[str, ...]            # sensor messages sent by send_periodic in realtime
     control_period_message: str                 # the first command message (all share its cycle time)
+    imu: Mapping[str, Mapping[str, str]] = field(default_factory=dict)   # message -> {signal: field}: the accelerometer
+    reference: tuple[str, ...] = ()             # the sensor messages that carry only the reference speed
+
+    def sensors(self, estimation: bool) -> Mapping[str, Mapping[str, str]]:
+        """The sensor messages of a run: the paper's (with the reference speed), or with ``estimation``
+        the car's own (without the reference-speed message, with the accelerometer)."""
+        if not estimation:
+            return self.sensor
+        chosen = {name: mapping for name, mapping in self.sensor.items() if name not in self.reference}
+        chosen.update(self.imu)
+        return MappingProxyType(chosen)
+
+    def check_estimation(self, label: str) -> None:
+        """A DBC an estimating run can use: an accelerometer message, the reference speed alone in its own."""
+        from hil.errors import HilError
+
+        if not self.imu:
+            raise HilError(f"{label}: --estimation on needs a message carrying {', '.join(IMU_SIGNALS)} "
+                           "(the accelerometer), which this DBC lacks")
+        carried = {signal for name in self.reference for signal in self.sensor[name]}
+        if carried != set(REFERENCE_SIGNALS):
+            raise HilError(f"{label}: --estimation on needs {', '.join(REFERENCE_SIGNALS)} in a message of their "
+                           "own (the plant leaves it off the bus)")
 
     def message_of(self, signal: str) -> str:
         for group in (self.sensor, self.command, self.status):
@@ -126,12 +154,18 @@ def rig_messages(db) -> RigMessages:
         raise HilError(f"{label}: the command messages {', '.join(commands)} have different GenMsgCycleTime "
                        f"({', '.join(str(c) for c in sorted(cycles, key=lambda c: c or 0))} ms); "
                        "their common cycle time is the ECU's control period")
+    imu: dict[str, dict[str, str]] = {}
+    for message in db.messages:
+        for signal in message.signals:
+            if signal.name in IMU_SIGNALS:
+                imu.setdefault(message.name, {})[signal.name] = IMU_SIGNALS[signal.name]
+    reference = tuple(name for name, mapping in groups["sensor"].items() if set(mapping) <= set(REFERENCE_SIGNALS))
     freeze = lambda group: MappingProxyType({name: MappingProxyType(m) for name, m in group.items()})  # noqa: E731
     result = RigMessages(
         sensor=freeze(groups["sensor"]), command=freeze(groups["command"]), status=freeze(groups["status"]),
         mode_message=mode_message, sync=sync, sync_ack=sync_ack, pedal_message=carriers[PEDAL_SIGNAL],
         periodic_by_bcm=tuple(dict.fromkeys(carriers[name] for name in PERIODIC_BY_BCM_SIGNALS)),
-        control_period_message=commands[0])
+        control_period_message=commands[0], imu=freeze(imu), reference=reference)
     setattr(db, _CACHE_ATTRIBUTE, result)
     return result
 
