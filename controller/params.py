@@ -55,14 +55,14 @@ class ControllerParams:
     surface: SurfaceParams      # the road the controller assumes (the paper assumes mu is known)
     surface_name: str           # --surface: a surface, or a road of pieces (plant.road: A:B@X, A:B@X/L)
     control_period_s: float     # from the DBC (GenMsgCycleTime of the command frames)
+    estimator: EstimatorParams | None = None   # [estimation] of the file (None: the file has none)
+    estimation: bool = False    # estimate V from wheel, motor and accelerometer signals (no reference speed)
     controller_spec: str = ""   # the controller the ECU runs (hil.nodes.controllers); "": the built-in `law`
 
     @property
     def controller_name(self) -> str:
         """The controller's name in reports: its spec, or the built-in law."""
         return self.controller_spec or self.law
-    estimator: EstimatorParams | None = None   # [estimation] of the file (None: the file has none)
-    estimation: bool = False    # estimate V from wheel, motor and accelerometer signals (no reference speed)
 
     @property
     def eta_traditional_per_s(self) -> float:
