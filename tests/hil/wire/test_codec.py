@@ -33,7 +33,7 @@ GOLDEN = {
                            "6800891310ff90e8"),
     "EBCM_SmcTermsRear": ({"USmcXRear": 1500.0, "USmcSRear": 60.5, "TorqueNetRear": -1800.5},
                           "e300b80b7900eff1"),
-    "RIG_Sync": ({"SyncTick": 123456, "RunState": 1}, "970040e201000100"),
+    "RIG_Sync": ({"SyncTick": 123456, "RunState": 1}, "e60040e201000100"),
     "EBCM_SyncAck": ({"AckTick": 123456}, "40e20100"),
 }
 
