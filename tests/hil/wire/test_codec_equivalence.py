@@ -34,6 +34,8 @@ from cantools.database import EncodeError
 from hil.errors import HilError
 from hil.wire.codec import FrameCodec, load_dbc
 from hil.wire.fastcodec import CRC8H2F_TABLE, compile_message, profile2_crc
+from hil.wire.codec import trailer_signals
+from hil.wire.secoc import secoc_trailer
 
 REPO_DBC_DIR = Path(__file__).resolve().parents[3] / "dbc"
 DBC_FILES = sorted(REPO_DBC_DIR.glob("*.dbc"))
@@ -180,11 +182,15 @@ class MessageCase:
         self.message = message
         self.layout = codec.e2e(message.name)
         self.payload = codec.payload_signals(message.name)
-        self.compiled = compile_message(message, self.layout)
+        self.trailer = trailer_signals(message)   # SecOC's freshness and MAC: encoded as 0, not decoded
+        self.compiled = compile_message(message, self.layout, self.trailer)
+        trailer = secoc_trailer(message)   # SecOC: E2E covers the authentic PDU, the trailer follows it
+        self.crc_length = message.length if trailer is None else trailer[0]
         self.generators = [ValueGenerator(message.get_signal_by_name(name)) for name in self.payload]
 
     def reference_encode(self, values: dict, counter: int) -> bytes | None:
         full = dict(values)
+        full.update(dict.fromkeys(self.trailer, 0))
         if self.layout is not None:
             full[self.layout.crc_signal] = 0
             full[self.layout.counter_signal] = counter
@@ -193,7 +199,8 @@ class MessageCase:
         except (EncodeError, ValueError, KeyError, OverflowError):
             return None
         if self.layout is not None:
-            data = apply_profile2_crc(data, self.layout.data_id)
+            n = self.crc_length
+            data = bytes(apply_profile2_crc(data[:n], self.layout.data_id)) + bytes(data[n:])
         return bytes(data)
 
     def fast_encode(self, values: dict, counter: int) -> bytes | None:
@@ -203,7 +210,7 @@ class MessageCase:
             return None
 
     def reference_decode(self, data: bytes):
-        if self.layout is not None and not check_profile2_crc(data, self.layout.data_id):
+        if self.layout is not None and not check_profile2_crc(data[:self.crc_length], self.layout.data_id):
             return None
         decoded = self.message.decode(data, decode_choices=False, scaling=True)
         values = {name: float(decoded[name]) for name in self.payload}
@@ -233,6 +240,11 @@ def run_encode_frames(case: MessageCase, frames: int, rng: np.random.Generator) 
     """Compare ``frames`` encodes; returns how many were accepted/rejected (by both)."""
     kinds = ValueGenerator.KINDS
     picks = rng.choice(len(kinds), size=(frames, max(1, len(case.generators))), p=ValueGenerator.WEIGHTS)
+    # half the frames draw every signal in range (uniform, grid, tie), so a message with many signals (the
+    # FD profile's 20-byte sensor frame) still sees the accepting path often; the rest mix every kind
+    in_range = np.array([kinds.index(kind) for kind in ("uniform", "grid", "tie")])
+    clean = rng.random(frames) < 0.5
+    picks[clean] = in_range[rng.integers(0, len(in_range), size=picks[clean].shape)]
     counters = rng.integers(0, 16, size=frames)
     outcome = {"accepted": 0, "rejected": 0}
     for row, counter in zip(picks, counters):
@@ -257,7 +269,7 @@ def run_decode_frames(case: MessageCase, frames: int, rng: np.random.Generator) 
     for row, fix in zip(payloads, fix_crc):
         data = row.tobytes()
         if case.layout is not None and fix:
-            data = bytes([profile2_crc(data, case.layout.data_id)]) + data[1:]
+            data = bytes([profile2_crc(data[:case.crc_length], case.layout.data_id)]) + data[1:]
         fast, reference = case.compiled.decode(data), case.reference_decode(data)
         assert _same_decoded(fast, reference), (case.message.name, data.hex(), fast, reference)
         outcome["accepted" if fast is not None else "rejected"] += 1
