@@ -53,8 +53,6 @@ ControllerFactory = Callable[[ControllerParams], Controller]
 class SlidingModeLaw:
     """The paper's controller (Eq. 13-24) with the law ``params.law`` (proposed / traditional / ...)."""
 
-    ecu_context = True   # the ECU passes its road knowledge (paper mode, per road piece) and speed probes
-
     def __init__(self, params: ControllerParams):
         self.params = params
 
@@ -66,6 +64,12 @@ class SlidingModeLaw:
         """``params``: the ECU's parameters for the road piece it is on (default: the factory's);
         ``release_rear``: the speed estimator's rear-axle probe (controller.brake_controller.step)."""
         return law_step(meas, state, self.params if params is None else params, release_rear=release_rear)
+
+
+def takes_ecu_context(controller) -> bool:
+    """The ECU passes its road knowledge (paper mode, per road piece) and its speed probes as keyword
+    arguments only to the built-in step (a subclass that overrides ``step`` gets the plain call)."""
+    return getattr(type(controller), "step", None) is SlidingModeLaw.step
 
 
 def builtin_factory(law: str) -> ControllerFactory:

@@ -125,6 +125,9 @@ def apply_sensor_faults(readings: SensorReadings, faults: tuple[SensorFault, ...
     from dataclasses import replace
 
     return replace(readings, **changes)
+
+
+@dataclass(frozen=True)
 class Accelerometer:
     """The longitudinal accelerometer of the ESC sensor cluster (used with ``--estimation on``).
 

@@ -19,6 +19,7 @@ from operator import attrgetter
 from controller.brake_controller import ControllerOutput, Measurements, safe_state_output
 from controller.estimation import SpeedEstimate, estimate_speed
 from controller.params import ControllerParams
+from controller.protocol import takes_ecu_context
 from hil.errors import HilError
 from hil.nodes.controller_guard import ControllerGuard
 from hil.nodes.controllers import build_controller
@@ -42,6 +43,7 @@ class EcuCore:
         self.supervisor = ReceiveSupervisor(codec, timeout_cycles, plausible=self.plausibility)
         self.controller, self.state = build_controller(params.controller_name, params)   # hil.nodes.controllers
         self.guard = ControllerGuard(db, params.controller_name)
+        self._takes_context = takes_ecu_context(self.controller)
         rig = self.rig = rig_messages(db)
         self.estimating = params.estimation      # V from wheels, motors and accelerometer (no reference speed)
         self.estimate = SpeedEstimate()
@@ -99,7 +101,7 @@ class EcuCore:
             measurements = self._measurements()
             # the built-in laws take the ECU's road knowledge (paper mode) and its speed probes
             context = ({"params": params, "release_rear": self.estimate.releases_rear}
-                       if getattr(self.controller, "ecu_context", False) else None)
+                       if self._takes_context else None)
             output, self.state = self.guard.step(self.controller, measurements, self.state, tick, params, context)
             self.speed_used_mps = measurements.vehicle_speed_mps
             self.odometer_m += measurements.vehicle_speed_mps * self.params.control_period_s

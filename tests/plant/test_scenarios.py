@@ -16,9 +16,9 @@ def test_unknown_scenario_names_it_and_lists_the_known():
         get_scenario("moose_test")
     message = str(info.value)
     assert "'moose_test'" in message and "\n" not in message
-    for name in ("emergency", "us06", "locked"):
+    for name in ("emergency", "us06", "us06-full", "cycle", "locked"):
         assert name in message
-    assert set(scenario_names()) == {"emergency", "us06", "locked"}
+    assert set(scenario_names()) == {"emergency", "us06", "us06-full", "cycle", "locked"}
 
 
 def test_emergency_starts_free_rolling_at_60_mph_with_full_pedal():
