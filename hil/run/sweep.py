@@ -52,7 +52,8 @@ OVERRIDE_KEYS = ("mu_scale", "initial_soc", "eta_mps2", "boundary_layer", "max_g
                  "wheel_inertia_kgm2", "initial_speed_mps")
 PARAMETERS: dict[str, tuple[str, Callable[[object], bool], str]] = {
     "surface": ("str", lambda v: True, "a surface of the vehicle file"),
-    "controller": ("str", lambda v: v in ("proposed", "traditional"), "proposed or traditional"),
+    "controller": ("str", lambda v: _controller_resolves(v),
+                   "a built-in law, an entry point of brake_hil.controllers or package.module:factory"),
     "seed": ("int", lambda v: 0 <= v < 2 ** 63, "an integer in 0..2^63-1"),
     "noise": ("bool", lambda v: True, "true or false"),
     "disturbance_nm": ("float", lambda v: -5000.0 <= v <= 5000.0, "an axle torque in [-5000, 5000] N*m"),
@@ -151,6 +152,16 @@ def parse_spec(data: dict) -> SweepSpec:
     if not grid and not mc_cases:
         raise HilError("grid: empty, and no monte_carlo: nothing to sweep")
     return SweepSpec(scenario, quantize, grid, mc_cases, mc_seed, distributions, data)
+
+
+def _controller_resolves(spec: str) -> bool:
+    from hil.nodes.controllers import resolve_controller
+
+    try:
+        resolve_controller(spec)
+    except HilError:
+        return False
+    return True
 
 
 def _check_value(where: str, name: str, value):
@@ -293,15 +304,36 @@ def run_chunk(scenario: str, quantize: bool, first: int, cases: list[dict]) -> d
     """Run one chunk of cases as one batch; its rows (case parameters + metrics) and its CPU time."""
     from hil.run.batch import simulate_batch
 
+    from hil.nodes.controllers import is_builtin
+
     started = time.process_time()
     setups = [case_run_setup(scenario, quantize, case) for case in cases]
-    summaries = simulate_batch(setups, quantize=quantize)
+    # the batch kernel holds the built-in laws; a user's controller runs its cases through the scalar
+    # tick core (`hil sim`), whose metrics the batch equals (tests/hil/run/test_batch.py)
+    batched = [i for i, case in enumerate(cases) if is_builtin(case.get("controller") or "proposed")]
+    summaries: list = [None] * len(cases)
+    for i, summary in zip(batched, simulate_batch([setups[i] for i in batched], quantize=quantize)):
+        summaries[i] = summary
+    for i in sorted(set(range(len(cases))) - set(batched)):
+        summaries[i] = _scalar_summary(setups[i], quantize)
     rows = []
     for offset, (case, summary) in enumerate(zip(cases, summaries)):
         row = {"case": first + offset, **case}
         row.update(summary)
         rows.append(row)
     return {"first": first, "rows": rows, "cpu_s": time.process_time() - started}
+
+
+def _scalar_summary(setup, quantize: bool) -> dict:
+    """One case on the scalar tick core: the metrics simulate_batch gives for a built-in law."""
+    from hil.analysis.metrics import summarize
+    from hil.run.batch import metric_inputs
+    from hil.run.sim import run_cores
+
+    run = run_cores(setup, exact=not quantize)
+    summary = summarize(run.trace, **metric_inputs(setup))
+    summary["simulated_s"] = float(len(run.trace["time_s"]) * setup.controller.control_period_s)
+    return summary
 
 
 # --- the whole sweep ------------------------------------------------------------------------------

@@ -137,3 +137,21 @@ def test_monte_carlo_seeds_derive_from_the_spec_seed_and_the_case():
     other = plan_cases(parse_spec({"scenario": "emergency", "monte_carlo": {"cases": 4, "seed": 8,
                                                                             "mass_kg": {"normal": [2600.0, 10.0]}}}))
     assert [case["seed"] for case in other] != [case["seed"] for case in cases]
+
+
+def test_a_user_controller_runs_its_cases_on_the_scalar_core_and_equals_the_batch():
+    """controller.protocol:proposed is the built-in law behind a module:factory spec: not a batch law, so
+    its case runs through the scalar tick core; its row must equal the batch row of 'proposed'."""
+    from hil.run.sweep import run_chunk
+
+    cases = [{"surface": "wet", "controller": "proposed", "seed": 3},
+             {"surface": "wet", "controller": "controller.protocol:proposed", "seed": 3}]
+    batch, scalar = run_chunk("emergency", False, 0, cases)["rows"]
+    metrics = set(batch) - {"case", "controller"}
+    assert set(scalar) == set(batch) and "stopping_distance_m" in metrics
+    for key in metrics:
+        if isinstance(batch[key], float):
+            assert math.isclose(scalar[key], batch[key], rel_tol=1e-9, abs_tol=1e-12) or (
+                math.isnan(scalar[key]) and math.isnan(batch[key])), key
+        else:
+            assert scalar[key] == batch[key], key
