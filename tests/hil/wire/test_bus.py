@@ -79,7 +79,7 @@ def test_virtual_buses_of_one_channel_see_each_other():
 
 
 @pytest.mark.parametrize("args, fragment", [
-    (["sim", "nosuch"], "unknown scenario 'nosuch' (known: emergency, us06, locked)"),
+    (["sim", "nosuch"], "unknown scenario 'nosuch' (known: emergency, us06, us06-full, cycle, locked)"),
     (["sim", "emergency", "--surface", "mud"], "unknown surface 'mud'"),
     (["run", "emergency", "--bus", "virtual", "--time-scale", "0"], "--time-scale must be in"),
 ])
