@@ -26,6 +26,7 @@ import pytest
 from hil.wire.bus import vcan_state
 from hil.wire.codec import COUNTER_MODULUS, e2e_layout, load_dbc
 from hil.run.runlog import read_summary, read_trace
+from hil.wire.signals import rig_messages
 
 pytestmark = [pytest.mark.vcan,
               pytest.mark.skipif(vcan_state("vcan0") != "up", reason="needs SocketCAN vcan0 up (see scripts/vcan-vm)")]
@@ -113,10 +114,13 @@ def test_realtime_on_vcan0_observed_by_candump(out_root, lockstep_virtual, scena
         if layout is not None:
             counters.setdefault(message.name, []).append(int(message.decode(frame.data)[layout.counter_signal]))
 
-    # each periodic message's measured cycle: median within 10 % of GenMsgCycleTime / K
+    # each periodic message's measured cycle: median within 10 % of GenMsgCycleTime / K; the paper's run
+    # sends no accelerometer frame (the car's sensor set, --estimation on, replaces the reference speed by it)
+    imu = set(rig_messages(DB).imu)
+    assert not imu & set(stamps), imu & set(stamps)
     medians = {}
     for message in DB.messages:
-        if not message.cycle_time:
+        if not message.cycle_time or message.name in imu:
             continue
         intervals = np.diff(stamps[message.name])
         expected = message.cycle_time / 1000.0 / TIME_SCALE
