@@ -9,8 +9,11 @@ VmRSS from /proc of the runner and of each of its child processes (the ECU and p
 two-process run) and the simulated time reached (the last row of the streamed trace.csv, or the
 plant's progress in its node trace). "At 10 %" is the first sample at or past 10 % of the
 simulated duration; "at the end" the last sample before the processes exit. Growth per simulated
-hour = (RSS at the end − RSS at 10 %) / (simulated time between them) × 3600 s. Targets: ≤ 5 MB
-per process for a 1-hour lockstep run and for a 10-minute realtime two-process run.
+hour = (RSS at the end − RSS at 10 %) / (simulated time between them) × 3600 s; the loop's own growth
+(10 % → 90 %, inside the tick loop) is printed beside it, since the end includes the run's wrap-up
+(the merge and the summary), a fixed cost that a per-hour rate of a short run would inflate.
+Targets (the issue's): a 1-hour lockstep run grows ≤ 5 MB per process, and so does a 10-minute
+realtime two-process run: the growth from 10 % to the end, over the run as measured.
 ``--netns`` creates a network namespace with only loopback for udp_multicast and deletes it after
 (root). Exit status 1 when a target is missed (``--check``).
 """
@@ -94,7 +97,8 @@ def main() -> int:
     parser.add_argument("--trace-decimate", type=int, default=10, metavar="K", help="trace.csv every K-th tick")
     parser.add_argument("--bus-log", default=None, choices=("log", "gz", "none"), help="the run's --bus-log: log, gz or none")
     parser.add_argument("--out", default=None, help="run folder (default: a temporary one, removed)")
-    parser.add_argument("--check", action="store_true", help="exit 1 when a process grows more than 5 MB/h")
+    parser.add_argument("--check", action="store_true",
+                        help="exit 1 when a process grows more than 5 MB over the run (10 %% -> end)")
     args = parser.parse_args()
     if args.realtime and not args.netns:
         parser.error("--realtime runs two processes on udp_multicast: add --netns (this machine has no vcan0)")
@@ -164,8 +168,9 @@ def main() -> int:
           + f": {simulated_s:.0f} s simulated in {wall_s:.0f} s of wall time "
             f"({simulated_s / wall_s:.2f}x real time; measured on a shared, loaded 2-core VM)")
     worst = 0.0
-    print(f"  {'process':18s} {'RSS at 10 %':>12s} {'at 90 %':>9s} {'RSS at end':>11s} {'growth':>9s} {'per sim. hour':>14s}"
-          "   (growth: 10 % -> end; 90 % is inside the tick loop, the end includes the run's wrap-up)")
+    print(f"  {'process':18s} {'RSS at 10 %':>12s} {'at 90 %':>9s} {'RSS at end':>11s} {'loop':>9s} {'growth':>9s} "
+          f"{'per sim. hour':>14s}   (loop: 10 % -> 90 %, inside the tick loop; growth: 10 % -> end, with the "
+          "run's wrap-up)")
     for pid, rows in samples.items():
         if names[pid].startswith("ip") or len(rows) < 2:
             continue
@@ -175,10 +180,13 @@ def main() -> int:
         span_s = end[1] - at_10[1]
         growth_mb = (end[2] - at_10[2]) / 1024.0
         per_hour = growth_mb / span_s * 3600.0 if span_s > 0 else float("nan")
-        worst = max(worst, per_hour)
-        print(f"  {names[pid]:18s} {at_10[2] / 1024:9.1f} MB {at_90[2] / 1024:6.1f} MB {end[2] / 1024:8.1f} MB {growth_mb:+7.2f} MB "
-              f"{per_hour:+9.2f} MB/h   (10 % at t = {at_10[1]:.0f} s, end sample at t = {end[1]:.0f} s)")
-    print(f"  target: <= {TARGET_MB:g} MB per simulated hour per process: {'met' if worst <= TARGET_MB else 'MISSED'}")
+        loop_mb = (at_90[2] - at_10[2]) / 1024.0
+        worst = max(worst, growth_mb)
+        print(f"  {names[pid]:18s} {at_10[2] / 1024:9.1f} MB {at_90[2] / 1024:6.1f} MB {end[2] / 1024:8.1f} MB "
+              f"{loop_mb:+7.2f} MB {growth_mb:+7.2f} MB {per_hour:+9.2f} MB/h   (10 % at t = {at_10[1]:.0f} s, "
+              f"end sample at t = {end[1]:.0f} s)")
+    print(f"  target: each process grows <= {TARGET_MB:g} MB over this {simulated_s / 60:.0f}-minute run: "
+          f"{'met' if worst <= TARGET_MB else 'MISSED'} (worst {worst:+.2f} MB)")
     hours = simulated_s / 3600.0
     total = 0
     print(f"  run folder per simulated hour ({out}):")

@@ -62,7 +62,7 @@ def terminate_on_sigterm() -> Interrupts:
     return Interrupts()
 
 
-NODE_FILES = ("trace.csv", "trace.csv.gz", "stats.json", "config.json")   # <kind>_<file> in --out
+NODE_FILES = ("trace.csv", "trace.csv.gz", "stats.json", "config.json", "reaction.csv")   # <kind>_<file> in --out
 # what `hil report` assembles from a by-hand pair: a new run of a node into the folder makes them stale
 ASSEMBLED_FILES = ("trace.csv", "trace.csv.gz", "summary.json", "timing.json", "report.md", "interrupted.txt", "failed.txt", "*.png")
 
@@ -178,10 +178,12 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
                 bus = wrap_in_faults(bus, bus_spec, config, db)
             if kind == "ecu":
                 from hil.nodes.ecu_node import EcuNode
+                from hil.nodes.reaction import REACTION_FILE
 
                 node = EcuNode(bus, db, controller, codec=config.make_codec(db),
                                trace_path=out / config.node_trace_name("ecu") if out else None, notice=notice,
-                               trace_every=config.node_trace_every)
+                               trace_every=config.node_trace_every,
+                               reaction_path=out / REACTION_FILE if out else None)
             else:
                 from hil.nodes.plant_node import PlantNode
 

@@ -19,7 +19,7 @@ CODEC_HELP = ("frame codec: 'fast' (derived from the DBC when it loads) or 'refe
 # What a run writes into its folder; --force clears exactly these before a rerun (and, in the
 # subfolders `hil compare` writes, RUN_SUBFOLDERS, the same files), nothing else.
 RUN_FILES = ("bus.log", "bus.log.gz", "bus_*_#*.log", "bus_*_#*.log.gz", "bus.replayed.log", "trace.csv", "trace.csv.gz", "summary.json", "timing.json", "report.md",
-             "ecu_trace.csv", "plant_trace.csv", "ecu_trace.csv.gz", "plant_trace.csv.gz", "ecu_stats.json", "plant_stats.json", "ecu_config.json",
+             "ecu_trace.csv", "plant_trace.csv", "ecu_trace.csv.gz", "plant_trace.csv.gz", "ecu_stats.json", "plant_stats.json", "ecu_config.json", "ecu_reaction.csv",
              "plant_config.json", "ecu.stderr", "plant.stderr", "interrupted.txt", "failed.txt", "*.png")
 RUN_SUBFOLDERS = ("proposed", "traditional", "abs", *SURFACES)   # <law>/ and <surface>/<law>/ of `hil compare`
 # argparse takes "-1e9" for an option; numbers like these are values (so --disturbance -300 works as written)

@@ -56,11 +56,13 @@ class EcuNode(Node):
     trace_fields = ECU_TRACE_FIELDS
 
     def __init__(self, bus: can.BusABC, db, controller: ControllerParams, *, codec=None,
-                 trace_path: Path | None = None, timeout_cycles: float = 3.0, notice=None, trace_every: int = 1):
+                 trace_path: Path | None = None, timeout_cycles: float = 3.0, notice=None, trace_every: int = 1,
+                 reaction_path: Path | None = None):
         self.rig = rig_messages(db)
         super().__init__(bus, db, (*self.rig.sensors(controller.estimation), self.rig.sync), trace_path=trace_path,
                          notice=notice, trace_every=trace_every)
-        self.core = EcuCore(db, controller, codec if codec is not None else FrameCodec(db), timeout_cycles)
+        self.core = EcuCore(db, controller, codec if codec is not None else FrameCodec(db), timeout_cycles,
+                            reaction_path)
         self.codec = self.core.codec
         self.protocol = self.core.protocol
         self.period_s = controller.control_period_s
@@ -206,6 +208,11 @@ class EcuNode(Node):
                                f"(realtime, tick {self.last_tick})")
             return True
         return False
+
+    def close(self) -> None:
+        """Flush and close the node's trace and its reaction timeline (idempotent; on every way out)."""
+        super().close()
+        self.core.reaction.close()
 
     def _stats(self) -> dict:
         faults = self.bus.layer.stats() if self._faulty else None

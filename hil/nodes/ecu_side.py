@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 from operator import attrgetter, itemgetter
+from pathlib import Path
 
 from controller.brake_controller import ControllerOutput, Measurements, safe_state_output
 from controller.estimation import SpeedEstimate, estimate_speed
@@ -39,7 +40,8 @@ Frame = tuple[int, bytes]
 class EcuCore:
     """Controller state, receive supervision and the frames of one tick; no bus, no clock."""
 
-    def __init__(self, db, params: ControllerParams, codec, timeout_cycles: float = 3.0):
+    def __init__(self, db, params: ControllerParams, codec, timeout_cycles: float = 3.0,
+                 reaction_path: Path | None = None):
         self.params = params
         self.codec = codec
         self.protocol = ProtocolConstants.from_dbc(db)
@@ -106,7 +108,8 @@ class EcuCore:
         self.safe_state_entries = 0
         self._sticky_faults = 0
         self._seen = (0, 0, 0)   # CRC rejections, counter jumps, out-of-range inputs already flagged
-        self.reaction = ReactionTimeline()   # mode, fault flags, safe state over time (the run report)
+        # mode, fault flags, safe state over time (the run report): written to reaction_path as it goes
+        self.reaction = ReactionTimeline(reaction_path)
 
     def compute(self, tick: int, now_s: float, frames) -> list[Frame]:
         """Ingest ``frames`` received since the last tick at simulated time ``now_s`` [s]; the frames to send."""

@@ -1,25 +1,43 @@
 """The ECU's reaction over time: its mode, fault flags and safe state, as intervals (for the run report).
 
 :class:`ReactionTimeline` keeps a change point ``(t_s, mode, fault_flags, safe)`` whenever one of the
-three changes (simulated time of the ECU's tick [s]), so a run of a few thousand ticks with a few
-faults costs a few dozen points; a long run under a fault that toggles every status cycle is capped
-at :data:`MAX_POINTS` (``truncated`` says so). :func:`reaction_intervals` turns the points into what
-the report draws: the safe-state intervals, one interval list per fault flag, and the mode's steps.
+three changes (simulated time of the ECU's tick [s]). A node with an ``--out`` folder writes the points
+to ``ecu_reaction.csv`` as they come and holds none of them (an hour-long realtime soak, whose late
+ticks toggle InputStale, stays at constant memory); in process they are kept in a list. Either way a
+run under a fault that toggles every status cycle is capped (:data:`MAX_POINTS` in memory,
+:data:`MAX_FILE_POINTS` in the file, ~17 bytes a point; ``truncated`` says so).
+
+:func:`reaction_points` reads the points back, from the stats record or its file, for the fault summary
+alone; :func:`reaction_intervals` turns them into what the report draws: the safe-state intervals, one
+interval list per fault flag, and the mode's steps.
 """
 from __future__ import annotations
 
+import csv
+from pathlib import Path
+
 MAX_POINTS = 20_000
+MAX_FILE_POINTS = 200_000
 FLAG_NAMES = ("InputStale", "CrcError", "CounterJump", "InputOutOfRange")   # the ECU's FaultFlags, by bit
+REACTION_FILE = "ecu_reaction.csv"
+HEADER = "t_s,mode,fault_flags,safe_state\n"
 
 
 class ReactionTimeline:
-    """Change points of the ECU's (mode, fault flags, safe state), as the ECU computed them."""
+    """Change points of the ECU's (mode, fault flags, safe state), as the ECU computed them; written to
+    ``path`` as they come (flushed by :meth:`close`), or kept in memory without one."""
 
-    def __init__(self):
+    def __init__(self, path: Path | None = None):
         self.points: list[list] = []
+        self.count = 0
         self.truncated = False
         self._last = None
         self.end_s = 0.0
+        self.path = path
+        self._file = None
+        if path is not None:
+            self._file = open(path, "w", encoding="ascii")
+            self._file.write(HEADER)
 
     def record(self, t_s: float, mode: int, flags: int, safe: bool) -> None:
         self.end_s = t_s
@@ -27,18 +45,50 @@ class ReactionTimeline:
         if now == self._last:
             return
         self._last = now
-        if len(self.points) >= MAX_POINTS:
+        if self.count >= (MAX_POINTS if self._file is None else MAX_FILE_POINTS):
             self.truncated = True
             return
-        self.points.append([round(t_s, 6), mode, flags, int(safe)])
+        self.count += 1
+        point = [round(t_s, 6), mode, flags, int(safe)]
+        if self._file is None:
+            if self.path is None:
+                self.points.append(point)
+            return   # closed: the node's loop is over
+        self._file.write("%r,%d,%d,%d\n" % tuple(point))
+
+    def close(self) -> None:
+        """Flush and close the file (idempotent; on every way out)."""
+        if self._file is not None:
+            self._file.close()
+            self._file = None
 
     def to_json(self) -> dict:
-        return {"points": self.points, "end_s": round(self.end_s, 6), "truncated": self.truncated}
+        where = {"file": self.path.name} if self.path is not None else {"points": self.points}
+        return {**where, "count": self.count, "end_s": round(self.end_s, 6), "truncated": self.truncated}
+
+
+def reaction_points(record: dict, folder: Path) -> list[list]:
+    """The change points of a stats ``record`` (``"reaction"`` of ecu_stats.json): its own, or its file's in
+    ``folder``, which a killed ECU may have cut mid-line (that line is dropped)."""
+    if "file" not in record:
+        return list(record.get("points") or [])
+    path = folder / record["file"]
+    if not path.is_file():
+        return []
+    points = []
+    with open(path, newline="", encoding="ascii") as handle:
+        for row in csv.DictReader(handle):
+            try:
+                points.append([float(row["t_s"]), int(row["mode"]), int(row["fault_flags"]), int(row["safe_state"])])
+            except (TypeError, ValueError):
+                break
+    return points
 
 
 def reaction_intervals(record: dict, flag_bits: dict[str, int], period_s: float) -> dict:
     """{"safe_state": [[t0, t1], ...], "flags": {name: [[t0, t1], ...]}, "mode": [[t, mode], ...]}: an
-    interval closes one period after the last tick it holds (a state held from t0 to t1 exclusive)."""
+    interval closes one period after the last tick it holds (a state held from t0 to t1 exclusive).
+    ``record`` holds the points (:func:`reaction_points`) and ``end_s``."""
     points = record.get("points") or []
     end = float(record.get("end_s", 0.0)) + period_s
 

@@ -14,7 +14,9 @@ Three loops, one tick (:mod:`hil.nodes.tick`):
 """
 from __future__ import annotations
 
+import gzip
 import os
+import zlib
 
 import cantools
 import threading
@@ -22,6 +24,7 @@ import time
 from pathlib import Path
 
 from hil.errors import HilError
+from hil.nodes.reaction import reaction_points
 from hil.nodes.trace import TRACE_COLUMNS
 from hil.run.bussummary import bus_summary, merge_traces
 from hil.run.config import RunSetup
@@ -139,6 +142,7 @@ def run_threads(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -> RunR
     """Both nodes as realtime threads of this process on the virtual bus (plus the logger)."""
     from hil.nodes.ecu_node import EcuNode
     from hil.nodes.plant_node import PlantNode
+    from hil.nodes.reaction import REACTION_FILE
     from hil.run.clock import RealtimeClock
 
     from hil.commands._node import wrap_in_faults
@@ -149,7 +153,8 @@ def run_threads(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -> RunR
     ecu_bus = wrap_in_faults(ecu_bus, bus, config, setup.db)
     logger = open_logger(setup, log_bus, out, threaded=True)
     ecu = EcuNode(ecu_bus, setup.db, setup.controller, codec=config.make_codec(setup.db),
-                  trace_path=out / config.node_trace_name("ecu"), trace_every=config.node_trace_every)
+                  trace_path=out / config.node_trace_name("ecu"), trace_every=config.node_trace_every,
+                  reaction_path=out / REACTION_FILE)
     plant = PlantNode(plant_bus, setup.db, setup.vehicle, setup.settings, codec=config.make_codec(setup.db),
                       trace_path=out / config.node_trace_name("plant"), trace_every=config.node_trace_every)
     period = setup.settings.control_period_s
@@ -246,7 +251,7 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
         log_bus.shutdown()
     plant_stats = _read_json(out / "plant_stats.json")
     if injector is not None and (injector.killed_at_s is not None or injector.restarts):
-        ecu_stats = _node_faulted_ecu(out, injector)
+        ecu_stats = _node_faulted_ecu(out, injector, config.node_trace_name("ecu"))
     else:
         ecu_stats = _read_ecu_stats(out, config)
     if injector is not None:   # what the runner did to each process (a freeze alone included)
@@ -259,14 +264,18 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
                           finished=True)
 
 
-def _node_faulted_ecu(out: Path, injector) -> dict:
+def _node_faulted_ecu(out: Path, injector, trace_name: str) -> dict:
     """The ECU's stats after a kill or restart of its process: the last instance's (a killed one writes none),
-    with the node-fault events; the restarted instances' traces are appended to ecu_trace.csv."""
+    with the node-fault events; the restarted instances' traces (``trace_name``: ecu_trace.csv or .csv.gz) are
+    appended to the first one's."""
     last = out / f"ecu-restart-{injector.restarts}" if injector.restarts else out
     stats = _read_json(last / "ecu_stats.json") if injector.killed_at_s is None else {}
     for n in range(1, injector.restarts + 1):
-        _append_trace(out / "ecu_trace.csv", out / f"ecu-restart-{n}" / "ecu_trace.csv")
+        _append_trace(out / trace_name, out / f"ecu-restart-{n}" / trace_name)
     started = [event["at_s"] for event in injector.events if event["action"] == "started"]
+    if stats.get("reaction"):   # read from the last instance's folder
+        record = {key: value for key, value in stats["reaction"].items() if key != "file"}
+        stats["reaction"] = {**record, "points": reaction_points(stats["reaction"], last)}
     if started and stats.get("reaction"):   # the restarted ECU's clock starts at its restart: the run's time base
         stats["reaction"] = {**stats["reaction"], "points": [[round(p[0] + started[-1], 6), *p[1:]]
                                                              for p in stats["reaction"]["points"]],
@@ -280,14 +289,37 @@ def _node_faulted_ecu(out: Path, injector) -> dict:
 
 
 def _append_trace(into: Path, path: Path) -> None:
-    """Append the rows of a restarted node's trace to the first one's (whose last row a SIGKILL may have cut)."""
+    """Append the rows of a restarted node's trace to the first one's (whose last row, or gzip stream, a SIGKILL
+    may have cut); a .gz trace stays one gzip file."""
     if not path.is_file():
         return
-    text = into.read_text() if into.is_file() else ""
+    text = _read_cut_text(into) if into.is_file() else ""
     if text and not text.endswith("\n"):
         text = text[:text.rfind("\n") + 1]   # the row the kill cut short
-    rows = path.read_text().split("\n", 1)
-    into.write_text((text or rows[0] + "\n") + (rows[1] if len(rows) > 1 else ""))
+    rows = _read_cut_text(path).split("\n", 1)
+    whole = (text or rows[0] + "\n") + (rows[1] if len(rows) > 1 else "")
+    if into.suffix == ".gz":
+        with gzip.open(into, "wt", encoding="utf-8", newline="") as handle:
+            handle.write(whole)
+    else:
+        into.write_text(whole)
+
+
+def _read_cut_text(path: Path) -> str:
+    """A trace's text; of a .gz one, what its stream holds up to where a kill may have cut it."""
+    if path.suffix != ".gz":
+        return path.read_text()
+    pieces, inflate = [], zlib.decompressobj(wbits=31)   # gzip's framing; zlib keeps what a cut stream holds
+    with open(path, "rb") as handle:
+        while chunk := handle.read(1 << 16):
+            try:
+                pieces.append(inflate.decompress(chunk))
+            except zlib.error:
+                break   # garbage where the kill cut it
+            while inflate.eof and inflate.unused_data:   # a further gzip member
+                rest, inflate = inflate.unused_data, zlib.decompressobj(wbits=31)
+                pieces.append(inflate.decompress(rest))
+    return b"".join(pieces).decode("utf-8", errors="replace")
 
 
 def open_logger(setup, bus, out: Path, **kwargs) -> BusLogger:
@@ -333,7 +365,7 @@ def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: 
     summary["ecu_end"] = ecu_stats.get("end_reason")
     if setup.config.faults:
         summary["faults"] = fault_summary(setup.config, ecu_stats.get("faults") or {}, ecu_stats, plant_stats,
-                                          setup)
+                                          setup, out)
     _log_summary(summary, logger)
     if sink is not None:
         summary["trace_decimate"] = config.node_trace_every
@@ -365,9 +397,11 @@ def _remove_node_traces(result: RunResult, out: Path, plant_trace: Path, ecu_tra
             path.unlink(missing_ok=True)
 
 
-def fault_summary(config, layer_stats: dict, ecu_stats: dict, plant_stats: dict, setup=None) -> dict:
+def fault_summary(config, layer_stats: dict, ecu_stats: dict, plant_stats: dict, setup=None,
+                  out: Path | None = None) -> dict:
     """What the fault layer did, beside what the receivers counted (summary["faults"]); with ``setup``, the
-    ECU's reaction as intervals (safe state, fault flags, mode: :func:`hil.nodes.reaction.reaction_intervals`)."""
+    ECU's reaction as intervals (safe state, fault flags, mode: :func:`hil.nodes.reaction.reaction_intervals`;
+    an ECU node's points are in ``out``/ecu_reaction.csv)."""
     def receivers(stats: dict) -> dict:
         return {name: {key: value for key, value in entry.items()
                        if key in ("received", "rejected_crc", "repeated", "malformed", "wrong_sequence", "resync",
@@ -388,12 +422,12 @@ def fault_summary(config, layer_stats: dict, ecu_stats: dict, plant_stats: dict,
         "ecu_frozen_ticks": ecu_stats.get("frozen_ticks", 0),
         "ecu_process": ecu_stats.get("node_faults"),
         "plant_process": plant_stats.get("node_faults"),
-        "ecu_reaction": _reaction(ecu_stats, setup),
+        "ecu_reaction": _reaction(ecu_stats, setup, out),
     }
 
 
-def _reaction(ecu_stats: dict, setup) -> dict | None:
-    from hil.nodes.reaction import FLAG_NAMES, reaction_intervals
+def _reaction(ecu_stats: dict, setup, out: Path | None) -> dict | None:
+    from hil.nodes.reaction import FLAG_NAMES, reaction_intervals, reaction_points
     from hil.wire.protocol import ProtocolConstants
 
     if setup is None or not ecu_stats.get("reaction"):
@@ -401,7 +435,10 @@ def _reaction(ecu_stats: dict, setup) -> dict | None:
     protocol = ProtocolConstants.from_dbc(setup.db)
     bits = dict(zip(FLAG_NAMES, (protocol.fault_input_stale, protocol.fault_crc_error, protocol.fault_counter_jump,
                                  protocol.fault_input_out_of_range)))
-    return reaction_intervals(ecu_stats["reaction"], bits, setup.settings.control_period_s)
+    record = ecu_stats["reaction"]
+    if "file" in record:   # the ECU node's ecu_reaction.csv, in the run folder
+        record = {**record, "points": reaction_points(record, out) if out is not None else []}
+    return reaction_intervals(record, bits, setup.settings.control_period_s)
 
 
 def _read_json(path: Path, skip: tuple[str, ...] = ()) -> dict:
@@ -411,8 +448,8 @@ def _read_json(path: Path, skip: tuple[str, ...] = ()) -> dict:
 
 
 def _read_ecu_stats(out: Path, config) -> dict:
-    """ecu_stats.json; without faults its reaction timeline (read by the fault summary alone, up to 20 000
-    points: +2.2 MB of RSS after a 600 s US06 run when parsed) is stepped over, not parsed."""
+    """ecu_stats.json; without faults its reaction record (read by the fault summary alone; the points
+    themselves are in ecu_reaction.csv) is stepped over, not parsed."""
     return _read_json(out / "ecu_stats.json", () if config.faults else ("reaction",))
 
 

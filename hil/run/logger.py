@@ -85,32 +85,40 @@ class BusLogger(can.Listener):
 
     @classmethod
     def replay(cls, path: Path, db, notes: list[str]) -> "BusLogger | None":
-        """A logger fed from a candump / python-can log at ``path`` (None when there is no frame in it).
+        """A logger fed from a candump / python-can log at ``path`` and the pieces rotated out of it
+        (:func:`log_pieces`, oldest first; None when there is no frame in them).
 
         An unreadable line (a log cut short by a killed writer) ends the replay with a note in ``notes``.
         """
-        if not path.is_file() or path.stat().st_size == 0:
+        pieces = [piece for piece in log_pieces(path) if piece.stat().st_size > 0]
+        if not pieces:
             return None
         logger = cls(None, None, db, threaded=False)
+        for piece in pieces:
+            if not logger._replay_piece(piece, notes):
+                break
+        if not logger.count:
+            notes.append(f"{path}: holds no CAN frame")
+            return None
+        logger.check_status_frames()
+        return logger
+
+    def _replay_piece(self, path: Path, notes: list[str]) -> bool:
+        """Feed one log file's frames; False when an unreadable line ended it (noted)."""
         try:
             reader = iter(can.LogReader(str(path)))
             while True:
                 try:
                     message = next(reader)
                 except StopIteration:
-                    break
-                except (ValueError, IndexError, TypeError) as exc:
-                    notes.append(f"{path}: stopped reading at an unreadable line after {logger.count} frames "
+                    return True
+                except (ValueError, IndexError, TypeError, EOFError) as exc:
+                    notes.append(f"{path}: stopped reading at an unreadable line after {self.count} frames "
                                  f"({' '.join(str(exc).split()) or type(exc).__name__})")
-                    break
-                logger.on_message_received(message)
+                    return False
+                self.on_message_received(message)
         except (OSError, ValueError) as exc:
             raise HilError(f"{path}: cannot read it as a CAN log ({' '.join(str(exc).split())})") from None
-        if not logger.count:
-            notes.append(f"{path}: holds no CAN frame")
-            return None
-        logger.check_status_frames()
-        return logger
 
     def on_message_received(self, msg: can.Message) -> None:
         if self.writer is not None:

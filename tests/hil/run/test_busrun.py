@@ -139,3 +139,27 @@ def test_a_streamed_two_process_lockstep_run_keeps_one_trace_with_every_node_col
     np.testing.assert_array_equal(got["ecu_tick"], ticks)   # every tick joined to the ECU's row of that tick
     assert np.all(np.isfinite(got["ecu_compute_us"])) and np.all(got["ecu_compute_us"] > 0)
     assert np.all(np.diff(got["plant_wall_s"]) >= 0) and np.all(got["plant_commands_valid"][10:] == 1)
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".csv.gz"])
+def test_a_restarted_ecus_trace_is_appended_to_the_first_in_its_format(tmp_path, suffix):
+    """After a restart fault the first instance's trace (cut by its SIGKILL: a partial last row, and for .gz a
+    stream without its end) gets the restarted instance's rows, without a second header."""
+    import gzip
+
+    from hil.run.busrun import _append_trace, _read_cut_text
+
+    first, restarted = tmp_path / f"ecu_trace{suffix}", tmp_path / "ecu-restart-1" / f"ecu_trace{suffix}"
+    restarted.parent.mkdir()
+    header, rows_first, rows_second = "time_s,a\n", "0.0,1\n0.002,2\n", "0.5,3\n0.502,4\n"
+    if suffix.endswith(".gz"):
+        whole = gzip.compress((header + rows_first + "0.00").encode())
+        first.write_bytes(whole[:-8])               # no CRC and size trailer: the kill cut the stream
+        restarted.write_bytes(gzip.compress((header + rows_second).encode()))
+    else:
+        first.write_text(header + rows_first + "0.00")
+        restarted.write_text(header + rows_second)
+    _append_trace(first, restarted)
+    assert _read_cut_text(first) == header + rows_first + rows_second
+    if suffix.endswith(".gz"):
+        assert gzip.decompress(first.read_bytes()).decode() == header + rows_first + rows_second   # a whole stream

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import can
+import cantools
 import pytest
 
 from hil.cli import main
@@ -93,3 +94,16 @@ def test_force_clears_the_pieces(tmp_path):
     assert main(["run", "emergency", "--bus", "virtual:rotation-again2", "--clock", "lockstep", "--out", str(out),
                  "--no-report", "--quiet", "--force"]) == 0
     assert sorted(path.name for path in out.glob("bus*")) == ["bus.log"]
+
+
+@pytest.mark.parametrize("kind", ["rotated", "rotated-gz"])
+def test_a_replayed_rotated_log_counts_every_piece(runs, kind):
+    """What an interrupted run's salvage (and `hil report` on a by-hand pair) reads back: all the pieces,
+    oldest first, not the newest alone."""
+    from hil.run.logger import BusLogger
+
+    out, summary = runs[kind]
+    notes: list[str] = []
+    logger = BusLogger.replay(out / summary["bus_log"], cantools.database.load_file(str(default_dbc_path())), notes)
+    assert logger is not None and notes == []
+    assert logger.count == summary["logged_frames"] > len(_frames(_text(out / summary["bus_log"])))
