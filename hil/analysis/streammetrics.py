@@ -154,7 +154,7 @@ class TraceSummary:
             self._add_cycles(ext, offset, dt, regen_steps, friction_steps, np.where(braking, errors, np.nan))
 
         self.rows += n
-        self._prev = {name: values[-1:] for name, values in chunk.items()}
+        self._prev = {name: values[-1:].copy() for name, values in chunk.items()}   # not a view of the caller's block
 
     def _add_cycles(self, ext, offset, dt, regen_steps, friction_steps, errors) -> None:
         t = ext["time_s"]

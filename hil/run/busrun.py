@@ -342,7 +342,7 @@ def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: 
     column the merged trace holds are removed (unless --keep-node-traces): see :func:`_remove_node_traces`."""
     sink = None
     config = setup.config
-    if not config.faults:   # the ECU's reaction timeline (up to 20 000 points) is read for the fault summary only
+    if not config.faults:   # the ECU's reaction record (its points: ecu_reaction.csv) is for the fault summary only
         ecu_stats.pop("reaction", None)
     plant_trace, ecu_trace = out / config.node_trace_name("plant"), out / config.node_trace_name("ecu")
     if config.streamed:   # row by row into trace.csv and the streaming summary: fixed memory

@@ -49,8 +49,9 @@ class StreamedTrace:
         self.chunk_rows = chunk_rows
         self.rows = 0                    # rows added (every tick)
         self.rows_written = 0            # rows in trace.csv
-        # the rows of the present chunk, as doubles: no Python float outlives its row (a list of rows held
-        # them, 4096 x 43 objects per chunk, which fragmented the heap of a long merge: RSS grew per chunk)
+        # the rows of the present chunk, as doubles, in one block refilled for every chunk: no Python float
+        # outlives its row (a list of rows held them, 4096 x 43 objects per chunk), and no block per chunk is
+        # allocated and freed (either fragmented the heap of a long merge: RSS grew chunk after chunk)
         self._block: np.ndarray | None = None
         self._filled = 0                 # rows in the block
         self._first_in_buffer = 0        # the row number of the block's first row
@@ -65,7 +66,7 @@ class StreamedTrace:
 
     def add_values(self, values: list[float]) -> None:
         """One row as values in :attr:`columns` order."""
-        if self._block is None:   # a fresh block per chunk: the summary keeps a view of the last one's end
+        if self._block is None:   # one block for every chunk: a fresh one per chunk fragmented the heap
             self._block = np.empty((self.chunk_rows, len(self.columns)))
         self._block[self._filled] = values
         self._filled += 1
@@ -77,13 +78,13 @@ class StreamedTrace:
         if not self._filled:
             return
         block = self._block[:self._filled]
-        self._block, self._filled = None, 0
+        self._filled = 0   # the summary and the pending last row keep copies, not views: the block is refilled
         self.summary.add({name: block[:, index] for index, name in enumerate(self.columns)})
         start = self._first_in_buffer
         first = (-start) % self.decimate
         for offset in range(first, len(block), self.decimate):
             self._write(block[offset], start + offset)
-        self._pending_last = (block[-1], start + len(block) - 1)
+        self._pending_last = (block[-1].copy(), start + len(block) - 1)
         self._first_in_buffer += len(block)
 
     def _write(self, values, number: int) -> None:

@@ -233,3 +233,29 @@ def test_the_merge_holds_one_chunk_of_doubles_whatever_the_number_of_rows(tmp_pa
     block_bytes = chunk * len(columns) * 8
     assert peaks[1] <= 1.1 * peaks[0]
     assert peaks[1] < 5 * block_bytes, (peaks, block_bytes)
+
+
+def test_one_block_serves_every_chunk_and_no_chunk_boundary_changes_the_summary(tmp_path):
+    """The sink refills one block of doubles (a fresh block per chunk fragmented the heap of a long
+    merge: +4.6 MB of RSS after 30 000 rows); what the summary keeps of a chunk's end is a copy, so 100-row
+    chunks give the summary and the file of a single chunk."""
+    from hil.nodes.trace import TRACE_COLUMNS
+
+    trace = simulate(RunConfig("emergency")).trace
+    rows = [dict(zip(trace, values)) for values in zip(*trace.values())]
+    results, texts = [], []
+    for chunk_rows in (100, len(rows) + 1):
+        sink = _sink(tmp_path / f"{chunk_rows}.csv", TRACE_COLUMNS)
+        sink.chunk_rows = chunk_rows
+        sink.decimate = 3
+        blocks = set()
+        for row in rows:
+            sink.add(row)
+            blocks.add(id(sink._block))
+        sink.close()
+        assert len(blocks) == 1
+        results.append(sink.summary.result())
+        texts.append((tmp_path / f"{chunk_rows}.csv").read_text())
+    assert len(rows) > 10 * 100
+    assert texts[0] == texts[1]
+    _same_summary(results[0], results[1])
