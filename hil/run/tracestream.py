@@ -103,6 +103,7 @@ class StreamedTrace:
         self._file.flush()
         self._file.close()
         self._file = None
+        self._block = None   # the chunk's doubles (~1.7 MB for a merged trace's 4096 x 51)
 
 
 def node_rows(path: Path, notes: list[str] | None = None):
