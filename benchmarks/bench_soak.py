@@ -167,7 +167,7 @@ def main() -> int:
           + (f", --bus-log {args.bus_log}" if args.bus_log else "")
           + f": {simulated_s:.0f} s simulated in {wall_s:.0f} s of wall time "
             f"({simulated_s / wall_s:.2f}x real time; measured on a shared, loaded 2-core VM)")
-    worst = 0.0
+    worst = -float("inf")
     print(f"  {'process':18s} {'RSS at 10 %':>12s} {'at 90 %':>9s} {'RSS at end':>11s} {'loop':>9s} {'growth':>9s} "
           f"{'per sim. hour':>14s}   (loop: 10 % -> 90 %, inside the tick loop; growth: 10 % -> end, with the "
           "run's wrap-up)")
@@ -185,6 +185,9 @@ def main() -> int:
         print(f"  {names[pid]:18s} {at_10[2] / 1024:9.1f} MB {at_90[2] / 1024:6.1f} MB {end[2] / 1024:8.1f} MB "
               f"{loop_mb:+7.2f} MB {growth_mb:+7.2f} MB {per_hour:+9.2f} MB/h   (10 % at t = {at_10[1]:.0f} s, "
               f"end sample at t = {end[1]:.0f} s)")
+    if worst == -float("inf"):
+        print("  no process was sampled twice: the run was too short to measure", file=sys.stderr)
+        return 2
     print(f"  target: each process grows <= {TARGET_MB:g} MB over this {simulated_s / 60:.0f}-minute run: "
           f"{'met' if worst <= TARGET_MB else 'MISSED'} (worst {worst:+.2f} MB)")
     hours = simulated_s / 3600.0
