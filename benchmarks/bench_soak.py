@@ -185,11 +185,12 @@ def main() -> int:
         print(f"  {names[pid]:18s} {at_10[2] / 1024:9.1f} MB {at_90[2] / 1024:6.1f} MB {end[2] / 1024:8.1f} MB "
               f"{loop_mb:+7.2f} MB {growth_mb:+7.2f} MB {per_hour:+9.2f} MB/h   (10 % at t = {at_10[1]:.0f} s, "
               f"end sample at t = {end[1]:.0f} s)")
-    if worst == -float("inf"):
+    measured = worst > -float("inf")
+    if measured:
+        print(f"  target: each process grows <= {TARGET_MB:g} MB over this {simulated_s / 60:.0f}-minute run: "
+              f"{'met' if worst <= TARGET_MB else 'MISSED'} (worst {worst:+.2f} MB)")
+    else:
         print("  no process was sampled twice: the run was too short to measure", file=sys.stderr)
-        return 2
-    print(f"  target: each process grows <= {TARGET_MB:g} MB over this {simulated_s / 60:.0f}-minute run: "
-          f"{'met' if worst <= TARGET_MB else 'MISSED'} (worst {worst:+.2f} MB)")
     hours = simulated_s / 3600.0
     total = 0
     print(f"  run folder per simulated hour ({out}):")
@@ -201,6 +202,8 @@ def main() -> int:
     print(f"    {'total':24s} {total / 1e6 / hours:9.1f} MB/h")
     if temporary is not None:
         temporary.cleanup()
+    if not measured:
+        return 2
     return 1 if args.check and worst > TARGET_MB else 0
 
 
