@@ -68,6 +68,7 @@ class EstimatorParams:
     probe_max_s: float              # a release that has not re-synchronised by then is abandoned
     probe_resync_accel_mps2: float  # re-synchronised: r*omega' - a_meas below this [m/s^2]
     probe_measure_ticks: int        # measurements taken from the freely rolling wheel
+    wheel_requalify_s: float        # a wheel whose frame failed the ECU's plausibility is left out this long [s]
 
 
 @dataclass(frozen=True)
@@ -104,9 +105,11 @@ class SpeedEstimate:
 def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear_radps: float,
                    motor_front_radps: float, motor_rear_radps: float, accel_mps2: float, braking: bool,
                    free_rolling: bool, model: VehicleParams, surface: SurfaceParams, params: EstimatorParams,
-                   period_s: float) -> SpeedEstimate:
+                   period_s: float, front_qualified: bool = True, rear_qualified: bool = True) -> SpeedEstimate:
     """One control period of the filter. ``braking``: the brake pedal is applied (slip control may
-    run); ``free_rolling``: neither pedal is applied (no torque: every wheel measures V)."""
+    run); ``free_rolling``: neither pedal is applied (no torque: every wheel measures V);
+    ``front_qualified``/``rear_qualified``: the wheel-speed sensor has passed the ECU's plausibility
+    checks for ``wheel_requalify_s`` (False: its speed is no measurement of V, see :func:`_ahead_of_estimate`)."""
     # V from a freely rolling axle: the wheel-speed sensor (fresh every period; the motor speed frame is
     # up to 10 ms old, 0.09 m/s at 9 m/s^2); the motor speeds give the noise-free spin-up derivative
     radius_f, radius_r = model.front_wheel.loaded_radius_m, model.rear_wheel.loaded_radius_m
@@ -135,7 +138,7 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         free_r = axle_r / (1.0 + slip_r)
     if free_rolling:
         free_f = axle_f / (1.0 + free_wheel_slip(speed, wheel_front_radps, accel, load_f, "front", model, surface))
-        measurements = [free_f, free_r]
+        measurements = [z for z, qualified in ((free_f, front_qualified), (free_r, rear_qualified)) if qualified]
         phase, phase_ticks = PROBE_IDLE, 0
     elif not braking:
         phase, phase_ticks = PROBE_IDLE, 0
@@ -155,12 +158,16 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
     elif abs(slip_r) > VALID_SLIP_FRACTION * optimal_slip(surface):
         phase, phase_ticks = PROBE_RELEASE, 0    # still far from rolling freely: no measurement yet
     else:  # PROBE_MEASURE
-        measurements = [free_r]
+        measurements = [free_r] if rear_qualified else []
         if phase_ticks >= params.probe_measure_ticks:
             phase, phase_ticks, since = PROBE_IDLE, 0, 0.0
-    if braking and not free_rolling and max(axle_f, axle_r) > speed and not measurements:
-        measurements = [max(axle_f, axle_r)]  # a braked wheel never runs ahead of the car: a one-sided measurement
     noise = params.wheel_speed_noise_mps ** 2
+    if braking and not free_rolling and max(axle_f, axle_r) > speed and not measurements:
+        # a braked wheel never runs ahead of the car: a one-sided measurement, of the fastest wheel inside the
+        # validation gate (a wheel beyond it is a sensor outlier, not a measurement: see _ahead_of_estimate)
+        qualified = [z for z, ok in ((axle_f, front_qualified), (axle_r, rear_qualified)) if ok]
+        ahead = _ahead_of_estimate(qualified, speed, p_vv + noise)
+        measurements = [ahead] if ahead is not None else []
     for z in measurements:
         innovation_var = p_vv + noise
         gain_v, gain_b = p_vv / innovation_var, p_vb / innovation_var
@@ -185,6 +192,32 @@ def free_wheel_slip(speed_mps: float, omega_radps: float, wheel_accel_mps2: floa
     force = -(model.axle_inertia_kgm2(axle) * omega_dot + rolling + wheel.damping_nmspr * omega_radps) \
         / wheel.loaded_radius_m                                                                    # Eq. 2, tau_n = 0
     return slip_for_friction(force / max(load_n, 1.0), surface)                                    # Eq. 6 inverted
+
+
+def _ahead_of_estimate(axle_speeds_mps, speed_mps: float, innovation_var: float) -> float | None:
+    """The one-sided measurement of V from the axle speeds r*omega that run ahead of the estimate, None if none
+    qualifies [m/s].
+
+    A braked wheel never runs ahead of the car, so a wheel faster than the estimate says the estimate is low,
+    but one sensor says so only by as much as the filter's own uncertainty allows: the estimate drifts from
+    the truth by about its sigma_V (the accelerometer offset's uncertainty integrated), so one wheel beyond
+    GATE_SIGMAS x the innovation's sigma is not a drift of V but that wheel's sensor reading high (a noise
+    burst, an offset, a forged frame the rate bound let through). That is the validation gate of a Kalman
+    filter on the normalised innovation (Bar-Shalom, Li & Kirubarajan, *Estimation with Applications to
+    Tracking and Navigation*, Wiley 2001, sec. 5.4). Without it the one-sided measurement took any reading
+    above V with the small sigma of a freely rolling wheel: one +7 m/s noise sample moved V by +1 m/s and,
+    through the V-offset covariance, the offset by -1.4 m/s^2, so V ran away between samples too and the
+    car did not stop. Inside the gate the fastest wheel is the measurement (as before: in the emergency
+    stops without faults no one-sided residual exceeds 1.1 sigma). Beyond it, two independent sensors that
+    both run ahead outvote the filter (two out of two: the estimate is low, e.g. under an accelerometer
+    fault larger than its prior), and the slower of them is the measurement; one sensor alone is ignored.
+    """
+    ahead = [z for z in axle_speeds_mps if z > speed_mps]
+    gate = GATE_SIGMAS * math.sqrt(innovation_var)
+    inside = [z for z in ahead if z <= speed_mps + gate]
+    if inside:
+        return max(inside)
+    return min(ahead) if len(ahead) >= 2 else None
 
 
 def _wheel_acceleration(history: tuple[float, ...], dt: float) -> float:

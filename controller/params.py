@@ -184,7 +184,7 @@ def _estimator_params(table) -> EstimatorParams:
                  "probe_rel_sigma", "probe_max_s", "probe_resync_accel_mps2", "probe_measure_ticks"):
         if not getattr(params, name) > 0:
             raise ParameterError(f"estimation.{name}: must be positive")
-    for name in ("bias_walk_mps2_per_sqrt_s", "probe_min_speed_mps", "probe_min_interval_s"):
+    for name in ("bias_walk_mps2_per_sqrt_s", "probe_min_speed_mps", "probe_min_interval_s", "wheel_requalify_s"):
         if not getattr(params, name) >= 0:
             raise ParameterError(f"estimation.{name}: must be non-negative")
     return params

@@ -14,6 +14,7 @@ plant's pure model functions with its own parameter copy, see controller/params.
 from __future__ import annotations
 
 import dataclasses
+import math
 from operator import attrgetter, itemgetter
 
 from controller.brake_controller import ControllerOutput, Measurements, safe_state_output
@@ -98,6 +99,7 @@ class EcuCore:
         self._imu_period_s = cycle_time_s(db, self._imu_name) if self._imu_name else period
         self._imu_stamp = None   # (receive time, counter) of the accelerometer frame the classifier last used
         self.odometer_m = 0.0
+        self._now_s = 0.0
         self._params_now = params
         self.fault_flags = 0
         self.in_safe_state = False
@@ -110,6 +112,7 @@ class EcuCore:
 
     def compute(self, tick: int, now_s: float, frames) -> list[Frame]:
         """Ingest ``frames`` received since the last tick at simulated time ``now_s`` [s]; the frames to send."""
+        self._now_s = now_s
         for arbitration_id, data in frames:
             if arbitration_id in self.input_ids:
                 self.supervisor.receive(arbitration_id, data, now_s)
@@ -159,18 +162,23 @@ class EcuCore:
         model = self.params.model
         accel = values.pop("long_accel_mps2")
         braking = values["brake_pedal"] > 0.0
+        # a wheel whose sensor broke a plausibility bound lately is no measurement (its accepted frames carry the
+        # same fault: a noise burst's draws inside the rate bound), for the speed filter nor the road classifier
+        refused, healing = self.plausibility.wheel_refused_s, self.params.estimator.wheel_requalify_s
+        front_ok = not refused or self._now_s - refused.get("wheel_speed_front_radps", -math.inf) > healing
+        rear_ok = not refused or self._now_s - refused.get("wheel_speed_rear_radps", -math.inf) > healing
         self.estimate = estimate_speed(
             self.estimate, wheel_front_radps=values["wheel_speed_front_radps"],
             wheel_rear_radps=values["wheel_speed_rear_radps"], motor_front_radps=values["motor_speed_front_radps"],
             motor_rear_radps=values["motor_speed_rear_radps"], accel_mps2=accel, braking=braking,
             free_rolling=not braking and values["accel_pedal"] <= 0.0,
             model=model, surface=self._params_now.surface, params=self.params.estimator,
-            period_s=self.params.control_period_s)
+            period_s=self.params.control_period_s, front_qualified=front_ok, rear_qualified=rear_ok)
         values["vehicle_speed_mps"] = self.estimate.speed_mps
         values["vehicle_accel_mps2"] = accel - self.estimate.bias_mps2
         imu = self.supervisor.latest_frame(self._imu_name)
         fresh, self._imu_stamp = (imu.time_s, imu.counter) != self._imu_stamp, (imu.time_s, imu.counter)
-        if not fresh:
+        if not fresh or not (front_ok and rear_ok):
             return    # the road classifier pairs each accelerometer sample with the slips of the same instant
         floor = self.params.model_settings.slip_speed_floor_mps
         self.friction = estimate_friction(

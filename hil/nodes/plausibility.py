@@ -239,6 +239,9 @@ class InputPlausibility:
         self._timeout_s = {name: timeout_cycles * cycle for name, cycle in self._cycle_s.items()}
         self._wheel_message = next((name for name, fields in self._fields.items()
                                     if "wheel_speed_front_radps" in fields), None)
+        # per wheel-speed field, the time of the last frame refused because that wheel broke its rate bound [s]
+        # (the ECU's estimators leave a wheel out for a while after it: hil.nodes.ecu_side)
+        self.wheel_refused_s: dict[str, float] = {}
 
     def __call__(self, frame, previous, latest_frame) -> bool:
         fields = self._checked.get(frame.name)
@@ -257,6 +260,8 @@ class InputPlausibility:
             self._accepted(frame, fields, latest_frame)
             return True
         self.rejected[reason] = self.rejected.get(reason, 0) + 1
+        if reason == "wheel_speed_rate":
+            self._refused_wheels(frame, previous, fields, latest_frame)
         return False
 
     def _reason(self, frame, previous, fields, latest_frame) -> str | None:
@@ -402,13 +407,26 @@ class InputPlausibility:
         return None if motion is None else motion.signals[self._fields[self._speed_message]["vehicle_speed_mps"]]
 
     def _wheels(self, frame, previous, fields, latest_frame) -> str | None:
+        return "wheel_speed_rate" if self._wheels_over(frame, previous, fields, latest_frame, True) else None
+
+    def _refused_wheels(self, frame, previous, fields, latest_frame) -> None:
+        """Note the time of ``frame`` for each wheel whose change from ``previous`` broke the rate bound."""
+        for signal in self._wheels_over(frame, previous, fields, latest_frame, False):
+            for field in ("wheel_speed_front_radps", "wheel_speed_rear_radps"):
+                if fields.get(field) == signal:
+                    self.wheel_refused_s[field] = frame.time_s
+
+    def _wheels_over(self, frame, previous, fields, latest_frame, first: bool) -> list[str]:
+        """The wheel-speed signals of ``frame`` whose change from ``previous`` breaks the rate bound (the first
+        one only if ``first``)."""
         checks = self._wheel_checks[frame.name]
         if previous is None or not checks:
-            return None
+            return []
         speed = self._speed(previous, fields, latest_frame)
         dt = self._interval_s(frame, previous)
         lsb2 = 2 * self.bounds.wheel_lsb_radps
         old_signals, new_signals = previous.signals, frame.signals
+        over = []
         for signal, accel, radius in checks:
             old, new = old_signals[signal], new_signals[signal]
             old_surface = old * radius
@@ -417,8 +435,10 @@ class InputPlausibility:
             slip = abs(old_surface - reference) / max(surface, 1e-6)
             noise = SENSOR_NOISE_SIGMAS * WSS_SLIP_NOISE_RELATIVE * slip * surface / radius
             if abs(new - old) > accel * dt + noise + lsb2:
-                return "wheel_speed_rate"
-        return None
+                over.append(signal)
+                if first:
+                    break
+        return over
 
     def _motors(self, frame, previous, fields) -> str | None:
         if previous is None:

@@ -141,16 +141,18 @@ class FaultedRun:
 
 
 def faulted_run(*specs: str, surface: str = "dry", seed: int = 1, scenario: str = "emergency",
-                dbc: str | None = None) -> FaultedRun:
+                dbc: str | None = None, estimation: bool = False) -> FaultedRun:
     """The single-thread lockstep run of ``scenario`` under ``specs`` (fault grammar, seeded by ``seed``), with
-    the ECU's and the plant's safe state at every tick (the fault tests and scripts/fault_reactions_table.py)."""
+    the ECU's and the plant's safe state at every tick (the fault tests and scripts/fault_reactions_table.py);
+    ``estimation``: the ECU estimates V and the road (``--estimation on``)."""
     from hil.nodes.tick import run_ticks
     from hil.run.config import RunConfig
     from hil.run.metadata import run_summary
     from hil.wire.faultspec import parse_fault
 
     faults = tuple(parse_fault(spec) for spec in specs)
-    config = RunConfig(scenario, dbc_file=dbc).replace(surface=surface, seed=seed, faults=faults, fault_seed=seed)
+    config = RunConfig(scenario, dbc_file=dbc, estimation=estimation).replace(surface=surface, seed=seed,
+                                                                             faults=faults, fault_seed=seed)
     setup = config.load()
     plant, ecu, link = build_faulty_cores(setup, FaultPlan.of(faults, seed))
     t, ecu_safe, plant_safe = [], [], []

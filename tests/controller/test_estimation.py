@@ -21,12 +21,13 @@ RADIUS = VEHICLE.rear_wheel.loaded_radius_m
 GEAR = VEHICLE.rear_motor.gear_ratio
 
 
-def _tick(state, speed, slip_front, slip_rear, accel, *, braking=True, free=False, surface="dry"):
+def _tick(state, speed, slip_front, slip_rear, accel, *, braking=True, free=False, surface="dry", **qualified):
     wheel_f = speed * (1.0 + slip_front) / RADIUS
     wheel_r = speed * (1.0 + slip_rear) / RADIUS
     return estimate_speed(state, wheel_front_radps=wheel_f, wheel_rear_radps=wheel_r, motor_front_radps=wheel_f * GEAR,
                           motor_rear_radps=wheel_r * GEAR, accel_mps2=accel, braking=braking, free_rolling=free,
-                          model=VEHICLE, surface=VEHICLE.surface(surface), params=ESTIMATOR, period_s=PERIOD_S)
+                          model=VEHICLE, surface=VEHICLE.surface(surface), params=ESTIMATOR, period_s=PERIOD_S,
+                          **qualified)
 
 
 def test_first_estimate_is_the_fastest_wheel_then_the_accelerometer_is_integrated():
@@ -47,6 +48,54 @@ def test_a_braked_wheel_bounds_the_estimate_from_below():
     # measurement, so the offset learns the error: it moves towards the -30 m/s^2 reading)
     assert 19.0 - 0.6 < state.speed_mps < 19.0
     assert state.bias_mps2 < -1.0
+
+
+def _braking_at(speed, accel=-9.0):
+    """A filter in a stop at ``speed``, both wheels slipping 10 % (no wheel measures V)."""
+    state = _tick(SpeedEstimate(), speed + 0.5, 0.0, 0.0, 0.0, braking=False, free=True)
+    for k in range(25):
+        state = _tick(state, speed + 0.5 + accel * PERIOD_S * (k + 1), -0.1, -0.1, accel)
+    return state
+
+
+def _predicted(state, accel):
+    return state.speed_mps + PERIOD_S * (accel - state.bias_mps2)
+
+
+def test_a_wheel_far_ahead_of_the_estimate_is_a_sensor_outlier_not_a_measurement():
+    """A braked wheel never runs ahead of the car, but a wheel speed beyond the validation gate is a sensor
+    reading high (a noise burst), not a drift of V: the estimate and the offset do not move. The same wheel
+    inside the gate still bounds the estimate from below."""
+    state = _braking_at(17.0)
+    speed = state.speed_mps
+    gate = 3.0 * math.sqrt(state.p_vv + ESTIMATOR.wheel_speed_noise_mps ** 2)
+    assert gate < 0.2
+    # a noise draw of +20 rad/s (7 m/s) on the front wheel: without the gate V took +1 m/s and the offset -1.4 m/s^2
+    outlier = _tick(state, speed, 7.0 / speed, -0.1, -9.0)
+    assert outlier.speed_mps == pytest.approx(_predicted(state, -9.0), abs=1e-12)
+    assert outlier.bias_mps2 == state.bias_mps2
+    # a wheel just ahead of the estimate, inside the gate: a one-sided measurement, V moves up towards it
+    ahead = _tick(state, speed, 0.5 * gate / speed, -0.1, -9.0)
+    assert _predicted(state, -9.0) < ahead.speed_mps < speed + 0.5 * gate
+
+
+def test_a_wheel_the_plausibility_refused_lately_is_no_measurement():
+    """``front_qualified=False`` (the ECU's plausibility refused the front wheel's sensor within wheel_requalify_s):
+    neither its one-sided bound while braking nor its free-rolling speed is taken; the rear still is."""
+    state = _braking_at(17.0)
+    speed = state.speed_mps
+    inside = 0.3 * math.sqrt(state.p_vv + ESTIMATOR.wheel_speed_noise_mps ** 2) / speed
+    assert _tick(state, speed, inside, -0.1, -9.0).speed_mps > _predicted(state, -9.0)
+    left_out = _tick(state, speed, inside, -0.1, -9.0, front_qualified=False)
+    assert left_out.speed_mps == pytest.approx(_predicted(state, -9.0), abs=1e-12)
+    assert _tick(state, speed, -0.1, inside, -9.0, front_qualified=False).speed_mps > _predicted(state, -9.0)
+    # rolling freely, the front 2 % fast: left out, the estimate is the rear's (as if the front read the rear's speed)
+    free = _tick(SpeedEstimate(), 20.0, 0.0, 0.0, 0.0, braking=False, free=True)
+    both = _tick(free, 20.0, 0.0, 0.0, 0.0, braking=False, free=True)
+    fast_front = _tick(free, 20.0, 0.02, 0.0, 0.0, braking=False, free=True)
+    left_out = _tick(free, 20.0, 0.02, 0.0, 0.0, braking=False, free=True, front_qualified=False)
+    assert fast_front.speed_mps > both.speed_mps + 0.05
+    assert abs(left_out.speed_mps - both.speed_mps) < 0.01
 
 
 def test_closed_loop_with_synthetic_releases_tracks_speed_and_learns_the_offset():

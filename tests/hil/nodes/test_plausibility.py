@@ -175,3 +175,22 @@ def test_unit_random_speeds_with_valid_counters_never_form_a_run(check):
     draws = iter(np.random.default_rng(7).uniform(0.0, bounds.top_speed_mps, 2000))
     _braking(receiver, bounds.radius_front_m, 2000, start=50, forged=lambda k: float(next(draws)))
     assert plausibility.rejected["vehicle_speed_rate"] > 1000 and plausibility.requalified == {}
+
+
+def _axle_speeds(time_s, front, rear, counter):
+    return DecodedFrame("WSS_WheelSpeeds", 0, {"WheelSpeedFront": front, "WheelSpeedRear": rear}, counter, time_s, 0, ())
+
+
+def test_unit_a_refused_wheel_speed_is_noted_per_wheel(check):
+    """The ECU's estimators leave out a wheel whose sensor broke its rate bound (hil.nodes.ecu_side): the time of
+    the refusal is noted for that wheel alone, and only for a frame refused, not for one accepted."""
+    plausibility, bounds = check
+    per_cycle = bounds.wheel_accel_front_radps2 * PERIOD
+    first = _axle_speeds(1.0, 40.0, 40.0, 3)
+    assert plausibility(_axle_speeds(1.002, 40.0 + 0.9 * per_cycle, 40.0, 4), first, {}.get)
+    assert plausibility.wheel_refused_s == {}
+    assert not plausibility(_axle_speeds(1.002, 40.0 + 3.0 * per_cycle, 40.0, 4), first, {}.get)
+    assert plausibility.wheel_refused_s == {"wheel_speed_front_radps": 1.002}
+    assert not plausibility(_axle_speeds(1.004, 40.0 + 3.0 * per_cycle, 40.0 - 3.0 * per_cycle, 4), first, {}.get)
+    assert plausibility.wheel_refused_s == {"wheel_speed_front_radps": 1.004, "wheel_speed_rear_radps": 1.004}
+    assert plausibility.rejected == {"wheel_speed_rate": 2}
