@@ -2,10 +2,15 @@
 lockstep, emergency stop, dry, seed 1; the specs of tests/hil/run/test_fault_reactions.py).
 
     python scripts/fault_reactions_table.py [--surface dry] [--seed 1] [SPEC ...]
+    python scripts/fault_reactions_table.py --estimation-table [--surfaces dry,wet,snow,ice] [SPEC ...]
 
 Per fault: the ECU's safe-state intervals [s of simulated time], the plausibility rejections per check,
 the inputs requalified after the fault (hil/nodes/plausibility.py, *Requalification*), whether the plant
 applied its own safe state, and the stop distance over the ideal one. A few seconds in all.
+
+--estimation-table: per fault (default: the wheel-speed noise bursts) and surface, the stop over the ideal
+one with the paper's ECU (told V and the road) and with the estimating one (--estimation on), the latter's
+speed-estimate error above 5 m/s and the stop without the fault. About a minute (ice stops take 26 s).
 """
 from __future__ import annotations
 
@@ -52,6 +57,28 @@ def reaction(spec: str, surface: str, seed: int) -> dict:
             "ratio": run.summary["distance_ratio"]}
 
 
+NOISE_BURSTS = ("sensor:wheel_speed_front:noise=20@1.0-1.1", "sensor:wheel_speed_front:noise=5@1.0-1.5")
+
+
+def _ratio(summary: dict) -> str:
+    return f"{summary['distance_ratio']:.4f}" if summary["stopped"] else "not stopped"
+
+
+def estimation_table(specs, surfaces, seed: int) -> None:
+    """The stop ratios of ``specs`` on ``surfaces``, estimation off and on (see the module docstring)."""
+    print("| fault | surface | stop / ideal, estimation off | stop / ideal, estimation on | speed estimate error "
+          "(on, V > 5 m/s) | on, without the fault |")
+    print("|---|---|---|---|---|---|")
+    for spec in specs:
+        for surface in surfaces:
+            off = faulted_run(spec, surface=surface, seed=seed).summary
+            on = faulted_run(spec, surface=surface, seed=seed, estimation=True).summary
+            clean = faulted_run(surface=surface, seed=seed, estimation=True).summary
+            error = on.get("max_speed_estimate_error")
+            print(f"| `{spec}` | {surface} | {_ratio(off)} | {_ratio(on)} | "
+                  f"{'-' if error is None else f'{error:.2%}'} | {_ratio(clean)} |", flush=True)
+
+
 def _spans(spans: list[tuple[float, float]]) -> str:
     shown = ", ".join(f"{a:.3f}-{b:.3f}" for a, b in spans[:3])
     return (shown + (f" (+{len(spans) - 3} more)" if len(spans) > 3 else "")) or "-"
@@ -59,10 +86,17 @@ def _spans(spans: list[tuple[float, float]]) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("specs", nargs="*", default=list(SPECS))
+    parser.add_argument("specs", nargs="*")
     parser.add_argument("--surface", default="dry")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--estimation-table", action="store_true",
+                        help="stop ratios with estimation off and on, per fault and surface")
+    parser.add_argument("--surfaces", default="dry,wet,snow,ice", help="for --estimation-table")
     args = parser.parse_args(argv)
+    if args.estimation_table:
+        estimation_table(args.specs or NOISE_BURSTS, [name for name in args.surfaces.split(",") if name], args.seed)
+        return 0
+    args.specs = args.specs or list(SPECS)
     print("| fault | ECU safe state [s] | rejected | requalified | plant safe state [s] | stop / ideal |")
     print("|---|---|---|---|---|---|")
     for spec in args.specs:

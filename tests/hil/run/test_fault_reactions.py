@@ -125,6 +125,41 @@ def test_plant_frozen_ecu_safe_within_3_cycles_then_recovers():
     assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.02
 
 
+@pytest.mark.parametrize("spec, start_s, duration_s", [
+    ("sensor:wheel_speed_front:noise=20@1.0-1.1", 1.0, 0.1),
+    ("sensor:wheel_speed_front:noise=5@1.0-1.5", 1.0, 0.5),
+])
+def test_with_estimation_a_wheel_speed_noise_burst_costs_at_most_that_axle_for_the_burst(spec, start_s, duration_s):
+    """--estimation on: the ECU estimates V from the wheels it is braking. A noise burst on one wheel-speed sensor
+    must not cost more than losing that axle's braking for the burst (what a controller that ignored the wheel and
+    released its axle would lose), on top of the estimating ECU's fault-free target (1.03 x ideal). Losing a share
+    s of the deceleration a for T from V_0 lengthens the stop by s T (V_0 - a T (1 - s) / 2) <= s T V_0 (d = V^2/2a
+    from the speed deficit s a T, plus the distance in the window); s is the front axle's load share at the road's
+    peak mu (Eq. 3-4), 0.6-0.7 here. Before the validation gate the car did not stop (the estimate ran away from a
+    noisy wheel the one-sided bound took), and the speed error stays within the estimator's 2 % target."""
+    from plant.equations import axle_loads_n
+    from plant.tire import peak_friction
+
+    run = faulted_run(spec, estimation=True)
+    setup_body = _vehicle().body
+    decel = peak_friction(_vehicle().surface("dry")) * setup_body.gravity_mps2
+    front, rear = axle_loads_n(-decel, setup_body)
+    share = front / (front + rear)
+    speed_at_start = float(run.trace["speed_mps"][run.t.searchsorted(start_s - 1e-9)])
+    ideal = run.summary["ideal_stopping_distance_m"]
+    assert 0.55 < share < 0.75 and 15.0 < speed_at_start < 19.0
+    assert run.ecu_stats["implausible"]["wheel_speed_rate"] > 10      # the burst was there and seen
+    assert run.summary["stopped"]
+    assert run.summary["distance_ratio"] <= 1.03 + share * duration_s * speed_at_start / ideal
+    assert run.summary["max_speed_estimate_error"] <= 0.02
+
+
+def _vehicle():
+    from plant.params import load_vehicle
+
+    return load_vehicle()
+
+
 def test_same_specs_and_seed_give_the_same_summary():
     specs = ("sensor:wheel_speed_front:noise=5@0.5-0.8", "node:ecu:freeze=20ms@1.2", "drop:*:0.05")
     first, second = faulted_run(*specs, seed=3), faulted_run(*specs, seed=3)
