@@ -120,11 +120,7 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         return SpeedEstimate(max(axle_f, axle_r), 0.0, params.initial_speed_sigma_mps ** 2, 0.0,
                              params.bias_prior_mps2 ** 2, rear_history_mps=history)
     dt = period_s
-    # predict: V' = a_meas - b
-    speed = state.speed_mps + dt * (accel_mps2 - state.bias_mps2)
-    p_vv = (state.p_vv - 2.0 * dt * state.p_vb + dt * dt * state.p_bb + (params.accel_noise_mps2 * dt) ** 2)
-    p_vb = state.p_vb - dt * state.p_bb
-    p_bb = state.p_bb + params.bias_walk_mps2_per_sqrt_s ** 2 * dt
+    speed, p_vv, p_vb, p_bb = _predict(state, accel_mps2, params, dt)
     bias = state.bias_mps2
     phase, phase_ticks, since, probes = state.phase, state.phase_ticks + 1, state.since_probe_s + dt, state.probes
     probe_s = state.probe_s + dt if phase != PROBE_IDLE else 0.0
@@ -180,6 +176,33 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         p_vv, p_vb, p_bb = (1.0 - gain_v) * p_vv, (1.0 - gain_v) * p_vb, p_bb - gain_b * p_vb
     return SpeedEstimate(max(speed, 0.0), bias, p_vv, p_vb, p_bb, phase, phase_ticks, since, probe_s, history,
                          probes, spun_up)
+
+
+def predict_speed(state: SpeedEstimate, *, accel_mps2: float, params: EstimatorParams,
+                  period_s: float) -> SpeedEstimate:
+    """The filter's prediction alone over ``period_s`` [s]: V integrates the accelerometer, sigma_V grows; no wheel
+    is a measurement and a release of the rear axle ends (the ECU's safe state brakes it, or no torque was
+    computed at all). For the ticks on which the ECU does not step the controller (an input stale: its safe
+    state; or frozen): the car goes on decelerating, so the estimate must too, or it stays behind at the speed
+    of the last step (a 0.2 s wheel-speed loss in a dry stop left it 2 m/s high, and the stop took 2.5 x ideal).
+    Integrating the accelerometer through a loss of the wheel speeds is what an ABS reference speed does
+    between wheel-speed recoveries (the deceleration-limited slope; Bosch, Automotive Handbook, ABS)."""
+    if not state.initialized:
+        return state
+    speed, p_vv, p_vb, p_bb = _predict(state, accel_mps2, params, period_s)
+    since = state.since_probe_s + period_s if state.phase == PROBE_IDLE else 0.0   # an interrupted release ended
+    # the rear motor speeds' history restarts (its derivative assumes one sample a control period)
+    return SpeedEstimate(max(speed, 0.0), state.bias_mps2, p_vv, p_vb, p_bb, PROBE_IDLE, 0, since, 0.0, (),
+                         state.probes, False)
+
+
+def _predict(state: SpeedEstimate, accel_mps2: float, params: EstimatorParams, dt: float):
+    """(V, P_vv, P_vb, P_bb) predicted over ``dt``: V' = a_meas - b, P <- F P F' + Q."""
+    speed = state.speed_mps + dt * (accel_mps2 - state.bias_mps2)
+    p_vv = (state.p_vv - 2.0 * dt * state.p_vb + dt * dt * state.p_bb + (params.accel_noise_mps2 * dt) ** 2)
+    p_vb = state.p_vb - dt * state.p_bb
+    p_bb = state.p_bb + params.bias_walk_mps2_per_sqrt_s ** 2 * dt
+    return speed, p_vv, p_vb, p_bb
 
 
 def free_wheel_slip(speed_mps: float, omega_radps: float, wheel_accel_mps2: float, load_n: float, axle: str,

@@ -18,7 +18,7 @@ import math
 from operator import attrgetter, itemgetter
 
 from controller.brake_controller import ControllerOutput, Measurements, safe_state_output
-from controller.estimation import SpeedEstimate, estimate_speed
+from controller.estimation import SpeedEstimate, estimate_speed, predict_speed
 from controller.friction_estimation import estimate_friction, estimated_peak, initial_estimate
 from controller.params import ControllerParams
 from controller.protocol import takes_ecu_context
@@ -97,9 +97,12 @@ class EcuCore:
         self._imu_name = next((name for name, pairs in self._input_fields
                                if any(field == "long_accel_mps2" for _, field in pairs)), None)
         self._imu_period_s = cycle_time_s(db, self._imu_name) if self._imu_name else period
+        self._imu_accel_signal = next((signal for name, pairs in self._input_fields if name == self._imu_name
+                                       for signal, field in pairs if field == "long_accel_mps2"), None)
+        self._estimated_tick = None   # the tick of the speed filter's last step
         self._imu_stamp = None   # (receive time, counter) of the accelerometer frame the classifier last used
         self.odometer_m = 0.0
-        self._now_s = 0.0
+        self._now_s, self._tick = 0.0, 0
         self._params_now = params
         self.fault_flags = 0
         self.in_safe_state = False
@@ -112,7 +115,7 @@ class EcuCore:
 
     def compute(self, tick: int, now_s: float, frames) -> list[Frame]:
         """Ingest ``frames`` received since the last tick at simulated time ``now_s`` [s]; the frames to send."""
-        self._now_s = now_s
+        self._now_s, self._tick = now_s, tick
         for arbitration_id, data in frames:
             if arbitration_id in self.input_ids:
                 self.supervisor.receive(arbitration_id, data, now_s)
@@ -124,6 +127,8 @@ class EcuCore:
                 self.safe_state_entries += 1
             self.in_safe_state = True
             self.safe_state_ticks += 1
+            if self.estimating:
+                self._predict_only(tick)
         else:
             self.in_safe_state = False
             measurements = self._measurements()
@@ -167,13 +172,14 @@ class EcuCore:
         refused, healing = self.plausibility.wheel_refused_s, self.params.estimator.wheel_requalify_s
         front_ok = not refused or self._now_s - refused.get("wheel_speed_front_radps", -math.inf) > healing
         rear_ok = not refused or self._now_s - refused.get("wheel_speed_rear_radps", -math.inf) > healing
+        period = self._estimator_period_s()
         self.estimate = estimate_speed(
             self.estimate, wheel_front_radps=values["wheel_speed_front_radps"],
             wheel_rear_radps=values["wheel_speed_rear_radps"], motor_front_radps=values["motor_speed_front_radps"],
             motor_rear_radps=values["motor_speed_rear_radps"], accel_mps2=accel, braking=braking,
             free_rolling=not braking and values["accel_pedal"] <= 0.0,
             model=model, surface=self._params_now.surface, params=self.params.estimator,
-            period_s=self.params.control_period_s, front_qualified=front_ok, rear_qualified=rear_ok)
+            period_s=period, front_qualified=front_ok, rear_qualified=rear_ok)
         values["vehicle_speed_mps"] = self.estimate.speed_mps
         values["vehicle_accel_mps2"] = accel - self.estimate.bias_mps2
         imu = self.supervisor.latest_frame(self._imu_name)
@@ -189,6 +195,24 @@ class EcuCore:
                                  model.rear_wheel.loaded_radius_m, floor),
             body=model.body, candidates=self._candidates, params=self.params.friction_estimator,
             period_s=self._imu_period_s, accel_sigma_mps2=self.estimate.p_bb ** 0.5)
+
+    def _estimator_period_s(self) -> float:
+        """The time since the speed filter's last step [s]: a control period, or more after ticks the ECU did
+        not compute (frozen); the filter integrates the accelerometer over all of it."""
+        ticks = 1 if self._estimated_tick is None else self._tick - self._estimated_tick
+        self._estimated_tick = self._tick
+        return ticks * self.params.control_period_s
+
+    def _predict_only(self, tick: int) -> None:
+        """An input is stale (the safe state): the speed filter integrates the latest accelerometer sample alone
+        (controller.estimation.predict_speed), so its estimate follows the car through the loss."""
+        imu = self.supervisor.latest_frame(self._imu_name)
+        if imu is None:
+            return
+        self._tick = tick
+        self.estimate = predict_speed(self.estimate, accel_mps2=imu.signals[self._imu_accel_signal],
+                                      params=self.params.estimator, period_s=self._estimator_period_s())
+        self.speed_used_mps = self.estimate.speed_mps    # the trace's speed_est_mps: the estimate through the loss
 
     def _surface_params(self) -> ControllerParams:
         """The controller's parameters with the surface it assumes now: estimated (--estimation on), else the

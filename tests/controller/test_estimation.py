@@ -7,7 +7,7 @@ import math
 import pytest
 
 from controller.estimation import (PROBE_IDLE, PROBE_MEASURE, PROBE_RELEASE, SpeedEstimate, estimate_speed,
-                                   free_wheel_slip)
+                                   free_wheel_slip, predict_speed)
 from controller.params import load_controller
 from plant.equations import axle_loads_n
 from plant.params import load_vehicle
@@ -96,6 +96,23 @@ def test_a_wheel_the_plausibility_refused_lately_is_no_measurement():
     left_out = _tick(free, 20.0, 0.02, 0.0, 0.0, braking=False, free=True, front_qualified=False)
     assert fast_front.speed_mps > both.speed_mps + 0.05
     assert abs(left_out.speed_mps - both.speed_mps) < 0.01
+
+
+def test_prediction_alone_integrates_the_accelerometer_and_ends_a_release():
+    """The ECU's safe state (an input stale) steps the filter by predict_speed: V follows a_meas - b, sigma_V grows,
+    and a release of the rear axle in progress ends (the safe state brakes it)."""
+    state = dataclasses.replace(_braking_at(17.0), phase=PROBE_RELEASE, phase_ticks=4, since_probe_s=0.0)
+    after = predict_speed(state, accel_mps2=-9.0, params=ESTIMATOR, period_s=0.2)
+    assert after.speed_mps == pytest.approx(state.speed_mps + 0.2 * (-9.0 - state.bias_mps2), abs=1e-12)
+    assert after.speed_sigma_mps > state.speed_sigma_mps
+    assert after.phase == PROBE_IDLE and not after.releases_rear and after.since_probe_s == 0.0
+    assert after.bias_mps2 == state.bias_mps2 and after.rear_history_mps == ()
+    # one step of n periods is the same prediction as n steps of one (the ECU's elapsed time after a freeze)
+    stepped = state
+    for _ in range(4):
+        stepped = predict_speed(stepped, accel_mps2=-9.0, params=ESTIMATOR, period_s=0.05)
+    assert stepped.speed_mps == pytest.approx(after.speed_mps, abs=1e-9)
+    assert predict_speed(SpeedEstimate(), accel_mps2=-9.0, params=ESTIMATOR, period_s=0.2) == SpeedEstimate()
 
 
 def test_closed_loop_with_synthetic_releases_tracks_speed_and_learns_the_offset():

@@ -154,6 +154,23 @@ def test_with_estimation_a_wheel_speed_noise_burst_costs_at_most_that_axle_for_t
     assert run.summary["max_speed_estimate_error"] <= 0.02
 
 
+@pytest.mark.parametrize("spec, start_s, duration_s", [
+    ("drop:WSS_WheelSpeeds:1.0@1.0-1.2", 1.0, 0.2),
+    ("node:plant:freeze=50ms@1.0", 1.0, 0.05),
+])
+def test_with_estimation_the_speed_estimate_follows_the_car_through_a_loss_of_inputs(spec, start_s, duration_s):
+    """--estimation on: while an input is stale (the ECU's safe state) the speed filter integrates the
+    accelerometer alone, so the estimate is not left at the speed of the last control step: it stays within the
+    estimator's 2 % target, and the stop costs at most coasting through the loss (s = 1 in the bound above:
+    V_0 T). Before, a 0.2 s loss of the wheel speeds left the estimate 2 m/s high and the stop took 2.5 x ideal."""
+    run = faulted_run(spec, estimation=True)
+    speed_at_start = float(run.trace["speed_mps"][run.t.searchsorted(start_s - 1e-9)])
+    assert run.first(run.ecu_safe, start_s) - start_s <= SAFE_WITHIN_S
+    assert run.summary["stopped"]
+    assert run.summary["distance_ratio"] <= 1.03 + duration_s * speed_at_start / run.summary["ideal_stopping_distance_m"]
+    assert run.summary["max_speed_estimate_error"] <= 0.02
+
+
 def _vehicle():
     from plant.params import load_vehicle
 
