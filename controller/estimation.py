@@ -37,6 +37,7 @@ Pure: no bus, no clock; one function :func:`estimate_speed` over an explicit fro
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -181,8 +182,8 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
 def predict_speed(state: SpeedEstimate, *, accel_mps2: float, params: EstimatorParams,
                   period_s: float) -> SpeedEstimate:
     """The filter's prediction alone over ``period_s`` [s]: V integrates the accelerometer, sigma_V grows; no wheel
-    is a measurement and a release of the rear axle ends (the ECU's safe state brakes it, or no torque was
-    computed at all). For the ticks on which the ECU does not step the controller (an input stale: its safe
+    is a measurement; a release of the rear axle goes on (its clock runs: one longer than probe_max_s is
+    abandoned as usual; the released wheel's spin-up history misses the samples of the loss). For the ticks on which the ECU does not step the controller (an input stale: its safe
     state; or frozen): the car goes on decelerating, so the estimate must too, or it stays behind at the speed
     of the last step (a 0.2 s wheel-speed loss in a dry stop left it 2 m/s high, and the stop took 2.5 x ideal).
     Integrating the accelerometer through a loss of the wheel speeds is what an ABS reference speed does
@@ -190,10 +191,10 @@ def predict_speed(state: SpeedEstimate, *, accel_mps2: float, params: EstimatorP
     if not state.initialized:
         return state
     speed, p_vv, p_vb, p_bb = _predict(state, accel_mps2, params, period_s)
-    since = state.since_probe_s + period_s if state.phase == PROBE_IDLE else 0.0   # an interrupted release ended
-    # the rear motor speeds' history restarts (its derivative assumes one sample a control period)
-    return SpeedEstimate(max(speed, 0.0), state.bias_mps2, p_vv, p_vb, p_bb, PROBE_IDLE, 0, since, 0.0, (),
-                         state.probes, False)
+    releasing = state.phase != PROBE_IDLE
+    return dataclasses.replace(state, speed_mps=max(speed, 0.0), p_vv=p_vv, p_vb=p_vb, p_bb=p_bb,
+                               since_probe_s=state.since_probe_s + period_s,
+                               probe_s=state.probe_s + period_s if releasing else 0.0)
 
 
 def _predict(state: SpeedEstimate, accel_mps2: float, params: EstimatorParams, dt: float):
