@@ -145,6 +145,9 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
             phase, phase_ticks, probes, probe_s, spun_up = PROBE_RELEASE, 0, probes + 1, 0.0, False
     elif probe_s > params.probe_max_s:
         phase, phase_ticks, since = PROBE_IDLE, 0, 0.0     # not re-synchronised in time: abandoned
+        if spun_up and rear_qualified:
+            speed, p_vv, p_vb, p_bb = _reinitialised((speed, p_vv, p_vb, p_bb), state.bias_mps2, axle_r,
+                                                     wheel_rear_radps, accel_mps2, model, surface, params)
     elif phase == PROBE_RELEASE:
         # re-synchronised: seen spinning up (the derivative lags by the 20 ms window and the motor
         # frame's age, so a slow start must not pass for the end), then no longer
@@ -197,6 +200,29 @@ def predict_speed(state: SpeedEstimate, *, accel_mps2: float, params: EstimatorP
                                probe_s=state.probe_s + period_s if releasing else 0.0)
 
 
+def _reinitialised(predicted, bias_mps2: float, axle_r: float, omega_r: float, accel_mps2: float,
+                   model: VehicleParams, surface: SurfaceParams, params: EstimatorParams):
+    """(V, P_vv, P_vb, P_bb) re-initialised on the released rear wheel at the end of a release that timed out.
+
+    The wheel was seen spinning up and has had no torque for probe_max_s (1 s): many times the time constant of
+    its recovery (J_w V/(r^2 F_z mu'), 0.12 s on ice at 25 m/s, less on every other road), so it rolls with the
+    car whatever the filter says. If its speed still failed the gate, the estimate is wrong beyond its own sigma
+    (an offset learned from a bad measurement, a loss the filter bridged on a held sample), and the gate, which
+    takes a wheel below the estimate for one still recovering, would keep refusing it at every release: the
+    estimate would stay high to the end of the stop and the car need not stop. So the filter restarts on the
+    wheel, as at its first estimate, with the offset's uncertainty back at its prior (the offset learned before
+    is what failed): the re-initialisation of a Kalman filter whose consistency test (the normalised innovation) keeps failing
+    (Bar-Shalom, Li & Kirubarajan 2001, on filter consistency and divergence)."""
+    speed, p_vv, p_vb, p_bb = predicted
+    accel = accel_mps2 - bias_mps2
+    load_r = axle_loads_n(accel, model.body)[1]                                                     # Eq. 3-4
+    free_r = axle_r / (1.0 + free_wheel_slip(speed, omega_r, accel, load_r, "rear", model, surface))
+    noise = params.wheel_speed_noise_mps ** 2
+    if abs(free_r - speed) <= GATE_SIGMAS * math.sqrt(p_vv + noise):
+        return predicted            # the wheel agrees with the estimate: nothing failed
+    return free_r, noise, 0.0, max(p_bb, params.bias_prior_mps2 ** 2)
+
+
 def _predict(state: SpeedEstimate, accel_mps2: float, params: EstimatorParams, dt: float):
     """(V, P_vv, P_vb, P_bb) predicted over ``dt``: V' = a_meas - b, P <- F P F' + Q."""
     speed = state.speed_mps + dt * (accel_mps2 - state.bias_mps2)
@@ -227,14 +253,15 @@ def _ahead_of_estimate(axle_speeds_mps, speed_mps: float, innovation_var: float)
     the truth by about its sigma_V (the accelerometer offset's uncertainty integrated), so one wheel beyond
     GATE_SIGMAS x the innovation's sigma is not a drift of V but that wheel's sensor reading high (a noise
     burst, an offset, a forged frame the rate bound let through). That is the validation gate of a Kalman
-    filter on the normalised innovation (Bar-Shalom, Li & Kirubarajan, *Estimation with Applications to
-    Tracking and Navigation*, Wiley 2001, sec. 5.4). Without it the one-sided measurement took any reading
-    above V with the small sigma of a freely rolling wheel: one +7 m/s noise sample moved V by +1 m/s and,
-    through the V-offset covariance, the offset by -1.4 m/s^2, so V ran away between samples too and the
-    car did not stop. Inside the gate the fastest wheel is the measurement (as before: in the emergency
-    stops without faults no one-sided residual exceeds 1.1 sigma). Beyond it, two independent sensors that
-    both run ahead outvote the filter (two out of two: the estimate is low, e.g. under an accelerometer
-    fault larger than its prior), and the slower of them is the measurement; one sensor alone is ignored.
+    filter on the normalised innovation (Bar-Shalom, Li & Kirubarajan, *Estimation with Applications to Tracking
+    and Navigation*, Wiley 2001, on validation gates and filter consistency). Without it the one-sided
+    measurement took any reading above V with the small sigma of a freely rolling wheel: one +7 m/s noise sample
+    moved V by +1 m/s and, through the V-offset covariance, the offset by -1.4 m/s^2, so V ran away between
+    samples too and the car did not stop. Inside the gate the fastest wheel is the measurement (as before: in
+    the emergency stops without faults no one-sided residual exceeds 1.1 sigma). Beyond it, two independent
+    sensors that both run ahead outvote the filter (two out of two: the estimate is low, e.g. under an
+    accelerometer fault larger than its prior), and the slower of them is the measurement; one sensor alone is
+    ignored.
     """
     ahead = [z for z in axle_speeds_mps if z > speed_mps]
     gate = GATE_SIGMAS * math.sqrt(innovation_var)

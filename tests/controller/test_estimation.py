@@ -115,6 +115,42 @@ def test_prediction_alone_integrates_the_accelerometer_and_a_release_goes_on():
     assert predict_speed(SpeedEstimate(), accel_mps2=-9.0, params=ESTIMATOR, period_s=0.2) == SpeedEstimate()
 
 
+def _release_with_a_wrong_estimate(error_mps: float, spins_up: bool = True):
+    """A stop at -6 m/s^2 whose estimate is ``error_mps`` too high and sure of it (sigma_V 2 cm/s, the offset
+    learned to 5 mm/s^2, so sigma_V grows by 5 mm/s a second): the first release (forced) runs its full
+    probe_max_s because the freely rolling rear wheel fails the gate. The rear wheel rolls freely 40 ms into a
+    release if ``spins_up``, else it keeps slipping 10 %."""
+    decel, speed = -6.0, 22.0
+    state = dataclasses.replace(_tick(SpeedEstimate(), speed, 0.0, 0.0, 0.0, braking=False, free=True),
+                                speed_mps=speed + error_mps, p_vv=0.02 ** 2, p_vb=0.0, p_bb=0.005 ** 2)
+    state = dataclasses.replace(state, phase=PROBE_RELEASE, probes=1)
+    released_for = 0
+    for _ in range(int(1.5 / PERIOD_S)):
+        released_for = released_for + 1 if state.releases_rear else 0
+        free = spins_up and released_for >= 20
+        rear_slip = free_wheel_slip(speed, speed / RADIUS, decel, axle_loads_n(decel, VEHICLE.body)[1], "rear",
+                                    VEHICLE, VEHICLE.surface("dry")) if free else -0.1
+        # the rear motor speed spins up with the wheel (what the estimator's derivative sees)
+        state = _tick(state, speed, -0.1, rear_slip, decel)
+        speed += decel * PERIOD_S
+        if state.phase == PROBE_IDLE:
+            return state, speed
+    raise AssertionError("the release did not end")
+
+
+def test_a_release_that_times_out_on_a_freely_rolling_wheel_restarts_a_wrong_estimate():
+    """The gate takes a released wheel below the estimate for one still recovering. If the wheel was seen spinning
+    up and, after probe_max_s without torque, still fails it, the estimate is what is wrong: the filter restarts
+    on the wheel (before, the 0.5 m/s error stayed, and every later release was refused the same way)."""
+    state, speed = _release_with_a_wrong_estimate(0.5)
+    assert state.probe_s > ESTIMATOR.probe_max_s - 2 * PERIOD_S           # refused to the end
+    assert abs(state.speed_mps - speed) < 0.05
+    assert state.p_bb >= ESTIMATOR.bias_prior_mps2 ** 2 * 0.99            # the offset is to be learned again
+    # a wheel that never spun up (still slipping) is no evidence: the estimate keeps integrating the accelerometer
+    stuck, speed = _release_with_a_wrong_estimate(0.5, spins_up=False)
+    assert stuck.speed_mps - speed == pytest.approx(0.5, abs=1e-6)
+
+
 def test_closed_loop_with_synthetic_releases_tracks_speed_and_learns_the_offset():
     """A stop at -6 m/s^2 from 25 m/s with a +0.15 m/s^2 accelerometer offset; the rear wheel rolls
     freely (after a 40 ms spin-up) whenever the estimator releases it, slips 10 % otherwise."""
