@@ -145,7 +145,8 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
             phase, phase_ticks, probes, probe_s, spun_up = PROBE_RELEASE, 0, probes + 1, 0.0, False
     elif probe_s > params.probe_max_s:
         phase, phase_ticks, since = PROBE_IDLE, 0, 0.0     # not re-synchronised in time: abandoned
-        if spun_up and rear_qualified:
+        rolls_along = _wheel_acceleration(history, dt) - accel_mps2 < params.probe_resync_accel_mps2
+        if spun_up and rolls_along and rear_qualified:
             speed, p_vv, p_vb, p_bb = _reinitialised((speed, p_vv, p_vb, p_bb), state.bias_mps2, axle_r,
                                                      wheel_rear_radps, accel_mps2, model, surface, params)
     elif phase == PROBE_RELEASE:
@@ -185,8 +186,8 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
 def predict_speed(state: SpeedEstimate, *, accel_mps2: float, params: EstimatorParams,
                   period_s: float) -> SpeedEstimate:
     """The filter's prediction alone over ``period_s`` [s]: V integrates the accelerometer, sigma_V grows; no wheel
-    is a measurement; a release of the rear axle goes on (its clock runs: one longer than probe_max_s is
-    abandoned as usual; the released wheel's spin-up history misses the samples of the loss). For the ticks on which the ECU does not step the controller (an input stale: its safe
+    is a measurement; a release of the rear axle in progress starts over (the ECU's safe state braked the wheel,
+    or a frozen ECU left it to the plant's safe state: what it had seen of the spin-up no longer holds). For the ticks on which the ECU does not step the controller (an input stale: its safe
     state; or frozen): the car goes on decelerating, so the estimate must too, or it stays behind at the speed
     of the last step (a 0.2 s wheel-speed loss in a dry stop left it 2 m/s high, and the stop took 2.5 x ideal).
     Integrating the accelerometer through a loss of the wheel speeds is what an ABS reference speed does
@@ -194,19 +195,23 @@ def predict_speed(state: SpeedEstimate, *, accel_mps2: float, params: EstimatorP
     if not state.initialized:
         return state
     speed, p_vv, p_vb, p_bb = _predict(state, accel_mps2, params, period_s)
-    releasing = state.phase != PROBE_IDLE
-    return dataclasses.replace(state, speed_mps=max(speed, 0.0), p_vv=p_vv, p_vb=p_vb, p_bb=p_bb,
-                               since_probe_s=state.since_probe_s + period_s,
-                               probe_s=state.probe_s + period_s if releasing else 0.0)
+    predicted = dataclasses.replace(state, speed_mps=max(speed, 0.0), p_vv=p_vv, p_vb=p_vb, p_bb=p_bb,
+                                    since_probe_s=state.since_probe_s + period_s)
+    if state.phase == PROBE_IDLE:
+        return predicted
+    return dataclasses.replace(predicted, phase=PROBE_RELEASE, phase_ticks=0, probe_s=0.0, rear_history_mps=(),
+                               spun_up=False)
 
 
 def _reinitialised(predicted, bias_mps2: float, axle_r: float, omega_r: float, accel_mps2: float,
                    model: VehicleParams, surface: SurfaceParams, params: EstimatorParams):
     """(V, P_vv, P_vb, P_bb) re-initialised on the released rear wheel at the end of a release that timed out.
 
-    The wheel was seen spinning up and has had no torque for probe_max_s (1 s): many times the time constant of
-    its recovery (J_w V/(r^2 F_z mu'), 0.12 s on ice at 25 m/s, less on every other road), so it rolls with the
-    car whatever the filter says. If its speed still failed the gate, the estimate is wrong beyond its own sigma
+    The wheel was seen spinning up, has had no torque for probe_max_s (1 s: many times the time constant of its
+    recovery's tail, J_w V/(r^2 F_z mu'), 0.12 s on ice at 25 m/s, less on every other road) and no longer spins
+    up (r omega' - a_meas below probe_resync_accel_mps2, the criterion a measurement starts on), so it rolls
+    with the car whatever the filter says (at most tau x that rate slow: 0.36 m/s, 1.4 %, on ice at 25 m/s;
+    nothing on dry). If its speed still failed the gate, the estimate is wrong beyond its own sigma
     (an offset learned from a bad measurement, a loss the filter bridged on a held sample), and the gate, which
     takes a wheel below the estimate for one still recovering, would keep refusing it at every release: the
     estimate would stay high to the end of the stop and the car need not stop. So the filter restarts on the

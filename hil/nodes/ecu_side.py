@@ -172,14 +172,14 @@ class EcuCore:
         refused, healing = self.plausibility.wheel_refused_s, self.params.estimator.wheel_requalify_s
         front_ok = not refused or self._now_s - refused.get("wheel_speed_front_radps", -math.inf) > healing
         rear_ok = not refused or self._now_s - refused.get("wheel_speed_rear_radps", -math.inf) > healing
-        period = self._estimator_period_s()
+        self._catch_up()
         self.estimate = estimate_speed(
             self.estimate, wheel_front_radps=values["wheel_speed_front_radps"],
             wheel_rear_radps=values["wheel_speed_rear_radps"], motor_front_radps=values["motor_speed_front_radps"],
             motor_rear_radps=values["motor_speed_rear_radps"], accel_mps2=accel, braking=braking,
             free_rolling=not braking and values["accel_pedal"] <= 0.0,
             model=model, surface=self._params_now.surface, params=self.params.estimator,
-            period_s=period, front_qualified=front_ok, rear_qualified=rear_ok)
+            period_s=self.params.control_period_s, front_qualified=front_ok, rear_qualified=rear_ok)
         values["vehicle_speed_mps"] = self.estimate.speed_mps
         values["vehicle_accel_mps2"] = accel - self.estimate.bias_mps2
         imu = self.supervisor.latest_frame(self._imu_name)
@@ -196,22 +196,26 @@ class EcuCore:
             body=model.body, candidates=self._candidates, params=self.params.friction_estimator,
             period_s=self._imu_period_s, accel_sigma_mps2=self.estimate.p_bb ** 0.5)
 
-    def _estimator_period_s(self) -> float:
-        """The time since the speed filter's last step [s]: a control period, or more after ticks the ECU did
-        not compute (frozen); the filter integrates the accelerometer over all of it."""
-        ticks = 1 if self._estimated_tick is None else self._tick - self._estimated_tick
+    def _catch_up(self) -> None:
+        """The ticks since the speed filter's last step that the ECU did not compute (frozen), predicted from the
+        latest accelerometer sample (controller.estimation.predict_speed): the car went on decelerating."""
+        skipped = 0 if self._estimated_tick is None else self._tick - self._estimated_tick - 1
         self._estimated_tick = self._tick
-        return ticks * self.params.control_period_s
+        if skipped > 0:
+            self._predict(skipped * self.params.control_period_s)
+
+    def _predict(self, period_s: float) -> None:
+        imu = self.supervisor.latest_frame(self._imu_name)
+        if imu is not None:
+            self.estimate = predict_speed(self.estimate, accel_mps2=imu.signals[self._imu_accel_signal],
+                                          params=self.params.estimator, period_s=period_s)
 
     def _predict_only(self, tick: int) -> None:
         """An input is stale (the safe state): the speed filter integrates the latest accelerometer sample alone
         (controller.estimation.predict_speed), so its estimate follows the car through the loss."""
-        imu = self.supervisor.latest_frame(self._imu_name)
-        if imu is None:
-            return
         self._tick = tick
-        self.estimate = predict_speed(self.estimate, accel_mps2=imu.signals[self._imu_accel_signal],
-                                      params=self.params.estimator, period_s=self._estimator_period_s())
+        self._catch_up()
+        self._predict(self.params.control_period_s)
         self.speed_used_mps = self.estimate.speed_mps    # the trace's speed_est_mps: the estimate through the loss
 
     def _surface_params(self) -> ControllerParams:

@@ -98,15 +98,18 @@ def test_a_wheel_the_plausibility_refused_lately_is_no_measurement():
     assert abs(left_out.speed_mps - both.speed_mps) < 0.01
 
 
-def test_prediction_alone_integrates_the_accelerometer_and_a_release_goes_on():
+def test_prediction_alone_integrates_the_accelerometer_and_a_release_starts_over():
     """The ECU's safe state (an input stale) steps the filter by predict_speed: V follows a_meas - b, sigma_V grows,
-    no wheel is a measurement, and a release of the rear axle in progress goes on with its clock running."""
-    state = dataclasses.replace(_braking_at(17.0), phase=PROBE_RELEASE, phase_ticks=4, probe_s=0.1)
+    no wheel is a measurement, and a release of the rear axle in progress starts over (the safe state braked the
+    wheel: the spin-up seen so far no longer says it rolls freely)."""
+    state = dataclasses.replace(_braking_at(17.0), phase=PROBE_MEASURE, phase_ticks=2, probe_s=0.1, spun_up=True)
     after = predict_speed(state, accel_mps2=-9.0, params=ESTIMATOR, period_s=0.2)
     assert after.speed_mps == pytest.approx(state.speed_mps + 0.2 * (-9.0 - state.bias_mps2), abs=1e-12)
     assert after.speed_sigma_mps > state.speed_sigma_mps
-    assert after.phase == PROBE_RELEASE and after.releases_rear and after.probe_s == pytest.approx(0.3)
-    assert after.bias_mps2 == state.bias_mps2 and after.rear_history_mps == state.rear_history_mps
+    assert after.phase == PROBE_RELEASE and after.releases_rear and after.probe_s == 0.0 and not after.spun_up
+    assert after.bias_mps2 == state.bias_mps2 and after.rear_history_mps == ()
+    idle = predict_speed(_braking_at(17.0), accel_mps2=-9.0, params=ESTIMATOR, period_s=0.2)
+    assert idle.phase == PROBE_IDLE and idle.rear_history_mps == _braking_at(17.0).rear_history_mps
     # one step of n periods is the same prediction as n steps of one (the ECU's elapsed time after a freeze)
     stepped = state
     for _ in range(4):
