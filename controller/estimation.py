@@ -88,6 +88,7 @@ class SpeedEstimate:
     rear_history_mps: tuple[float, ...] = ()   # the last DERIVATIVE_TICKS rear motor speeds as r*omega_m/g [m/s]
     probes: int = 0
     spun_up: bool = False                     # the released wheel has been seen re-accelerating
+    interrupted: bool = False                 # the present release was braked (the safe state, a frozen ECU)
 
     @property
     def initialized(self) -> bool:
@@ -125,7 +126,7 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
     bias = state.bias_mps2
     phase, phase_ticks, since, probes = state.phase, state.phase_ticks + 1, state.since_probe_s + dt, state.probes
     probe_s = state.probe_s + dt if phase != PROBE_IDLE else 0.0
-    spun_up = state.spun_up
+    spun_up, interrupted = state.spun_up, state.interrupted
     measurements: list[float] = []
     if free_rolling or phase == PROBE_MEASURE:
         accel = accel_mps2 - bias
@@ -143,10 +144,11 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         if (speed > params.probe_min_speed_mps and since >= params.probe_min_interval_s
                 and math.sqrt(max(p_vv, 0.0)) > params.probe_rel_sigma * speed):
             phase, phase_ticks, probes, probe_s, spun_up = PROBE_RELEASE, 0, probes + 1, 0.0, False
+            interrupted = False
     elif probe_s > params.probe_max_s:
         phase, phase_ticks, since = PROBE_IDLE, 0, 0.0     # not re-synchronised in time: abandoned
         rolls_along = _wheel_acceleration(history, dt) - accel_mps2 < params.probe_resync_accel_mps2
-        if spun_up and rolls_along and rear_qualified:
+        if spun_up and rolls_along and rear_qualified and not interrupted:
             speed, p_vv, p_vb, p_bb = _reinitialised((speed, p_vv, p_vb, p_bb), state.bias_mps2, axle_r,
                                                      wheel_rear_radps, accel_mps2, model, surface, params)
     elif phase == PROBE_RELEASE:
@@ -180,7 +182,7 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         bias += gain_b * residual      # p_vb < 0 after a prediction: a positive residual lowers b
         p_vv, p_vb, p_bb = (1.0 - gain_v) * p_vv, (1.0 - gain_v) * p_vb, p_bb - gain_b * p_vb
     return SpeedEstimate(max(speed, 0.0), bias, p_vv, p_vb, p_bb, phase, phase_ticks, since, probe_s, history,
-                         probes, spun_up)
+                         probes, spun_up, interrupted)
 
 
 def predict_speed(state: SpeedEstimate, *, accel_mps2: float, params: EstimatorParams,
@@ -199,15 +201,17 @@ def predict_speed(state: SpeedEstimate, *, accel_mps2: float, params: EstimatorP
                                     since_probe_s=state.since_probe_s + period_s)
     if state.phase == PROBE_IDLE:
         return predicted
-    return dataclasses.replace(predicted, phase=PROBE_RELEASE, phase_ticks=0, probe_s=0.0, rear_history_mps=(),
-                               spun_up=False)
+    # the release's clock runs on: frequent short losses must not hold the rear axle released beyond probe_max_s
+    return dataclasses.replace(predicted, phase=PROBE_RELEASE, phase_ticks=0, probe_s=state.probe_s + period_s,
+                               rear_history_mps=(), spun_up=False, interrupted=True)
 
 
 def _reinitialised(predicted, bias_mps2: float, axle_r: float, omega_r: float, accel_mps2: float,
                    model: VehicleParams, surface: SurfaceParams, params: EstimatorParams):
     """(V, P_vv, P_vb, P_bb) re-initialised on the released rear wheel at the end of a release that timed out.
 
-    The wheel was seen spinning up, has had no torque for probe_max_s (1 s: many times the time constant of its
+    The wheel was seen spinning up, has had no torque for probe_max_s (a release the safe state interrupted does
+    not count: the wheel was braked; 1 s: many times the time constant of its
     recovery's tail, J_w V/(r^2 F_z mu'), 0.12 s on ice at 25 m/s, less on every other road) and no longer spins
     up (r omega' - a_meas below probe_resync_accel_mps2, the criterion a measurement starts on), so it rolls
     with the car whatever the filter says (at most tau x that rate slow: 0.36 m/s, 1.4 %, on ice at 25 m/s;

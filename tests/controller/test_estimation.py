@@ -101,12 +101,13 @@ def test_a_wheel_the_plausibility_refused_lately_is_no_measurement():
 def test_prediction_alone_integrates_the_accelerometer_and_a_release_starts_over():
     """The ECU's safe state (an input stale) steps the filter by predict_speed: V follows a_meas - b, sigma_V grows,
     no wheel is a measurement, and a release of the rear axle in progress starts over (the safe state braked the
-    wheel: the spin-up seen so far no longer says it rolls freely)."""
+    wheel: the spin-up seen so far no longer says it rolls freely), within the time it had."""
     state = dataclasses.replace(_braking_at(17.0), phase=PROBE_MEASURE, phase_ticks=2, probe_s=0.1, spun_up=True)
     after = predict_speed(state, accel_mps2=-9.0, params=ESTIMATOR, period_s=0.2)
     assert after.speed_mps == pytest.approx(state.speed_mps + 0.2 * (-9.0 - state.bias_mps2), abs=1e-12)
     assert after.speed_sigma_mps > state.speed_sigma_mps
-    assert after.phase == PROBE_RELEASE and after.releases_rear and after.probe_s == 0.0 and not after.spun_up
+    assert after.phase == PROBE_RELEASE and after.releases_rear and not after.spun_up
+    assert after.probe_s == pytest.approx(0.3)      # its clock runs on: a release never outlasts probe_max_s
     assert after.bias_mps2 == state.bias_mps2 and after.rear_history_mps == ()
     idle = predict_speed(_braking_at(17.0), accel_mps2=-9.0, params=ESTIMATOR, period_s=0.2)
     assert idle.phase == PROBE_IDLE and idle.rear_history_mps == _braking_at(17.0).rear_history_mps
@@ -152,6 +153,14 @@ def test_a_release_that_times_out_on_a_freely_rolling_wheel_restarts_a_wrong_est
     # a wheel that never spun up (still slipping) is no evidence: the estimate keeps integrating the accelerometer
     stuck, speed = _release_with_a_wrong_estimate(0.5, spins_up=False)
     assert stuck.speed_mps - speed == pytest.approx(0.5, abs=1e-6)
+    # nor is a release the safe state interrupted (the wheel was braked on the way): at its time-out no restart
+    rolling = _tick(_tick(SpeedEstimate(), 20.0, 0.0, 0.0, 0.0, braking=False, free=True), 20.0, 0.0, 0.0, 0.0,
+                    braking=False, free=True)
+    late = dataclasses.replace(rolling, speed_mps=20.5, p_vv=0.02 ** 2, p_vb=0.0, p_bb=0.005 ** 2, phase=PROBE_RELEASE,
+                               probe_s=ESTIMATOR.probe_max_s, spun_up=True)
+    assert abs(_tick(late, 20.0, -0.1, 0.0, 0.0).speed_mps - 20.0) < 0.05
+    interrupted = _tick(dataclasses.replace(late, interrupted=True), 20.0, -0.1, 0.0, 0.0)
+    assert interrupted.phase == PROBE_IDLE and interrupted.speed_mps == pytest.approx(20.5, abs=1e-3)
 
 
 def test_closed_loop_with_synthetic_releases_tracks_speed_and_learns_the_offset():
