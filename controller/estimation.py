@@ -37,6 +37,7 @@ Pure: no bus, no clock; one function :func:`estimate_speed` over an explicit fro
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -68,6 +69,7 @@ class EstimatorParams:
     probe_max_s: float              # a release that has not re-synchronised by then is abandoned
     probe_resync_accel_mps2: float  # re-synchronised: r*omega' - a_meas below this [m/s^2]
     probe_measure_ticks: int        # measurements taken from the freely rolling wheel
+    wheel_requalify_s: float        # a wheel whose frame failed the ECU's plausibility is left out this long [s]
 
 
 @dataclass(frozen=True)
@@ -86,6 +88,7 @@ class SpeedEstimate:
     rear_history_mps: tuple[float, ...] = ()   # the last DERIVATIVE_TICKS rear motor speeds as r*omega_m/g [m/s]
     probes: int = 0
     spun_up: bool = False                     # the released wheel has been seen re-accelerating
+    interrupted: bool = False                 # the present release was braked (the safe state, a frozen ECU)
 
     @property
     def initialized(self) -> bool:
@@ -104,9 +107,11 @@ class SpeedEstimate:
 def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear_radps: float,
                    motor_front_radps: float, motor_rear_radps: float, accel_mps2: float, braking: bool,
                    free_rolling: bool, model: VehicleParams, surface: SurfaceParams, params: EstimatorParams,
-                   period_s: float) -> SpeedEstimate:
+                   period_s: float, front_qualified: bool = True, rear_qualified: bool = True) -> SpeedEstimate:
     """One control period of the filter. ``braking``: the brake pedal is applied (slip control may
-    run); ``free_rolling``: neither pedal is applied (no torque: every wheel measures V)."""
+    run); ``free_rolling``: neither pedal is applied (no torque: every wheel measures V);
+    ``front_qualified``/``rear_qualified``: the wheel-speed sensor has passed the ECU's plausibility
+    checks for ``wheel_requalify_s`` (False: its speed is no measurement of V, see :func:`_ahead_of_estimate`)."""
     # V from a freely rolling axle: the wheel-speed sensor (fresh every period; the motor speed frame is
     # up to 10 ms old, 0.09 m/s at 9 m/s^2); the motor speeds give the noise-free spin-up derivative
     radius_f, radius_r = model.front_wheel.loaded_radius_m, model.rear_wheel.loaded_radius_m
@@ -117,15 +122,11 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         return SpeedEstimate(max(axle_f, axle_r), 0.0, params.initial_speed_sigma_mps ** 2, 0.0,
                              params.bias_prior_mps2 ** 2, rear_history_mps=history)
     dt = period_s
-    # predict: V' = a_meas - b
-    speed = state.speed_mps + dt * (accel_mps2 - state.bias_mps2)
-    p_vv = (state.p_vv - 2.0 * dt * state.p_vb + dt * dt * state.p_bb + (params.accel_noise_mps2 * dt) ** 2)
-    p_vb = state.p_vb - dt * state.p_bb
-    p_bb = state.p_bb + params.bias_walk_mps2_per_sqrt_s ** 2 * dt
+    speed, p_vv, p_vb, p_bb = _predict(state, accel_mps2, params, dt)
     bias = state.bias_mps2
     phase, phase_ticks, since, probes = state.phase, state.phase_ticks + 1, state.since_probe_s + dt, state.probes
     probe_s = state.probe_s + dt if phase != PROBE_IDLE else 0.0
-    spun_up = state.spun_up
+    spun_up, interrupted = state.spun_up, state.interrupted
     measurements: list[float] = []
     if free_rolling or phase == PROBE_MEASURE:
         accel = accel_mps2 - bias
@@ -135,7 +136,7 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         free_r = axle_r / (1.0 + slip_r)
     if free_rolling:
         free_f = axle_f / (1.0 + free_wheel_slip(speed, wheel_front_radps, accel, load_f, "front", model, surface))
-        measurements = [free_f, free_r]
+        measurements = [z for z, qualified in ((free_f, front_qualified), (free_r, rear_qualified)) if qualified]
         phase, phase_ticks = PROBE_IDLE, 0
     elif not braking:
         phase, phase_ticks = PROBE_IDLE, 0
@@ -143,8 +144,13 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         if (speed > params.probe_min_speed_mps and since >= params.probe_min_interval_s
                 and math.sqrt(max(p_vv, 0.0)) > params.probe_rel_sigma * speed):
             phase, phase_ticks, probes, probe_s, spun_up = PROBE_RELEASE, 0, probes + 1, 0.0, False
+            interrupted = False
     elif probe_s > params.probe_max_s:
         phase, phase_ticks, since = PROBE_IDLE, 0, 0.0     # not re-synchronised in time: abandoned
+        rolls_along = _wheel_acceleration(history, dt) - accel_mps2 < params.probe_resync_accel_mps2
+        if spun_up and rolls_along and rear_qualified and not interrupted:
+            speed, p_vv, p_vb, p_bb = _reinitialised((speed, p_vv, p_vb, p_bb), state.bias_mps2, axle_r,
+                                                     wheel_rear_radps, accel_mps2, model, surface, params)
     elif phase == PROBE_RELEASE:
         # re-synchronised: seen spinning up (the derivative lags by the 20 ms window and the motor
         # frame's age, so a slow start must not pass for the end), then no longer
@@ -155,12 +161,16 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
     elif abs(slip_r) > VALID_SLIP_FRACTION * optimal_slip(surface):
         phase, phase_ticks = PROBE_RELEASE, 0    # still far from rolling freely: no measurement yet
     else:  # PROBE_MEASURE
-        measurements = [free_r]
+        measurements = [free_r] if rear_qualified else []
         if phase_ticks >= params.probe_measure_ticks:
             phase, phase_ticks, since = PROBE_IDLE, 0, 0.0
-    if braking and not free_rolling and max(axle_f, axle_r) > speed and not measurements:
-        measurements = [max(axle_f, axle_r)]  # a braked wheel never runs ahead of the car: a one-sided measurement
     noise = params.wheel_speed_noise_mps ** 2
+    if braking and not free_rolling and max(axle_f, axle_r) > speed and not measurements:
+        # a braked wheel never runs ahead of the car: a one-sided measurement, of the fastest wheel inside the
+        # validation gate (a wheel beyond it is a sensor outlier, not a measurement: see _ahead_of_estimate)
+        qualified = [z for z, ok in ((axle_f, front_qualified), (axle_r, rear_qualified)) if ok]
+        ahead = _ahead_of_estimate(qualified, speed, p_vv + noise)
+        measurements = [ahead] if ahead is not None else []
     for z in measurements:
         innovation_var = p_vv + noise
         gain_v, gain_b = p_vv / innovation_var, p_vb / innovation_var
@@ -172,7 +182,63 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         bias += gain_b * residual      # p_vb < 0 after a prediction: a positive residual lowers b
         p_vv, p_vb, p_bb = (1.0 - gain_v) * p_vv, (1.0 - gain_v) * p_vb, p_bb - gain_b * p_vb
     return SpeedEstimate(max(speed, 0.0), bias, p_vv, p_vb, p_bb, phase, phase_ticks, since, probe_s, history,
-                         probes, spun_up)
+                         probes, spun_up, interrupted)
+
+
+def predict_speed(state: SpeedEstimate, *, accel_mps2: float, params: EstimatorParams,
+                  period_s: float) -> SpeedEstimate:
+    """The filter's prediction alone over ``period_s`` [s]: V integrates the accelerometer, sigma_V grows; no wheel
+    is a measurement; a release of the rear axle in progress starts over (the ECU's safe state braked the wheel,
+    or a frozen ECU left it to the plant's safe state: what it had seen of the spin-up no longer holds). For the ticks on which the ECU does not step the controller (an input stale: its safe
+    state; or frozen): the car goes on decelerating, so the estimate must too, or it stays behind at the speed
+    of the last step (a 0.2 s wheel-speed loss in a dry stop left it 2 m/s high, and the stop took 2.5 x ideal).
+    Integrating the accelerometer through a loss of the wheel speeds is what an ABS reference speed does
+    between wheel-speed recoveries (the deceleration-limited slope; Bosch, Automotive Handbook, ABS)."""
+    if not state.initialized:
+        return state
+    speed, p_vv, p_vb, p_bb = _predict(state, accel_mps2, params, period_s)
+    predicted = dataclasses.replace(state, speed_mps=max(speed, 0.0), p_vv=p_vv, p_vb=p_vb, p_bb=p_bb,
+                                    since_probe_s=state.since_probe_s + period_s)
+    if state.phase == PROBE_IDLE:
+        return predicted
+    # the release's clock runs on: frequent short losses must not hold the rear axle released beyond probe_max_s
+    return dataclasses.replace(predicted, phase=PROBE_RELEASE, phase_ticks=0, probe_s=state.probe_s + period_s,
+                               rear_history_mps=(), spun_up=False, interrupted=True)
+
+
+def _reinitialised(predicted, bias_mps2: float, axle_r: float, omega_r: float, accel_mps2: float,
+                   model: VehicleParams, surface: SurfaceParams, params: EstimatorParams):
+    """(V, P_vv, P_vb, P_bb) re-initialised on the released rear wheel at the end of a release that timed out.
+
+    The wheel was seen spinning up, has had no torque for probe_max_s (a release the safe state interrupted does
+    not count: the wheel was braked; 1 s: many times the time constant of its
+    recovery's tail, J_w V/(r^2 F_z mu'), 0.12 s on ice at 25 m/s, less on every other road) and no longer spins
+    up (r omega' - a_meas below probe_resync_accel_mps2, the criterion a measurement starts on), so it rolls
+    with the car whatever the filter says (at most tau x that rate slow: 0.36 m/s, 1.4 %, on ice at 25 m/s;
+    nothing on dry). If its speed still failed the gate, the estimate is wrong beyond its own sigma
+    (an offset learned from a bad measurement, a loss the filter bridged on a held sample), and the gate, which
+    takes a wheel below the estimate for one still recovering, would keep refusing it at every release: the
+    estimate would stay high to the end of the stop and the car need not stop. So the filter restarts on the
+    wheel, as at its first estimate, with the offset's uncertainty back at its prior (the offset learned before
+    is what failed): the re-initialisation of a Kalman filter whose consistency test (the normalised innovation) keeps failing
+    (Bar-Shalom, Li & Kirubarajan 2001, on filter consistency and divergence)."""
+    speed, p_vv, p_vb, p_bb = predicted
+    accel = accel_mps2 - bias_mps2
+    load_r = axle_loads_n(accel, model.body)[1]                                                     # Eq. 3-4
+    free_r = axle_r / (1.0 + free_wheel_slip(speed, omega_r, accel, load_r, "rear", model, surface))
+    noise = params.wheel_speed_noise_mps ** 2
+    if abs(free_r - speed) <= GATE_SIGMAS * math.sqrt(p_vv + noise):
+        return predicted            # the wheel agrees with the estimate: nothing failed
+    return free_r, noise, 0.0, max(p_bb, params.bias_prior_mps2 ** 2)
+
+
+def _predict(state: SpeedEstimate, accel_mps2: float, params: EstimatorParams, dt: float):
+    """(V, P_vv, P_vb, P_bb) predicted over ``dt``: V' = a_meas - b, P <- F P F' + Q."""
+    speed = state.speed_mps + dt * (accel_mps2 - state.bias_mps2)
+    p_vv = (state.p_vv - 2.0 * dt * state.p_vb + dt * dt * state.p_bb + (params.accel_noise_mps2 * dt) ** 2)
+    p_vb = state.p_vb - dt * state.p_bb
+    p_bb = state.p_bb + params.bias_walk_mps2_per_sqrt_s ** 2 * dt
+    return speed, p_vv, p_vb, p_bb
 
 
 def free_wheel_slip(speed_mps: float, omega_radps: float, wheel_accel_mps2: float, load_n: float, axle: str,
@@ -185,6 +251,33 @@ def free_wheel_slip(speed_mps: float, omega_radps: float, wheel_accel_mps2: floa
     force = -(model.axle_inertia_kgm2(axle) * omega_dot + rolling + wheel.damping_nmspr * omega_radps) \
         / wheel.loaded_radius_m                                                                    # Eq. 2, tau_n = 0
     return slip_for_friction(force / max(load_n, 1.0), surface)                                    # Eq. 6 inverted
+
+
+def _ahead_of_estimate(axle_speeds_mps, speed_mps: float, innovation_var: float) -> float | None:
+    """The one-sided measurement of V from the axle speeds r*omega that run ahead of the estimate, None if none
+    qualifies [m/s].
+
+    A braked wheel never runs ahead of the car, so a wheel faster than the estimate says the estimate is low,
+    but one sensor says so only by as much as the filter's own uncertainty allows: the estimate drifts from
+    the truth by about its sigma_V (the accelerometer offset's uncertainty integrated), so one wheel beyond
+    GATE_SIGMAS x the innovation's sigma is not a drift of V but that wheel's sensor reading high (a noise
+    burst, an offset, a forged frame the rate bound let through). That is the validation gate of a Kalman
+    filter on the normalised innovation (Bar-Shalom, Li & Kirubarajan, *Estimation with Applications to Tracking
+    and Navigation*, Wiley 2001, on validation gates and filter consistency). Without it the one-sided
+    measurement took any reading above V with the small sigma of a freely rolling wheel: one +7 m/s noise sample
+    moved V by +1 m/s and, through the V-offset covariance, the offset by -1.4 m/s^2, so V ran away between
+    samples too and the car did not stop. Inside the gate the fastest wheel is the measurement (as before: in
+    the emergency stops without faults no one-sided residual exceeds 1.1 sigma). Beyond it, two independent
+    sensors that both run ahead outvote the filter (two out of two: the estimate is low, e.g. under an
+    accelerometer fault larger than its prior), and the slower of them is the measurement; one sensor alone is
+    ignored.
+    """
+    ahead = [z for z in axle_speeds_mps if z > speed_mps]
+    gate = GATE_SIGMAS * math.sqrt(innovation_var)
+    inside = [z for z in ahead if z <= speed_mps + gate]
+    if inside:
+        return max(inside)
+    return min(ahead) if len(ahead) >= 2 else None
 
 
 def _wheel_acceleration(history: tuple[float, ...], dt: float) -> float:

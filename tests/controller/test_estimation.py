@@ -7,7 +7,7 @@ import math
 import pytest
 
 from controller.estimation import (PROBE_IDLE, PROBE_MEASURE, PROBE_RELEASE, SpeedEstimate, estimate_speed,
-                                   free_wheel_slip)
+                                   free_wheel_slip, predict_speed)
 from controller.params import load_controller
 from plant.equations import axle_loads_n
 from plant.params import load_vehicle
@@ -21,12 +21,13 @@ RADIUS = VEHICLE.rear_wheel.loaded_radius_m
 GEAR = VEHICLE.rear_motor.gear_ratio
 
 
-def _tick(state, speed, slip_front, slip_rear, accel, *, braking=True, free=False, surface="dry"):
+def _tick(state, speed, slip_front, slip_rear, accel, *, braking=True, free=False, surface="dry", **qualified):
     wheel_f = speed * (1.0 + slip_front) / RADIUS
     wheel_r = speed * (1.0 + slip_rear) / RADIUS
     return estimate_speed(state, wheel_front_radps=wheel_f, wheel_rear_radps=wheel_r, motor_front_radps=wheel_f * GEAR,
                           motor_rear_radps=wheel_r * GEAR, accel_mps2=accel, braking=braking, free_rolling=free,
-                          model=VEHICLE, surface=VEHICLE.surface(surface), params=ESTIMATOR, period_s=PERIOD_S)
+                          model=VEHICLE, surface=VEHICLE.surface(surface), params=ESTIMATOR, period_s=PERIOD_S,
+                          **qualified)
 
 
 def test_first_estimate_is_the_fastest_wheel_then_the_accelerometer_is_integrated():
@@ -47,6 +48,119 @@ def test_a_braked_wheel_bounds_the_estimate_from_below():
     # measurement, so the offset learns the error: it moves towards the -30 m/s^2 reading)
     assert 19.0 - 0.6 < state.speed_mps < 19.0
     assert state.bias_mps2 < -1.0
+
+
+def _braking_at(speed, accel=-9.0):
+    """A filter in a stop at ``speed``, both wheels slipping 10 % (no wheel measures V)."""
+    state = _tick(SpeedEstimate(), speed + 0.5, 0.0, 0.0, 0.0, braking=False, free=True)
+    for k in range(25):
+        state = _tick(state, speed + 0.5 + accel * PERIOD_S * (k + 1), -0.1, -0.1, accel)
+    return state
+
+
+def _predicted(state, accel):
+    return state.speed_mps + PERIOD_S * (accel - state.bias_mps2)
+
+
+def test_a_wheel_far_ahead_of_the_estimate_is_a_sensor_outlier_not_a_measurement():
+    """A braked wheel never runs ahead of the car, but a wheel speed beyond the validation gate is a sensor
+    reading high (a noise burst), not a drift of V: the estimate and the offset do not move. The same wheel
+    inside the gate still bounds the estimate from below."""
+    state = _braking_at(17.0)
+    speed = state.speed_mps
+    gate = 3.0 * math.sqrt(state.p_vv + ESTIMATOR.wheel_speed_noise_mps ** 2)
+    assert gate < 0.2
+    # a noise draw of +20 rad/s (7 m/s) on the front wheel: without the gate V took +1 m/s and the offset -1.4 m/s^2
+    outlier = _tick(state, speed, 7.0 / speed, -0.1, -9.0)
+    assert outlier.speed_mps == pytest.approx(_predicted(state, -9.0), abs=1e-12)
+    assert outlier.bias_mps2 == state.bias_mps2
+    # a wheel just ahead of the estimate, inside the gate: a one-sided measurement, V moves up towards it
+    ahead = _tick(state, speed, 0.5 * gate / speed, -0.1, -9.0)
+    assert _predicted(state, -9.0) < ahead.speed_mps < speed + 0.5 * gate
+
+
+def test_a_wheel_the_plausibility_refused_lately_is_no_measurement():
+    """``front_qualified=False`` (the ECU's plausibility refused the front wheel's sensor within wheel_requalify_s):
+    neither its one-sided bound while braking nor its free-rolling speed is taken; the rear still is."""
+    state = _braking_at(17.0)
+    speed = state.speed_mps
+    inside = 0.3 * math.sqrt(state.p_vv + ESTIMATOR.wheel_speed_noise_mps ** 2) / speed
+    assert _tick(state, speed, inside, -0.1, -9.0).speed_mps > _predicted(state, -9.0)
+    left_out = _tick(state, speed, inside, -0.1, -9.0, front_qualified=False)
+    assert left_out.speed_mps == pytest.approx(_predicted(state, -9.0), abs=1e-12)
+    assert _tick(state, speed, -0.1, inside, -9.0, front_qualified=False).speed_mps > _predicted(state, -9.0)
+    # rolling freely, the front 2 % fast: left out, the estimate is the rear's (as if the front read the rear's speed)
+    free = _tick(SpeedEstimate(), 20.0, 0.0, 0.0, 0.0, braking=False, free=True)
+    both = _tick(free, 20.0, 0.0, 0.0, 0.0, braking=False, free=True)
+    fast_front = _tick(free, 20.0, 0.02, 0.0, 0.0, braking=False, free=True)
+    left_out = _tick(free, 20.0, 0.02, 0.0, 0.0, braking=False, free=True, front_qualified=False)
+    assert fast_front.speed_mps > both.speed_mps + 0.05
+    assert abs(left_out.speed_mps - both.speed_mps) < 0.01
+
+
+def test_prediction_alone_integrates_the_accelerometer_and_a_release_starts_over():
+    """The ECU's safe state (an input stale) steps the filter by predict_speed: V follows a_meas - b, sigma_V grows,
+    no wheel is a measurement, and a release of the rear axle in progress starts over (the safe state braked the
+    wheel: the spin-up seen so far no longer says it rolls freely), within the time it had."""
+    state = dataclasses.replace(_braking_at(17.0), phase=PROBE_MEASURE, phase_ticks=2, probe_s=0.1, spun_up=True)
+    after = predict_speed(state, accel_mps2=-9.0, params=ESTIMATOR, period_s=0.2)
+    assert after.speed_mps == pytest.approx(state.speed_mps + 0.2 * (-9.0 - state.bias_mps2), abs=1e-12)
+    assert after.speed_sigma_mps > state.speed_sigma_mps
+    assert after.phase == PROBE_RELEASE and after.releases_rear and not after.spun_up
+    assert after.probe_s == pytest.approx(0.3)      # its clock runs on: a release never outlasts probe_max_s
+    assert after.bias_mps2 == state.bias_mps2 and after.rear_history_mps == ()
+    idle = predict_speed(_braking_at(17.0), accel_mps2=-9.0, params=ESTIMATOR, period_s=0.2)
+    assert idle.phase == PROBE_IDLE and idle.rear_history_mps == _braking_at(17.0).rear_history_mps
+    # one step of n periods is the same prediction as n steps of one (the ECU's elapsed time after a freeze)
+    stepped = state
+    for _ in range(4):
+        stepped = predict_speed(stepped, accel_mps2=-9.0, params=ESTIMATOR, period_s=0.05)
+    assert stepped.speed_mps == pytest.approx(after.speed_mps, abs=1e-9)
+    assert predict_speed(SpeedEstimate(), accel_mps2=-9.0, params=ESTIMATOR, period_s=0.2) == SpeedEstimate()
+
+
+def _release_with_a_wrong_estimate(error_mps: float, spins_up: bool = True):
+    """A stop at -6 m/s^2 whose estimate is ``error_mps`` too high and sure of it (sigma_V 2 cm/s, the offset
+    learned to 5 mm/s^2, so sigma_V grows by 5 mm/s a second): the first release (forced) runs its full
+    probe_max_s because the freely rolling rear wheel fails the gate. The rear wheel rolls freely 40 ms into a
+    release if ``spins_up``, else it keeps slipping 10 %."""
+    decel, speed = -6.0, 22.0
+    state = dataclasses.replace(_tick(SpeedEstimate(), speed, 0.0, 0.0, 0.0, braking=False, free=True),
+                                speed_mps=speed + error_mps, p_vv=0.02 ** 2, p_vb=0.0, p_bb=0.005 ** 2)
+    state = dataclasses.replace(state, phase=PROBE_RELEASE, probes=1)
+    released_for = 0
+    for _ in range(int(1.5 / PERIOD_S)):
+        released_for = released_for + 1 if state.releases_rear else 0
+        free = spins_up and released_for >= 20
+        rear_slip = free_wheel_slip(speed, speed / RADIUS, decel, axle_loads_n(decel, VEHICLE.body)[1], "rear",
+                                    VEHICLE, VEHICLE.surface("dry")) if free else -0.1
+        # the rear motor speed spins up with the wheel (what the estimator's derivative sees)
+        state = _tick(state, speed, -0.1, rear_slip, decel)
+        speed += decel * PERIOD_S
+        if state.phase == PROBE_IDLE:
+            return state, speed
+    raise AssertionError("the release did not end")
+
+
+def test_a_release_that_times_out_on_a_freely_rolling_wheel_restarts_a_wrong_estimate():
+    """The gate takes a released wheel below the estimate for one still recovering. If the wheel was seen spinning
+    up and, after probe_max_s without torque, still fails it, the estimate is what is wrong: the filter restarts
+    on the wheel (before, the 0.5 m/s error stayed, and every later release was refused the same way)."""
+    state, speed = _release_with_a_wrong_estimate(0.5)
+    assert state.probe_s > ESTIMATOR.probe_max_s - 2 * PERIOD_S           # refused to the end
+    assert abs(state.speed_mps - speed) < 0.05
+    assert state.p_bb >= ESTIMATOR.bias_prior_mps2 ** 2 * 0.99            # the offset is to be learned again
+    # a wheel that never spun up (still slipping) is no evidence: the estimate keeps integrating the accelerometer
+    stuck, speed = _release_with_a_wrong_estimate(0.5, spins_up=False)
+    assert stuck.speed_mps - speed == pytest.approx(0.5, abs=1e-6)
+    # nor is a release the safe state interrupted (the wheel was braked on the way): at its time-out no restart
+    rolling = _tick(_tick(SpeedEstimate(), 20.0, 0.0, 0.0, 0.0, braking=False, free=True), 20.0, 0.0, 0.0, 0.0,
+                    braking=False, free=True)
+    late = dataclasses.replace(rolling, speed_mps=20.5, p_vv=0.02 ** 2, p_vb=0.0, p_bb=0.005 ** 2, phase=PROBE_RELEASE,
+                               probe_s=ESTIMATOR.probe_max_s, spun_up=True)
+    assert abs(_tick(late, 20.0, -0.1, 0.0, 0.0).speed_mps - 20.0) < 0.05
+    interrupted = _tick(dataclasses.replace(late, interrupted=True), 20.0, -0.1, 0.0, 0.0)
+    assert interrupted.phase == PROBE_IDLE and interrupted.speed_mps == pytest.approx(20.5, abs=1e-3)
 
 
 def test_closed_loop_with_synthetic_releases_tracks_speed_and_learns_the_offset():
