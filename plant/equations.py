@@ -31,7 +31,7 @@ def slip_ratio(omega_radps: float, speed_mps: float, radius_m: float, speed_floo
 
 def axle_loads_n(acceleration_mps2: float, body: BodyParams) -> tuple[float, float]:
     """(F_z,f, F_z,r) with longitudinal weight transfer, Eq. 3 and corrected Eq. 4 [N]."""
-    scale = body.mass_kg / body.wheelbase_m
+    scale = body.load_scale_kgpm                                               # M / l_0
     transfer = acceleration_mps2 * body.cg_height_m
     front = scale * (body.gravity_mps2 * body.cg_to_rear_axle_m - transfer)   # Eq. 3
     rear = scale * (body.gravity_mps2 * body.cg_to_front_axle_m + transfer)   # Eq. 4 (corrected)

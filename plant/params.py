@@ -16,6 +16,7 @@ import math
 import tomllib
 from contextlib import ExitStack
 from dataclasses import dataclass, fields
+from functools import cached_property
 from importlib import resources
 from pathlib import Path, PurePosixPath
 from typing import Any, Mapping
@@ -72,14 +73,27 @@ class BodyParams:
     air_density_kgpm3: float       # rho
     gravity_mps2: float            # g
 
-    @property
+    # Derived constants (cached_property: computed once per instance, on first use, and kept in its __dict__; the
+    # model's algebra reads them every control tick. dataclasses.replace builds a new instance, with its own.)
+
+    @cached_property
     def cg_to_rear_axle_m(self) -> float:
         """l_r = l_0 - l_f [m]."""
         return self.wheelbase_m - self.cg_to_front_axle_m
 
+    @cached_property
+    def drag_factor_kgpm(self) -> float:
+        """0.5*rho*C_d*A [kg/m]: drag force = factor * V|V| (Eq. 1)."""
+        return 0.5 * self.air_density_kgpm3 * self.drag_coefficient * self.frontal_area_m2
+
+    @cached_property
+    def load_scale_kgpm(self) -> float:
+        """M / l_0 [kg/m], the factor of both axle loads (Eq. 3-4)."""
+        return self.mass_kg / self.wheelbase_m
+
     def drag_force_n(self, speed_mps: float) -> float:
         """Aerodynamic drag 0.5*rho*C_d*A*V*|V| [N] (Eq. 1), opposing the motion."""
-        return 0.5 * self.air_density_kgpm3 * self.drag_coefficient * self.frontal_area_m2 * speed_mps * abs(speed_mps)
+        return self.drag_factor_kgpm * speed_mps * abs(speed_mps)   # the same products, left to right
 
 
 @dataclass(frozen=True)
@@ -132,9 +146,9 @@ class BatteryParams:
     max_discharge_current_a: float # pack discharge-current limit [A]
     charge_taper_start_soc: float  # charge limit tapers linearly to zero from here to SOC = 1
 
-    @property
+    @cached_property
     def cell_capacity_c(self) -> float:
-        """Q_n in coulombs."""
+        """Q_n in coulombs (computed once per instance: the plant's SOC derivative reads it every step)."""
         return self.cell_capacity_ah * 3600.0
 
 
@@ -159,13 +173,34 @@ class SurfaceParams:
     mu_scale: float
 
     def __hash__(self) -> int:
-        """The dataclass hash of the fields, computed once: plant.tire's curve caches look a surface up
-        several times per control tick (the controller's reference, Eq. 13-15)."""
+        """The dataclass hash of the fields, computed once (a surface may key a dict)."""
         cached = self.__dict__.get("_hash")
         if cached is None:
             cached = hash((self.stiffness_b, self.shape_c, self.peak_d, self.curvature_e, self.mu_scale))
             object.__setattr__(self, "_hash", cached)
         return cached
+
+    # Derived constants of the curve (cached_property: computed once per instance, on first use; the controller
+    # reads them several times per control tick, Eq. 13-15. dataclasses.replace builds a new instance.)
+
+    @cached_property
+    def peak_mu(self) -> float:
+        """mu_scale * D, the amplitude of Eq. 6 [-]."""
+        return self.mu_scale * self.peak_d
+
+    @cached_property
+    def optimal_slip(self) -> float:
+        """lambda_opt > 0, the slip of the curve's peak (:func:`plant.tire.solve_optimal_slip`) [-]."""
+        from plant.tire import solve_optimal_slip   # plant.tire imports this module
+
+        return solve_optimal_slip(self)
+
+    @cached_property
+    def peak_friction(self) -> float:
+        """mu_max = mu(lambda_opt) (:func:`plant.tire.friction_coefficient` at :attr:`optimal_slip`) [-]."""
+        from plant.tire import friction_coefficient
+
+        return friction_coefficient(self.optimal_slip, self)
 
 
 @dataclass(frozen=True)
@@ -204,10 +239,15 @@ class VehicleParams:
     actuators: ActuatorParams | None = None   # optional [actuators]: the lagged actuators' dynamics
 
     def axle_inertia_kgm2(self, axle: str) -> float:
-        """J_w = 2 * wheel + rotor * g^2 for axle 'front' or 'rear' [kg*m^2] (Eq. 2)."""
-        wheel = self.front_wheel if axle == "front" else self.rear_wheel
-        motor = self.front_motor if axle == "front" else self.rear_motor
-        return 2.0 * wheel.wheel_inertia_kgm2 + motor.rotor_inertia_kgm2 * motor.gear_ratio ** 2
+        """J_w = 2 * wheel + rotor * g^2 for axle 'front' or 'rear' [kg*m^2] (Eq. 2), computed once per axle."""
+        return self._axle_inertias_kgm2[0 if axle == "front" else 1]
+
+    @cached_property
+    def _axle_inertias_kgm2(self) -> tuple[float, float]:
+        """(front, rear) J_w of :meth:`axle_inertia_kgm2` (Eq. 2), computed once per instance (the estimating
+        ECU reads them every tick; dataclasses.replace builds a new instance, with its own)."""
+        return tuple(2.0 * wheel.wheel_inertia_kgm2 + motor.rotor_inertia_kgm2 * motor.gear_ratio ** 2
+                     for wheel, motor in ((self.front_wheel, self.front_motor), (self.rear_wheel, self.rear_motor)))
 
     def surface(self, name: str) -> SurfaceParams:
         try:

@@ -10,7 +10,6 @@ works on (Eq. 14-15). Pure functions over a :class:`~plant.params.SurfaceParams`
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 
 from plant.params import SurfaceParams
 
@@ -19,7 +18,7 @@ def friction_coefficient(slip: float, surface: SurfaceParams) -> float:
     """mu_eqv(lambda), Eq. 6 [-]."""
     bx = surface.stiffness_b * slip
     x = bx - surface.curvature_e * (bx - math.atan(bx))
-    return surface.mu_scale * surface.peak_d * math.sin(surface.shape_c * math.atan(x))
+    return surface.peak_mu * math.sin(surface.shape_c * math.atan(x))    # peak_mu = mu_scale * D
 
 
 def friction_slope(slip: float, surface: SurfaceParams) -> float:
@@ -28,7 +27,7 @@ def friction_slope(slip: float, surface: SurfaceParams) -> float:
     bx = b * slip
     x = bx - e * (bx - math.atan(bx))
     dx = b * (1.0 - e) + e * b / (1.0 + bx * bx)
-    return surface.mu_scale * surface.peak_d * math.cos(surface.shape_c * math.atan(x)) * surface.shape_c * dx / (1.0 + x * x)
+    return surface.peak_mu * math.cos(surface.shape_c * math.atan(x)) * surface.shape_c * dx / (1.0 + x * x)
 
 
 def max_slope(surface: SurfaceParams) -> float:
@@ -36,9 +35,15 @@ def max_slope(surface: SurfaceParams) -> float:
     return surface.stiffness_b * surface.shape_c * surface.peak_d * surface.mu_scale
 
 
-@lru_cache(maxsize=64)
 def optimal_slip(surface: SurfaceParams) -> float:
     """lambda_opt > 0: the slip of the tyre-curve peak (traction side; braking uses -lambda_opt).
+
+    :func:`solve_optimal_slip`, computed once per surface (``SurfaceParams.optimal_slip``)."""
+    return surface.optimal_slip
+
+
+def solve_optimal_slip(surface: SurfaceParams) -> float:
+    """:func:`optimal_slip`, solved (every call).
 
     Solves C*atan(x) = pi/2, i.e. x* = tan(pi/(2C)), for the slip with
     B*l - E*(B*l - atan(B*l)) = x* by bisection (x(l) is increasing for E <= 1).
@@ -62,10 +67,9 @@ def optimal_slip(surface: SurfaceParams) -> float:
     return 0.5 * (low + high)
 
 
-@lru_cache(maxsize=64)
 def peak_friction(surface: SurfaceParams) -> float:
-    """mu_max = mu(lambda_opt) [-]."""
-    return friction_coefficient(optimal_slip(surface), surface)
+    """mu_max = mu(lambda_opt) [-], computed once per surface (``SurfaceParams.peak_friction``)."""
+    return surface.peak_friction
 
 
 def slip_for_friction(mu: float, surface: SurfaceParams) -> float:
@@ -73,15 +77,15 @@ def slip_for_friction(mu: float, surface: SurfaceParams) -> float:
 
     |mu| beyond the peak saturates at +-lambda_opt. Odd like the curve itself.
     """
-    lam_opt = optimal_slip(surface)
+    lam_opt = surface.optimal_slip
     magnitude = abs(mu)
-    if magnitude >= peak_friction(surface):
+    if magnitude >= surface.peak_friction:
         return math.copysign(lam_opt, mu)
     low, high = 0.0, lam_opt
     # friction_coefficient(mid, surface) inlined, the same operations in the same order (bit for bit):
     # the bisection is the controller's costliest step at part pedal (60 evaluations a tick)
     b, e, c = surface.stiffness_b, surface.curvature_e, surface.shape_c
-    scale = surface.mu_scale * surface.peak_d
+    scale = surface.peak_mu
     atan, sin = math.atan, math.sin
     for _ in range(60):
         mid = 0.5 * (low + high)

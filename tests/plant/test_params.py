@@ -305,3 +305,36 @@ def test_surface_params_hashable_for_the_tire_cache():
     surface = shipped_vehicle().surface("dry")
     assert hash(surface) == hash(SurfaceParams(10.0, 1.9, 1.0, 0.97, 1.0))
     assert math.isclose(shipped_vehicle().battery.cell_capacity_c, 103.0 * 3600.0)
+
+
+def test_derived_constants_equal_their_formulas_once_per_instance_and_follow_replace():
+    """The algebra reads l_r, 0.5*rho*C_d*A, M/l_0, J_w and Q_n [C] every tick: cached on the instance, the
+    same value as the formula (bit for bit), and a replaced section (dataclasses.replace) computes its own."""
+    vehicle = vehicle_from_dict(shipped_raw())      # a fresh instance: nothing cached yet
+    body = vehicle.body
+    assert "drag_factor_kgpm" not in vars(body)
+    assert body.cg_to_rear_axle_m == body.wheelbase_m - body.cg_to_front_axle_m
+    assert body.drag_factor_kgpm == 0.5 * body.air_density_kgpm3 * body.drag_coefficient * body.frontal_area_m2
+    assert body.load_scale_kgpm == body.mass_kg / body.wheelbase_m
+    assert {"cg_to_rear_axle_m", "drag_factor_kgpm", "load_scale_kgpm"} <= set(vars(body))
+    for speed in (-33.3, -1e-3, 0.0, 0.7, 26.8224, 61.0):   # Eq. 1's drag: the same products, left to right
+        assert body.drag_force_n(speed) == (0.5 * body.air_density_kgpm3 * body.drag_coefficient
+                                            * body.frontal_area_m2 * speed * abs(speed))
+    moved = dataclasses.replace(body, cg_to_front_axle_m=1.1, mass_kg=3000.0, drag_coefficient=0.35)
+    assert moved.cg_to_rear_axle_m == moved.wheelbase_m - 1.1 != body.cg_to_rear_axle_m
+    assert moved.load_scale_kgpm == 3000.0 / moved.wheelbase_m
+    assert moved.drag_factor_kgpm == 0.5 * moved.air_density_kgpm3 * 0.35 * moved.frontal_area_m2
+    assert moved == dataclasses.replace(moved) and body == vehicle_from_dict(shipped_raw()).body   # fields only
+
+    def inertia(wheel, motor):
+        return 2.0 * wheel.wheel_inertia_kgm2 + motor.rotor_inertia_kgm2 * motor.gear_ratio ** 2
+
+    assert vehicle.axle_inertia_kgm2("front") == inertia(vehicle.front_wheel, vehicle.front_motor)
+    assert vehicle.axle_inertia_kgm2("rear") == inertia(vehicle.rear_wheel, vehicle.rear_motor)
+    heavier = dataclasses.replace(vehicle, rear_wheel=dataclasses.replace(vehicle.rear_wheel, wheel_inertia_kgm2=3.0))
+    assert heavier.axle_inertia_kgm2("rear") == inertia(heavier.rear_wheel, heavier.rear_motor) \
+        != vehicle.axle_inertia_kgm2("rear")
+    assert heavier.axle_inertia_kgm2("front") == vehicle.axle_inertia_kgm2("front")
+    bigger = dataclasses.replace(vehicle.battery, cell_capacity_ah=vehicle.battery.cell_capacity_ah * 2)
+    assert vehicle.battery.cell_capacity_c == vehicle.battery.cell_capacity_ah * 3600.0
+    assert bigger.cell_capacity_c == bigger.cell_capacity_ah * 3600.0 == 2 * vehicle.battery.cell_capacity_c

@@ -118,3 +118,31 @@ def test_slip_for_friction_saturates_beyond_peak(name):
     assert slip_for_friction(0.0, surface) == pytest.approx(0.0, abs=1e-15)
     # just below the peak stays on the stable branch (not the mirrored unstable slip)
     assert 0.5 * lam_opt < slip_for_friction(peak * 0.999, surface) < lam_opt
+
+
+def test_curve_constants_cached_per_surface_equal_the_solved_values_and_follow_replace():
+    """lambda_opt, mu_max and mu_scale*D are read several times a control tick: computed once per surface
+    object (no hashing, no cache lookup), equal to the solver and to Eq. 6 written out, and a replaced
+    surface computes its own."""
+    import dataclasses
+
+    from plant.params import vehicle_from_dict
+    from plant.tire import solve_optimal_slip
+    from plant_testkit import shipped_raw
+
+    surface = vehicle_from_dict(shipped_raw()).surface("wet")     # a fresh instance: nothing cached yet
+    assert "optimal_slip" not in vars(surface)
+    lam_opt = solve_optimal_slip(surface)
+    assert optimal_slip(surface) == surface.optimal_slip == lam_opt
+    x = _inner(lam_opt, surface)
+    assert peak_friction(surface) == surface.mu_scale * surface.peak_d * math.sin(surface.shape_c * math.atan(x))
+    assert {"optimal_slip", "peak_friction", "peak_mu"} <= set(vars(surface))
+    for slip in (-1.0, -0.31, -lam_opt, -1e-6, 0.0, 0.05, 0.9):   # Eq. 6 with the amplitude precomputed: bit for bit
+        x = _inner(slip, surface)
+        assert friction_coefficient(slip, surface) == (surface.mu_scale * surface.peak_d
+                                                      * math.sin(surface.shape_c * math.atan(x)))
+    stiffer = dataclasses.replace(surface, stiffness_b=2.0 * surface.stiffness_b, mu_scale=0.5)
+    assert stiffer.optimal_slip == solve_optimal_slip(stiffer) != lam_opt
+    assert stiffer.peak_friction == friction_coefficient(solve_optimal_slip(stiffer), stiffer) != surface.peak_friction
+    assert stiffer.peak_mu == 0.5 * surface.peak_d
+    assert surface == dataclasses.replace(surface) and hash(surface) == hash(dataclasses.replace(surface))
