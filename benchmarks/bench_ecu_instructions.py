@@ -1,0 +1,99 @@
+"""Benchmark: the ECU's compute per tick as a count of executed machine instructions (valgrind), not a time.
+
+On a shared machine the times of ``bench_ecu_tick.py`` move by 10-50 % with the load; an instruction count
+does not (it is the same on a loaded and on a quiet machine, to a few hundred instructions per tick), so a
+change to the ECU's code is compared before/after here, and its time on a quiet machine with bench_ecu_tick.
+
+The frames the ECU receives in one ``hil sim --quantize`` loop of the scenario are recorded, then replayed
+into fresh ECU cores (``EcuCore.compute`` and its trace ``row()`` per tick, as the loop calls them). The
+script runs itself twice under ``valgrind --tool=callgrind`` (instruction counting only, no cache model),
+replaying once and twice; the difference of the two totals is one replay: the start-up, the recorded loop
+and the cores' construction cancel. Needs valgrind on PATH; a few minutes (valgrind runs Python ~50x slower).
+Prints figures; asserts nothing.
+
+Run: python benchmarks/bench_ecu_instructions.py [--dbc fd|classical|FILE] [--key FILE] [--scenario emergency]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from bench_ecu_tick import resolve_dbc
+
+
+def replay(config, replays: int) -> int:
+    """Record the ECU's received frames in one loop, replay them ``replays`` times; the tick count."""
+    from hil.nodes.tick import run_ticks
+    from hil.run.sim import build_cores
+
+    setup = config.load()
+    plant, ecu = build_cores(setup, exact=False)
+    recorded = []
+
+    class Recorder:
+        def compute(self, tick, now_s, frames):
+            frames = list(frames)
+            recorded.append((tick, now_s, frames))
+            return ecu.compute(tick, now_s, frames)
+
+        def row(self):
+            return ecu.row()
+
+    run_ticks(plant, Recorder())
+    fresh = [build_cores(setup, exact=False)[1] for _ in range(2)]   # both built in every run: they cancel
+    for core in fresh[:replays]:
+        compute, row = core.compute, core.row
+        for tick, now_s, frames in recorded:
+            compute(tick, now_s, frames)
+            row()
+    return len(recorded)
+
+
+def instructions(argv: list[str], replays: int, folder: str) -> int:
+    """Total instructions (callgrind's Ir) of this script replaying ``replays`` times."""
+    out = os.path.join(folder, f"callgrind.{replays}.out")
+    command = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable, __file__,
+               *argv, "--replays", str(replays)]
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode != 0:
+        sys.exit(f"bench_ecu_instructions: valgrind failed: {done.stderr.strip().splitlines()[-1:]}")
+    for line in Path(out).read_text().splitlines():
+        if line.startswith(("summary:", "totals:")):
+            return int(line.split()[1])
+    sys.exit("bench_ecu_instructions: no instruction total in callgrind's output")
+
+
+def main() -> None:
+    from hil.run.config import RunConfig
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--dbc", default="fd", help="fd, classical or a DBC file (default: fd)")
+    parser.add_argument("--key", default=None, metavar="FILE", help="SecOC key file (authenticated frames)")
+    parser.add_argument("--scenario", default="emergency")
+    parser.add_argument("--replays", type=int, default=None, help=argparse.SUPPRESS)   # the run under valgrind
+    args = parser.parse_args()
+    dbc = resolve_dbc(args.dbc)
+    config = RunConfig(args.scenario, dbc_file=str(dbc), quantize=True, key_file=args.key)
+    if args.replays is not None:
+        print(replay(config, args.replays))
+        return
+    if shutil.which("valgrind") is None:
+        print("bench_ecu_instructions: needs valgrind on PATH (apt-get install valgrind)", file=sys.stderr)
+        sys.exit(2)
+    ticks = replay(config, 0)
+    argv = ["--dbc", str(dbc), "--scenario", args.scenario] + (["--key", args.key] if args.key else [])
+    with tempfile.TemporaryDirectory(prefix="bench_ecu_instructions-") as folder:
+        once, twice = instructions(argv, 1, folder), instructions(argv, 2, folder)
+    print(f"ECU compute + row per tick: {dbc.name}, SecOC {'on' if args.key else 'off'}, hil sim --quantize "
+          f"{args.scenario} loop ({ticks} ticks), valgrind callgrind")
+    print(f"  instructions per tick {(twice - once) / ticks:10.0f}   (one replay: {twice - once} of "
+          f"{once} and {twice} in total)")
+
+
+if __name__ == "__main__":
+    main()
