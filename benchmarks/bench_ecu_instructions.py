@@ -59,7 +59,8 @@ def instructions(argv: list[str], replays: int, folder: str) -> int:
     out = os.path.join(folder, f"callgrind.{replays}.out")
     command = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable, __file__,
                *argv, "--replays", str(replays)]
-    done = subprocess.run(command, capture_output=True, text=True)
+    # a fixed string-hash seed: the dicts' layout, hence the count, the same in every run
+    done = subprocess.run(command, capture_output=True, text=True, env={**os.environ, "PYTHONHASHSEED": "0"})
     if done.returncode != 0:
         sys.exit(f"bench_ecu_instructions: valgrind failed: {done.stderr.strip().splitlines()[-1:]}")
     for line in Path(out).read_text().splitlines():
