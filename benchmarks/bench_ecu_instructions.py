@@ -1,8 +1,8 @@
 """Benchmark: the ECU's compute per tick as a count of executed machine instructions (valgrind), not a time.
 
 On a shared machine the times of ``bench_ecu_tick.py`` move by 10-50 % with the load; an instruction count
-does not (it is the same on a loaded and on a quiet machine, to a few hundred instructions per tick), so a
-change to the ECU's code is compared before/after here, and its time on a quiet machine with bench_ecu_tick.
+does not depend on the load, so a change to the ECU's code is compared before/after here, and its time on a
+quiet machine with bench_ecu_tick (with a random string-hash seed the count moved by 1-2 %; it is fixed here).
 
 The frames the ECU receives in one ``hil sim --quantize`` loop of the scenario are recorded, then replayed
 into fresh ECU cores (``EcuCore.compute`` and its trace ``row()`` per tick, as the loop calls them). The
