@@ -50,11 +50,10 @@ class ReactionTimeline:
             return
         self.count += 1
         point = [round(t_s, 6), mode, flags, int(safe)]
-        if self._file is None:
-            if self.path is None:
-                self.points.append(point)
-            return   # closed: the node's loop is over
-        self._file.write("%r,%d,%d,%d\n" % tuple(point))
+        if self._file is not None:
+            self._file.write("%r,%d,%d,%d\n" % tuple(point))
+        elif self.path is None:
+            self.points.append(point)   # in process; a closed file takes nothing more (the node's loop is over)
 
     def close(self) -> None:
         """Flush and close the file (idempotent; on every way out)."""

@@ -14,7 +14,6 @@ Three loops, one tick (:mod:`hil.nodes.tick`):
 """
 from __future__ import annotations
 
-import gzip
 import os
 import zlib
 
@@ -25,7 +24,7 @@ from pathlib import Path
 
 from hil.errors import HilError
 from hil.nodes.reaction import reaction_points
-from hil.nodes.trace import TRACE_COLUMNS
+from hil.nodes.trace import TRACE_COLUMNS, open_trace_file
 from hil.run.bussummary import bus_summary, merge_traces
 from hil.run.config import RunSetup
 from hil.run.logger import BusLogger
@@ -273,13 +272,12 @@ def _node_faulted_ecu(out: Path, injector, trace_name: str) -> dict:
     for n in range(1, injector.restarts + 1):
         _append_trace(out / trace_name, out / f"ecu-restart-{n}" / trace_name)
     started = [event["at_s"] for event in injector.events if event["action"] == "started"]
-    if stats.get("reaction"):   # read from the last instance's folder
-        record = {key: value for key, value in stats["reaction"].items() if key != "file"}
-        stats["reaction"] = {**record, "points": reaction_points(stats["reaction"], last)}
-    if started and stats.get("reaction"):   # the restarted ECU's clock starts at its restart: the run's time base
-        stats["reaction"] = {**stats["reaction"], "points": [[round(p[0] + started[-1], 6), *p[1:]]
-                                                             for p in stats["reaction"]["points"]],
-                             "end_s": stats["reaction"]["end_s"] + started[-1]}
+    if stats.get("reaction"):   # the last instance's points, from its folder, on the run's time base (its clock
+        record = stats["reaction"]   # starts at its restart)
+        shift_s = started[-1] if started else 0.0
+        stats["reaction"] = {**{key: value for key, value in record.items() if key != "file"},
+                             "points": [[round(p[0] + shift_s, 6), *p[1:]] for p in reaction_points(record, last)],
+                             "end_s": record["end_s"] + shift_s}
     if injector.killed_at_s is not None:
         stats["end_reason"] = f"killed by a node fault at t = {injector.killed_at_s:.3f} s"
         stats["ecu_exit_s"] = injector.killed_at_s
@@ -297,12 +295,8 @@ def _append_trace(into: Path, path: Path) -> None:
     if text and not text.endswith("\n"):
         text = text[:text.rfind("\n") + 1]   # the row the kill cut short
     rows = _read_cut_text(path).split("\n", 1)
-    whole = (text or rows[0] + "\n") + (rows[1] if len(rows) > 1 else "")
-    if into.suffix == ".gz":
-        with gzip.open(into, "wt", encoding="utf-8", newline="") as handle:
-            handle.write(whole)
-    else:
-        into.write_text(whole)
+    with open_trace_file(into, "w") as handle:
+        handle.write((text or rows[0] + "\n") + (rows[1] if len(rows) > 1 else ""))
 
 
 def _read_cut_text(path: Path) -> str:
