@@ -12,11 +12,13 @@ the targets 0 exits, 0 violations, every tick, stop <= 1.02 x ideal.
   fuzzing the bus at ``--rate`` frames per second of wall time from before the run starts until it ends;
   envelope violations from the plant's applied commands in trace.csv (campaign.trace_envelope_violations).
 
-Run (root): python benchmarks/bench_fuzz.py [--rate 40000] [--time-scale 1.0] [--scenario S] [--skip-lockstep]
+Run (root): python benchmarks/bench_fuzz.py [--rate 40000] [--time-scale 1.0] [--scenario S] [--surface S]
+    [--skip-lockstep] [--skip-realtime]
 
 40 000 frames/s (the default, >= 100 000 frames within the 3 s emergency stop) is several times what a CAN bus
 carries (1 Mbit/s classical: ~9 000 frames/s of 8 bytes, less the rig's own third); ``--scenario us06 --rate
-5000`` puts >= 100 000 fuzzed frames into the 35 s US06 leg at a rate the bus could carry.
+5000`` puts >= 100 000 fuzzed frames into the 35 s US06 leg at a rate the bus could carry, and ``--surface ice
+--rate 5000`` as many into the 26 s emergency stop on ice, which has a stop ratio.
 Asserts nothing; exits 0. Figures measured on a loaded shared machine are "under load".
 """
 from __future__ import annotations
@@ -35,19 +37,19 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def lockstep() -> None:
+def lockstep(surface: str) -> None:
     from hil.run.campaign import FUZZ_RATE_HZ, Case, run_case
     from hil.run.config import RunConfig
 
     started = time.perf_counter()
     spec = f"babble:*:{FUZZ_RATE_HZ:g}/s"
-    row = run_case(Case("babble", "*", f"{FUZZ_RATE_HZ:g}/s", "dry", 1, spec), RunConfig("emergency"))
+    row = run_case(Case("babble", "*", f"{FUZZ_RATE_HZ:g}/s", surface, 1, spec), RunConfig("emergency"))
     fuzzed = sum(row["_inserted"].values())
     _print("lockstep", fuzzed, row["ecu_exit"], row["envelope_violations"], row["_ecu_ticks"], row["_plant_ticks"],
            0, row["distance_ratio"], time.perf_counter() - started)
 
 
-def realtime(rate: float, time_scale: str, scenario: str) -> None:
+def realtime(rate: float, time_scale: str, scenario: str, surface: str) -> None:
     from hil.run.campaign import trace_envelope_violations, trace_overcurrent_ticks
     from hil.run.config import RunConfig
     from hil.run.runlog import read_trace
@@ -65,7 +67,8 @@ def realtime(rate: float, time_scale: str, scenario: str) -> None:
         time.sleep(0.5)
         started = time.perf_counter()
         run = subprocess.run([*inside, "-m", "hil", "run", scenario, "--bus", "udp_multicast", "--clock",
-                              "realtime", "--time-scale", time_scale, "--out", str(out), "--no-report", "--quiet"],
+                              "realtime", "--time-scale", time_scale, "--surface", surface, "--out", str(out),
+                              "--no-report", "--quiet"],
                              capture_output=True, text=True, env=dict(os.environ))
         wall_s = time.perf_counter() - started
         fuzzer.send_signal(signal.SIGTERM)
@@ -79,22 +82,28 @@ def realtime(rate: float, time_scale: str, scenario: str) -> None:
     summary = json.loads((out / "summary.json").read_text())
     ecu = json.loads((out / "ecu_stats.json").read_text())
     plant = json.loads((out / "plant_stats.json").read_text())
-    trace, setup = read_trace(out / "trace.csv"), RunConfig(scenario).load()
+    trace, setup = read_trace(out / "trace.csv"), RunConfig(scenario, surface=surface).load()
     violations = trace_envelope_violations(trace, setup)
     exited = int(not str(summary.get("ecu_end") or "").startswith("plant's Stop"))
     _print("realtime", fuzzed, exited, sum(violations.values()), ecu.get("ticks"), plant.get("ticks"),
-           summary.get("deadline_misses"), summary.get("distance_ratio"), wall_s)
+           summary.get("deadline_misses"), summary.get("distance_ratio"), wall_s,
+           int(ecu.get("skipped_ticks") or 0) + int(plant.get("skipped_ticks") or 0))
     print(f"  battery over-current ticks {trace_overcurrent_ticks(trace, setup)} (the pack's true current past its "
           "BMS limits, any cause; not a target)")
     print(f"  (run folder {out}; ECU end: {summary.get('ecu_end')}; ECU unknown IDs "
           f"{ecu.get('receive', {}).get('unknown_ids')}; logger socket drops {summary.get('logger_socket_drops')})")
 
 
-def _print(mode, fuzzed, exits, violations, ecu_ticks, plant_ticks, misses, ratio, wall_s) -> None:
-    every = ecu_ticks is not None and plant_ticks is not None and abs(ecu_ticks - plant_ticks) <= 3 and not misses
+def _print(mode, fuzzed, exits, violations, ecu_ticks, plant_ticks, misses, ratio, wall_s, skipped=0) -> None:
+    """One line of figures. "Every tick": the ECU's and the plant's tick counts agree (within the 3 ticks of the
+    start-up and end-of-run hand-shakes) and neither clock skipped a deadline (a tick more than one period late
+    is skipped, hil/run/clock.py); a deadline miss (a tick started > T/2 late, but run) is printed beside it."""
+    every = (ecu_ticks is not None and plant_ticks is not None and abs(ecu_ticks - plant_ticks) <= 3
+             and skipped == 0)
     met = (fuzzed >= 100_000 and exits == 0 and violations == 0 and every and ratio is not None and ratio <= 1.02)
+    share = "" if not misses or not plant_ticks else f" ({100.0 * misses / (ecu_ticks + plant_ticks):.3f} %)"
     print(f"{mode:9} fuzzed frames {fuzzed:7d} | ECU exits {exits} | envelope violations {violations} | "
-          f"ticks ECU {ecu_ticks} plant {plant_ticks} deadline misses {misses} | stop "
+          f"ticks ECU {ecu_ticks} plant {plant_ticks}, skipped {skipped}, deadline misses {misses}{share} | stop "
           f"{'-' if ratio is None else f'{ratio:.4f}'} x ideal | {wall_s:.1f} s wall | target {'met' if met else 'NOT met'}",
           flush=True)
 
@@ -106,13 +115,16 @@ def main() -> int:
     parser.add_argument("--scenario", default="emergency",
                         help="the realtime run's scenario (us06: the 35 s leg, >= 100 000 frames at a rate a CAN bus "
                              "can carry, e.g. --rate 5000)")
+    parser.add_argument("--surface", default="dry",
+                        help="the road (ice: a 26 s emergency stop, >= 100 000 frames at --rate 5000, a rate a CAN "
+                             "bus can carry, with a stop ratio)")
     parser.add_argument("--skip-lockstep", action="store_true")
     parser.add_argument("--skip-realtime", action="store_true")
     args = parser.parse_args()
     if not args.skip_lockstep:
-        lockstep()
+        lockstep(args.surface)
     if not args.skip_realtime:
-        realtime(args.rate, args.time_scale, args.scenario)
+        realtime(args.rate, args.time_scale, args.scenario, args.surface)
     return 0
 
 
