@@ -125,14 +125,18 @@ def test_self_test_cli_realtime_catches_the_five(tmp_path):
 
 @pytest.mark.netns
 def test_external_ecu_process_over_udp_multicast(tmp_path, namespace):
-    """Any ECU on the bus: `hil ecu` as its own process, checked by `hil conformance --bus udp_multicast`."""
+    """Any ECU on the bus: `hil ecu` as its own process, checked by `hil conformance --bus udp_multicast`.
+
+    Two processes whose reaction times are checked in wall time: at K = 0.1 the bounds (28 ms simulated) are
+    280 ms of wall time. At K = 0.25 (112 ms) a recovery took 138 ms once while a QEMU guest held one of the
+    two cores (CI runs it beside the suite); unloaded it takes ~60 ms."""
     ecu = subprocess.Popen(["ip", "netns", "exec", namespace, sys.executable, "-m", "hil", "ecu", "--bus",
-                            "udp_multicast", "--time-scale", "0.25"], cwd=tmp_path, stdout=subprocess.DEVNULL,
+                            "udp_multicast", "--time-scale", "0.1"], cwd=tmp_path, stdout=subprocess.DEVNULL,
                            stderr=subprocess.PIPE, text=True)
     try:
         time.sleep(1.0)
         junit = tmp_path / "ecu.xml"
-        result = _hil("conformance", "--bus", "udp_multicast", "--time-scale", "0.25", "--junit", str(junit),
+        result = _hil("conformance", "--bus", "udp_multicast", "--time-scale", "0.1", "--junit", str(junit),
                       cwd=tmp_path, netns=namespace)
         assert result.returncode == 0, result.stdout + result.stderr
         assert result.stdout.splitlines()[-1].endswith("checks passed")
