@@ -6,8 +6,10 @@ A row describes one instant t_k (see :mod:`hil.nodes.tick` for the order within 
 """
 from __future__ import annotations
 
+import codecs
 import csv
 import gzip
+import zlib
 from pathlib import Path
 
 TRACE_FORMATS = {"csv": ".csv", "gz": ".csv.gz"}   # --trace-format -> the suffix of every trace file
@@ -21,6 +23,47 @@ def open_trace_file(path: Path, mode: str = "r"):
     if path.name.endswith(".gz"):
         return gzip.open(path, mode + "t", newline="", compresslevel=GZIP_LEVEL)
     return open(path, mode, newline="")
+
+
+class TraceLines:
+    """The lines of a trace file (with their ends, for the csv module), read as they stream; of a .gz one,
+    every line its stream holds up to where a kill may have cut it. ``cut`` is True once the lines are read
+    if the file ended before its gzip end-of-stream marker (or in garbage): its writer was killed.
+
+    The one reader of node traces that a kill may have cut (``hil.run.runlog.read_node_trace``,
+    ``hil.run.tracestream.node_rows``, the restarted ECU's append): a file of several gzip members reads as one
+    text, and a cut is a flag, not an exception in the middle of a csv loop.
+    """
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self.cut = False
+
+    def __iter__(self):
+        if not self.path.name.endswith(".gz"):
+            with open(self.path, newline="") as handle:
+                yield from handle
+            return
+        inflate, rest = zlib.decompressobj(wbits=31), ""   # wbits 31: gzip's framing
+        decode = codecs.getincrementaldecoder("utf-8")(errors="replace").decode
+        with open(self.path, "rb") as handle:
+            while chunk := handle.read(1 << 16):
+                try:
+                    text = inflate.decompress(chunk)
+                    while inflate.eof and inflate.unused_data:   # a further gzip member
+                        chunk, inflate = inflate.unused_data, zlib.decompressobj(wbits=31)
+                        text += inflate.decompress(chunk)
+                except zlib.error:
+                    self.cut = True   # garbage where the kill cut it
+                    break
+                lines = (rest + decode(text)).split("\n")
+                rest = lines.pop()
+                for line in lines:
+                    yield line + "\n"
+        if not inflate.eof:
+            self.cut = True
+        if rest:
+            yield rest
 
 TRACE_COLUMNS: tuple[str, ...] = (
     "time_s",                    # simulated time at the start of the control tick [s]

@@ -15,7 +15,6 @@ Three loops, one tick (:mod:`hil.nodes.tick`):
 from __future__ import annotations
 
 import os
-import zlib
 
 import cantools
 import threading
@@ -24,7 +23,7 @@ from pathlib import Path
 
 from hil.errors import HilError
 from hil.nodes.reaction import reaction_points
-from hil.nodes.trace import TRACE_COLUMNS, open_trace_file
+from hil.nodes.trace import TRACE_COLUMNS, TraceLines, open_trace_file
 from hil.run.bussummary import bus_summary, merge_traces
 from hil.run.config import RunSetup
 from hil.run.logger import BusLogger
@@ -301,19 +300,7 @@ def _append_trace(into: Path, path: Path) -> None:
 
 def _read_cut_text(path: Path) -> str:
     """A trace's text; of a .gz one, what its stream holds up to where a kill may have cut it."""
-    if path.suffix != ".gz":
-        return path.read_text()
-    pieces, inflate = [], zlib.decompressobj(wbits=31)   # gzip's framing; zlib keeps what a cut stream holds
-    with open(path, "rb") as handle:
-        while chunk := handle.read(1 << 16):
-            try:
-                pieces.append(inflate.decompress(chunk))
-            except zlib.error:
-                break   # garbage where the kill cut it
-            while inflate.eof and inflate.unused_data:   # a further gzip member
-                rest, inflate = inflate.unused_data, zlib.decompressobj(wbits=31)
-                pieces.append(inflate.decompress(rest))
-    return b"".join(pieces).decode("utf-8", errors="replace")
+    return "".join(TraceLines(path))
 
 
 def open_logger(setup, bus, out: Path, **kwargs) -> BusLogger:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import json
-import zlib
 import math
 import os
 import re
@@ -12,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.nodes.trace import TRACE_COLUMNS, open_trace_file
+from hil.nodes.trace import TRACE_COLUMNS, TraceLines, open_trace_file
 
 TRACE_FILES = ("trace.csv", "trace.csv.gz")   # a run folder's trace: plain, or gzip-compressed (--trace-format gz)
 READ_LINES_BYTES = 1 << 23   # the fast reader takes about this much text at a time
@@ -87,13 +86,8 @@ def read_node_trace(path: Path, notes: list[str] | None = None) -> dict[str, np.
 
     if not path.is_file():
         raise HilError(f"{path}: missing (the node did not write its trace)")
-    rows = []
-    with open_trace_file(path) as handle:
-        try:
-            for row in csv.reader(handle):
-                rows.append(row)
-        except (EOFError, OSError, zlib.error):   # a .gz whose writer was killed: its rows up to there
-            rows.append(["cut short"])
+    lines = TraceLines(path)   # a .gz whose writer was killed: its rows up to the cut
+    rows = list(csv.reader(lines))
     if not rows:
         raise HilError(f"{path}: empty (the node did not write its trace)")
     header, body = rows[0], rows[1:]
@@ -105,10 +99,10 @@ def read_node_trace(path: Path, notes: list[str] | None = None) -> dict[str, np.
             values.append([float(cell) for cell in row])
         except ValueError as exc:
             if number == len(rows):
-                if notes is not None:
-                    notes.append(f"{path.name}: its last row was cut short (left out)")
                 break
             raise HilError(f"{path}: line {number}: {exc}") from None
+    if (len(values) < len(body) or lines.cut) and notes is not None:
+        notes.append(f"{path.name}: its last row was cut short (left out)")
     array = np.array(values, dtype=float).reshape(len(values), len(header))
     return {name: array[:, index] for index, name in enumerate(header)}
 

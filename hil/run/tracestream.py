@@ -13,13 +13,12 @@ from __future__ import annotations
 
 import csv
 import math
-import zlib
 from operator import itemgetter
 from pathlib import Path
 
 import numpy as np
 
-from hil.nodes.trace import TRACE_COLUMNS, open_trace_file
+from hil.nodes.trace import TRACE_COLUMNS, TraceLines, open_trace_file
 from hil.run.runlog import format_trace_value
 
 CHUNK_ROWS = 4096
@@ -113,41 +112,27 @@ def node_rows(path: Path, notes: list[str] | None = None):
 
     if not path.is_file():
         raise HilError(f"{path}: missing (the node did not write its trace)")
-    handle = open_trace_file(path)
-    reader = csv.reader(handle)
-    try:
-        header = next(reader, None)
-    except (EOFError, OSError, zlib.error):   # a .gz cut short before its first row
-        header = None
+    lines = TraceLines(path)   # a .gz whose writer was killed: its rows up to the cut
+    reader = csv.reader(lines)
+    header = next(reader, None)
     if header is None:
-        handle.close()
         raise HilError(f"{path}: empty (the node did not write its trace)")
 
     def rows():
-        with handle:
-            pending = None     # a bad row is an error only if another row follows it
-            cut = False        # a .gz whose stream ends early (its writer was killed): read up to there
-            numbered = enumerate(reader, start=2)
-            while True:
-                try:
-                    number, row = next(numbered)
-                except StopIteration:
-                    break
-                except (EOFError, OSError, zlib.error):
-                    cut = True
-                    break
-                if pending is not None:
-                    raise HilError(f"{path}: line {pending[0]}: {pending[1]}")
-                try:
-                    if len(row) != len(header):
-                        raise ValueError(f"{len(row)} fields, expected {len(header)}")
-                    values = [float(cell) for cell in row]
-                except ValueError as exc:
-                    pending = (number, exc)
-                    continue
-                yield values
-            if (pending is not None or cut) and notes is not None:
-                notes.append(f"{path.name}: its last row was cut short (left out)")
+        pending = None     # a bad row is an error only if another row follows it
+        for number, row in enumerate(reader, start=2):
+            if pending is not None:
+                raise HilError(f"{path}: line {pending[0]}: {pending[1]}")
+            try:
+                if len(row) != len(header):
+                    raise ValueError(f"{len(row)} fields, expected {len(header)}")
+                values = [float(cell) for cell in row]
+            except ValueError as exc:
+                pending = (number, exc)
+                continue
+            yield values
+        if (pending is not None or lines.cut) and notes is not None:
+            notes.append(f"{path.name}: its last row was cut short (left out)")
 
     return header, rows()
 

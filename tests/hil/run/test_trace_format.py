@@ -6,13 +6,14 @@ import gzip
 import subprocess
 import sys
 import tracemalloc
+import zlib
 
 import numpy as np
 import pytest
 
 from hil.analysis.streammetrics import TraceSummary
 from hil.nodes.trace import TRACE_COLUMNS, NodeTrace
-from hil.run.busrun import run_on_bus
+from hil.run.busrun import _read_cut_text, run_on_bus
 from hil.run.config import RunConfig
 from hil.run.runlog import read_node_trace, read_trace, trace_file
 from hil.run.sim import simulate
@@ -121,8 +122,13 @@ def test_a_cut_short_gz_node_trace_is_read_up_to_its_cut(tmp_path):
     assert [row[0] for row in kept] == list(range(len(kept)))
     assert notes == ["plant_trace.csv.gz: its last row was cut short (left out)"]
     notes.clear()
-    assert len(read_node_trace(path, notes)["tick"]) in (len(kept), len(kept) + 1)
+    assert len(read_node_trace(path, notes)["tick"]) == len(kept)
     assert notes == ["plant_trace.csv.gz: its last row was cut short (left out)"]
+    # every row the cut stream still holds is kept: as many as zlib inflates whole lines from the cut bytes,
+    # and the restart's appending reader (_read_cut_text) reads the same lines
+    text = zlib.decompressobj(wbits=31).decompress(path.read_bytes()).decode()
+    assert len(kept) == text.count("\n") - 1
+    assert len(_read_cut_text(path).splitlines()) - 1 in (len(kept), len(kept) + 1)
 
 
 def test_node_trace_options_reach_the_nodes_of_a_streamed_run():
