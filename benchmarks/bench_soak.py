@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -100,6 +101,8 @@ def main() -> int:
     parser.add_argument("--check", action="store_true",
                         help="exit 1 when a process grows more than 5 MB over the run (10 %% -> end)")
     args = parser.parse_args()
+    # SIGTERM (a CI that stops) unwinds like Ctrl-C, so the run below is stopped with this process
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     if args.realtime and not args.netns:
         parser.error("--realtime runs two processes on udp_multicast: add --netns (this machine has no vcan0)")
 
@@ -129,6 +132,7 @@ def main() -> int:
     names: dict[int, str] = {}
     started = time.monotonic()
     reached_s = None
+    process = None
     try:
         process = subprocess.Popen(command, stdout=subprocess.DEVNULL)
         root = process.pid
@@ -153,6 +157,13 @@ def main() -> int:
         code = process.wait()
         wall_s = time.monotonic() - started
     finally:
+        if process is not None and process.poll() is None:   # interrupted: the run goes with this process
+            process.send_signal(signal.SIGINT)   # hil run flushes its logs and stops its nodes on SIGINT
+            try:
+                process.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
         if namespace:
             subprocess.run(["ip", "netns", "delete", namespace], check=False)
     if code != 0:
