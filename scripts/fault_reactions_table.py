@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 
 from hil.run.faultrun import faulted_run
+from hil.wire.faultspec import ESTIMATION_SENSORS, parse_fault
 
 SPECS = (
     "sensor:wheel_speed_front:dropout@1.0-1.2",
@@ -60,6 +61,12 @@ def reaction(spec: str, surface: str, seed: int) -> dict:
 NOISE_BURSTS = ("sensor:wheel_speed_front:noise=20@1.0-1.1", "sensor:wheel_speed_front:noise=5@1.0-1.5")
 
 
+def _estimation_only(spec: str) -> bool:
+    """A sensor fault on an input only the estimating ECU reads (IMU_Accel): no estimation-off run."""
+    fault = parse_fault(spec)
+    return fault.kind == "sensor" and fault.target in ESTIMATION_SENSORS
+
+
 def _ratio(summary: dict) -> str:
     return f"{summary['distance_ratio']:.4f}" if summary["stopped"] else "not stopped"
 
@@ -71,11 +78,11 @@ def estimation_table(specs, surfaces, seed: int) -> None:
     print("|---|---|---|---|---|---|")
     for spec in specs:
         for surface in surfaces:
-            off = faulted_run(spec, surface=surface, seed=seed).summary
+            off = None if _estimation_only(spec) else faulted_run(spec, surface=surface, seed=seed).summary
             on = faulted_run(spec, surface=surface, seed=seed, estimation=True).summary
             clean = faulted_run(surface=surface, seed=seed, estimation=True).summary
             error = on.get("max_speed_estimate_error")
-            print(f"| `{spec}` | {surface} | {_ratio(off)} | {_ratio(on)} | "
+            print(f"| `{spec}` | {surface} | {'-' if off is None else _ratio(off)} | {_ratio(on)} | "
                   f"{'-' if error is None else f'{error:.2%}'} | {_ratio(clean)} |", flush=True)
 
 

@@ -118,8 +118,8 @@ FAULT_HELP = ("insert a fault, repeatable: KIND:TARGET:ARG[,KEY=VALUE...][@T0-T1
               "message or *, ARG a probability per frame): drop, duplicate, reorder, corrupt[,bits=N], "
               "stuck[,counter=hold|advance], forge[,SIGNAL=VALUE|,scale=F], replay[,lag=100ms]; delay (ARG a time, "
               "5ms[,p=P]); babble (ARG a rate, 2000/s; with * random IDs/DLC/payloads). Sensor faults: "
-              "sensor:wheel_speed_front|wheel_speed_rear|vehicle_speed|vehicle_accel:stuck|dropout|offset=X|scale=F|"
-              "noise=SIGMA|drift=R. Node faults (single-thread lockstep; in realtime over processes too, to the "
+              "sensor:wheel_speed_front|wheel_speed_rear|vehicle_speed|vehicle_accel|imu_accel:stuck|dropout|offset=X|scale=F|"
+              "noise=SIGMA|drift=R (imu_accel: the IMU_Accel accelerometer, --estimation on only). Node faults (single-thread lockstep; in realtime over processes too, to the "
               "node's process: SIGKILL, SIGSTOP/SIGCONT): node:ecu:kill|restart|freeze=50ms@T, "
               "node:plant:freeze=50ms@T. @T0-T1 is a window of simulated time [s]. E.g. drop:*:0.1, "
               "delay:EBCM_MotorTorqueReq:5ms@0.5-1.0")

@@ -101,6 +101,10 @@ class RunConfig:
                                             or not 0 <= self.fault_seed < 2 ** 63):
             raise HilError(f"--fault-seed must be an integer in 0..2^63-1, got {self.fault_seed!r}")
         object.__setattr__(self, "faults", tuple(self.faults))
+        from hil.wire.faultspec import ESTIMATION_SENSORS
+        for fault in self.faults:
+            if fault.kind == "sensor" and fault.target in ESTIMATION_SENSORS and not self.estimation:
+                raise HilError(f"--fault {fault.text!r}: sensor: {fault.target} is sent only with --estimation on")
         if self.actuators not in ACTUATORS:
             raise HilError(f"--actuators must be one of {', '.join(ACTUATORS)}, got {self.actuators!r}")
         object.__setattr__(self, "mismatch", self.mismatch_spec.text)   # checked once, kept canonical

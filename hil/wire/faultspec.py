@@ -17,7 +17,8 @@ Grammar (one ``--fault`` each; the minimal form ``KIND:MESSAGE:ARG[@T0-T1]``)::
   ``babble`` (ARG a rate ``2000/s``: random payloads on that message's ID; with ``*`` random IDs,
   the rig's own among them, random DLC and payload: fuzzing).
 * sensor faults at the plant, TARGET a sensor (``wheel_speed_front``, ``wheel_speed_rear``,
-  ``vehicle_speed``, ``vehicle_accel``), ARG ``stuck``, ``dropout`` (reads 0), ``offset=X``,
+  ``vehicle_speed``, ``vehicle_accel`` (the reference motion sensor, ``REF_VehicleMotion``), ``imu_accel``
+  (the ESC cluster's accelerometer, ``IMU_Accel``: sent and read only with ``--estimation on``)), ARG ``stuck``, ``dropout`` (reads 0), ``offset=X``,
   ``scale=F``, ``noise=SIGMA`` (a burst of white noise, in the sensor's unit) or ``drift=R`` (an offset
   growing at R per second from the window's start, the sensor's unit per s): ``sensor:TARGET:ARG``.
 * node faults in the run loop: ``node:ecu:kill@T``, ``node:ecu:freeze=50ms@T``, ``node:ecu:restart@T``,
@@ -51,7 +52,9 @@ from plant.params import ParameterError, read_toml
 
 FRAME_KINDS = ("drop", "duplicate", "reorder", "corrupt", "stuck", "forge", "replay", "delay", "babble")
 SENSOR_TARGETS = {"wheel_speed_front": "wheel_speed_front_radps", "wheel_speed_rear": "wheel_speed_rear_radps",
-                  "vehicle_speed": "vehicle_speed_mps", "vehicle_accel": "vehicle_accel_mps2"}
+                  "vehicle_speed": "vehicle_speed_mps", "vehicle_accel": "vehicle_accel_mps2",
+                  "imu_accel": "long_accel_mps2"}   # IMU_Accel, the car's accelerometer (--estimation on)
+ESTIMATION_SENSORS = ("imu_accel",)   # read only by the estimating ECU: a fault on them needs --estimation on
 SENSOR_MODES = ("stuck", "dropout", "offset", "scale", "noise", "drift")
 NODE_ACTIONS = {"ecu": ("kill", "freeze", "restart"), "plant": ("freeze",)}
 _OPTIONS = {"corrupt": ("bits",), "stuck": ("counter",), "replay": ("lag",), "delay": ("p",),

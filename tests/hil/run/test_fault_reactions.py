@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from hil.nodes.plausibility import REQUALIFY_FRAMES
@@ -92,6 +93,32 @@ def test_on_the_fd_profile_the_fast_frame_requalifies_with_its_8th_consistent_fr
 def test_vehicle_accel_fault_is_bounded():
     run = faulted_run("sensor:vehicle_accel:offset=20@1.0-1.2")
     assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.01
+
+
+def test_an_accelerometer_fault_moves_the_imu_reading_in_its_window_only_and_the_lockstep_equals_sim():
+    """sensor:imu_accel acts on the plant's accelerometer (IMU_Accel, --estimation on): every column of the trace
+    equals the fault-free run's up to the window, the first reading in it is the fault-free one + the offset, and
+    the reading less the car's deceleration (dV/dt of the trace) is the sensor's offset (0.1 m/s^2) + the fault's
+    inside the window and the offset alone after it. The lockstep run equals the quantized `hil sim` bit for bit."""
+    from hil.run.config import RunConfig
+    from hil.run.sim import simulate
+    from hil.wire.faultspec import parse_fault
+
+    spec = "sensor:imu_accel:offset=1@1.0-1.2"
+    run, clean = faulted_run(spec, estimation=True), faulted_run(estimation=True)
+    start = int(run.t.searchsorted(1.0 - 1e-9))
+    for name, column in clean.trace.items():
+        np.testing.assert_array_equal(np.asarray(run.trace[name])[:start], np.asarray(column)[:start], err_msg=name)
+    reading = np.asarray(run.trace["accel_meas_mps2"])
+    assert reading[start] - clean.trace["accel_meas_mps2"][start] == pytest.approx(1.0, abs=1e-9)
+    residual = reading[:-1] - np.diff(np.asarray(run.trace["speed_mps"])) / PERIOD
+    window, after = int(0.2 / PERIOD), int(0.4 / PERIOD)
+    assert residual[start:start + window].mean() == pytest.approx(1.1, abs=0.05)
+    assert residual[start + window:start + window + after].mean() == pytest.approx(0.1, abs=0.05)
+    sim = simulate(RunConfig("emergency", estimation=True, quantize=True, faults=(parse_fault(spec),)))
+    for name, column in sim.trace.items():
+        np.testing.assert_array_equal(run.trace[name], column, err_msg=name)
+    assert run.summary["stopped"]
 
 
 def test_ecu_killed_leaves_the_plant_in_its_safe_state():

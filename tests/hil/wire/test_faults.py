@@ -44,17 +44,36 @@ def test_minimal_grammar_and_the_issue_examples():
     assert parse_fault("babble:*:2000/s").rate_hz == 2000.0
     assert parse_fault("node:ecu:freeze=50ms@1").delay_s == pytest.approx(0.05)
     assert parse_fault("sensor:wheel_speed_front:offset=2.5@1-2").value == 2.5
+    imu = parse_fault("sensor:imu_accel:noise=0.5@1-2")
+    assert (imu.kind, imu.target, imu.mode, imu.value, imu.window) == ("sensor", "imu_accel", "noise", 0.5, (1.0, 2.0))
 
 
 @pytest.mark.parametrize("text, field", [
     ("dorp:*:0.1", "kind"), ("drop:*:1.5", "probability"), ("drop:*", "spec"), ("delay:*:5", "delay"),
     ("drop:*:0.1@2-1", "window"), ("babble:*:fast", "rate"), ("stuck:*:1,counter=up", "counter"),
     ("corrupt:*:0.1,bit=2", "option bit"), ("sensor:tyre:stuck", "sensor"), ("node:plant:kill@1", "node action"),
+    ("sensor:imu_accel:wobble", "sensor mode"), ("sensor:imu_accel:noise=-1", "sensor noise"),
+    ("sensor:imu_accel:offset=x", "sensor offset"), ("sensor:imu_accel:stuck=2", "sensor stuck"),
 ])
 def test_a_bad_spec_is_one_line_naming_the_field(text, field):
     with pytest.raises(HilError) as error:
         parse_fault(text)
     assert str(error.value).startswith(f"--fault {text!r}: {field}:") and "\n" not in str(error.value)
+
+
+def test_an_accelerometer_fault_needs_the_estimating_ecu():
+    """IMU_Accel is sent only with --estimation on: a fault on it in paper mode would do nothing, so it is refused
+    in one line naming the sensor; the bad target's error lists imu_accel among the sensors."""
+    from hil.run.config import RunConfig
+
+    spec = parse_fault("sensor:imu_accel:offset=1@1.0")
+    with pytest.raises(HilError) as error:
+        RunConfig("emergency", faults=(spec,))
+    assert str(error.value).startswith("--fault 'sensor:imu_accel:offset=1@1.0': sensor: imu_accel")
+    assert "--estimation on" in str(error.value) and "\n" not in str(error.value)
+    assert RunConfig("emergency", estimation=True, faults=(spec,)).faults == (spec,)
+    with pytest.raises(HilError, match="imu_accel"):
+        parse_fault("sensor:accelerometer:stuck")
 
 
 def test_dbc_names_are_checked():
