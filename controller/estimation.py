@@ -52,6 +52,8 @@ DERIVATIVE_TICKS = 11  # the rear axle's acceleration: motor speed over the last
                        # two MCU_MotorSpeeds frames at 10 ms, noise-free and finer than the WSS quantisation)
 GATE_SIGMAS = 3.0      # a wheel slower than V by more than this many sigma has not re-synchronised yet
 VALID_SLIP_FRACTION = 0.5  # the free-wheel slip correction is trusted up to this fraction of lambda_opt
+BRAKED_START_SIGMAS = 3.0  # a first accelerometer sample below -3 sigma of its offset prior: the car brakes, the
+                           # wheels carry a brake force and so slip (a restart mid-stop: see _braked_start)
 
 
 @dataclass(frozen=True)
@@ -89,6 +91,8 @@ class SpeedEstimate:
     probes: int = 0
     spun_up: bool = False                     # the released wheel has been seen re-accelerating
     interrupted: bool = False                 # the present release was braked (the safe state, a frozen ECU)
+    qualified: bool = True                    # False from a braked start to its first fix (_braked_start): the
+                                              # wheel measurements move V only, not the offset
 
     @property
     def initialized(self) -> bool:
@@ -119,6 +123,8 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
     axle_r = radius_r * wheel_rear_radps
     history = (state.rear_history_mps + (radius_r * motor_rear_radps / model.rear_motor.gear_ratio,))[-DERIVATIVE_TICKS:]
     if not state.initialized:
+        if braking and not free_rolling and accel_mps2 < -BRAKED_START_SIGMAS * params.bias_prior_mps2:
+            return _braked_start(max(axle_f, axle_r), history, surface, params)
         return SpeedEstimate(max(axle_f, axle_r), 0.0, params.initial_speed_sigma_mps ** 2, 0.0,
                              params.bias_prior_mps2 ** 2, rear_history_mps=history)
     dt = period_s
@@ -126,7 +132,8 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
     bias = state.bias_mps2
     phase, phase_ticks, since, probes = state.phase, state.phase_ticks + 1, state.since_probe_s + dt, state.probes
     probe_s = state.probe_s + dt if phase != PROBE_IDLE else 0.0
-    spun_up, interrupted = state.spun_up, state.interrupted
+    spun_up, interrupted, fixed = state.spun_up, state.interrupted, state.qualified
+    ahead_only = False
     measurements: list[float] = []
     if free_rolling or phase == PROBE_MEASURE:
         accel = accel_mps2 - bias
@@ -171,6 +178,7 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         qualified = [z for z, ok in ((axle_f, front_qualified), (axle_r, rear_qualified)) if ok]
         ahead = _ahead_of_estimate(qualified, speed, p_vv + noise)
         measurements = [ahead] if ahead is not None else []
+        ahead_only = True
     for z in measurements:
         innovation_var = p_vv + noise
         gain_v, gain_b = p_vv / innovation_var, p_vb / innovation_var
@@ -178,11 +186,51 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         if residual < -GATE_SIGMAS * math.sqrt(innovation_var) and not free_rolling:
             phase, phase_ticks = PROBE_RELEASE, 0     # still slipping: keep the axle released
             break
+        if not fixed:
+            # before the first fix a wheel ahead is a lower bound of V (the released wheel spinning up, still slow),
+            # not a measurement: V is raised to it, its uncertainty kept; the release's measurements move V alone
+            # (the wheels' rise is that spin-up, not an accelerometer offset)
+            if ahead_only:
+                speed = max(speed, z)
+            else:
+                speed += gain_v * residual
+                p_vv = (1.0 - gain_v) * p_vv
+            p_vb = 0.0
+            continue
         speed += gain_v * residual
         bias += gain_b * residual      # p_vb < 0 after a prediction: a positive residual lowers b
         p_vv, p_vb, p_bb = (1.0 - gain_v) * p_vv, (1.0 - gain_v) * p_vb, p_bb - gain_b * p_vb
+    if not fixed:
+        # fixed by the release's measurements (or its end): from then on the filter runs as after any fix
+        fixed = phase == PROBE_IDLE
+        p_vb = 0.0
     return SpeedEstimate(max(speed, 0.0), bias, p_vv, p_vb, p_bb, phase, phase_ticks, since, probe_s, history,
-                         probes, spun_up, interrupted)
+                         probes, spun_up, interrupted, fixed)
+
+
+def _braked_start(fastest_mps: float, history: tuple[float, ...], surface: SurfaceParams,
+                  params: EstimatorParams) -> SpeedEstimate:
+    """The first estimate of a filter that starts while the car brakes (an ECU reset or restart mid-stop).
+
+    Started while the accelerometer reads a deceleration its offset cannot explain (below -BRAKED_START_SIGMAS x
+    its prior sigma; at the start of a stop the brakes have not acted yet and the first sample reads ~0, which
+    keeps the plain start). No wheel rolls freely: every wheel is held in slip near the road's peak, so the fastest one is only a lower
+    bound of V (a braked wheel never runs ahead of the car), up to lambda_opt of the assumed road low (16 % on
+    dry). Taking it as V with the 2 cm/s sigma of a free wheel (before) left the estimate 16 % low with a
+    filter sure of it: the slip the controller saw was ~0, it braked the wheels into lock, the locked wheels kept
+    the estimate down, and the stop took 28 x ideal. So the estimate starts unqualified: V at the bound, sigma_V
+    the slip band above it (lambda_opt x V), and the rear axle released at once, as a production ABS does after
+    a reset while braking, to get a wheel back to the vehicle speed before it trusts a reference speed (Bosch,
+    Automotive Handbook, ABS reference speed from the re-accelerating wheel; Savaresi & Tanelli 2010, ch. 2:
+    the wheel's re-acceleration is what makes V observable). The released wheel spinning up past the estimate is
+    the one-sided measurement that lifts it (wide gate: sigma_V is large), and the release's measurement phase
+    seeds it from the wheel once that rolls along with the car, as the first fix of the stop."""
+    sigma = optimal_slip(surface) * fastest_mps
+    # spun_up: a wheel that already rolls along (no slip to recover) may end the release after the derivative's
+    # window; one still slipping spins up past probe_resync_accel_mps2 by then and is waited for
+    return SpeedEstimate(fastest_mps, 0.0, max(sigma, params.initial_speed_sigma_mps) ** 2, 0.0,
+                         params.bias_prior_mps2 ** 2, phase=PROBE_RELEASE, rear_history_mps=history, probes=1,
+                         spun_up=True, qualified=False)
 
 
 def predict_speed(state: SpeedEstimate, *, accel_mps2: float, params: EstimatorParams,

@@ -31,13 +31,38 @@ def _tick(state, speed, slip_front, slip_rear, accel, *, braking=True, free=Fals
 
 
 def test_first_estimate_is_the_fastest_wheel_then_the_accelerometer_is_integrated():
-    state = _tick(SpeedEstimate(), 25.0, 0.0, -0.01, -5.0)
+    # the first sample of a stop: the brakes have not acted yet (a first deceleration is a braked start, below)
+    state = _tick(SpeedEstimate(), 25.0, 0.0, -0.01, -0.1)
     assert state.speed_mps == pytest.approx(25.0)
     assert state.speed_sigma_mps == pytest.approx(ESTIMATOR.initial_speed_sigma_mps)
     # both wheels slip 10 %: no wheel measures V, the filter integrates a_meas - b (b = 0 so far)
     state = _tick(state, 24.99, -0.1, -0.1, -5.0)
     assert state.speed_mps == pytest.approx(25.0 - 5.0 * PERIOD_S)
     assert state.phase == PROBE_IDLE
+
+
+def test_a_filter_started_while_braking_releases_the_rear_and_seeds_from_the_wheel_rolling_along():
+    """An ECU restarted mid-stop: both wheels 16 % slow (dry's lambda_opt), the car at -9.5 m/s^2. The fastest wheel
+    is only a lower bound: the estimate starts there, unqualified (sigma_V the slip band), with the rear axle
+    released; as the rear wheel spins up V rises with it and the offset learns nothing from the rise; once the
+    wheel rolls along its measurements seed V (within 0.5 %) and the filter runs on qualified. Before, the first
+    estimate was the slow wheel with a free wheel's 2 cm/s sigma, and the stop took 28 x ideal."""
+    decel, speed = -9.5, 17.0
+    state = _tick(SpeedEstimate(), speed, -0.16, -0.17, decel)
+    assert state.speed_mps == pytest.approx(speed * 0.84)
+    assert not state.qualified and state.releases_rear
+    assert state.speed_sigma_mps > 0.1 * state.speed_mps
+    for k in range(1, 80):
+        speed += decel * PERIOD_S
+        rear_slip = -0.17 * max(0.0, 1.0 - k / 15)           # spun up to the car in 30 ms
+        state = _tick(state, speed, -0.16, rear_slip, -6.0 if k < 15 else decel)
+        assert state.bias_mps2 == 0.0 or state.qualified
+        if state.qualified:
+            break
+    assert state.qualified and state.phase == PROBE_IDLE and 15 < k < 60
+    assert state.speed_mps == pytest.approx(speed, rel=0.005)
+    assert state.speed_sigma_mps < 0.05
+    assert state.bias_mps2 == 0.0
 
 
 def test_a_braked_wheel_bounds_the_estimate_from_below():
@@ -187,7 +212,7 @@ def test_closed_loop_with_synthetic_releases_tracks_speed_and_learns_the_offset(
 def test_a_wheel_that_does_not_resynchronise_is_not_believed_and_the_release_ends():
     """The released rear wheel keeps slipping 10 %: its speed fails the gate, V stays the integral of
     the accelerometer, and the release is abandoned after probe_max_s."""
-    state = _tick(SpeedEstimate(), 25.0, 0.0, 0.0, -5.0)
+    state = _tick(SpeedEstimate(), 25.0, 0.0, 0.0, 0.0)   # started before the brakes act (not a braked start)
     speed = 25.0
     phases = []
     for _ in range(int(2.0 / PERIOD_S)):

@@ -198,6 +198,20 @@ def test_with_estimation_the_speed_estimate_follows_the_car_through_a_loss_of_in
     assert run.summary["max_speed_estimate_error"] <= 0.02
 
 
+def test_with_estimation_an_ecu_restarted_mid_stop_releases_the_rear_and_stops_as_without_the_restart():
+    """--estimation on, node:ecu:restart@1.0 (dry, ~17 m/s, both wheels near lambda_opt): the new ECU's filter starts
+    unqualified with the rear axle released (controller.estimation._braked_start) and is seeded from the wheel once
+    it rolls along, within 60 ms. Before, it started from the fastest braked wheel as if that rolled freely (16 %
+    low) and the stop took 28-40 x ideal; now 1.034 against 1.022 without the restart."""
+    run = faulted_run("node:ecu:restart@1.0", estimation=True)
+    start = int(run.t.searchsorted(1.0 - 1e-9))
+    probe = np.asarray(run.trace["speed_probe"])
+    assert probe[start:start + 3].all() and not probe[start + int(0.06 / PERIOD):start + int(0.1 / PERIOD)].any()
+    error = np.asarray(run.trace["speed_est_mps"]) / np.asarray(run.trace["speed_mps"]) - 1.0
+    assert np.abs(error[start + int(0.06 / PERIOD):start + int(1.0 / PERIOD)]).max() < 0.02
+    assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.045
+
+
 def _vehicle():
     from plant.params import load_vehicle
 
