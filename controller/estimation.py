@@ -93,6 +93,9 @@ class SpeedEstimate:
     interrupted: bool = False                 # the present release was braked (the safe state, a frozen ECU)
     qualified: bool = True                    # False from a braked start to its first fix (_braked_start): the
                                               # wheel measurements move V only, not the offset
+    rear_outliers: int = 0                    # releases whose rear wheel read high beyond the gate (_reads_high):
+                                              # from the first the ECU takes the rear wheel's speed from its
+                                              # motor (latched, as a diagnostic trouble code; see rear_from_motor)
 
     @property
     def initialized(self) -> bool:
@@ -101,6 +104,12 @@ class SpeedEstimate:
     @property
     def speed_sigma_mps(self) -> float:
         return math.sqrt(max(self.p_vv, 0.0))
+
+    @property
+    def rear_from_motor(self) -> bool:
+        """The rear wheel-speed sensor read high in a release (:func:`_reads_high`): the rear wheel's speed is to be
+        taken from the rear motor's from now on."""
+        return self.rear_outliers > 0
 
     @property
     def releases_rear(self) -> bool:
@@ -133,6 +142,7 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
     phase, phase_ticks, since, probes = state.phase, state.phase_ticks + 1, state.since_probe_s + dt, state.probes
     probe_s = state.probe_s + dt if phase != PROBE_IDLE else 0.0
     spun_up, interrupted, fixed = state.spun_up, state.interrupted, state.qualified
+    outliers = state.rear_outliers
     ahead_only = False
     measurements: list[float] = []
     if free_rolling or phase == PROBE_MEASURE:
@@ -171,6 +181,9 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         measurements = [free_r] if rear_qualified else []
         if phase_ticks >= params.probe_measure_ticks:
             phase, phase_ticks, since = PROBE_IDLE, 0, 0.0
+        if fixed and _reads_high(free_r, axle_f, speed, p_vv + params.wheel_speed_noise_mps ** 2):
+            measurements, phase, phase_ticks, since = [], PROBE_IDLE, 0, 0.0
+            outliers += 1
     noise = params.wheel_speed_noise_mps ** 2
     if braking and not free_rolling and max(axle_f, axle_r) > speed and not measurements:
         # a braked wheel never runs ahead of the car: a one-sided measurement, of the fastest wheel inside the
@@ -183,7 +196,10 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         innovation_var = p_vv + noise
         gain_v, gain_b = p_vv / innovation_var, p_vb / innovation_var
         residual = z - speed
-        if residual < -GATE_SIGMAS * math.sqrt(innovation_var) and not free_rolling:
+        # before the first fix V is a lower bound (the fastest wheel seen, integrated): a released wheel below it by
+        # more than the wheel's noise and the offset prior integrated over the release is still recovering
+        gate_var = innovation_var if fixed else noise + (params.bias_prior_mps2 * probe_s) ** 2
+        if residual < -GATE_SIGMAS * math.sqrt(gate_var) and not free_rolling:
             phase, phase_ticks = PROBE_RELEASE, 0     # still slipping: keep the axle released
             break
         if not fixed:
@@ -205,7 +221,7 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         fixed = phase == PROBE_IDLE
         p_vb = 0.0
     return SpeedEstimate(max(speed, 0.0), bias, p_vv, p_vb, p_bb, phase, phase_ticks, since, probe_s, history,
-                         probes, spun_up, interrupted, fixed)
+                         probes, spun_up, interrupted, fixed, outliers)
 
 
 def _braked_start(fastest_mps: float, history: tuple[float, ...], surface: SurfaceParams,
@@ -226,11 +242,12 @@ def _braked_start(fastest_mps: float, history: tuple[float, ...], surface: Surfa
     the one-sided measurement that lifts it (wide gate: sigma_V is large), and the release's measurement phase
     seeds it from the wheel once that rolls along with the car, as the first fix of the stop."""
     sigma = optimal_slip(surface) * fastest_mps
-    # spun_up: a wheel that already rolls along (no slip to recover) may end the release after the derivative's
-    # window; one still slipping spins up past probe_resync_accel_mps2 by then and is waited for
+    # the release ends as any other: the wheel seen spinning up (a braked wheel does, when released), then no longer
+    # (on ice the spin-up is slow and a lost motor-speed frame holds the derivative: a wheel not yet seen spinning
+    # up is not taken for one rolling along)
     return SpeedEstimate(fastest_mps, 0.0, max(sigma, params.initial_speed_sigma_mps) ** 2, 0.0,
                          params.bias_prior_mps2 ** 2, phase=PROBE_RELEASE, rear_history_mps=history, probes=1,
-                         spun_up=True, qualified=False)
+                         qualified=False)
 
 
 def predict_speed(state: SpeedEstimate, *, accel_mps2: float, params: EstimatorParams,
@@ -326,6 +343,31 @@ def _ahead_of_estimate(axle_speeds_mps, speed_mps: float, innovation_var: float)
     if inside:
         return max(inside)
     return min(ahead) if len(ahead) >= 2 else None
+
+
+def _reads_high(free_rear_mps: float, axle_front_mps: float, speed_mps: float, innovation_var: float) -> bool:
+    """The released rear wheel reads faster than the estimate by more than the validation gate while the braked
+    front wheel does not run ahead of it: the rear sensor reads high (a persistent offset inside every
+    plausibility bound, a scale), not the estimate low.
+
+    A released wheel rolls with the car at its small free-rolling slip (0.07 % on dry), which the measurement is
+    corrected for, so one far ahead of a filter sure of its V (sigma_V ~ 0.4 % of V: that sigma is what starts a
+    release) says more about that wheel than about V. Taking it (before) with the 2 cm/s sigma of a free wheel
+    moved V up by the whole offset and the accelerometer offset the other way (+3 rad/s on the rear wheel, 1 m/s:
+    b from +0.14 to -0.78 m/s^2): V then ran away between releases, the slips looked large, the controller let
+    go and the dry stop did not stop. A low estimate (an accelerometer fault beyond its prior) shows on both
+    axles: the braked front wheel then runs ahead of the estimate as well, and the measurement is taken, as the
+    two-out-of-two rule of :func:`_ahead_of_estimate`. The validation gate on the normalised innovation, one
+    sensor against the filter and the other sensor (Bar-Shalom, Li & Kirubarajan 2001).
+
+    From the first such release the rear wheel-speed sensor is latched out (:attr:`SpeedEstimate.rear_from_motor`):
+    the ECU takes the rear wheel's speed from the rear motor's speed over its gear instead, an independent sensor
+    of the same axle (MCU_MotorSpeeds, up to 10 ms older). Without that the slip controller kept the high reading:
+    after the release it saw the freely rolling wheel 1 m/s ahead of V as traction slip and commanded drive torque
+    on the rear for the rest of the stop (1.8 x ideal on dry), and the road classifier took the small braking slip
+    at a large deceleration for ice."""
+    gate = GATE_SIGMAS * math.sqrt(innovation_var)
+    return free_rear_mps > speed_mps + gate and axle_front_mps <= speed_mps
 
 
 def _wheel_acceleration(history: tuple[float, ...], dt: float) -> float:

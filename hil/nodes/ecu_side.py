@@ -175,6 +175,8 @@ class EcuCore:
         refused, healing = self.plausibility.wheel_refused_s, self.params.estimator.wheel_requalify_s
         front_ok = not refused or self._now_s - refused.get("wheel_speed_front_radps", -math.inf) > healing
         rear_ok = not refused or self._now_s - refused.get("wheel_speed_rear_radps", -math.inf) > healing
+        if self.estimate.rear_from_motor:   # the rear wheel-speed sensor read high in a release (estimation.py)
+            values["wheel_speed_rear_radps"] = values["motor_speed_rear_radps"] / model.rear_motor.gear_ratio
         self._catch_up()
         self.estimate = estimate_speed(
             self.estimate, wheel_front_radps=values["wheel_speed_front_radps"],

@@ -65,6 +65,36 @@ def test_a_filter_started_while_braking_releases_the_rear_and_seeds_from_the_whe
     assert state.bias_mps2 == 0.0
 
 
+def _measuring(speed, rear_offset_mps, front_slip=-0.16):
+    """A qualified filter at ``speed`` (sigma_V 5 cm/s) one tick into a release's measurement; the rear wheel rolls
+    along with the car (its free-rolling slip) but its sensor reads ``rear_offset_mps`` high."""
+    state = _tick(SpeedEstimate(), speed, 0.0, 0.0, 0.0, braking=False, free=True)
+    state = dataclasses.replace(state, p_vv=0.05 ** 2, p_vb=0.0, p_bb=0.03 ** 2, phase=PROBE_MEASURE)
+    decel = -6.0
+    rear_slip = free_wheel_slip(speed, speed / RADIUS, decel, axle_loads_n(decel, VEHICLE.body)[1], "rear",
+                                VEHICLE, VEHICLE.surface("dry"))
+    wheel_r = speed * (1.0 + rear_slip) / RADIUS        # the motor speed carries no offset (another sensor)
+    return estimate_speed(state, wheel_front_radps=speed * (1.0 + front_slip) / RADIUS,
+                          wheel_rear_radps=wheel_r + rear_offset_mps / RADIUS, motor_front_radps=speed / RADIUS * GEAR,
+                          motor_rear_radps=wheel_r * GEAR, accel_mps2=decel, braking=True, free_rolling=False,
+                          model=VEHICLE, surface=VEHICLE.surface("dry"), params=ESTIMATOR, period_s=PERIOD_S)
+
+
+def test_a_released_rear_wheel_reading_high_is_an_outlier_and_latches_the_rear_onto_its_motor_speed():
+    """A persistent rear wheel-speed offset inside every plausibility bound (+3 rad/s, ~1 m/s): the released wheel
+    reads far ahead of a filter sure of V while the braked front wheel does not: no measurement (V and the offset
+    keep what they had; before, V jumped by the offset and the accelerometer offset by -0.9 m/s^2, and the dry stop
+    did not stop), and the ECU is told to take the rear wheel's speed from its motor from now on. Within the gate,
+    or with the front wheel ahead too (the estimate low, not the sensor high), the wheel is a measurement."""
+    high = _measuring(12.0, 1.0)
+    assert high.rear_from_motor and high.phase == PROBE_IDLE
+    assert high.speed_mps == pytest.approx(12.0 - 6.0 * PERIOD_S, abs=1e-6) and high.bias_mps2 == 0.0
+    near = _measuring(12.0, 0.1)
+    assert not near.rear_from_motor and near.speed_mps > 12.0 - 6.0 * PERIOD_S + 0.05
+    both = _measuring(12.0, 1.0, front_slip=0.09)          # the front wheel 1.1 m/s ahead as well
+    assert not both.rear_from_motor and both.speed_mps > 12.5
+
+
 def test_a_braked_wheel_bounds_the_estimate_from_below():
     state = _tick(SpeedEstimate(), 20.0, 0.0, 0.0, 0.0)
     for _ in range(50):

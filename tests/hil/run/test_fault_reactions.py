@@ -212,6 +212,19 @@ def test_with_estimation_an_ecu_restarted_mid_stop_releases_the_rear_and_stops_a
     assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.045
 
 
+@pytest.mark.parametrize("specs, seed, bound", [
+    (("sensor:wheel_speed_rear:offset=3@1.0",), 1, 1.04),   # measured 1.025 (paper mode 1.024); before: not stopped
+    (("drop:*:0.1",), 2, 1.07),                             # measured 1.046; before: not stopped
+])
+def test_with_estimation_a_rear_wheel_offset_and_a_lossy_bus_stop_on_dry(specs, seed, bound):
+    """--estimation on, dry. A rear wheel-speed offset inside every bound: the first release finds the rear wheel
+    reading high (controller.estimation._reads_high), the ECU takes the rear speed from its motor from then on.
+    10 % loss of every message, seed 2: the ECU's first estimate comes after the plant's safe state braked the
+    wheels (a lost first frame), so it is a braked start (controller.estimation._braked_start)."""
+    run = faulted_run(*specs, seed=seed, estimation=True)
+    assert run.summary["stopped"] and run.summary["distance_ratio"] <= bound
+
+
 def _vehicle():
     from plant.params import load_vehicle
 
