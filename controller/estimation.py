@@ -181,7 +181,7 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         measurements = [free_r] if rear_qualified else []
         if phase_ticks >= params.probe_measure_ticks:
             phase, phase_ticks, since = PROBE_IDLE, 0, 0.0
-        if fixed and _reads_high(free_r, axle_f, speed, p_vv + params.wheel_speed_noise_mps ** 2):
+        if fixed and _reads_high(axle_r, axle_f, speed, p_vv + params.wheel_speed_noise_mps ** 2):
             measurements, phase, phase_ticks, since = [], PROBE_IDLE, 0, 0.0
             outliers += 1
     noise = params.wheel_speed_noise_mps ** 2
@@ -345,14 +345,16 @@ def _ahead_of_estimate(axle_speeds_mps, speed_mps: float, innovation_var: float)
     return min(ahead) if len(ahead) >= 2 else None
 
 
-def _reads_high(free_rear_mps: float, axle_front_mps: float, speed_mps: float, innovation_var: float) -> bool:
-    """The released rear wheel reads faster than the estimate by more than the validation gate while the braked
-    front wheel does not run ahead of it: the rear sensor reads high (a persistent offset inside every
-    plausibility bound, a scale), not the estimate low.
+def _reads_high(axle_rear_mps: float, axle_front_mps: float, speed_mps: float, innovation_var: float) -> bool:
+    """The released rear wheel's raw reading r*omega is faster than the estimate by more than the validation gate
+    while the braked front wheel does not run ahead of it: the rear sensor reads high (a persistent offset inside
+    every plausibility bound, a scale), not the estimate low.
 
-    A released wheel rolls with the car at its small free-rolling slip (0.07 % on dry), which the measurement is
-    corrected for, so one far ahead of a filter sure of its V (sigma_V ~ 0.4 % of V: that sigma is what starts a
-    release) says more about that wheel than about V. Taking it (before) with the 2 cm/s sigma of a free wheel
+    A released wheel of a braking car rolls slightly slower than the car (the road force that decelerates it is a
+    braking slip: 0.07 % on dry, 1.6 % on ice at 25 m/s), so its raw reading, before the free-rolling correction
+    (whose model error on ice alone passed the gate once in the fault-free ice stop), never runs ahead of V: one
+    far ahead of a filter sure of its V (sigma_V ~ 0.4 % of V: that sigma is what starts a release) says more
+    about that wheel than about V. Taking it (before) with the 2 cm/s sigma of a free wheel
     moved V up by the whole offset and the accelerometer offset the other way (+3 rad/s on the rear wheel, 1 m/s:
     b from +0.14 to -0.78 m/s^2): V then ran away between releases, the slips looked large, the controller let
     go and the dry stop did not stop. A low estimate (an accelerometer fault beyond its prior) shows on both
@@ -367,7 +369,7 @@ def _reads_high(free_rear_mps: float, axle_front_mps: float, speed_mps: float, i
     on the rear for the rest of the stop (1.8 x ideal on dry), and the road classifier took the small braking slip
     at a large deceleration for ice."""
     gate = GATE_SIGMAS * math.sqrt(innovation_var)
-    return free_rear_mps > speed_mps + gate and axle_front_mps <= speed_mps
+    return axle_rear_mps > speed_mps + gate and axle_front_mps <= speed_mps
 
 
 def _wheel_acceleration(history: tuple[float, ...], dt: float) -> float:
