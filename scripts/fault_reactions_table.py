@@ -11,6 +11,8 @@ applied its own safe state, and the stop distance over the ideal one. A few seco
 --estimation-table: per fault (default: the wheel-speed noise bursts) and surface, the stop over the ideal
 one with the paper's ECU (told V and the road) and with the estimating one (--estimation on), the latter's
 speed-estimate error above 5 m/s and the stop without the fault. About a minute (ice stops take 26 s).
+A fault on an input only the estimating ECU reads (``sensor:imu_accel:...``, the IMU_Accel accelerometer) has
+no estimation-off run: its column shows "-".
 """
 from __future__ import annotations
 

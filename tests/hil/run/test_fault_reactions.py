@@ -202,7 +202,7 @@ def test_with_estimation_an_ecu_restarted_mid_stop_releases_the_rear_and_stops_a
     """--estimation on, node:ecu:restart@1.0 (dry, ~17 m/s, both wheels near lambda_opt): the new ECU's filter starts
     unqualified with the rear axle released (controller.estimation._braked_start) and is seeded from the wheel once
     it rolls along, within 60 ms. Before, it started from the fastest braked wheel as if that rolled freely (16 %
-    low) and the stop took 28-40 x ideal; now 1.034 against 1.022 without the restart."""
+    low) and the stop took 28 x ideal; now 1.034 against 1.022 without the restart."""
     run = faulted_run("node:ecu:restart@1.0", estimation=True)
     start = int(run.t.searchsorted(1.0 - 1e-9))
     probe = np.asarray(run.trace["speed_probe"])
