@@ -11,12 +11,15 @@ applied its own safe state, and the stop distance over the ideal one. A few seco
 --estimation-table: per fault (default: the wheel-speed noise bursts) and surface, the stop over the ideal
 one with the paper's ECU (told V and the road) and with the estimating one (--estimation on), the latter's
 speed-estimate error above 5 m/s and the stop without the fault. About a minute (ice stops take 26 s).
+A fault on an input only the estimating ECU reads (``sensor:imu_accel:...``, the IMU_Accel accelerometer) has
+no estimation-off run: its column shows "-".
 """
 from __future__ import annotations
 
 import argparse
 
 from hil.run.faultrun import faulted_run
+from hil.wire.faultspec import ESTIMATION_SENSORS, parse_fault
 
 SPECS = (
     "sensor:wheel_speed_front:dropout@1.0-1.2",
@@ -60,6 +63,12 @@ def reaction(spec: str, surface: str, seed: int) -> dict:
 NOISE_BURSTS = ("sensor:wheel_speed_front:noise=20@1.0-1.1", "sensor:wheel_speed_front:noise=5@1.0-1.5")
 
 
+def _estimation_only(spec: str) -> bool:
+    """A sensor fault on an input only the estimating ECU reads (IMU_Accel): no estimation-off run."""
+    fault = parse_fault(spec)
+    return fault.kind == "sensor" and fault.target in ESTIMATION_SENSORS
+
+
 def _ratio(summary: dict) -> str:
     return f"{summary['distance_ratio']:.4f}" if summary["stopped"] else "not stopped"
 
@@ -71,11 +80,11 @@ def estimation_table(specs, surfaces, seed: int) -> None:
     print("|---|---|---|---|---|---|")
     for spec in specs:
         for surface in surfaces:
-            off = faulted_run(spec, surface=surface, seed=seed).summary
+            off = None if _estimation_only(spec) else faulted_run(spec, surface=surface, seed=seed).summary
             on = faulted_run(spec, surface=surface, seed=seed, estimation=True).summary
             clean = faulted_run(surface=surface, seed=seed, estimation=True).summary
             error = on.get("max_speed_estimate_error")
-            print(f"| `{spec}` | {surface} | {_ratio(off)} | {_ratio(on)} | "
+            print(f"| `{spec}` | {surface} | {'-' if off is None else _ratio(off)} | {_ratio(on)} | "
                   f"{'-' if error is None else f'{error:.2%}'} | {_ratio(clean)} |", flush=True)
 
 

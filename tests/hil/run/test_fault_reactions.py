@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from hil.nodes.plausibility import REQUALIFY_FRAMES
@@ -92,6 +93,32 @@ def test_on_the_fd_profile_the_fast_frame_requalifies_with_its_8th_consistent_fr
 def test_vehicle_accel_fault_is_bounded():
     run = faulted_run("sensor:vehicle_accel:offset=20@1.0-1.2")
     assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.01
+
+
+def test_an_accelerometer_fault_moves_the_imu_reading_in_its_window_only_and_the_lockstep_equals_sim():
+    """sensor:imu_accel acts on the plant's accelerometer (IMU_Accel, --estimation on): every column of the trace
+    equals the fault-free run's up to the window, the first reading in it is the fault-free one + the offset, and
+    the reading less the car's deceleration (dV/dt of the trace) is the sensor's offset (0.1 m/s^2) + the fault's
+    inside the window and the offset alone after it. The lockstep run equals the quantized `hil sim` bit for bit."""
+    from hil.run.config import RunConfig
+    from hil.run.sim import simulate
+    from hil.wire.faultspec import parse_fault
+
+    spec = "sensor:imu_accel:offset=1@1.0-1.2"
+    run, clean = faulted_run(spec, estimation=True), faulted_run(estimation=True)
+    start = int(run.t.searchsorted(1.0 - 1e-9))
+    for name, column in clean.trace.items():
+        np.testing.assert_array_equal(np.asarray(run.trace[name])[:start], np.asarray(column)[:start], err_msg=name)
+    reading = np.asarray(run.trace["accel_meas_mps2"])
+    assert reading[start] - clean.trace["accel_meas_mps2"][start] == pytest.approx(1.0, abs=1e-9)
+    residual = reading[:-1] - np.diff(np.asarray(run.trace["speed_mps"])) / PERIOD
+    window, after = int(0.2 / PERIOD), int(0.4 / PERIOD)
+    assert residual[start:start + window].mean() == pytest.approx(1.1, abs=0.05)
+    assert residual[start + window:start + window + after].mean() == pytest.approx(0.1, abs=0.05)
+    sim = simulate(RunConfig("emergency", estimation=True, quantize=True, faults=(parse_fault(spec),)))
+    for name, column in sim.trace.items():
+        np.testing.assert_array_equal(run.trace[name], column, err_msg=name)
+    assert run.summary["stopped"]
 
 
 def test_ecu_killed_leaves_the_plant_in_its_safe_state():
@@ -169,6 +196,33 @@ def test_with_estimation_the_speed_estimate_follows_the_car_through_a_loss_of_in
     assert run.summary["stopped"]
     assert run.summary["distance_ratio"] <= 1.03 + duration_s * speed_at_start / run.summary["ideal_stopping_distance_m"]
     assert run.summary["max_speed_estimate_error"] <= 0.02
+
+
+def test_with_estimation_an_ecu_restarted_mid_stop_releases_the_rear_and_stops_as_without_the_restart():
+    """--estimation on, node:ecu:restart@1.0 (dry, ~17 m/s, both wheels near lambda_opt): the new ECU's filter starts
+    unqualified with the rear axle released (controller.estimation._braked_start) and is seeded from the wheel once
+    it rolls along, within 60 ms. Before, it started from the fastest braked wheel as if that rolled freely (16 %
+    low) and the stop took 28 x ideal; now 1.034 against 1.022 without the restart."""
+    run = faulted_run("node:ecu:restart@1.0", estimation=True)
+    start = int(run.t.searchsorted(1.0 - 1e-9))
+    probe = np.asarray(run.trace["speed_probe"])
+    assert probe[start:start + 3].all() and not probe[start + int(0.06 / PERIOD):start + int(0.1 / PERIOD)].any()
+    error = np.asarray(run.trace["speed_est_mps"]) / np.asarray(run.trace["speed_mps"]) - 1.0
+    assert np.abs(error[start + int(0.06 / PERIOD):start + int(1.0 / PERIOD)]).max() < 0.02
+    assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.045
+
+
+@pytest.mark.parametrize("specs, seed, bound", [
+    (("sensor:wheel_speed_rear:offset=3@1.0",), 1, 1.04),   # measured 1.025 (paper mode 1.024); before: not stopped
+    (("drop:*:0.1",), 2, 1.07),                             # measured 1.046; before: not stopped
+])
+def test_with_estimation_a_rear_wheel_offset_and_a_lossy_bus_stop_on_dry(specs, seed, bound):
+    """--estimation on, dry. A rear wheel-speed offset inside every bound: the first release finds the rear wheel
+    reading high (controller.estimation._reads_high), the ECU takes the rear speed from its motor from then on.
+    10 % loss of every message, seed 2: the ECU's first estimate comes after the plant's safe state braked the
+    wheels (a lost first frame), so it is a braked start (controller.estimation._braked_start)."""
+    run = faulted_run(*specs, seed=seed, estimation=True)
+    assert run.summary["stopped"] and run.summary["distance_ratio"] <= bound
 
 
 def _vehicle():
