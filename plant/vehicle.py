@@ -45,13 +45,12 @@ import math
 from dataclasses import dataclass
 
 from plant.battery import CellTable, electrical_power_w, operating_point, soc_rate_per_s
-from plant.equations import axle_loads_n, explicit_acceleration_mps2, slip_ratio
 from plant.motor import delivered_torque_nm
 from plant.params import MotorParams, SurfaceParams, VehicleParams
 from plant.records import fast_init
-from plant.tire import friction_coefficient, friction_slope, max_slope
+from plant.tire import friction_slope, max_slope
 
-_atan, _sin, _tanh = math.atan, math.sin, math.tanh   # the hot path's Eq. 6 and 8 (the same functions, bound once)
+_atan, _sin, _tanh, _copysign = math.atan, math.sin, math.tanh, math.copysign   # the hot path's (bound once)
 
 
 # --- state and inputs ----------------------------------------------------------------------------
@@ -250,14 +249,31 @@ class VehicleModel:
         return bands
 
     def _forces(self, speed: float, omega_f: float, omega_r: float):
-        floor = self.settings.slip_speed_floor_mps
-        slip_f = slip_ratio(omega_f, speed, self._radius_front_m, floor)                # Eq. 7
-        slip_r = slip_ratio(omega_r, speed, self._radius_rear_m, floor)
-        mu_f = friction_coefficient(slip_f, self.surface)                               # Eq. 6
-        mu_r = friction_coefficient(slip_r, self.surface)
-        accel = explicit_acceleration_mps2(speed, mu_f, mu_r, self._body)               # Eq. 12
-        load_f, load_r = axle_loads_n(accel, self._body)                                # Eq. 3-4
-        return slip_f, slip_r, accel, load_f, load_r, mu_f * load_f, mu_r * load_r      # Eq. 5
+        """(slip_f, slip_r, V', F_z,f, F_z,r, F_x,f, F_x,r) at a state.
+
+        plant.equations' slip_ratio, explicit_acceleration_mps2 and axle_loads_n and plant.tire's
+        friction_coefficient, inlined with the flattened constants: the same operations in the same
+        order (bit for bit; tests/plant/test_vehicle.py holds them to each other)."""
+        c = self._c
+        floor = c.slip_floor_mps
+        abs_v = abs(speed)
+        wheel_f = omega_f * c.radius_front_m
+        wheel_r = omega_r * c.radius_rear_m
+        slip_f = (wheel_f - speed) / max(abs(wheel_f), abs_v, floor)                     # Eq. 7
+        slip_r = (wheel_r - speed) / max(abs(wheel_r), abs_v, floor)
+        pacejka_b, pacejka_e, pacejka_c, peak_mu = c.pacejka_b, c.pacejka_e, c.pacejka_c, c.peak_mu
+        bx = pacejka_b * slip_f
+        mu_f = peak_mu * _sin(pacejka_c * _atan(bx - pacejka_e * (bx - _atan(bx))))      # Eq. 6
+        bx = pacejka_b * slip_r
+        mu_r = peak_mu * _sin(pacejka_c * _atan(bx - pacejka_e * (bx - _atan(bx))))
+        l0 = c.wheelbase_m
+        accel = ((c.gravity_mps2 * (c.cg_to_rear_axle_m * mu_f + c.cg_to_front_axle_m * mu_r)
+                  - l0 * (c.drag_factor_kgpm * speed * abs_v) / c.mass_kg)
+                 / (l0 + c.cg_height_m * (mu_f - mu_r)))                                 # Eq. 12
+        transfer = accel * c.cg_height_m
+        load_f = c.load_scale_kgpm * (c.gravity_mps2 * c.cg_to_rear_axle_m - transfer)   # Eq. 3
+        load_r = c.load_scale_kgpm * (c.gravity_mps2 * c.cg_to_front_axle_m + transfer)  # Eq. 4
+        return slip_f, slip_r, accel, load_f, load_r, mu_f * load_f, mu_r * load_r       # Eq. 5
 
     def _battery(self, omega_f: float, omega_r: float, soc: float, motor_f: float, motor_r: float):
         power = (electrical_power_w(motor_f, self._gear_front * omega_f, self.vehicle.front_motor.efficiency)
@@ -387,20 +403,30 @@ class VehicleModel:
             slope_f = slope_r = self._slope_max
         else:
             slope_f, slope_r = self._window_slope(slip_f, slip_window), self._window_slope(slip_r, slip_window)
-        # each wheel's J*V/(r^2*F_z*|mu'|), with 20 % margin on the slope
+        # each wheel's J*V/(r^2*F_z*|mu'|), with 20 % margin on the slope; the max/min of the
+        # denominators and time constants as the comparisons builtin max and min make (in their order)
         speed = abs(state.speed_mps)
         radius_f, radius_r = self._radius_front_m, self._radius_rear_m
-        scale_f = max(speed, abs(state.omega_front_radps * radius_f), floor)
-        scale_r = max(speed, abs(state.omega_rear_radps * radius_r), floor)
-        tau = min(math.inf,
-                  self._inertia_front_kgm2 * scale_f / (radius_f * radius_f * max(load_f, 1.0) * 1.2 * slope_f))
-        tau = min(tau, self._inertia_rear_kgm2 * scale_r / (radius_r * radius_r * max(load_r, 1.0) * 1.2 * slope_r))
+        scale_f = _max3(speed, abs(state.omega_front_radps * radius_f), floor)
+        scale_r = _max3(speed, abs(state.omega_rear_radps * radius_r), floor)
+        if 1.0 > load_f:
+            load_f = 1.0
+        if 1.0 > load_r:
+            load_r = 1.0
+        tau = self._inertia_front_kgm2 * scale_f / (radius_f * radius_f * load_f * 1.2 * slope_f)
+        if not tau < math.inf:    # min(inf, tau)
+            tau = math.inf
+        rear = self._inertia_rear_kgm2 * scale_r / (radius_r * radius_r * load_r * 1.2 * slope_r)
+        if rear < tau:
+            tau = rear
         # the body mode when both wheels are stuck: dV'/dV ~ g*mu'/max(V, floor)
-        tau = min(tau, max(speed, floor) / (self._body.gravity_mps2 * self._slope_max))
-        if regen_fade[0]:
-            tau = min(tau, self._fade_time_constants_s[0])
-        if regen_fade[1]:
-            tau = min(tau, self._fade_time_constants_s[1])
+        body = (floor if floor > speed else speed) / (self._body.gravity_mps2 * self._slope_max)
+        if body < tau:
+            tau = body
+        if regen_fade[0] and self._fade_time_constants_s[0] < tau:
+            tau = self._fade_time_constants_s[0]
+        if regen_fade[1] and self._fade_time_constants_s[1] < tau:
+            tau = self._fade_time_constants_s[1]
         count = math.ceil(dt_s / (self.settings.substep_factor * tau))
         return max(1, min(count, self.settings.max_substeps))
 
@@ -420,7 +446,8 @@ class VehicleModel:
 
     def _window_slope(self, slip: float, window: float) -> float:
         nearest_zero = 0.0 if abs(slip) <= window else slip - math.copysign(window, slip)
-        return max(abs(friction_slope(nearest_zero, self.surface)), 1e-3 * self._slope_max)
+        slope, least = abs(friction_slope(nearest_zero, self.surface)), 1e-3 * self._slope_max
+        return least if least > slope else slope   # max(slope, least)
 
     def step(self, state: PlantState, inputs: PlantInputs, dt_s: float) -> PlantState:
         """Advance the plant by one control period ``dt_s`` with the inputs held (zero-order hold).
@@ -471,9 +498,10 @@ class VehicleModel:
             # stage i's derivatives: (V', omega_f', omega_r', x') = (v_i, f_i, r_i, x_i)
             v1, f1, r1, x1 = derivatives(speed, omega_f, omega_r, inputs, bands)
             # the brake's sense is decided once per substep (from omega, or from k1 at a stuck wheel),
-            # so stages that dip below zero cannot flip it and cancel each other out
-            dir_f = _brake_direction(omega_f, f1)
-            dir_r = _brake_direction(omega_r, r1)
+            # so stages that dip below zero cannot flip it and cancel each other out (_brake_direction,
+            # inlined where the wheel turns)
+            dir_f = _copysign(1.0, omega_f) if omega_f != 0.0 else _brake_direction(omega_f, f1)
+            dir_r = _copysign(1.0, omega_r) if omega_r != 0.0 else _brake_direction(omega_r, r1)
             stage2_f, stage2_r = omega_f + half * f1, omega_r + half * r1
             v2, f2, r2, x2 = derivatives(speed + half * v1, stage2_f, stage2_r, inputs, bands, dir_f, dir_r)
             stage3_f, stage3_r = omega_f + half * f2, omega_r + half * r2
@@ -481,20 +509,41 @@ class VehicleModel:
             stage4_f, stage4_r = omega_f + h * f3, omega_r + h * r3
             v4, f4, r4, x4 = derivatives(speed + h * v3, stage4_f, stage4_r, inputs, bands, dir_f, dir_r)
             # the lowest axle speeds any stage saw: step() checks them against the regen fade band
-            lowest_f = min(lowest_f, stage2_f, stage3_f, stage4_f)
-            lowest_r = min(lowest_r, stage2_r, stage3_r, stage4_r)
+            # (builtin min's comparisons, in its order)
+            if stage2_f < lowest_f:
+                lowest_f = stage2_f
+            if stage3_f < lowest_f:
+                lowest_f = stage3_f
+            if stage4_f < lowest_f:
+                lowest_f = stage4_f
+            if stage2_r < lowest_r:
+                lowest_r = stage2_r
+            if stage3_r < lowest_r:
+                lowest_r = stage3_r
+            if stage4_r < lowest_r:
+                lowest_r = stage4_r
             new_speed = speed + sixth * (v1 + 2 * v2 + 2 * v3 + v4)
             new_omega_f = omega_f + sixth * (f1 + 2 * f2 + 2 * f3 + f4)
             new_omega_r = omega_r + sixth * (r1 + 2 * r2 + 2 * r3 + r4)
             distance += sixth * (x1 + 2 * x2 + 2 * x3 + x4)
-            omega_f = _stick_at_zero(omega_f, new_omega_f, brake_f)
-            omega_r = _stick_at_zero(omega_r, new_omega_r, brake_r)
+            # _stick_at_zero, inlined: a braked wheel that would pass through zero stops there
+            omega_f = 0.0 if brake_f > 0.0 and omega_f * new_omega_f < 0.0 else new_omega_f
+            omega_r = 0.0 if brake_r > 0.0 and omega_r * new_omega_r < 0.0 else new_omega_r
             speed = new_speed if new_speed > 0.0 else 0.0   # the model does not reverse
             if omega_f < lowest_f:
                 lowest_f = omega_f
             if omega_r < lowest_r:
                 lowest_r = omega_r
         return PlantState(speed, omega_f, omega_r, distance, soc), lowest_f, lowest_r
+
+
+def _max3(first: float, second: float, third: float) -> float:
+    """max(first, second, third) with builtin max's comparisons, in its order (NaNs fall the same way)."""
+    if second > first:
+        first = second
+    if third > first:
+        first = third
+    return first
 
 
 def _pass_band(request_nm: float, motor: MotorParams) -> tuple[float, float, float]:
@@ -537,9 +586,3 @@ def _braked_wheel_acceleration(omega: float, other_torque_nm: float, brake_torqu
         return 0.0  # stuck: the brake holds the wheel locked
     return (other_torque_nm - math.copysign(brake_torque_nm, other_torque_nm)) / inertia
 
-
-def _stick_at_zero(omega_old: float, omega_new: float, brake_torque_nm: float) -> float:
-    """A braked wheel that would pass through zero within a substep stops (and sticks) at zero."""
-    if brake_torque_nm > 0.0 and omega_old * omega_new < 0.0:
-        return 0.0
-    return omega_new
