@@ -44,11 +44,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from plant.battery import CellTable, electrical_power_w, operating_point, soc_rate_per_s
+from plant.battery import CellTable, operating_point, soc_rate_per_s
 from plant.motor import delivered_torque_nm
 from plant.params import MotorParams, SurfaceParams, VehicleParams
 from plant.records import fast_init
-from plant.tire import friction_slope, max_slope
+from plant.tire import max_slope
 
 _atan, _sin, _tanh, _copysign = math.atan, math.sin, math.tanh, math.copysign   # the hot path's (bound once)
 
@@ -173,6 +173,7 @@ class VehicleModel:
         self._gear_front = vehicle.front_motor.gear_ratio
         self._gear_rear = vehicle.rear_motor.gear_ratio
         self._slope_max = max_slope(surface)
+        self._efficiencies = (vehicle.front_motor.efficiency, vehicle.rear_motor.efficiency)
         rolling = vehicle.rolling_resistance
         self._c = _Constants(
             slip_floor_mps=settings.slip_speed_floor_mps,
@@ -276,8 +277,13 @@ class VehicleModel:
         return slip_f, slip_r, accel, load_f, load_r, mu_f * load_f, mu_r * load_r       # Eq. 5
 
     def _battery(self, omega_f: float, omega_r: float, soc: float, motor_f: float, motor_r: float):
-        power = (electrical_power_w(motor_f, self._gear_front * omega_f, self.vehicle.front_motor.efficiency)
-                 + electrical_power_w(motor_r, self._gear_rear * omega_r, self.vehicle.rear_motor.efficiency))  # Eq. 9
+        # plant.battery.electrical_power_w of each motor, inlined (the same operations): P_mech / eta
+        # motoring, eta * P_mech generating
+        mechanical_f = motor_f * (self._gear_front * omega_f)
+        mechanical_r = motor_r * (self._gear_rear * omega_r)
+        efficiency_f, efficiency_r = self._efficiencies
+        power = ((mechanical_f / efficiency_f if mechanical_f > 0 else mechanical_f * efficiency_f)
+                 + (mechanical_r / efficiency_r if mechanical_r > 0 else mechanical_r * efficiency_r))      # Eq. 9
         return operating_point(power, soc, self.vehicle.battery, self.cells)                                   # Eq. 10
 
     def _derivatives(self, speed, omega_f, omega_r, inputs: PlantInputs, bands: tuple,
@@ -343,15 +349,17 @@ class VehicleModel:
         other_r = (motor_r * c.gear_rear - c.radius_rear_m * mu_r * load_r - roll_r
                    - c.damping_rear_nmspr * omega_r + inputs.disturbance_rear_nm)
         # _braked_wheel_acceleration; with the brake's sense given (the later stages) inlined
-        if direction_f is None:
-            domega_f = _braked_wheel_acceleration(omega_f, other_f, inputs.friction_torque_front_nm,
-                                                  c.inertia_front_kgm2)
+        if direction_f is None:   # the first stage: _braked_wheel_acceleration, inlined for a forward wheel
+            domega_f = ((other_f - inputs.friction_torque_front_nm) / c.inertia_front_kgm2 if omega_f > 0.0
+                        else _braked_wheel_acceleration(omega_f, other_f, inputs.friction_torque_front_nm,
+                                                        c.inertia_front_kgm2))
         else:
             domega_f = (0.0 if direction_f == 0.0
                         else (other_f - direction_f * inputs.friction_torque_front_nm) / c.inertia_front_kgm2)
         if direction_r is None:
-            domega_r = _braked_wheel_acceleration(omega_r, other_r, inputs.friction_torque_rear_nm,
-                                                  c.inertia_rear_kgm2)
+            domega_r = ((other_r - inputs.friction_torque_rear_nm) / c.inertia_rear_kgm2 if omega_r > 0.0
+                        else _braked_wheel_acceleration(omega_r, other_r, inputs.friction_torque_rear_nm,
+                                                        c.inertia_rear_kgm2))
         else:
             domega_r = (0.0 if direction_r == 0.0
                         else (other_r - direction_r * inputs.friction_torque_rear_nm) / c.inertia_rear_kgm2)
@@ -446,7 +454,14 @@ class VehicleModel:
 
     def _window_slope(self, slip: float, window: float) -> float:
         nearest_zero = 0.0 if abs(slip) <= window else slip - math.copysign(window, slip)
-        slope, least = abs(friction_slope(nearest_zero, self.surface)), 1e-3 * self._slope_max
+        # plant.tire.friction_slope(nearest_zero, surface), inlined (the same operations): d mu / d lambda, Eq. 6
+        c = self._c
+        b, e = c.pacejka_b, c.pacejka_e
+        bx = b * nearest_zero
+        x = bx - e * (bx - _atan(bx))
+        dx = b * (1.0 - e) + e * b / (1.0 + bx * bx)
+        slope = c.peak_mu * math.cos(c.pacejka_c * _atan(x)) * c.pacejka_c * dx / (1.0 + x * x)
+        slope, least = abs(slope), 1e-3 * self._slope_max
         return least if least > slope else slope   # max(slope, least)
 
     def step(self, state: PlantState, inputs: PlantInputs, dt_s: float) -> PlantState:

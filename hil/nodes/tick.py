@@ -24,6 +24,7 @@ lateness, cycle times measured on the bus) are monotonic wall time and say so in
 """
 from __future__ import annotations
 
+from itertools import chain
 from operator import itemgetter
 from typing import Callable
 
@@ -93,5 +94,9 @@ def _columns(rows: list[dict[str, float]]) -> dict[str, np.ndarray]:
     """The trace: one float array per column of TRACE_COLUMNS (rows to columns in one numpy table)."""
     if not rows:
         return {name: np.array([], dtype=float) for name in TRACE_COLUMNS}
-    table = np.array([_row_values(row) for row in rows], dtype=float)
-    return {name: np.ascontiguousarray(table[:, index]) for index, name in enumerate(TRACE_COLUMNS)}
+    # every row's values in TRACE_COLUMNS order, converted as np.array(..., dtype=float) converts them,
+    # laid out column by column in one copy (each column a contiguous row of the transposed table)
+    flat = np.fromiter(chain.from_iterable(map(_row_values, rows)), dtype=float,
+                       count=len(rows) * len(TRACE_COLUMNS))
+    table = flat.reshape(len(rows), len(TRACE_COLUMNS)).T.copy()
+    return dict(zip(TRACE_COLUMNS, table))
