@@ -87,6 +87,9 @@ class ControllerOutput:
     net_torque_rear_nm: float = 0.0
 
 
+# the members the control step compares and returns every tick, looked up once (on Python 3.11 an Enum
+# class's attribute goes through EnumType's __getattr__ hook: ~0.1 us a lookup, several a tick)
+_STANDBY, _TRACTION, _SMC_BRAKING, _LOW_SPEED_HOLD = Mode.STANDBY, Mode.TRACTION, Mode.SMC_BRAKING, Mode.LOW_SPEED_HOLD
 _STATES = {mode: ControllerState(mode) for mode in Mode}   # the state after a tick in each mode (frozen, built once)
 
 
@@ -107,12 +110,12 @@ def _next_mode(meas: Measurements, state: ControllerState, params: ControllerPar
     if meas.brake_pedal > 0.0:
         low = params.low_speed
         speed = meas.vehicle_speed_mps
-        if state.mode == Mode.LOW_SPEED_HOLD:
-            return Mode.LOW_SPEED_HOLD if speed < low.release_speed_mps else Mode.SMC_BRAKING
-        return Mode.LOW_SPEED_HOLD if speed < low.handover_speed_mps else Mode.SMC_BRAKING
+        if state.mode == _LOW_SPEED_HOLD:
+            return _LOW_SPEED_HOLD if speed < low.release_speed_mps else _SMC_BRAKING
+        return _LOW_SPEED_HOLD if speed < low.handover_speed_mps else _SMC_BRAKING
     if meas.accel_pedal > 0.0:
-        return Mode.TRACTION
-    return Mode.STANDBY
+        return _TRACTION
+    return _STANDBY
 
 
 def step(meas: Measurements, state: ControllerState, params: ControllerParams, *,
@@ -123,7 +126,7 @@ def step(meas: Measurements, state: ControllerState, params: ControllerParams, *
     output, new_state = _step(meas, state, params, release_rear)
     if not params.lag_fill:
         return output, new_state
-    split = (output.mode in (Mode.SMC_BRAKING, Mode.LOW_SPEED_HOLD)
+    split = (output.mode in (_SMC_BRAKING, _LOW_SPEED_HOLD)
              and meas.vehicle_speed_mps > params.low_speed.standstill_speed_mps)   # a net torque was split
     output, predicted = fill_friction_lag(output, meas, state.friction_lag, params, fill=split)
     return output, dataclasses.replace(new_state, friction_lag=predicted)
@@ -134,15 +137,15 @@ def _step(meas: Measurements, state: ControllerState, params: ControllerParams,
     mode = _next_mode(meas, state, params)
     new_state = _STATES[mode]
     model = params.model
-    if mode == Mode.STANDBY:
+    if mode == _STANDBY:
         return ControllerOutput(mode, 0.0, 0.0, 0.0, 0.0), new_state
-    if mode == Mode.LOW_SPEED_HOLD:
+    if mode == _LOW_SPEED_HOLD:
         if meas.vehicle_speed_mps <= params.low_speed.standstill_speed_mps:
             return pedal_only_output(mode, meas.brake_pedal, params), new_state
         brakes = model.friction_brake
         return _split_output(mode, meas, params, -meas.brake_pedal * brakes.pedal_torque_front_nm,
                              -meas.brake_pedal * brakes.pedal_torque_rear_nm), new_state
-    if mode == Mode.TRACTION:
+    if mode == _TRACTION:
         share = 0.5 * meas.discharge_current_limit_a * meas.battery_voltage_v
         front = min(meas.accel_pedal * model.front_motor.peak_torque_nm,
                     drive_torque_limit_nm(meas.motor_speed_front_radps, model.front_motor, share))

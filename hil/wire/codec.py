@@ -683,6 +683,7 @@ class ReceiveSupervisor:
         self.timeout_cycles = timeout_cycles
         self._tracks: dict[str, _Track] = {m.name: _Track() for m in codec.db.messages}
         self._timeouts: dict[str, float] = {}
+        self._plans: dict[tuple[str, ...], tuple] = {}   # stale_names' per-tuple lookups (see _plan)
 
     def receive(self, arbitration_id: int, data: bytes, now_s: float) -> DecodedFrame | None:
         """Feed one received frame; returns it if accepted (then it is the latest)."""
@@ -717,21 +718,28 @@ class ReceiveSupervisor:
 
         Called for every input on every control tick, so it is :meth:`is_stale` inlined.
         """
+        plan = self._plans.get(names) if names.__class__ is tuple else None
+        if plan is None:
+            plan = self._plan(names)
         stale_now = []
-        tracks, timeouts = self._tracks, self._timeouts
-        for name in names:
-            track = tracks.get(name)
-            timeout = timeouts.get(name)
-            if track is None or timeout is None:
-                track, timeout = self._track(name), self.timeout_s(name)
+        for name, track, timeout in plan:
             frame = track.frame
-            stale = frame is None or (now_s - frame.time_s) > timeout
-            if stale:
-                if not track.stale:
-                    track.stale_events += 1
-                stale_now.append(name)
-            track.stale = stale
+            if frame is not None and not (now_s - frame.time_s) > timeout:
+                track.stale = False
+                continue
+            if not track.stale:
+                track.stale_events += 1
+            track.stale = True
+            stale_now.append(name)
         return tuple(stale_now)
+
+    def _plan(self, names: Iterable[str]) -> tuple[tuple[str, _Track, float], ...]:
+        """``(name, track, timeout [s])`` of each of ``names``, kept for a tuple of names (the ECU's inputs,
+        polled every tick with the same tuple): the tracks are never replaced, the timeouts never change."""
+        plan = tuple((name, self._track(name), self.timeout_s(name)) for name in names)
+        if names.__class__ is tuple:
+            self._plans[names] = plan
+        return plan
 
     def all_valid(self, names: Iterable[str], now_s: float) -> bool:
         return not self.stale_names(names, now_s)
@@ -742,7 +750,8 @@ class ReceiveSupervisor:
         return None if frame is None else dict(frame.signals)
 
     def latest_frame(self, name: str) -> DecodedFrame | None:
-        return self._track(name).frame
+        track = self._tracks.get(name)     # _track inlined: the ECU reads every input's latest frame per tick
+        return track.frame if track is not None else self._track(name).frame
 
     def _track(self, name: str) -> _Track:
         track = self._tracks.get(name)
