@@ -210,6 +210,27 @@ def test_staleness_boundary():
     assert supervisor.stats()["messages"][WHEELS]["stale_events"] == 1
 
 
+def test_stale_names_of_a_tuple_match_is_stale_per_message():
+    """The ECU polls one tuple of inputs every tick (its lookups kept per tuple): the same answers and
+    stale events as is_stale on a twin supervisor, across the boundary, a refresh and an unknown name."""
+    names = (WHEELS, "REF_VehicleMotion")
+    codecs = FrameCodec(DB), FrameCodec(DB)
+    polled, single = (ReceiveSupervisor(codec, timeout_cycles=2) for codec in codecs)
+    timeout = 2 * cycle_time_s(DB, WHEELS)
+    for now_s, send in ((0.0, True), (timeout, False), (timeout + 1e-9, False), (0.5, True),
+                        (0.5 + timeout, False), (1.0, False)):
+        if send:
+            for codec, supervisor in zip(codecs, (polled, single)):
+                supervisor.receive(*codec.encode(WHEELS, WHEEL_SIGNALS), now_s=now_s)
+        expected = tuple(name for name in names if single.is_stale(name, now_s))
+        assert polled.stale_names(names, now_s) == expected
+        assert polled.stale_names(list(names), now_s) == expected      # a list: looked up each call
+    assert polled.stats()["messages"] == single.stats()["messages"]
+    assert polled.stats()["messages"][WHEELS]["stale_events"] == 2
+    with pytest.raises(HilError, match="NoSuchMessage"):
+        polled.stale_names((WHEELS, "NoSuchMessage"), 0.0)
+
+
 def test_all_valid_needs_every_message():
     codec = FrameCodec(DB)
     supervisor = ReceiveSupervisor(codec, timeout_cycles=2)
