@@ -113,7 +113,6 @@ class EcuCore:
         self.safe_state_entries = 0
         self._sticky_faults = 0
         self._seen = (0, 0, 0)   # CRC rejections, counter jumps, out-of-range inputs already flagged
-        self._counts = ((0, 0, 0),) * len(self._input_counters)   # per input, those counts at the last tick
         # mode, fault flags, safe state over time (the run report): written to reaction_path as it goes
         self.reaction = ReactionTimeline(reaction_path)
 
@@ -231,14 +230,6 @@ class EcuCore:
         return self.params if self.road.uniform else self._piece_params[self.road.surface_at(self.odometer_m)]
 
     def _fault_flags(self, stale: bool) -> int:
-        counts = tuple(map(_FAULT_COUNTS, self._input_counters))
-        if counts != self._counts:     # some input's fault counter moved (rare): the sums' event flags
-            self._counts = counts
-            self._flag_new_faults()
-        return self._sticky_faults | (self.protocol.fault_input_stale if stale else 0)
-
-    def _flag_new_faults(self) -> None:
-        """Raise the event flag of every kind of input fault whose count (summed over the inputs) grew."""
         crc = jumps = out_of_range = 0
         for entry in self._input_counters:
             crc += entry.rejected_crc
@@ -252,6 +243,7 @@ class EcuCore:
                 if now > before:
                     self._sticky_faults |= bit
             self._seen = seen
+        return self._sticky_faults | (protocol.fault_input_stale if stale else 0)
 
     def _status_frame(self, tick: int, output: ControllerOutput, faults: int) -> Frame | None:
         """The inspection frames go out one per tick in rotation (each at its DBC cycle), to even the load."""
@@ -296,20 +288,18 @@ def _getter(fields, getter=attrgetter):
     return getter(*fields)
 
 
-# the controller-side trace.csv columns (hil.run.runlog.TRACE_COLUMNS) and the ControllerOutput field of each
-_TRACE_FIELDS = (("slip_ref_front", "slip_ref_front"), ("slip_ref_rear", "slip_ref_rear"),
-                 ("sliding_front", "sliding_front"), ("sliding_rear", "sliding_rear"),
-                 ("u_smc_x_front_nm", "u_state_front_nm"), ("u_smc_x_rear_nm", "u_state_rear_nm"),
-                 ("u_smc_s_front_nm", "u_sliding_front_nm"), ("u_smc_s_rear_nm", "u_sliding_rear_nm"),
-                 ("torque_net_front_nm", "net_torque_front_nm"), ("torque_net_rear_nm", "net_torque_rear_nm"))
-_TRACE_COLUMNS = tuple(column for column, _ in _TRACE_FIELDS)
-_trace_values = attrgetter(*(field for _, field in _TRACE_FIELDS))
-# an input's receive counters behind the FaultFlags event bits (CRC error, counter jump, out of range)
-_FAULT_COUNTS = attrgetter("rejected_crc", "counter_jumps", "implausible")
-
-
 def controller_trace_columns(command: ControllerOutput) -> dict[str, float]:
-    """The controller-side trace.csv columns of one tick (see hil.run.runlog.TRACE_COLUMNS), then "mode"."""
-    row = dict(zip(_TRACE_COLUMNS, _trace_values(command)))
-    row["mode"] = float(int(command.mode))
-    return row
+    """The controller-side trace.csv columns of one tick (see hil.run.runlog.TRACE_COLUMNS)."""
+    return {
+        "slip_ref_front": command.slip_ref_front,
+        "slip_ref_rear": command.slip_ref_rear,
+        "sliding_front": command.sliding_front,
+        "sliding_rear": command.sliding_rear,
+        "u_smc_x_front_nm": command.u_state_front_nm,
+        "u_smc_x_rear_nm": command.u_state_rear_nm,
+        "u_smc_s_front_nm": command.u_sliding_front_nm,
+        "u_smc_s_rear_nm": command.u_sliding_rear_nm,
+        "torque_net_front_nm": command.net_torque_front_nm,
+        "torque_net_rear_nm": command.net_torque_rear_nm,
+        "mode": float(int(command.mode)),
+    }
