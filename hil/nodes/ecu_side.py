@@ -119,12 +119,13 @@ class EcuCore:
     def compute(self, tick: int, now_s: float, frames) -> list[Frame]:
         """Ingest ``frames`` received since the last tick at simulated time ``now_s`` [s]; the frames to send."""
         self._now_s, self._tick = now_s, tick
+        supervisor, input_ids = self.supervisor, self.input_ids
         for arbitration_id, data in frames:
-            if arbitration_id in self.input_ids:
-                self.supervisor.receive(arbitration_id, data, now_s)
-        stale = bool(self.supervisor.stale_names(self.inputs, now_s))
+            if arbitration_id in input_ids:
+                supervisor.receive(arbitration_id, data, now_s)
+        stale = bool(supervisor.stale_names(self.inputs, now_s))
         if stale:
-            pedals = self.supervisor.latest_frame(self.rig.pedal_message)
+            pedals = supervisor.latest_frame(self.rig.pedal_message)
             output = safe_state_output(pedals.signals[PEDAL_SIGNAL] if pedals else 0.0, self.params)
             if not self.in_safe_state:
                 self.safe_state_entries += 1
@@ -263,7 +264,7 @@ class EcuCore:
         """The controller's trace columns of the last computed tick."""
         row = controller_trace_columns(self.output)
         row["speed_est_mps"] = self.speed_used_mps
-        row["accel_bias_est_mps2"] = self.estimate.bias_mps2 if self.estimating else float("nan")
+        row["accel_bias_est_mps2"] = self.estimate.bias_mps2 if self.estimating else math.nan
         row["speed_probe"] = float(self.estimate.releases_rear)
         surface = self._params_now.surface     # the surface the controller assumed (estimated, or told)
         row["mu_max_est"], row["slip_opt_est"] = peak_friction(surface), optimal_slip(surface)
