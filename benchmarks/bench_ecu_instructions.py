@@ -16,14 +16,12 @@ Run: python benchmarks/bench_ecu_instructions.py [--dbc fd|classical|FILE] [--ke
 from __future__ import annotations
 
 import argparse
-import os
 import shutil
-import subprocess
 import sys
 import tempfile
-from pathlib import Path
 
 from bench_ecu_tick import resolve_dbc
+from callgrind import instructions
 
 
 def replay(config, replays: int) -> int:
@@ -54,21 +52,6 @@ def replay(config, replays: int) -> int:
     return len(recorded)
 
 
-def instructions(argv: list[str], replays: int, folder: str) -> int:
-    """Total instructions (callgrind's Ir) of this script replaying ``replays`` times."""
-    out = os.path.join(folder, f"callgrind.{replays}.out")
-    command = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable, __file__,
-               *argv, "--replays", str(replays)]
-    # a fixed string-hash seed: the dicts' layout, hence the count, the same in every run
-    done = subprocess.run(command, capture_output=True, text=True, env={**os.environ, "PYTHONHASHSEED": "0"})
-    if done.returncode != 0:
-        sys.exit(f"bench_ecu_instructions: valgrind failed: {done.stderr.strip().splitlines()[-1:]}")
-    for line in Path(out).read_text().splitlines():
-        if line.startswith(("summary:", "totals:")):
-            return int(line.split()[1])
-    sys.exit("bench_ecu_instructions: no instruction total in callgrind's output")
-
-
 def main() -> None:
     from hil.run.config import RunConfig
 
@@ -89,7 +72,7 @@ def main() -> None:
     ticks = replay(config, 0)
     argv = ["--dbc", str(dbc), "--scenario", args.scenario] + (["--key", args.key] if args.key else [])
     with tempfile.TemporaryDirectory(prefix="bench_ecu_instructions-") as folder:
-        once, twice = instructions(argv, 1, folder), instructions(argv, 2, folder)
+        once, twice = instructions(__file__, argv, 1, folder), instructions(__file__, argv, 2, folder)
     print(f"ECU compute + row per tick: {dbc.name}, SecOC {'on' if args.key else 'off'}, hil sim --quantize "
           f"{args.scenario} loop ({ticks} ticks), valgrind callgrind")
     print(f"  instructions per tick {(twice - once) / ticks:10.0f}   (one replay: {twice - once} of "

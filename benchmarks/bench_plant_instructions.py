@@ -20,12 +20,11 @@ Run: python benchmarks/bench_plant_instructions.py [--scenario emergency] [--sur
 from __future__ import annotations
 
 import argparse
-import os
 import shutil
-import subprocess
 import sys
 import tempfile
-from pathlib import Path
+
+from callgrind import instructions
 
 
 def replay(config, replays: int) -> tuple[int, bool]:
@@ -48,20 +47,6 @@ def replay(config, replays: int) -> tuple[int, bool]:
     return len(reference["time_s"]), same
 
 
-def instructions(argv: list[str], replays: int, folder: str) -> int:
-    """Total instructions (callgrind's Ir) of this script replaying ``replays`` times."""
-    out = os.path.join(folder, f"callgrind.{replays}.out")
-    command = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable, __file__,
-               *argv, "--replays", str(replays)]
-    done = subprocess.run(command, capture_output=True, text=True, env={**os.environ, "PYTHONHASHSEED": "0"})
-    if done.returncode != 0:
-        sys.exit(f"bench_plant_instructions: valgrind failed: {done.stderr.strip().splitlines()[-1:]}")
-    for line in Path(out).read_text().splitlines():
-        if line.startswith(("summary:", "totals:")):
-            return int(line.split()[1])
-    sys.exit("bench_plant_instructions: no instruction total in callgrind's output")
-
-
 def main() -> None:
     from hil.run.config import RunConfig
 
@@ -82,7 +67,7 @@ def main() -> None:
     ticks, same = replay(config, 1)
     argv = ["--scenario", args.scenario, "--surface", args.surface] + (["--quantize"] if args.quantize else [])
     with tempfile.TemporaryDirectory(prefix="bench_plant_instructions-") as folder:
-        once, twice = instructions(argv, 1, folder), instructions(argv, 2, folder)
+        once, twice = instructions(__file__, argv, 1, folder), instructions(__file__, argv, 2, folder)
     label = f"{args.scenario} ({args.surface}{', quantized' if args.quantize else ''})"
     replayed = "the ECU's answers replayed" + ("" if same else ", NOT reproducing the run")
     print(f"plant side and loop per tick: hil sim {label} loop ({ticks} ticks, {replayed}), valgrind callgrind")
