@@ -54,6 +54,7 @@ GATE_SIGMAS = 3.0      # a wheel slower than V by more than this many sigma has 
 VALID_SLIP_FRACTION = 0.5  # the free-wheel slip correction is trusted up to this fraction of lambda_opt
 BRAKED_START_SIGMAS = 3.0  # a first accelerometer sample below -3 sigma of its offset prior: the car brakes, the
                            # wheels carry a brake force and so slip (a restart mid-stop: see _braked_start)
+MOTOR_SPEED_LSB_RADPS = 0.05  # the resolution of MCU_MotorSpeeds' MotorSpeedRear (the DBC's factor) [rad/s]
 
 
 @dataclass(frozen=True)
@@ -178,6 +179,13 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
     elif abs(slip_r) > VALID_SLIP_FRACTION * optimal_slip(surface):
         phase, phase_ticks = PROBE_RELEASE, 0    # still far from rolling freely: no measurement yet
     else:  # PROBE_MEASURE
+        bound = _accel_guard_mps2(model, params, dt)
+        if accel_mps2 - bias - _wheel_acceleration(history, dt) > bound:
+            # the accelerometer reads a smaller deceleration than the freely rolling wheel: its offset changed
+            # since it was learned; restart on the wheel, the offset re-seeded from the difference with the
+            # bound / GATE_SIGMAS as its sigma (see _accel_guard_mps2)
+            bias = accel_mps2 - _wheel_acceleration(history, dt)
+            speed, p_vv, p_vb, p_bb = free_r, params.wheel_speed_noise_mps ** 2, 0.0, (bound / GATE_SIGMAS) ** 2
         measurements = [free_r] if rear_qualified else []
         if phase_ticks >= params.probe_measure_ticks:
             phase, phase_ticks, since = PROBE_IDLE, 0, 0.0
@@ -370,6 +378,27 @@ def _reads_high(axle_rear_mps: float, axle_front_mps: float, speed_mps: float, i
     at a large deceleration for ice."""
     gate = GATE_SIGMAS * math.sqrt(innovation_var)
     return axle_rear_mps > speed_mps + gate and axle_front_mps <= speed_mps
+
+
+def _accel_guard_mps2(model: VehicleParams, params: EstimatorParams, period_s: float) -> float:
+    """The bound of the accelerometer guard [m/s^2]: in a release's measurement phase (the wheel rolls freely, so
+    r*omega' = V') an offset-corrected accelerometer reading a smaller deceleration than the released rear wheel's
+    tread (r*omega' from the motor speed) by more than this has changed its offset since it was learned.
+
+    The plausibility check of the longitudinal acceleration sensor against the wheel-speed-derived deceleration of
+    an ESC/ABS (Bosch, Automotive Handbook, ESC sensor monitoring; Savaresi & Tanelli 2010, ch. 2, the
+    wheel's free-rolling phases as the reference of V). One-sided: a released wheel that has not quite
+    re-synchronised still spins up (r*omega' above V', by up to probe_resync_accel_mps2: in the fault-free
+    stops the difference here is -0.5 to -3.0 m/s^2), so it can only make the accelerometer look low, never
+    high. Bound: GATE_SIGMAS x the accelerometer's noise (0.15 m/s^2 at 0.05) plus the derivative's
+    resolution, one motor-speed LSB over the DERIVATIVE_TICKS window (0.05 rad/s x r_w/g over 20 ms:
+    0.084 m/s^2), 0.23 m/s^2 in all. Without it an offset step of +0.5 m/s^2 after the offset was learned
+    left V high, the gate took the released wheel below it for one still recovering, every release ran its full
+    probe_max_s, and the dry stop took 1.18 x ideal. A reading too low (the offset the other way, a stuck
+    sample) is not seen here: a wheel still spinning up looks the same."""
+    window_s = (DERIVATIVE_TICKS - 1) * period_s
+    resolution = MOTOR_SPEED_LSB_RADPS * model.rear_wheel.loaded_radius_m / model.rear_motor.gear_ratio / window_s
+    return GATE_SIGMAS * params.accel_noise_mps2 + resolution
 
 
 def _wheel_acceleration(history: tuple[float, ...], dt: float) -> float:
