@@ -55,6 +55,7 @@ VALID_SLIP_FRACTION = 0.5  # the free-wheel slip correction is trusted up to thi
 BRAKED_START_SIGMAS = 3.0  # a first accelerometer sample below -3 sigma of its offset prior: the car brakes, the
                            # wheels carry a brake force and so slip (a restart mid-stop: see _braked_start)
 MOTOR_SPEED_LSB_RADPS = 0.05  # the resolution of MCU_MotorSpeeds' MotorSpeedRear (the DBC's factor) [rad/s]
+GUARD_TICKS = 10           # the accelerometer guard decides on the mean of 10 control periods (2 IMU_Accel frames)
 
 
 @dataclass(frozen=True)
@@ -97,6 +98,8 @@ class SpeedEstimate:
     rear_outliers: int = 0                    # releases whose rear wheel read high beyond the gate (_reads_high):
                                               # from the first the ECU takes the rear wheel's speed from its
                                               # motor (latched, as a diagnostic trouble code; see rear_from_motor)
+    guard_sum_mps2: float = 0.0               # the accelerometer guard's disagreements summed over this release's
+    guard_ticks: int = 0                      # measurement ticks below the gate, and their count (_accel_guard_mps2)
 
     @property
     def initialized(self) -> bool:
@@ -144,6 +147,7 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
     probe_s = state.probe_s + dt if phase != PROBE_IDLE else 0.0
     spun_up, interrupted, fixed = state.spun_up, state.interrupted, state.qualified
     outliers = state.rear_outliers
+    guard_sum, guard_ticks = state.guard_sum_mps2, state.guard_ticks
     ahead_only = False
     measurements: list[float] = []
     if free_rolling or phase == PROBE_MEASURE:
@@ -162,6 +166,7 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         if (speed > params.probe_min_speed_mps and since >= params.probe_min_interval_s
                 and math.sqrt(max(p_vv, 0.0)) > params.probe_rel_sigma * speed):
             phase, phase_ticks, probes, probe_s, spun_up = PROBE_RELEASE, 0, probes + 1, 0.0, False
+            guard_sum, guard_ticks = 0.0, 0
             interrupted = False
     elif probe_s > params.probe_max_s:
         phase, phase_ticks, since = PROBE_IDLE, 0, 0.0     # not re-synchronised in time: abandoned
@@ -180,11 +185,16 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         phase, phase_ticks = PROBE_RELEASE, 0    # still far from rolling freely: no measurement yet
     else:  # PROBE_MEASURE
         bound = _accel_guard_mps2(model, params, dt)
-        if accel_mps2 - bias - _wheel_acceleration(history, dt) > bound:
-            # the accelerometer reads a smaller deceleration than the freely rolling wheel: its offset changed
-            # since it was learned; restart on the wheel, the offset re-seeded from the difference with the
-            # bound / GATE_SIGMAS as its sigma (see _accel_guard_mps2)
-            bias = accel_mps2 - _wheel_acceleration(history, dt)
+        below_gate = free_r - speed < -GATE_SIGMAS * math.sqrt(p_vv + params.wheel_speed_noise_mps ** 2)
+        if fixed and below_gate:
+            guard_sum, guard_ticks = guard_sum + accel_mps2 - bias - _wheel_acceleration(history, dt), guard_ticks + 1
+        if guard_ticks >= GUARD_TICKS and guard_sum / guard_ticks > bound:
+            # the wheel below the estimate beyond the gate, and the accelerometer reads a smaller deceleration than
+            # the freely rolling wheel: not a wheel still recovering but an offset changed since it was learned;
+            # restart on the wheel, the offset re-seeded from the difference with the bound / GATE_SIGMAS as its
+            # sigma (see _accel_guard_mps2)
+            bias += guard_sum / guard_ticks
+            guard_sum, guard_ticks = 0.0, 0
             speed, p_vv, p_vb, p_bb = free_r, params.wheel_speed_noise_mps ** 2, 0.0, (bound / GATE_SIGMAS) ** 2
         measurements = [free_r] if rear_qualified else []
         if phase_ticks >= params.probe_measure_ticks:
@@ -229,7 +239,7 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         fixed = phase == PROBE_IDLE
         p_vb = 0.0
     return SpeedEstimate(max(speed, 0.0), bias, p_vv, p_vb, p_bb, phase, phase_ticks, since, probe_s, history,
-                         probes, spun_up, interrupted, fixed, outliers)
+                         probes, spun_up, interrupted, fixed, outliers, guard_sum, guard_ticks)
 
 
 def _braked_start(fastest_mps: float, history: tuple[float, ...], surface: SurfaceParams,
@@ -382,8 +392,19 @@ def _reads_high(axle_rear_mps: float, axle_front_mps: float, speed_mps: float, i
 
 def _accel_guard_mps2(model: VehicleParams, params: EstimatorParams, period_s: float) -> float:
     """The bound of the accelerometer guard [m/s^2]: in a release's measurement phase (the wheel rolls freely, so
-    r*omega' = V') an offset-corrected accelerometer reading a smaller deceleration than the released rear wheel's
-    tread (r*omega' from the motor speed) by more than this has changed its offset since it was learned.
+    r*omega' = V') of a qualified filter, when the released wheel is below the estimate beyond the validation gate,
+    an offset-corrected accelerometer reading a smaller deceleration than the wheel's tread (r*omega' from the
+    motor speed) by more than this, on the mean of the release's GUARD_TICKS such ticks, has changed its offset
+    since it was learned: V restarts on the wheel and the offset is re-seeded from the mean difference, with this
+    bound / GATE_SIGMAS as its sigma (restarting it at its 0.2 m/s^2 prior instead let the next release's
+    still-recovering wheel on snow pull it 0.5 m/s^2 too far: 1.46 x ideal). The mean over 2 accelerometer frames,
+    not one sample: on one sample a noisy accelerometer (sigma 0.5 m/s^2) re-seeded the offset from its noise, and
+    the ice stop took 1.25 x ideal instead of 1.041.
+
+    The gate condition decides what the gate alone could not: a wheel below the estimate is either still
+    recovering or the estimate is high. Without it a lost MCU_MotorSpeeds frame (held, then a 2-LSB step in the
+    20 ms window) passed for a wheel decelerating twice as fast as the car, and 10 % loss of every message on
+    dry (seed 2) took 1.52 x ideal instead of 1.046.
 
     The plausibility check of the longitudinal acceleration sensor against the wheel-speed-derived deceleration of
     an ESC/ABS (Bosch, Automotive Handbook, ESC sensor monitoring; Savaresi & Tanelli 2010, ch. 2, the

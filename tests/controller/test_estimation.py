@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from controller.estimation import (PROBE_IDLE, PROBE_MEASURE, PROBE_RELEASE, SpeedEstimate, estimate_speed,
-                                   free_wheel_slip, predict_speed)
+from controller.estimation import (GUARD_TICKS, PROBE_IDLE, PROBE_MEASURE, PROBE_RELEASE, SpeedEstimate,
+                                   estimate_speed, free_wheel_slip, predict_speed)
 from controller.params import load_controller
 from plant.equations import axle_loads_n
 from plant.params import load_vehicle
@@ -95,17 +95,20 @@ def test_a_released_rear_wheel_reading_high_is_an_outlier_and_latches_the_rear_o
     assert not both.rear_from_motor and both.speed_mps > 12.5
 
 
-def _measuring_with_accel(accel_error_mps2, speed=20.0, estimate_high_mps=0.3, decel=-6.0, wheel_spin_up_mps2=0.0):
-    """A qualified filter that has learned the accelerometer's offset (0.1 m/s^2, sigma 3 cm/s^2), one tick into a
-    release's measurement: the rear wheel rolls along with the car (decelerating at ``decel``, its tread
+def _measuring_with_accel(accel_error_mps2, speed=20.0, estimate_high_mps=0.3, decel=-6.0, wheel_spin_up_mps2=0.0,
+                          seen=GUARD_TICKS - 1):
+    """A qualified filter that has learned the accelerometer's offset (0.1 m/s^2, sigma 3 cm/s^2), in a release's
+    measurement: the rear wheel rolls along with the car (decelerating at ``decel``, its tread
     ``wheel_spin_up_mps2`` faster over the derivative's window), the estimate ``estimate_high_mps`` above the car,
-    and the accelerometer reads the car's deceleration + 0.1 + ``accel_error_mps2``."""
+    and the accelerometer reads the car's deceleration + 0.1 + ``accel_error_mps2``; the guard has seen ``seen``
+    ticks of this release's measurement like this one."""
     slip = free_wheel_slip(speed, speed / RADIUS, decel, axle_loads_n(decel, VEHICLE.body)[1], "rear",
                            VEHICLE, VEHICLE.surface("dry"))
     tread = speed * (1.0 + slip)
     history = tuple(tread - (decel + wheel_spin_up_mps2) * PERIOD_S * k for k in range(10, 0, -1))
     state = SpeedEstimate(speed + estimate_high_mps, 0.1, 0.05 ** 2, 0.0, 0.03 ** 2, PROBE_MEASURE, 1,
-                          rear_history_mps=history, probes=1, spun_up=True)
+                          rear_history_mps=history, probes=1, spun_up=True,
+                          guard_sum_mps2=seen * (accel_error_mps2 - wheel_spin_up_mps2), guard_ticks=seen)
     return estimate_speed(state, wheel_front_radps=speed * 0.9 / RADIUS, wheel_rear_radps=tread / RADIUS,
                           motor_front_radps=speed * 0.9 / RADIUS * GEAR, motor_rear_radps=tread / RADIUS * GEAR,
                           accel_mps2=decel + 0.1 + accel_error_mps2, braking=True, free_rolling=False, model=VEHICLE,
@@ -115,15 +118,16 @@ def _measuring_with_accel(accel_error_mps2, speed=20.0, estimate_high_mps=0.3, d
 def test_an_accelerometer_reading_a_smaller_deceleration_than_the_free_wheel_is_re_seeded_from_it():
     """The accelerometer guard: in a release's measurement the accelerometer, less its learned offset, reads 0.5
     m/s^2 less deceleration than the freely rolling rear wheel's motor-speed derivative (r*omega' = V'): its offset
-    changed, so V restarts on the wheel and the offset is re-seeded from the difference (0.6 m/s^2, within the
-    derivative's resolution). Before, the estimate 0.3 m/s high refused the wheel for one still recovering. Within
-    the bound (3 sigma of the noise + one motor-speed LSB over 20 ms: 0.23 m/s^2), or with the wheel still spinning
-    up, nothing is re-seeded."""
+    changed, so on the GUARD_TICKS-th such tick V restarts on the wheel and the offset is re-seeded from the mean
+    difference (0.6 m/s^2). Before, the estimate 0.3 m/s high refused the wheel for one still recovering. Within the
+    bound (3 sigma of the noise + one motor-speed LSB over 20 ms: 0.23 m/s^2), with the wheel still spinning up,
+    or on fewer ticks (a noisy accelerometer sample), nothing is re-seeded."""
     tripped = _measuring_with_accel(0.5)
     assert tripped.bias_mps2 == pytest.approx(0.6, abs=0.09)
     assert tripped.speed_mps == pytest.approx(20.0, abs=0.02)
     assert tripped.phase == PROBE_MEASURE
-    for quiet in (_measuring_with_accel(0.15), _measuring_with_accel(0.5, wheel_spin_up_mps2=1.0)):
+    for quiet in (_measuring_with_accel(0.15), _measuring_with_accel(0.5, wheel_spin_up_mps2=1.0),
+                  _measuring_with_accel(0.5, seen=GUARD_TICKS - 2)):
         assert quiet.bias_mps2 == pytest.approx(0.1, abs=1e-3)
         assert quiet.speed_mps > 20.2               # the gate: the wheel below V is taken for one still recovering
 
