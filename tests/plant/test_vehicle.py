@@ -319,3 +319,38 @@ def test_one_model_stepping_several_states_equals_a_fresh_model_for_each():
                 assert shared.outputs(state, held) == fresh.outputs(state, held)
                 assert shared.step(state, held, DT) == fresh.step(state, held, DT)
                 assert shared.substep_count(state, DT, 0.05) == fresh.substep_count(state, DT, 0.05)
+
+
+# --- the hot path's inlined copies against the functions they copy ---------------------------------
+
+
+@settings(max_examples=300, deadline=None)
+@given(surface=st.sampled_from(SURFACE_NAMES), speed=st.floats(-2.0, 60.0),
+       omega_f=st.floats(-20.0, 200.0), omega_r=st.floats(-20.0, 200.0),
+       window=st.floats(0.0, 0.3), torque_f=st.floats(-400.0, 400.0), torque_r=st.floats(-400.0, 400.0))
+def test_the_inlined_forces_slope_and_power_equal_the_functions_they_copy_bit_for_bit(
+        surface, speed, omega_f, omega_r, window, torque_f, torque_r):
+    """VehicleModel._forces, _window_slope and _battery inline plant.equations, plant.tire and plant.battery for
+    speed; they must compute exactly what those functions compute (==, not approx)."""
+    from plant.battery import electrical_power_w, operating_point
+    from plant.tire import friction_slope
+
+    road = VEHICLE.surface(surface)
+    model = VehicleModel(VEHICLE, road)
+    floor = model.settings.slip_speed_floor_mps
+    slip_f = slip_ratio(omega_f, speed, VEHICLE.front_wheel.loaded_radius_m, floor)                 # Eq. 7
+    slip_r = slip_ratio(omega_r, speed, VEHICLE.rear_wheel.loaded_radius_m, floor)
+    mu_f, mu_r = friction_coefficient(slip_f, road), friction_coefficient(slip_r, road)              # Eq. 6
+    accel = explicit_acceleration_mps2(speed, mu_f, mu_r, BODY)                                      # Eq. 12
+    load_f, load_r = axle_loads_n(accel, BODY)                                                       # Eq. 3-4
+    assert model._forces(speed, omega_f, omega_r) == (slip_f, slip_r, accel, load_f, load_r,
+                                                      mu_f * load_f, mu_r * load_r)                  # Eq. 5
+
+    nearest = 0.0 if abs(slip_f) <= window else slip_f - math.copysign(window, slip_f)
+    assert model._window_slope(slip_f, window) == max(abs(friction_slope(nearest, road)), 1e-3 * model._slope_max)
+
+    front, rear = VEHICLE.front_motor, VEHICLE.rear_motor
+    power = (electrical_power_w(torque_f, front.gear_ratio * omega_f, front.efficiency)
+             + electrical_power_w(torque_r, rear.gear_ratio * omega_r, rear.efficiency))             # Eq. 9
+    assert model._battery(omega_f, omega_r, 0.5, torque_f, torque_r) == operating_point(
+        power, 0.5, VEHICLE.battery, model.cells)                                                    # Eq. 10
