@@ -13,6 +13,8 @@ from hil.cli import main
 from hil.run.runlog import read_summary, read_trace
 
 _channel = itertools.count()
+REPO = Path(__file__).resolve().parents[2]
+SECOC_KEY_HEX = "000102030405060708090a0b0c0d0e0f"     # the tests' SecOC key, never a real one
 
 
 def run_cli(args: list[str], out: Path) -> tuple[dict, dict]:
@@ -52,3 +54,21 @@ def assert_two_processes_equal_single_thread(args: list[str], namespace: str, tm
     for name, column in expected.items():
         np.testing.assert_array_equal(got[name], column, err_msg=name)
     return read_summary(out / "summary.json")
+
+
+def authenticated(dbc: Path) -> bool:
+    """Whether ``dbc`` declares SecOC-authenticated messages (then a run of it takes the tests' key)."""
+    from hil.wire.codec import load_dbc
+    from hil.wire.secoc import secoc_profile
+
+    return secoc_profile(load_dbc(dbc)) is not None
+
+
+def run_hil(*args: str, key: bool = False, timeout: float = 3000) -> subprocess.CompletedProcess:
+    """``python -m hil ARGS`` as a subprocess from the repo root (``key``: with the tests' SecOC key in
+    ``$HIL_SECOC_KEY``); asserts exit 0, with the tail of its stderr as the message."""
+    env = {**os.environ, "HIL_SECOC_KEY": SECOC_KEY_HEX} if key else None
+    result = subprocess.run([sys.executable, "-m", "hil", *args], cwd=REPO, capture_output=True, text=True,
+                            timeout=timeout, env=env)
+    assert result.returncode == 0, result.stderr[-2000:]
+    return result

@@ -6,70 +6,39 @@ machine with CAN, as root (the module sets the FD MTU with `hil vcan up --fd` an
 """
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import can
 import numpy as np
 import pytest
 
 from hil.run.runlog import read_summary, read_trace
-from hil.wire.bus import CANFD_MTU, interface_mtu, vcan_state
+from hil.wire.bus import vcan_state
 from hil.wire.codec import load_dbc
+from rig_testkit import REPO, run_hil
 
 pytestmark = [pytest.mark.vcan,
               pytest.mark.skipif(vcan_state("vcan0") != "up", reason="needs SocketCAN vcan0 up (see scripts/vcan-vm)")]
 
-REPO = Path(__file__).resolve().parents[3]
 FD_DBC = REPO / "dbc" / "brake_hil_fd.dbc"
 DB = load_dbc(FD_DBC)
-KEY_HEX = "000102030405060708090a0b0c0d0e0f"
 
 
-def hil(*args: str, timeout: float = 3000) -> subprocess.CompletedProcess:
-    env = {**os.environ, "HIL_SECOC_KEY": KEY_HEX}
-    result = subprocess.run([sys.executable, "-m", "hil", *args], cwd=REPO, capture_output=True, text=True,
-                            timeout=timeout, env=env)
-    assert result.returncode == 0, result.stderr[-2000:]
-    return result
-
-
-@pytest.fixture(scope="module")
-def fd_vcan0():
-    before = interface_mtu("vcan0")
-    if os.geteuid() != 0:
-        pytest.skip("setting the FD MTU needs root")
-    hil("vcan", "up", "--fd")
-    assert interface_mtu("vcan0") == CANFD_MTU
-    yield
-    if before is not None and before != CANFD_MTU:     # the MTU of a vcan changes only while it is down
-        for words in (("down",), ("mtu", str(before)), ("up",)):
-            subprocess.run(["ip", "link", "set", "vcan0", *words], check=True)
-
-
-@pytest.fixture(scope="module")
-def out_root() -> Path:
-    root = REPO / ".vm" / "vcan-runs"      # the guest's /tmp does not reach the host
-    root.mkdir(parents=True, exist_ok=True)
-    return root
-
-
-def test_fd_lockstep_on_vcan0_equals_virtual_and_candump_frames_decode_and_replay(fd_vcan0, out_root):
+def test_fd_lockstep_on_vcan0_equals_virtual_and_candump_frames_decode_and_replay(fd_vcan0, vcan_runs,
+                                                                                    lockstep_on_virtual):
     common = ["emergency", "--dbc", str(FD_DBC), "--clock", "lockstep", "--no-report", "--quiet", "--force"]
-    reference = out_root / "fd-lockstep-virtual"
-    hil("run", *common, "--bus", "virtual", "--out", str(reference))
-    out = out_root / "fd-lockstep-vcan0"
+    reference = lockstep_on_virtual(FD_DBC, "emergency")
+    out = vcan_runs / "fd-lockstep-vcan0"
     out.mkdir(parents=True, exist_ok=True)
-    dump = out_root / "fd-candump.log"
+    dump = vcan_runs / "fd-candump.log"
     with open(dump, "w") as handle:
         candump = subprocess.Popen(["candump", "-L", "vcan0"], stdout=handle, stderr=subprocess.PIPE)
         try:
             time.sleep(0.5)
-            hil("run", *common, "--bus", "socketcan:vcan0", "--out", str(out))
+            run_hil("run", *common, "--bus", "socketcan:vcan0", "--out", str(out), key=True)
         finally:
             candump.send_signal(signal.SIGINT)
             candump.wait(timeout=30)
@@ -90,7 +59,7 @@ def test_fd_lockstep_on_vcan0_equals_virtual_and_candump_frames_decode_and_repla
         assert len(frame.data) == message.length, message.name
         message.decode(bytes(frame.data))
     # ... and the cantools CLI reads candump's FD lines as a user would run it (a slice: the guest is slow)
-    head = out_root / "fd-candump-head.log"
+    head = vcan_runs / "fd-candump-head.log"
     head.write_text("\n".join(lines[:500]) + "\n")
     decoded = subprocess.run([sys.executable, "-m", "cantools", "decode", str(FD_DBC)], stdin=open(head),
                              capture_output=True, text=True, timeout=1200)
@@ -99,7 +68,7 @@ def test_fd_lockstep_on_vcan0_equals_virtual_and_candump_frames_decode_and_repla
     assert "Unknown frame id" not in decoded.stdout and "decode failed" not in decoded.stdout.lower()
 
     # can.player puts the recorded FD frames back on vcan0; a second candump sees them all, still FD
-    replayed = out_root / "fd-replayed.log"
+    replayed = vcan_runs / "fd-replayed.log"
     with open(replayed, "w") as handle:
         candump = subprocess.Popen(["candump", "-L", "vcan0"], stdout=handle, stderr=subprocess.PIPE)
         try:
