@@ -103,7 +103,8 @@ class EcuCore:
                                        for signal, field in pairs if field == "long_accel_mps2"), None)
         self._estimated_tick = None   # the tick of the speed filter's last step
         self._imu_stamp = None   # (receive time, counter) of the accelerometer frame the classifier last used
-        self.odometer_m = 0.0
+        self.odometer_m = 0.0   # the distance travelled [m] at the present tick's start, by the speed the ECU uses
+        self._odometer_last = None   # (tick, speed [m/s]) of the odometer's last sample
         self._now_s, self._tick = 0.0, 0
         self._params_now = params
         self.fault_flags = 0
@@ -136,13 +137,13 @@ class EcuCore:
         else:
             self.in_safe_state = False
             measurements = self._measurements()
+            self._advance_odometer(tick, measurements.vehicle_speed_mps)
             params = self._params_now = self._surface_params()
             # the built-in laws take the ECU's road knowledge (paper mode) and its speed probes
             context = ({"params": params, "release_rear": self.estimate.releases_rear}
                        if self._takes_context else None)
             output, self.state = self.guard.step(self.controller, measurements, self.state, tick, params, context)
             self.speed_used_mps = measurements.vehicle_speed_mps
-            self.odometer_m += measurements.vehicle_speed_mps * self.params.control_period_s
         self.output = output
         self.ticks += 1
         encode = self.codec.encode
@@ -223,6 +224,14 @@ class EcuCore:
         self._catch_up()
         self._predict(self.params.control_period_s)
         self.speed_used_mps = self.estimate.speed_mps    # the trace's speed_est_mps: the estimate through the loss
+
+    def _advance_odometer(self, tick: int, speed_mps: float) -> None:
+        """The odometer at this tick's start: the trapezoid of the speed since its last sample (the plant's
+        distance to ~1e-6 m; a sum of V*T ran up to 2.7 cm ahead of it when braking and told a piece early)."""
+        if self._odometer_last is not None:
+            last_tick, last_speed = self._odometer_last
+            self.odometer_m += 0.5 * (last_speed + speed_mps) * (tick - last_tick) * self.params.control_period_s
+        self._odometer_last = (tick, speed_mps)
 
     def _surface_params(self) -> ControllerParams:
         """The controller's parameters with the surface it assumes now: estimated (--estimation on), else the

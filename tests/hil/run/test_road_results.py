@@ -60,3 +60,15 @@ def test_a_bad_road_is_refused_before_the_run():
 def test_lockstep_bus_run_on_a_jump_equals_quantized_sim(tmp_path):
     bus_summary, sim_summary = assert_bus_run_equals_quantized_sim(["emergency", "--surface", "ice:dry@20"], tmp_path)
     assert bus_summary["jump_recovery_s"] == sim_summary["jump_recovery_s"]
+
+
+def test_the_paper_mode_ecu_is_told_the_piece_under_the_car_at_every_tick():
+    # the ECU finds the piece by its odometer: a sum of V*T ran 2.7 cm ahead of the plant's distance by 80 m
+    # and told it dry on the last 3 ticks of the ice piece before 80 m (its slip then passed ice's peak:
+    # jump_recovery_s 1.764 s); the trapezoid of the speed follows the plant's distance to ~1e-6 m
+    result = simulate(RunConfig("emergency", surface="ice:dry@20/10"))
+    trace = result.trace
+    np.testing.assert_array_equal(trace["mu_max_est"], trace["mu_max_road"])
+    np.testing.assert_array_equal(trace["slip_opt_est"], trace["slip_opt_road"])
+    assert len(result.summary["road_jumps_m"]) == 7
+    assert result.summary["jump_recovery_s"] <= 0.3
