@@ -35,8 +35,9 @@ Definitions (the report prints them under its tables):
   brake pedal is pressed and V > ``SPEED_ESTIMATE_MIN_SPEED_MPS`` (5 m/s). *Speed probes*: how many
   times the estimator released the rear axle to re-measure V.
 - *Recovery after a road change* (a road of pieces only): :func:`jump_recovery_s`; the ideal
-  stopping distance then follows the pieces (``plant.road.ideal_stopping_distance_m``) and *time
-  unstable* uses the λ_opt of the piece under the car.
+  stopping distance then follows the pieces (``plant.road.ideal_stopping_distance_m``), and *time
+  unstable*, *recovery time* and the recovery after a road change use the λ_opt of the piece under the
+  car at each tick (the trace's ``slip_opt_road``; the plant puts both axles on that piece).
 - *Hand-over*: the first tick the controller enters ``LOW_SPEED_HOLD_MODE`` (mode 4,
   pedal-only friction braking below 1 m/s) from another mode.
 """
@@ -102,7 +103,7 @@ def summarize(
     braking_stop = None if cycle else stop
     stopping_distance = None if braking_stop is None else braking_stop.distance_m
     ideal = None if cycle else float(ideal_stopping_distance_m)
-    recovery = (recovery_times_s(trace, float(np.ravel(slip_opt)[0])) if locked else {axle: None for axle in AXLES})
+    recovery = recovery_times_s(trace, slip_opt) if locked else {axle: None for axle in AXLES}
     moving_friction_j = friction_energy_j(trace, min_speed_mps=stop_speed_mps)
     summary = {
         "stopped": stop is not None,
@@ -288,14 +289,17 @@ def jump_recovery_s(trace: dict[str, np.ndarray], slip_opt_per_tick: np.ndarray,
     return worst
 
 
-def recovery_times_s(trace: dict[str, np.ndarray], slip_opt: float) -> dict[str, float | None]:
-    """Per axle, the time from the start [s] until |λ| first falls to |λ_opt| (interpolated; None if never)."""
+def recovery_times_s(trace: dict[str, np.ndarray], slip_opt) -> dict[str, float | None]:
+    """Per axle, the time from the start [s] until |λ| first falls to |λ_opt| (interpolated; None if never);
+    ``slip_opt``: one value, or one per tick on a road of pieces (the piece under the car)."""
     time_s = _column(trace, "time_s")
-    limit = abs(float(slip_opt))
+    per_tick = np.ndim(slip_opt) > 0
+    limits = np.abs(np.asarray(slip_opt, dtype=float)) if per_tick else None
+    limit = None if per_tick else abs(float(slip_opt))
     times = {}
     for axle in AXLES:
         magnitude = np.abs(_column(trace, f"slip_{axle}"))
-        inside = np.nonzero(magnitude <= limit)[0]
+        inside = np.nonzero(magnitude <= (limits if per_tick else limit))[0]
         if inside.size == 0:
             times[axle] = None
             continue
@@ -304,7 +308,8 @@ def recovery_times_s(trace: dict[str, np.ndarray], slip_opt: float) -> dict[str,
             times[axle] = 0.0
             continue
         before = magnitude[k - 1]
-        frac = 1.0 if not np.isfinite(before) else _crossing_fraction(before, magnitude[k], limit)
+        level = float(limits[k]) if per_tick else limit
+        frac = 1.0 if not np.isfinite(before) else _crossing_fraction(before, magnitude[k], level)
         times[axle] = float(_lerp(time_s, k, frac) - time_s[0])
     return times
 

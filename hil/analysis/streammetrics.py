@@ -28,13 +28,18 @@ class TraceSummary:
 
     ``drive_cycle`` and ``locked_start`` are the scenario's (a stream cannot look ahead);
     ``cycle_period_s`` [s] splits the run into ``cycle_count`` cycles for :meth:`per_cycle` (None: no split).
+    ``road``: a road of pieces (:class:`plant.road.Road`): the stable region is then the piece's under the car
+    at each row (the trace's ``slip_opt_road``) and the result adds ``road_jumps_m`` and ``jump_recovery_s``
+    (:func:`hil.analysis.metrics.jump_recovery_s`).
     """
 
     def __init__(self, *, slip_opt: float, ideal_stopping_distance_m: float, drive_cycle: bool, locked_start: bool,
                  cycle_period_s: float | None = None, cycle_count: int | None = None, stop_speed_mps: float = STOP_SPEED_MPS,
                  settle_time_s: float = SETTLE_TIME_S, slip_error_min_speed_mps: float = SLIP_CONTROL_MIN_SPEED_MPS,
-                 friction_used_min_energy_j: float = FRICTION_USED_MIN_ENERGY_J):
+                 friction_used_min_energy_j: float = FRICTION_USED_MIN_ENERGY_J, road=None):
         self.slip_limit = abs(float(slip_opt))
+        self.road = None if road is None or road.uniform else road
+        self._jumps = _JumpRecovery(self.road, slip_error_min_speed_mps) if self.road is not None else None
         self.ideal = float(ideal_stopping_distance_m)
         self.drive_cycle, self.locked_start = bool(drive_cycle), bool(locked_start)
         self.cycle_period_s = cycle_period_s
@@ -104,7 +109,10 @@ class TraceSummary:
         if np.any(np.isfinite(errors_new)):
             self._max_slip_error = max(self._max_slip_error, float(np.nanmax(errors_new)))
         worst = np.fmax(*(np.abs(ext[f"slip_{axle}"]) for axle in AXLES))
-        unstable = slip_ticks & (worst > self.slip_limit)
+        limit = self.slip_limit if self.road is None else np.abs(ext["slip_opt_road"])   # the piece under the car
+        unstable = slip_ticks & (worst > limit)
+        if self._jumps is not None:
+            self._jumps.add(ext, offset, (worst > limit) & (v > self.slip_min_speed))
         if len(t) > 1:
             self._unstable_s += float(np.sum(dt[unstable[:-1]]))
             self._last_gap_s = float(dt[-1])
@@ -115,15 +123,15 @@ class TraceSummary:
                 if self._recovery[axle] is not None:
                     continue
                 magnitude = np.abs(ext[f"slip_{axle}"])
-                inside = np.nonzero(magnitude[offset:] <= self.slip_limit)[0]
+                inside = np.nonzero(magnitude[offset:] <= (limit if self.road is None else limit[offset:]))[0]
                 if inside.size:
                     k = int(inside[0]) + offset
                     if first and k == 0:
                         self._recovery[axle] = 0.0
                     else:
                         before = magnitude[k - 1]
-                        frac = 1.0 if not np.isfinite(before) else _crossing_fraction(before, magnitude[k],
-                                                                                       self.slip_limit)
+                        level = self.slip_limit if self.road is None else float(limit[k])
+                        frac = 1.0 if not np.isfinite(before) else _crossing_fraction(before, magnitude[k], level)
                         self._recovery[axle] = float(t[k - 1] + frac * (t[k] - t[k - 1]) - self.t0)
 
         ref = ext["speed_ref_mps"][offset:]
@@ -210,7 +218,7 @@ class TraceSummary:
         if ticks:
             ratio = (rear / ticks) / (front / ticks) if front != 0.0 else None
         recovery = self._recovery if self.locked_start else {axle: None for axle in AXLES}
-        return {
+        result = {
             "stopped": stop is not None,
             "stop_time_s": None if braking_stop is None else braking_stop[0],
             "stopping_distance_m": stopping,
@@ -234,6 +242,9 @@ class TraceSummary:
             "handover_time_s": self._handover,
             "duration_s": float(last["time_s"] - self.t0),
         }
+        if self._jumps is not None:
+            result.update(self._jumps.result(float(last["distance_m"]), last["time_s"], self._last_gap_s))
+        return result
 
     def per_cycle(self) -> list[dict]:
         """One row per drive cycle (in order): cycle number, start/end time [s], distance driven [m],
@@ -241,6 +252,61 @@ class TraceSummary:
         keys = ("cycle", "start_s", "end_s", "distance_driven_m", "regen_energy_j", "friction_energy_j",
                 "max_abs_slip_error", "soc_end")
         return [{key: self._cycles[cycle][key] for key in keys} for cycle in sorted(self._cycles)]
+
+
+class _JumpRecovery:
+    """The streaming form of :func:`hil.analysis.metrics.jump_recovery_s`: per surface change, from the first
+    row at or beyond it (V above ``min_speed_mps`` there, else no later change counts), the end of the last
+    unstable row in the window (2 s, or until the next change)."""
+
+    def __init__(self, road, min_speed_mps: float, window_s: float = 2.0):
+        self.road, self.min_speed, self.window_s = road, min_speed_mps, window_s
+        self.next_jump = road.switch_m          # the first change; later ones from road.jumps_m
+        self.done = False                       # a change reached at V <= min_speed: no later change counts
+        self.window = None                      # [jump, start_s, following_m, late_end_s or None] of the open window
+        self.recoveries: list[tuple[float, float]] = []   # (jump [m], recovery [s]) of each closed window
+        self.pending_late = None                # the time of the previous row when it was unstable in the window
+
+    def _following(self, jump: float) -> float:
+        """The change after ``jump`` (the same sums as :meth:`plant.road.Road.pieces`)."""
+        return math.inf if self.road.period_m is None else jump + self.road.period_m
+
+    def _close(self) -> None:
+        jump, start, _, late_end = self.window
+        self.recoveries.append((jump, 0.0 if late_end is None else late_end - start))
+        self.window = None
+
+    def add(self, ext, offset: int, unstable: np.ndarray) -> None:
+        t, d, v = ext["time_s"], ext["distance_m"], ext["speed_mps"]
+        for i in range(offset, len(t)):
+            ti, di = float(t[i]), float(d[i])
+            if self.pending_late is not None:   # the previous row was unstable: it lasted until this one
+                self.window[3] = self.pending_late + (ti - self.pending_late)
+                self.pending_late = None
+            if self.window is not None and (ti >= self.window[1] + self.window_s or di >= self.window[2]):
+                self._close()
+            while not self.done and di >= self.next_jump:
+                if float(v[i]) <= self.min_speed:
+                    self.done = True
+                    break
+                following = self._following(self.next_jump)
+                self.window = [self.next_jump, ti, following, None]
+                self.next_jump = following
+                if di >= following:        # a piece shorter than one row: an empty window
+                    self._close()
+            if self.window is not None and unstable[i]:
+                self.pending_late = ti
+
+    def result(self, final_distance_m: float, last_time_s: float, last_gap_s: float) -> dict:
+        recoveries = list(self.recoveries)
+        if self.window is not None:
+            jump, start, _, late_end = self.window
+            if self.pending_late is not None:   # the run's last row was unstable: it lasts the gap before it
+                late_end = last_time_s + last_gap_s
+            recoveries.append((jump, 0.0 if late_end is None else late_end - start))
+        jumps = self.road.jumps_m(final_distance_m)
+        counted = [recovery for jump, recovery in recoveries if jump < final_distance_m]
+        return {"road_jumps_m": jumps, "jump_recovery_s": max(counted) if counted else None}
 
 
 def _running_sum(total: float, steps: np.ndarray) -> float:

@@ -103,11 +103,16 @@ def trace_summary(setup):
     from hil.analysis.streammetrics import TraceSummary
 
     scenario = setup.settings.scenario
-    surface = setup.vehicle.surface(setup.settings.surface_name)
-    ideal = ideal_stopping_distance_m(scenario.initial_speed_mps, setup.vehicle.body, surface)
+    road = parse_road(setup.settings.surface_name, tuple(setup.vehicle.surfaces))
+    surface = setup.vehicle.surface(road.first)
+    if road.uniform:
+        ideal = ideal_stopping_distance_m(scenario.initial_speed_mps, setup.vehicle.body, surface)
+    else:   # as run_summary: each piece at its own peak; the stable region of the piece under the car
+        ideal = road_ideal_stopping_distance_m(scenario.initial_speed_mps, setup.vehicle.body, road,
+                                               setup.vehicle.surfaces)
     return TraceSummary(slip_opt=-optimal_slip(surface), ideal_stopping_distance_m=ideal,
                         drive_cycle=scenario.cycle_csv is not None, locked_start=scenario.initial_slip <= -1.0,
-                        cycle_period_s=scenario.cycle_period_s, cycle_count=scenario.repeat)
+                        cycle_period_s=scenario.cycle_period_s, cycle_count=scenario.repeat, road=road)
 
 
 def streamed_run_summary(setup, stream) -> dict:

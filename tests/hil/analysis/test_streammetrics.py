@@ -96,3 +96,32 @@ def test_per_cycle_rows_add_up_to_the_totals(tmp_path):
     single = simulate(RunConfig("cycle", cycle_file=str(cycle)))
     k = int(np.searchsorted(single.trace["time_s"], 7.5))
     assert np.array_equal(trace["speed_mps"][:k], single.trace["speed_mps"][:k])
+
+
+@pytest.mark.parametrize("scenario, road", [("emergency", "ice:dry@20/10"), ("locked", "dry:ice@0.5/0.02")])
+@pytest.mark.parametrize("chunking", ["one", "single-rows-at-edges", "random"])
+def test_streamed_on_a_road_of_pieces_equals_the_in_memory_summary(scenario, road, chunking):
+    """The stream takes each row's stable region from the piece under the car (slip_opt_road), as run_summary
+    does from the road, and gives the same time unstable, recovery, ideal and jump recovery."""
+    from hil.run.metadata import run_summary
+
+    config = RunConfig(scenario, surface=road)
+    setup = config.load()
+    trace = simulate(config, setup=setup).trace
+    whole = run_summary(setup, trace)
+    n = len(trace["time_s"])
+    chunks = {"one": [], "single-rows-at-edges": [1, 2, n - 2, n - 1],
+              "random": np.random.default_rng(n).integers(1, n, 40).tolist()}[chunking]
+    stream = trace_summary(setup)
+    edges = [0, *sorted(set(chunks)), n]
+    for start, stop in zip(edges, edges[1:]):
+        stream.add({name: values[start:stop] for name, values in trace.items()})
+    streamed = stream.result()
+    _assert_same(streamed, {key: whole[key] for key in streamed})
+    assert streamed["road_jumps_m"] == whole["road_jumps_m"] and len(whole["road_jumps_m"]) >= 2
+    assert whole["jump_recovery_s"] > 0.0 and whole["time_unstable_s"] > 0.0   # not trivially zero
+    # the stable region follows the piece: the first piece's lambda_opt alone gives another time unstable
+    first_only = summarize(trace, slip_opt=whole["slip_opt"], ideal_stopping_distance_m=1.0)
+    assert first_only["time_unstable_s"] != whole["time_unstable_s"]
+    if scenario == "locked":
+        assert whole["recovery_time_s"] is not None and streamed["recovery_time_s"] == whole["recovery_time_s"]
