@@ -178,7 +178,10 @@ def figure_caption(name: str, summary: dict, names: tuple[str, ...] = ()) -> str
     handover = (("Dotted vertical lines in each run's colour mark" if names else "The dotted grey vertical line marks")
                 + " the hand-over to the pedal-only hold (mode 4, LOW_SPEED_HOLD) below "
                 f"{SLIP_CONTROL_MIN_SPEED_MPS:g} m/s, where slip control ends.")
-    band = f"the green band is the stable region |λ| ≤ |λ_opt| (|λ_opt| = {slip_opt:.3f} on this surface)"
+    band = (f"the green band is the stable region |λ| ≤ |λ_opt| (|λ_opt| = {slip_opt:.3f} on this surface)"
+            if not _road_of_pieces(summary) else
+            "the green band is the stable region |λ| ≤ |λ_opt|, with |λ_opt| the tyre-curve peak of the road piece "
+            "under the car at each instant (the trace's slip_opt_road)")
     laws = " and ".join(names) if names else "the runs"
     captions = {
         "speed": "Vehicle speed V (black), the front and rear wheel speeds ω·r_w, the driver's target speed "
@@ -499,7 +502,7 @@ def _slip_panel(ax, runs, *, measured: bool):
     single = len(runs) == 1
     scales = []
     for index, (name, (trace, summary)) in enumerate(runs.items()):
-        scale = _slip_scale(summary)
+        scale = _slip_scale(summary, trace)
         scales.append(scale)
         t = _col(trace, "time_s")
         prefix = f"{name}: " if name and not single else ""
@@ -606,8 +609,18 @@ def _mark_handover(ax, trace, *, colour=None, name=None):
         ax.axvline(float(time_s), color=colour or "0.35", ls=":", lw=1.4, gid=HANDOVER_GID, label=label)
 
 
-def _slip_scale(summary) -> float:
+def _slip_scale(summary, trace=None):
+    """|λ_opt| [-]: the surface's; on a road of pieces the piece's under the car at each tick (the trace's
+    ``slip_opt_road``), so that -1 is the tyre-curve peak of the road the wheels are on."""
+    if _road_of_pieces(summary) and trace is not None and "slip_opt_road" in trace:
+        per_tick = np.abs(_col(trace, "slip_opt_road"))
+        if per_tick.size and np.all(np.isfinite(per_tick) & (per_tick > 0)):
+            return per_tick
     return abs(float(summary["slip_opt"])) or 1.0
+
+
+def _road_of_pieces(summary) -> bool:
+    return bool(summary.get("road_jumps_m")) or ":" in str(summary.get("surface") or "")
 
 
 def _shade_stable(ax):
@@ -623,7 +636,7 @@ def _slip_limits(ax, traces, scales, slip_min_speed_mps: float = SLIP_CONTROL_MI
         moving = _col(tr, "speed_mps") > slip_min_speed_mps
         for kind in ("slip", "slip_ref"):
             for axle, _ in _AXLES:
-                values.append(_col(tr, f"{kind}_{axle}")[moving] / scale)
+                values.append(_col(tr, f"{kind}_{axle}")[moving] / (scale[moving] if np.ndim(scale) else scale))
     finite = np.concatenate(values) if values else np.array([])
     finite = finite[np.isfinite(finite)]
     low = min(-1.5, float(finite.min()) if finite.size else -1.5)

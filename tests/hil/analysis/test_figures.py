@@ -187,3 +187,20 @@ def test_every_figure_has_a_caption_saying_what_it_shows():
         assert "4840 N·m" in captions[name] and "negative brakes" in captions[name], name
     for name in ("speed", "slip", "sliding", "compare_speed", "compare_slip"):
         assert "hand-over" in captions[name], name
+
+
+def test_on_a_road_of_pieces_the_slip_figure_scales_by_the_piece_under_the_car():
+    """-1 is the tyre-curve peak of the piece the wheels are on (the trace's slip_opt_road), not the first piece's."""
+    trace, summary = braking_trace(), run_summary()
+    n = len(trace["time_s"])
+    trace["slip_opt_road"] = np.where(np.arange(n) < n // 2, 0.389, 0.180)      # ice, then dry
+    summary = {**summary, "surface": "ice:dry@20", "road_jumps_m": [20.0], "slip_opt": -0.389}
+    fig = slip_figure({"": (trace, summary)}, "t")
+    try:
+        solid = [line for line in fig.axes[0].get_lines() if line.get_label() == "λ_front"]
+        np.testing.assert_allclose(np.asarray(solid[0].get_ydata(), dtype=float),
+                                   trace["slip_front"] / trace["slip_opt_road"])
+    finally:
+        plt.close(fig)
+    assert "piece under the car" in figure_caption("slip", summary)
+    assert "on this surface" in figure_caption("slip", run_summary())
