@@ -28,6 +28,10 @@ METRIC_COLUMNS = tuple(summarize({"time_s": np.array([0.0, 0.002]), "speed_mps":
                                   "torque_net_front_nm": np.zeros(2), "torque_net_rear_nm": np.zeros(2),
                                   "speed_ref_mps": np.full(2, np.nan)},
                                  slip_opt=-0.1, ideal_stopping_distance_m=1.0)) + ("simulated_s",)
+# the figures of `hil sim`'s options and roads (cases on the scalar core): columns when some row has them
+OPTION_METRIC_COLUMNS = ("jump_recovery_s", "max_speed_estimate_error", "speed_probes", "friction_tracking_s",
+                         "friction_wrong_s", "net_torque_tracking_rms_nm", "net_torque_tracking_rise_rms_nm",
+                         "motor_share_friction_rise")
 
 
 def parameter_columns(spec) -> list[str]:
@@ -59,6 +63,7 @@ def write_sweep_outputs(out: Path, spec, rows: list[dict], record: dict) -> dict
     """results.csv, sweep.json, figures and report.md into ``out`` (each via a temporary file); the record
     as written to sweep.json (with its figures and calibration)."""
     columns = ["case", *parameter_columns(spec), *METRIC_COLUMNS]
+    columns += [name for name in OPTION_METRIC_COLUMNS if any(name in row for row in rows)]
     rows = sorted(rows, key=lambda row: row["case"])
     _atomic(out / "results.csv", lambda p: write_results_csv(p, columns, rows))
     figures = write_figures(out, spec, rows)

@@ -68,9 +68,12 @@ class Overrides:
 def case_setup(setup: RunSetup, overrides: Overrides) -> RunSetup:
     """``setup`` with ``overrides`` applied: what the scalar `hil sim` and the batch both run for a case."""
     vehicle, controller, settings = setup.vehicle, setup.controller, setup.settings
-    if overrides.mu_scale is not None:
-        surface = dataclasses.replace(vehicle.surface(settings.surface_name), mu_scale=overrides.mu_scale)
-        vehicle = dataclasses.replace(vehicle, surfaces={**vehicle.surfaces, settings.surface_name: surface})
+    if overrides.mu_scale is not None:   # every piece of a road of pieces (plant.road)
+        from plant.road import parse_road
+
+        names = parse_road(settings.surface_name, tuple(vehicle.surfaces)).names
+        scaled = {name: dataclasses.replace(vehicle.surface(name), mu_scale=overrides.mu_scale) for name in names}
+        vehicle = dataclasses.replace(vehicle, surfaces={**vehicle.surfaces, **scaled})
     if overrides.mass_kg is not None:
         vehicle = dataclasses.replace(vehicle, body=dataclasses.replace(vehicle.body, mass_kg=overrides.mass_kg))
     if overrides.wheel_inertia_kgm2 is not None:

@@ -9,6 +9,8 @@ The spec (TOML; `hil sweep --help` prints the format, :data:`SPEC_HELP`)::
     controller = ["proposed", "traditional"]
     seed = [1, 2, 3]
     disturbance_nm = [0.0, -300.0]
+    estimation = [false, true]      # also actuators = ["ideal", "lagged"], lag_fill = [false, true],
+                                    # mismatch = ["none", "mass=+20%"] (the `hil sim` options)
     [monte_carlo]                   # optional: `cases` random draws, crossed with the grid
     cases = 1000
     seed = 7                        # case k's noise seed derives from this and k (unless the grid sets seed)
@@ -27,7 +29,10 @@ each vehicle independently of the others in its batch (tests/hil/run/test_sweep.
 
 Running: chunks of ``chunk_size`` cases are tasks on a ``dask.distributed`` Client: a LocalCluster
 (one worker process per core, bound to 127.0.0.1) by default, or an existing scheduler's address.
-No other code path differs. Each finished chunk is written to ``chunks/`` at once, so a sweep
+No other code path differs. The batch kernel runs the built-in laws on a uniform road with the paper's
+ECU and plant; a case with a user's controller, a road of pieces (``surface = "dry:ice@20"``) or any of
+estimation / actuators / lag_fill / mismatch off its default runs on the scalar tick core (`hil sim`'s)
+and its row is `hil sim`'s summary with the same options. Each finished chunk is written to ``chunks/`` at once, so a sweep
 interrupted and run again into the same folder runs only the chunks it lacks.
 """
 from __future__ import annotations
@@ -51,6 +56,8 @@ SPEC_HELP = __doc__.split("::", 1)[1].split("Cases are numbered")[0]
 
 # parameter -> (kind, check, what a valid value is); kind: "str", "int", "bool", "float"
 RUN_CONFIG_KEYS = ("surface", "controller", "seed", "noise", "disturbance_nm")
+# the `hil sim` options the batch kernel does not hold (a case with any off its default runs on the scalar core)
+OPTION_KEYS = {"estimation": False, "actuators": "ideal", "lag_fill": False, "mismatch": "none"}
 OVERRIDE_KEYS = ("mu_scale", "initial_soc", "eta_mps2", "boundary_layer", "max_gain_per_tick", "mass_kg",
                  "wheel_inertia_kgm2", "initial_speed_mps")
 PARAMETERS: dict[str, tuple[str, Callable[[object], bool], str]] = {
@@ -69,6 +76,11 @@ PARAMETERS: dict[str, tuple[str, Callable[[object], bool], str]] = {
     "wheel_inertia_kgm2": ("float", lambda v: v > 0.0, "> 0 kg*m^2"),
     "initial_speed_mps": ("float", lambda v: 0.0 < v <= 60.0, "in (0, 60] m/s"),
     "control_period_s": ("float", lambda v: _whole_ms(v), "a whole number of milliseconds in [0.001, 0.1] s"),
+    "estimation": ("bool", lambda v: True, "true (the ECU estimates speed and road) or false (the paper's)"),
+    "actuators": ("str", lambda v: v in ("ideal", "lagged"), "ideal or lagged"),
+    "lag_fill": ("bool", lambda v: True, "true or false"),
+    "mismatch": ("str", lambda v: _mismatch_parses(v), "none or KEY=+N%,... (keys mass, jw, rw, tyre_b, tyre_c, "
+                                                        "tyre_e, eta_m)"),
 }
 TOP_KEYS = ("scenario", "quantize", "grid", "monte_carlo")
 RESULT_FILES = ("results.csv", "sweep.json", "report.md")
@@ -167,6 +179,21 @@ def _whole_ms(value: float) -> bool:
     from hil.wire.retime import period_ms
 
     return _accepted_by(period_ms, value)
+
+
+def _mismatch_parses(text: str) -> bool:
+    from plant.mismatch import parse_mismatch
+
+    try:
+        parse_mismatch(text)
+    except ParameterError:
+        return False
+    return True
+
+
+def _options(case: dict) -> dict:
+    """The case's `hil sim` options beyond the batch kernel's (:data:`OPTION_KEYS`), defaults filled in."""
+    return {key: case.get(key, default) for key, default in OPTION_KEYS.items()}
 
 
 def _controller_resolves(spec: str) -> bool:
@@ -282,6 +309,13 @@ def check_cases(spec: SweepSpec, cases: list[dict]) -> None:
             RunConfig(spec.scenario, law=law, surface=surface, dbc_file=_period_dbc(period)).load()
         except HilError as exc:
             raise HilError(f"grid.surface: {exc}") from None
+    for options in sorted({tuple(_options(c).items()) for c in cases}, key=str):
+        changed = [key for key, value in options if value != OPTION_KEYS[key]]
+        if changed:
+            try:
+                RunConfig(spec.scenario, **dict(options)).load()
+            except HilError as exc:
+                raise HilError(f"grid.{changed[0]}: {exc}") from None
 
 
 def _period_dbc(control_period_s: float | None) -> str | None:
@@ -298,13 +332,14 @@ def _period_dbc(control_period_s: float | None) -> str | None:
 _BASE_SETUPS: dict = {}
 
 
-def _base_setup(scenario: str, surface: str, law: str | None, quantize: bool, control_period_s: float | None = None):
+def _base_setup(scenario: str, surface: str, law: str | None, quantize: bool, control_period_s: float | None = None,
+                options: dict | None = None):
     from hil.run.config import RunConfig
 
-    key = (scenario, surface, law, quantize, control_period_s)
+    key = (scenario, surface, law, quantize, control_period_s, tuple(sorted(options.items())))
     if key not in _BASE_SETUPS:
         _BASE_SETUPS[key] = RunConfig(scenario, law=law, surface=surface, quantize=quantize,
-                                      dbc_file=_period_dbc(control_period_s)).load()
+                                      dbc_file=_period_dbc(control_period_s), **options).load()
     return _BASE_SETUPS[key]
 
 
@@ -315,7 +350,7 @@ def case_run_setup(scenario: str, quantize: bool, case: dict):
     from hil.run.batch import Overrides, case_setup
 
     base = _base_setup(scenario, case.get("surface", "dry"), case.get("controller"), quantize,
-                       case.get("control_period_s"))
+                       case.get("control_period_s"), _options(case))
     config = base.config.replace(seed=case.get("seed", base.config.seed), noise=case.get("noise", True),
                                  disturbance_nm=case.get("disturbance_nm", 0.0))
     settings = dataclasses.replace(base.settings, seed=config.seed, disturbance_nm=config.disturbance_nm,
@@ -333,9 +368,11 @@ def run_chunk(scenario: str, quantize: bool, first: int, cases: list[dict], kern
 
     started = time.process_time()
     setups = [case_run_setup(scenario, quantize, case) for case in cases]
-    # the batch kernel holds the built-in laws; a user's controller runs its cases through the scalar
-    # tick core (`hil sim`), whose metrics the batch equals (tests/hil/run/test_batch.py)
-    batched = [i for i, case in enumerate(cases) if is_builtin(case.get("controller") or "proposed")]
+    # the batch kernel holds the built-in laws on a uniform road with the paper's ECU and plant; a user's
+    # controller, a road of pieces and the options of OPTION_KEYS run through the scalar tick core (`hil sim`),
+    # whose metrics the batch equals (tests/hil/run/test_batch.py)
+    batched = [i for i, case in enumerate(cases) if is_builtin(case.get("controller") or "proposed")
+               and _options(case) == OPTION_KEYS and _uniform_road(setups[i])]
     summaries: list = [None] * len(cases)
     # one batch per control period (a batch shares its period; the cases' order is kept)
     for period in sorted({setups[i].settings.control_period_s for i in batched}):
@@ -352,14 +389,22 @@ def run_chunk(scenario: str, quantize: bool, first: int, cases: list[dict], kern
     return {"first": first, "rows": rows, "cpu_s": time.process_time() - started}
 
 
+def _uniform_road(setup) -> bool:
+    from plant.road import parse_road
+
+    return parse_road(setup.settings.surface_name, tuple(setup.vehicle.surfaces)).uniform
+
+
 def _scalar_summary(setup, quantize: bool) -> dict:
-    """One case on the scalar tick core: the metrics simulate_batch gives for a built-in law."""
-    from hil.analysis.metrics import summarize
-    from hil.run.batch import metric_inputs
+    """One case on the scalar tick core: `hil sim`'s summary figures (run_summary without the run's
+    description): the metrics simulate_batch gives for a built-in law, plus those of the options (the speed
+    and road estimates, the actuation, the recovery after a road change)."""
+    from hil.run.metadata import run_metadata, run_summary
     from hil.run.sim import run_cores
 
     run = run_cores(setup, exact=not quantize)
-    summary = summarize(run.trace, **metric_inputs(setup))
+    described = set(run_metadata(setup)) | set(OPTION_KEYS)
+    summary = {key: value for key, value in run_summary(setup, run.trace).items() if key not in described}
     summary["simulated_s"] = float(len(run.trace["time_s"]) * setup.controller.control_period_s)
     return summary
 

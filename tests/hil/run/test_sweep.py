@@ -31,6 +31,10 @@ def _snapshot(root):
     ('scenario = "emergency"\n[grid\n', "not a TOML file"),
     ('scenario = "emergency"\n[grid]\ncontrol_period_s = [0.002, 0.0025]\n',
      "grid.control_period_s: 0.0025 is impossible (must be a whole number of milliseconds"),
+    ('scenario = "emergency"\n[grid]\nactuators = ["slow"]\n', "grid.actuators: 'slow' is impossible (must be ideal or"),
+    ('scenario = "emergency"\n[grid]\nmismatch = ["mass=+x%"]\n', "grid.mismatch: 'mass=+x%' is impossible"),
+    ('scenario = "emergency"\n[grid]\nestimation = ["on"]\n', "grid.estimation: 'on' is impossible (must be true"),
+    ('scenario = "emergency"\n[grid]\nlag_fill = [1]\n', "grid.lag_fill: 1 is impossible"),
 ])
 def test_a_bad_spec_is_one_line_naming_the_key_and_leaves_nothing(tmp_path, spec, key):
     (tmp_path / "spec.toml").write_text(spec)
@@ -236,3 +240,55 @@ def test_a_sweep_result_plots_and_reports(tmp_path):
     assert f"**{best['worst_distance_ratio']:.4f}**" in report.read_text()
     assert (tmp_path / "sweep" / "results.csv").read_text().count("\n") == 5
     assert result.record["calibration"] == best
+
+
+# the hil sim options the batch kernel does not hold, and a road of pieces: each case on the scalar core
+OPTIONS_SPEC = """\
+scenario = "emergency"
+[grid]
+initial_speed_mps = [6.0]
+surface = ["wet", "ice:dry@2"]
+estimation = [false, true]
+actuators = ["ideal", "lagged"]
+lag_fill = [true]
+mismatch = ["mass=+20%"]
+"""
+
+
+def test_a_sweep_takes_the_sim_options_and_each_row_equals_hil_sim_with_them(tmp_path):
+    from hil.analysis.sweep import METRIC_COLUMNS, OPTION_METRIC_COLUMNS
+    from hil.run.batch import Overrides, case_setup
+    from hil.run.config import RunConfig
+    from hil.run.sim import simulate
+
+    (tmp_path / "spec.toml").write_text(OPTIONS_SPEC)
+    result = hil_sweep(tmp_path, "spec.toml", "--out", "out", "--quiet", "--workers", "1", "--chunk-size", "8")
+    assert result.returncode == 0, result.stderr
+    rows = list(csv.DictReader((tmp_path / "out" / "results.csv").read_text().splitlines()))
+    assert len(rows) == 8
+    for column in ("estimation", "actuators", "lag_fill", "mismatch", *OPTION_METRIC_COLUMNS):
+        assert column in rows[0], column
+    seen = set()
+    for row in rows:
+        options = dict(estimation=row["estimation"] == "true", actuators=row["actuators"],
+                       lag_fill=row["lag_fill"] == "true", mismatch=row["mismatch"])
+        config = RunConfig("emergency", surface=row["surface"], **options)
+        setup = case_setup(config.load(), Overrides(initial_speed_mps=6.0))
+        summary = simulate(config, setup=setup).summary
+        for key in (*METRIC_COLUMNS, *OPTION_METRIC_COLUMNS):
+            if key == "simulated_s":
+                continue
+            value = summary.get(key)
+            if value is None or isinstance(value, bool):
+                assert row[key] == ("" if value is None else str(value).lower()), (row["case"], key)
+            else:
+                assert math.isclose(float(row[key]), value, rel_tol=1e-9, abs_tol=1e-12), (row["case"], key)
+        seen.add((row["surface"], options["estimation"], options["actuators"], row["jump_recovery_s"] != "",
+                  row["max_speed_estimate_error"] != "", row["net_torque_tracking_rms_nm"] != ""))
+    # the options reached the runs: the estimate's keys only with estimation, the road's only on the road
+    assert {(s, e, a) for s, e, a, *_ in seen} == {(s, e, a) for s in ("wet", "ice:dry@2") for e in (False, True)
+                                                   for a in ("ideal", "lagged")}
+    assert all(jump == (surface != "wet") and estimate == estimation and actuation for surface, estimation, _,
+               jump, estimate, actuation in seen)
+    stops = {(r["surface"], r["estimation"], r["actuators"]): float(r["stopping_distance_m"]) for r in rows}
+    assert stops[("wet", "false", "ideal")] != stops[("wet", "false", "lagged")] != stops[("wet", "true", "lagged")]
