@@ -30,16 +30,21 @@ class TraceSummary:
     ``cycle_period_s`` [s] splits the run into ``cycle_count`` cycles for :meth:`per_cycle` (None: no split).
     ``road``: a road of pieces (:class:`plant.road.Road`): the stable region is then the piece's under the car
     at each row (the trace's ``slip_opt_road``) and the result adds ``road_jumps_m`` and ``jump_recovery_s``
-    (:func:`hil.analysis.metrics.jump_recovery_s`).
+    (:func:`hil.analysis.metrics.jump_recovery_s`). ``estimation``: the ECU estimated V and the road (adds
+    summarize()'s speed- and road-estimate keys); ``actuation_gear_ratio``: the run had lagged actuators, lag fill
+    or a model mismatch (adds :func:`hil.analysis.actuation.actuation_summary`'s keys; the motors' gear ratio).
     """
 
     def __init__(self, *, slip_opt: float, ideal_stopping_distance_m: float, drive_cycle: bool, locked_start: bool,
                  cycle_period_s: float | None = None, cycle_count: int | None = None, stop_speed_mps: float = STOP_SPEED_MPS,
                  settle_time_s: float = SETTLE_TIME_S, slip_error_min_speed_mps: float = SLIP_CONTROL_MIN_SPEED_MPS,
-                 friction_used_min_energy_j: float = FRICTION_USED_MIN_ENERGY_J, road=None):
+                 friction_used_min_energy_j: float = FRICTION_USED_MIN_ENERGY_J, road=None, estimation: bool = False,
+                 actuation_gear_ratio: float | None = None):
         self.slip_limit = abs(float(slip_opt))
         self.road = None if road is None or road.uniform else road
         self._jumps = _JumpRecovery(self.road, slip_error_min_speed_mps) if self.road is not None else None
+        self._estimates = _Estimates(slip_error_min_speed_mps) if estimation else None
+        self._actuation = _Actuation(actuation_gear_ratio) if actuation_gear_ratio is not None else None
         self.ideal = float(ideal_stopping_distance_m)
         self.drive_cycle, self.locked_start = bool(drive_cycle), bool(locked_start)
         self.cycle_period_s = cycle_period_s
@@ -113,6 +118,10 @@ class TraceSummary:
         unstable = slip_ticks & (worst > limit)
         if self._jumps is not None:
             self._jumps.add(ext, offset, (worst > limit) & (v > self.slip_min_speed))
+        if self._estimates is not None:
+            self._estimates.add(ext, offset, first)
+        if self._actuation is not None:
+            self._actuation.add(ext, offset)
         if len(t) > 1:
             self._unstable_s += float(np.sum(dt[unstable[:-1]]))
             self._last_gap_s = float(dt[-1])
@@ -242,9 +251,15 @@ class TraceSummary:
             "handover_time_s": self._handover,
             "duration_s": float(last["time_s"] - self.t0),
         }
+        if self._estimates is not None:
+            result.update(self._estimates.result(last["time_s"], self._last_gap_s))
         if self._jumps is not None:
             result.update(self._jumps.result(float(last["distance_m"]), last["time_s"], self._last_gap_s))
         return result
+
+    def actuation(self) -> dict:
+        """:func:`hil.analysis.actuation.actuation_summary` over every row added (``actuation_gear_ratio`` given)."""
+        return self._actuation.result()
 
     def per_cycle(self) -> list[dict]:
         """One row per drive cycle (in order): cycle number, start/end time [s], distance driven [m],
@@ -252,6 +267,117 @@ class TraceSummary:
         keys = ("cycle", "start_s", "end_s", "distance_driven_m", "regen_energy_j", "friction_energy_j",
                 "max_abs_slip_error", "soc_end")
         return [{key: self._cycles[cycle][key] for key in keys} for cycle in sorted(self._cycles)]
+
+
+class _Estimates:
+    """The streaming form of summarize()'s ``--estimation on`` keys (hil.analysis.metrics: max_speed_estimate_error,
+    speed_probes, friction_tracking_s, friction_wrong_s)."""
+
+    def __init__(self, min_speed_mps: float, window_s: float = 2.0):
+        self.min_speed, self.window_s = min_speed_mps, window_s
+        self.max_error: float | None = None
+        self.probes = 0
+        self.wrong_s = 0.0
+        self.any_braking = False
+        self.worst = 0.0
+        self.window = None          # [start_s, late_end_s or None] of the open tracking window
+        self.pending_late = None    # the time of the previous row when it was braking with the wrong road
+        self.pending_wrong = None   # the time of the previous row when it counts in friction_wrong_s
+
+    def add(self, ext, offset: int, first: bool) -> None:
+        from hil.analysis.metrics import SPEED_ESTIMATE_MIN_SPEED_MPS
+
+        t, v, pedal = ext["time_s"], ext["speed_mps"], ext["brake_pedal"]
+        mask = (v > SPEED_ESTIMATE_MIN_SPEED_MPS) & (pedal > 0.0)
+        new = mask[offset:]
+        if np.any(new):
+            error = float(np.max(np.abs(ext["speed_est_mps"][offset:][new] - v[offset:][new]) / v[offset:][new]))
+            self.max_error = error if self.max_error is None else max(self.max_error, error)
+        probe = ext["speed_probe"] > 0.5
+        self.probes += int(np.count_nonzero(probe[1:] & ~probe[:-1])) + (1 if first and probe[0] else 0)
+        braking = (pedal > 0.0) & (v > self.min_speed)
+        wrong = ~np.isclose(ext["mu_max_est"], ext["mu_max_road"], rtol=1e-9, atol=0.0)
+        road = ext["mu_max_road"]
+        for i in range(offset, len(t)):
+            ti = float(t[i])
+            if self.pending_wrong is not None:   # the previous row's duration: the gap to this one
+                self.wrong_s += ti - self.pending_wrong
+                self.pending_wrong = None
+            if self.pending_late is not None:
+                self.window[1] = self.pending_late + (ti - self.pending_late)
+                self.pending_late = None
+            if not braking[i]:
+                if self.window is not None and ti >= self.window[0] + self.window_s:
+                    self._close()
+                continue
+            changed = i > 0 and road[i] != road[i - 1]
+            if not self.any_braking or changed:   # the start of braking, or a change of the road under the car
+                if self.window is not None:
+                    self._close()
+                self.any_braking = True
+                self.window = [ti, None]
+            elif self.window is not None and ti >= self.window[0] + self.window_s:
+                self._close()
+            if wrong[i]:
+                self.pending_wrong = ti
+                if self.window is not None:
+                    self.pending_late = ti
+
+    def _close(self) -> None:
+        start, late_end = self.window
+        if late_end is not None:
+            self.worst = max(self.worst, late_end - start)
+        self.window = None
+
+    def result(self, last_time_s: float, last_gap_s: float) -> dict:
+        wrong_s, worst = self.wrong_s, self.worst
+        if self.pending_wrong is not None:   # the last row: it lasts the gap before it
+            wrong_s += last_gap_s
+        if self.window is not None:
+            start, late_end = self.window
+            if self.pending_late is not None:
+                late_end = last_time_s + last_gap_s
+            if late_end is not None:
+                worst = max(worst, late_end - start)
+        return {"max_speed_estimate_error": self.max_error, "speed_probes": float(self.probes),
+                "friction_tracking_s": worst if self.any_braking else None, "friction_wrong_s": float(wrong_s)}
+
+
+class _Actuation:
+    """The streaming form of :func:`hil.analysis.actuation.actuation_summary`."""
+
+    def __init__(self, gear_ratio: float):
+        self.gear = gear_ratio
+        self.start_s = math.inf      # the first braking row
+        self.squares = [0.0, 0]      # slip control: sum of squared errors, count (both axles)
+        self.rise_squares = [0.0, 0]
+        self.motor = self.friction = 0.0
+
+    def add(self, ext, offset: int) -> None:
+        from hil.analysis.actuation import RISE_WINDOW_S, SMC_BRAKING_MODE
+
+        rows = {name: values[offset:] for name, values in ext.items()}
+        braking = rows["brake_pedal"] > 0.0
+        if math.isinf(self.start_s) and braking.any():
+            self.start_s = float(rows["time_s"][np.argmax(braking)])
+        control = braking & (rows["mode"] == SMC_BRAKING_MODE) & (rows["speed_mps"] > SLIP_CONTROL_MIN_SPEED_MPS)
+        rise = control & (rows["time_s"] < self.start_s + RISE_WINDOW_S)
+        for axle in AXLES:
+            error = (self.gear * rows[f"torque_motor_{axle}_applied_nm"] - rows[f"torque_friction_{axle}_applied_nm"]
+                     - rows[f"torque_net_{axle}_nm"])
+            for totals, mask in ((self.squares, control), (self.rise_squares, rise)):
+                totals[0] += float(np.sum(error[mask] ** 2))
+                totals[1] += int(np.count_nonzero(mask))
+            self.motor += float(np.sum(-self.gear * rows[f"torque_motor_{axle}_applied_nm"][rise]))
+            self.friction += float(np.sum(rows[f"torque_friction_{axle}_applied_nm"][rise]))
+
+    def result(self) -> dict:
+        def rms(totals):
+            return math.sqrt(totals[0] / totals[1]) if totals[1] else None
+
+        total = self.motor + self.friction
+        return {"net_torque_tracking_rms_nm": rms(self.squares), "net_torque_tracking_rise_rms_nm": rms(self.rise_squares),
+                "motor_share_friction_rise": self.motor / total if total > 0 else None}
 
 
 class _JumpRecovery:

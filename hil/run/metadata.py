@@ -82,8 +82,7 @@ def run_summary(setup, trace) -> dict:
                              drive_cycle=scenario.cycle_csv is not None, locked_start=scenario.initial_slip <= -1.0,
                              estimation=bool(getattr(setup.settings, "estimation", False))))
     config = setup.config
-    if getattr(config, "actuators", "ideal") != "ideal" or getattr(config, "lag_fill", False) \
-            or getattr(config, "mismatch", "none") != "none":
+    if _actuation_options(config):
         from hil.analysis.actuation import actuation_summary
 
         summary.update(actuators=config.actuators, lag_fill=config.lag_fill, mismatch=config.mismatch)
@@ -95,6 +94,12 @@ def run_summary(setup, trace) -> dict:
         summary["road_jumps_m"] = jumps
         summary["jump_recovery_s"] = jump_recovery_s(trace, slip_opt, jumps)
     return summary
+
+
+def _actuation_options(config) -> bool:
+    """The run has lagged actuators, lag fill or a model mismatch (the summary adds the actuation keys)."""
+    return (getattr(config, "actuators", "ideal") != "ideal" or getattr(config, "lag_fill", False)
+            or getattr(config, "mismatch", "none") != "none")
 
 
 def trace_summary(setup):
@@ -112,14 +117,24 @@ def trace_summary(setup):
                                                setup.vehicle.surfaces)
     return TraceSummary(slip_opt=-optimal_slip(surface), ideal_stopping_distance_m=ideal,
                         drive_cycle=scenario.cycle_csv is not None, locked_start=scenario.initial_slip <= -1.0,
-                        cycle_period_s=scenario.cycle_period_s, cycle_count=scenario.repeat, road=road)
+                        cycle_period_s=scenario.cycle_period_s, cycle_count=scenario.repeat, road=road,
+                        estimation=bool(getattr(setup.settings, "estimation", False)),
+                        actuation_gear_ratio=(setup.vehicle.front_motor.gear_ratio
+                                              if _actuation_options(setup.config) else None))
 
 
 def streamed_run_summary(setup, stream) -> dict:
     """:func:`run_summary` from a finished :class:`~hil.analysis.streammetrics.TraceSummary` (no trace
     in memory), with the per-cycle rows of a drive-cycle run."""
     summary = run_metadata(setup)
-    summary.update(stream.result())
+    result = stream.result()
+    jumps = {key: result.pop(key) for key in ("road_jumps_m", "jump_recovery_s") if key in result}
+    summary.update(result)
+    config = setup.config
+    if _actuation_options(config):   # the keys of run_summary, in its order
+        summary.update(actuators=config.actuators, lag_fill=config.lag_fill, mismatch=config.mismatch)
+        summary.update(stream.actuation())
+    summary.update(jumps)
     if stream.cycle_period_s:
         summary["per_cycle"] = stream.per_cycle()
     return summary

@@ -98,16 +98,37 @@ def test_per_cycle_rows_add_up_to_the_totals(tmp_path):
     assert np.array_equal(trace["speed_mps"][:k], single.trace["speed_mps"][:k])
 
 
-@pytest.mark.parametrize("scenario, road", [("emergency", "ice:dry@20/10"), ("locked", "dry:ice@0.5/0.02")])
-@pytest.mark.parametrize("chunking", ["one", "single-rows-at-edges", "random"])
-def test_streamed_on_a_road_of_pieces_equals_the_in_memory_summary(scenario, road, chunking):
-    """The stream takes each row's stable region from the piece under the car (slip_opt_road), as run_summary
-    does from the road, and gives the same time unstable, recovery, ideal and jump recovery."""
-    from hil.run.metadata import run_summary
 
-    config = RunConfig(scenario, surface=road)
-    setup = config.load()
-    trace = simulate(config, setup=setup).trace
+@pytest.fixture(scope="module")
+def option_runs():
+    """(setup, trace) of runs on roads of pieces and with the options beyond the paper's (estimation, lagged
+    actuators, lag fill, a model mismatch)."""
+    configs = {"checkerboard": RunConfig("emergency", surface="ice:dry@20/10"),
+               "locked-road": RunConfig("locked", surface="dry:ice@0.5/0.02"),
+               "estimation-lagged-road": RunConfig("emergency", surface="dry:ice@20/10", estimation=True,
+                                                   actuators="lagged", lag_fill=True),
+               "estimation-mismatch": RunConfig("emergency", surface="wet", estimation=True, mismatch="mass=+20%")}
+    runs = {}
+    for name, config in configs.items():
+        setup = config.load()
+        runs[name] = (setup, simulate(config, setup=setup).trace)
+    return runs
+
+
+# summed in another order than the whole trace's numpy sums (equal to rounding)
+OPTION_REORDERED = REORDERED | {"friction_wrong_s", "net_torque_tracking_rms_nm", "net_torque_tracking_rise_rms_nm",
+                                "motor_share_friction_rise"}
+
+
+@pytest.mark.parametrize("name", ["checkerboard", "locked-road", "estimation-lagged-road", "estimation-mismatch"])
+@pytest.mark.parametrize("chunking", ["one", "single-rows-at-edges", "random"])
+def test_streamed_on_roads_and_with_the_options_equals_the_in_memory_summary(option_runs, name, chunking):
+    """The streamed summary (--trace-decimate, us06-full) has every key of run_summary, equal: on a road of pieces
+    the stable region of the piece under the car at each row (slip_opt_road), the piecewise ideal and the jump
+    recovery; with --estimation on the speed and road estimates' keys; with the actuation options their keys."""
+    from hil.run.metadata import run_summary, streamed_run_summary
+
+    setup, trace = option_runs[name]
     whole = run_summary(setup, trace)
     n = len(trace["time_s"])
     chunks = {"one": [], "single-rows-at-edges": [1, 2, n - 2, n - 1],
@@ -115,13 +136,21 @@ def test_streamed_on_a_road_of_pieces_equals_the_in_memory_summary(scenario, roa
     stream = trace_summary(setup)
     edges = [0, *sorted(set(chunks)), n]
     for start, stop in zip(edges, edges[1:]):
-        stream.add({name: values[start:stop] for name, values in trace.items()})
-    streamed = stream.result()
-    _assert_same(streamed, {key: whole[key] for key in streamed})
-    assert streamed["road_jumps_m"] == whole["road_jumps_m"] and len(whole["road_jumps_m"]) >= 2
-    assert whole["jump_recovery_s"] > 0.0 and whole["time_unstable_s"] > 0.0   # not trivially zero
-    # the stable region follows the piece: the first piece's lambda_opt alone gives another time unstable
-    first_only = summarize(trace, slip_opt=whole["slip_opt"], ideal_stopping_distance_m=1.0)
-    assert first_only["time_unstable_s"] != whole["time_unstable_s"]
-    if scenario == "locked":
-        assert whole["recovery_time_s"] is not None and streamed["recovery_time_s"] == whole["recovery_time_s"]
+        stream.add({key: values[start:stop] for key, values in trace.items()})
+    streamed = streamed_run_summary(setup, stream)
+    assert list(streamed) == list(whole)
+    for key, value in whole.items():
+        if key in OPTION_REORDERED and value is not None:
+            assert streamed[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
+        else:
+            assert streamed[key] == value, key
+    if name != "estimation-mismatch":
+        assert len(whole["road_jumps_m"]) >= 2 and whole["jump_recovery_s"] > 0.0 and whole["time_unstable_s"] > 0.0
+        # the stable region follows the piece: the first piece's lambda_opt alone gives another time unstable
+        first_only = summarize(trace, slip_opt=whole["slip_opt"], ideal_stopping_distance_m=1.0)
+        assert first_only["time_unstable_s"] != whole["time_unstable_s"]
+    if name == "locked-road":
+        assert whole["recovery_time_s"] is not None
+    if name.startswith("estimation"):
+        assert whole["friction_tracking_s"] > 0.0 and whole["speed_probes"] >= 1 and whole["friction_wrong_s"] > 0.0
+        assert whole["net_torque_tracking_rms_nm"] > 0.0 and whole["motor_share_friction_rise"] is not None
