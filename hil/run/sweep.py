@@ -61,7 +61,7 @@ OPTION_KEYS = {"estimation": False, "actuators": "ideal", "lag_fill": False, "mi
 OVERRIDE_KEYS = ("mu_scale", "initial_soc", "eta_mps2", "boundary_layer", "max_gain_per_tick", "mass_kg",
                  "wheel_inertia_kgm2", "initial_speed_mps")
 PARAMETERS: dict[str, tuple[str, Callable[[object], bool], str]] = {
-    "surface": ("str", lambda v: True, "a surface of the vehicle file"),
+    "surface": ("str", lambda v: True, "a surface of the vehicle file, or a road of pieces A:B@X / A:B@X/L"),
     "controller": ("str", lambda v: _controller_resolves(v),
                    "a built-in law, an entry point of brake_hil.controllers or package.module:factory"),
     "seed": ("int", lambda v: 0 <= v < 2 ** 63, "an integer in 0..2^63-1"),
