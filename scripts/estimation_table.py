@@ -5,6 +5,9 @@ paper mode on every surface, and the mu-jump / checkerboard roads (fresh `hil si
     python3 scripts/estimation_table.py --offsets  # the speed estimate under other accelerometer offsets
     python3 scripts/estimation_table.py --figure DIR   # also DIR/friction_jumps.png: mu_max/lambda_opt, road
                                                        # against estimate, around the jumps of dry:ice@20, ice:dry@20
+    python3 scripts/estimation_table.py --pieces   # paper mode on the roads of pieces: the ticks the ECU was told a
+                                                   # piece other than the plant's, and its odometer against the
+                                                   # plant's distance (trapezoid, and the old sum of V*T)
 
 With --estimation on the ECU estimates both the speed and the road (controller/estimation.py,
 controller/friction_estimation.py); "off" is the paper mode, told V and the surface under the car at
@@ -83,6 +86,23 @@ def _check(name: str, summary: dict) -> str:
     return f"- {name}: " + "; ".join(notes)
 
 
+def pieces() -> None:
+    """Paper mode, each road of pieces: the ticks the ECU was told another piece than the plant's under the car
+    (mu_max_est != mu_max_road), and the largest gap between the plant's distance and an odometer summing the
+    ECU's speed by the trapezoid (what the ECU does) or by V*T (what it did before)."""
+    print("| road | ticks told another piece | trapezoid odometer - distance, max | sum of V*T - distance, max |\n"
+          "|---|---|---|---|")
+    for name in ROADS:
+        trace = simulate(RunConfig("emergency", surface=name)).trace
+        period = float(np.median(np.diff(trace["time_s"])))
+        speed, distance = trace["speed_est_mps"], trace["distance_m"]
+        trapezoid = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * period)])
+        rectangle = np.concatenate([[0.0], np.cumsum(speed[:-1] * period)])
+        told = int(np.count_nonzero(trace["mu_max_est"] != trace["mu_max_road"]))
+        print(f"| {name} | {told} | {np.max(np.abs(trapezoid - distance)):.1e} m | "
+              f"{np.max(rectangle - distance) * 100:.2f} cm |")
+
+
 def friction_figure(out_dir: Path) -> Path:
     """mu_max and |lambda_opt| of the road under the car (plant) against the ECU's estimate, 0.3 s either
     side of the jump at 20 m, for dry:ice@20 and ice:dry@20 (--estimation on)."""
@@ -118,6 +138,9 @@ def main() -> None:
     args = sys.argv[1:]
     if "--offsets" in args:
         offsets()
+        return
+    if "--pieces" in args:
+        pieces()
         return
     if "--figure" in args:
         index = args.index("--figure")

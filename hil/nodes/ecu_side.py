@@ -227,7 +227,7 @@ class EcuCore:
 
     def _advance_odometer(self, tick: int, speed_mps: float) -> None:
         """The odometer at this tick's start: the trapezoid of the speed since its last sample (the plant's
-        distance to ~1e-6 m; a sum of V*T ran up to 2.7 cm ahead of it when braking and told a piece early)."""
+        distance to a few 1e-6 m; a sum of V*T ran up to 2.7 cm ahead of it when braking and told a piece early)."""
         if self._odometer_last is not None:
             last_tick, last_speed = self._odometer_last
             self.odometer_m += 0.5 * (last_speed + speed_mps) * (tick - last_tick) * self.params.control_period_s
