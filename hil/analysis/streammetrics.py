@@ -6,9 +6,14 @@ for a run of several drive cycles, one row per cycle (``per_cycle``): distance d
 regenerated into the battery, friction energy, max slip error and SOC at the end of the cycle.
 It keeps only running sums, extremes and the last row of the previous chunk, never the trace.
 
-Cross-checked against :func:`summarize` on whole traces (``tests/hil/analysis/test_streammetrics.py``):
-equal bit for bit, except the time unstable and the rear/front torque ratio, whose sums are added
-in a different order (relative difference ~1e-15).
+On a road of pieces it adds the recovery after each road change, with ``--estimation on`` the speed and
+road estimates' keys, and with lagged actuators, lag fill or a model mismatch the actuation keys
+(:func:`hil.run.metadata.run_summary`'s keys, in its order, via :func:`hil.run.metadata.streamed_run_summary`).
+
+Cross-checked against :func:`summarize` and ``run_summary`` on whole traces
+(``tests/hil/analysis/test_streammetrics.py``): equal bit for bit, except the time unstable, the
+rear/front torque ratio, the time with the wrong road and the actuation RMS and shares, whose sums are
+added in a different order (relative difference ~1e-15).
 """
 from __future__ import annotations
 
