@@ -100,14 +100,26 @@ class BusLoad:
     total_bits_per_s: float
     total_load_pct: float
     data_bitrate_bps: int | None = None    # FD data phase (with bit-rate switching)
+    not_sent: tuple[str, ...] = ()         # periodic messages the run's mode does not send (not counted)
 
 
-def compute_bus_load(db: Database) -> BusLoad:
-    """Worst-case load of every message with a ``GenMsgCycleTime`` at the DBC bitrate(s)."""
+def unsent_sensor_messages(db: Database, estimation: bool) -> frozenset[str]:
+    """The plant's sensor messages a run does not send: the accelerometer in the paper mode, the reference-speed
+    message with ``estimation`` (:meth:`hil.wire.signals.RigMessages.sensors`)."""
+    from hil.wire.signals import rig_messages
+
+    rig = rig_messages(db)
+    return frozenset((set(rig.sensors(False)) | set(rig.sensors(True))) - set(rig.sensors(estimation)))
+
+
+def compute_bus_load(db: Database, exclude: frozenset[str] = frozenset()) -> BusLoad:
+    """Worst-case load of every message with a ``GenMsgCycleTime`` at the DBC bitrate(s); the messages named
+    in ``exclude`` (not sent in the run's mode, :func:`unsent_sensor_messages`) are listed, not counted."""
     rate = bitrate_bps(db)
     data_rate = data_bitrate_bps(db)
     rows = []
     events = []
+    not_sent = []
     for message in sorted(db.messages, key=lambda m: m.frame_id):
         if message.is_extended_frame:
             raise HilError(f"{message.name}: only standard (11-bit) identifiers are supported")
@@ -115,6 +127,9 @@ def compute_bus_load(db: Database) -> BusLoad:
             raise HilError(f"{message.name}: a CAN FD frame, but the DBC declares no data bit rate (BaudrateCANFD)")
         if not message.cycle_time:
             events.append(message.name)
+            continue
+        if message.name in exclude:
+            not_sent.append(message.name)
             continue
         if message.is_fd:
             nominal, data = fd_frame_bits(message.length)
@@ -129,7 +144,8 @@ def compute_bus_load(db: Database) -> BusLoad:
                                100.0 * bits_per_s / rate, message.is_fd, time_s * 1e6))
     total = sum(row.bits_per_s for row in rows)
     fd = any(row.fd for row in rows) or any(m.is_fd for m in db.messages)
-    return BusLoad(rate, tuple(rows), tuple(events), total, 100.0 * total / rate, data_rate if fd else None)
+    return BusLoad(rate, tuple(rows), tuple(events), total, 100.0 * total / rate, data_rate if fd else None,
+                   tuple(not_sent))
 
 
 def format_bus_load(load: BusLoad) -> str:
@@ -147,4 +163,6 @@ def format_bus_load(load: BusLoad) -> str:
                      "bit/s = nominal-rate equivalent")
     if load.event_messages:
         lines.append("event-driven (not counted): " + ", ".join(load.event_messages))
+    if load.not_sent:
+        lines.append("not sent in this mode (not counted): " + ", ".join(load.not_sent))
     return "\n".join(lines)

@@ -77,3 +77,22 @@ def test_fd_profile_at_1_khz_at_most_40_percent(capsys):
     assert main(["busload", "--dbc", str(fd_dbc)]) == 0
     out = capsys.readouterr().out
     assert f"{load.total_load_pct:.2f}" in out and "data 2000000 bit/s" in out
+
+
+def test_estimation_mode_counts_only_the_frames_that_mode_sends(capsys):
+    """--estimation off: the paper's sensor set (REF_VehicleMotion, 2 ms; no IMU_Accel); on: IMU_Accel (10 ms)
+    instead of the reference-speed frame. Each frame 135 bits worst case, as in the schedule above."""
+    from hil.wire.busload import unsent_sensor_messages
+
+    db = load_dbc()
+    assert unsent_sensor_messages(db, False) == {"IMU_Accel"}
+    assert unsent_sensor_messages(db, True) == {"REF_VehicleMotion"}
+    every = compute_bus_load(db).total_bits_per_s
+    paper = compute_bus_load(db, unsent_sensor_messages(db, False))
+    estimating = compute_bus_load(db, unsent_sensor_messages(db, True))
+    assert paper.total_bits_per_s == pytest.approx(every - 135 * 100)
+    assert estimating.total_bits_per_s == pytest.approx(every - 135 * 500)
+    assert paper.not_sent == ("IMU_Accel",) and "IMU_Accel" not in {row.name for row in paper.rows}
+    assert main(["busload", "--estimation", "on"]) == 0
+    out = capsys.readouterr().out
+    assert "not sent in this mode (not counted): REF_VehicleMotion" in out and f"{estimating.total_load_pct:.2f}" in out
