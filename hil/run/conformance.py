@@ -37,6 +37,7 @@ from xml.etree import ElementTree
 from hil.errors import HilError
 from hil.wire.codec import dbc_label, e2e_layout
 from hil.wire.fastcodec import profile2_crc
+from hil.wire.secoc import secoc_trailer
 
 DEFAULT_NODE = "EBCM"
 RIG_NODE = "HIL_RIG"            # messages only this node receives are inspection frames: optional for an ECU
@@ -145,8 +146,8 @@ class SensorDriver:
 
     def _signals(self, message) -> dict[str, float]:
         from hil.wire.signals import SENSOR_SIGNALS as mapping   # signal -> measurement field
-        layout = e2e_layout(message)
-        skip = (layout.crc_signal, layout.counter_signal) if layout else ()
+        layout, trailer = e2e_layout(message), secoc_trailer(message)
+        skip = ((layout.crc_signal, layout.counter_signal) if layout else ()) + (trailer[1:] if trailer else ())
         values = {}
         for signal in message.signals:
             if signal.name in skip:
@@ -279,6 +280,8 @@ def check_record(record: Record, db, node: str = DEFAULT_NODE) -> list[Check]:
                                     f"{message.name}: median cycle {measured:.3f} ms, expected {expected_ms:g} ms "
                                     f"+-{CYCLE_TOLERANCE:.0%}"))
         layout = e2e_layout(message)
+        trailer = secoc_trailer(message)
+        crc_span = trailer[0] if trailer else message.length   # E2E covers the authentic PDU, not a SecOC trailer
         values = []
         bad_crc = bad_length = 0
         counters = []
@@ -287,7 +290,7 @@ def check_record(record: Record, db, node: str = DEFAULT_NODE) -> list[Check]:
                 bad_length += 1
                 continue
             if layout is not None:
-                if profile2_crc(data, layout.data_id) != data[0]:
+                if profile2_crc(data[:crc_span], layout.data_id) != data[0]:
                     bad_crc += 1
                     continue
                 counters.append(data[1] & 0x0F)

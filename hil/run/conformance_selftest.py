@@ -18,6 +18,7 @@ import threading
 from hil.run.conformance import DEFAULT_NODE, SensorDriver, check_record, frame_table
 from hil.wire.codec import e2e_layout
 from hil.wire.fastcodec import profile2_crc
+from hil.wire.secoc import secoc_trailer
 
 VARIANTS = ("wrong-cycle-time", "frozen-counter", "bad-crc", "out-of-range-torque", "no-safe-state")
 # the check each variant must fail (the name of a conformance row starts with it)
@@ -35,9 +36,11 @@ def _mutator(variant: str, db, node: str):
     """A function frames -> frames that breaks the fastest TX message as ``variant`` says, or None."""
     message = _fastest_tx(db, node)
     layout = e2e_layout(message)
+    trailer = secoc_trailer(message)
+    crc_span = trailer[0] if trailer else message.length   # E2E covers the authentic PDU, not a SecOC trailer
 
     def reseal(data: bytes) -> bytes:
-        return bytes([profile2_crc(data, layout.data_id)]) + data[1:] if layout else data
+        return bytes([profile2_crc(data[:crc_span], layout.data_id)]) + data[1:] if layout else data
 
     if variant == "frozen-counter":
         def change(data):
@@ -46,7 +49,7 @@ def _mutator(variant: str, db, node: str):
         def change(data):
             return bytes([data[0] ^ 0x5A]) + data[1:]
     elif variant == "out-of-range-torque":
-        skip = (layout.crc_signal, layout.counter_signal) if layout else ()
+        skip = ((layout.crc_signal, layout.counter_signal) if layout else ()) + (trailer[1:] if trailer else ())
         target = next(s for s in message.signals if s.name not in skip and s.maximum is not None)
         too_high = target.maximum + 0.2 * abs(target.maximum)
 

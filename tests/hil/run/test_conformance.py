@@ -18,35 +18,40 @@ import pytest
 
 from hil.errors import HilError
 from hil.run.conformance import format_frame_table, frame_table, junit_xml
-from hil.run.conformance_selftest import EXPECTED_FAILURE, VARIANTS, simulate_builtin
+from hil.run.conformance_selftest import EXPECTED_FAILURE, VARIANTS, _fastest_tx, simulate_builtin
 from hil.wire.codec import load_dbc
 
-DB = load_dbc()
 ROOT = Path(__file__).resolve().parents[3]
+DB = load_dbc()
+FD_DB = load_dbc(ROOT / "dbc" / "brake_hil_fd.dbc")
+# both profiles pass the same checks: the FD profile's E2E covers the authentic PDU, before the SecOC trailer
+PROFILES = pytest.mark.parametrize("db", [DB, FD_DB], ids=["classical", "fd"])
 
 
-def test_frame_table_is_the_dbc_nodes_tx_and_rx():
-    rows = frame_table(DB, "EBCM")
+@PROFILES
+def test_frame_table_is_the_dbc_nodes_tx_and_rx(db):
+    rows = frame_table(db, "EBCM")
     tx = {row.message.name for row in rows if row.direction == "TX"}
     rx = {row.message.name for row in rows if row.direction == "RX"}
-    assert tx == {m.name for m in DB.messages if "EBCM" in m.senders}
+    assert tx == {m.name for m in db.messages if "EBCM" in m.senders}
     assert rx and not tx & rx
     for name in rx:
-        message = DB.get_message_by_name(name)
+        message = db.get_message_by_name(name)
         assert "EBCM" in {r for s in message.signals for r in s.receivers}
-    text = format_frame_table(DB, "EBCM")
-    for message in DB.messages:
+    text = format_frame_table(db, "EBCM")
+    for message in db.messages:
         assert (f"| 0x{message.frame_id:03X} | {message.name} |" in text) == (message.name in tx | rx)
     with pytest.raises(HilError, match="no node 'ABS'"):
-        frame_table(DB, "ABS")
+        frame_table(db, "ABS")
 
 
-def test_builtin_ecu_passes_every_check():
-    checks = simulate_builtin(DB)
+@PROFILES
+def test_builtin_ecu_passes_every_check(db):
+    checks = simulate_builtin(db)
     assert [c for c in checks if not c.passed] == []
     assert not [c for c in checks if c.skipped]
     names = {c.name for c in checks}
-    for message in DB.messages:
+    for message in db.messages:
         if "EBCM" in message.senders and message.cycle_time:
             assert {f"cycle time {message.name}", f"E2E CRC {message.name}", f"alive counter {message.name}",
                     f"signal ranges {message.name}"} <= names
@@ -54,15 +59,19 @@ def test_builtin_ecu_passes_every_check():
             "bad CRC: CrcError flag", "bad CRC: recovery", "no unexpected frames"} <= names
 
 
+@PROFILES
 @pytest.mark.parametrize("variant", VARIANTS)
-def test_each_broken_variant_is_caught_by_its_check(variant):
-    checks = simulate_builtin(DB, variant)
+def test_each_broken_variant_is_caught_by_its_check(db, variant):
+    checks = simulate_builtin(db, variant)
     failed = [c for c in checks if not c.passed]
     assert failed, variant
     assert any(c.name.startswith(EXPECTED_FAILURE[variant]) for c in failed), [c.name for c in failed]
     for check in failed:
         assert "\n" not in check.detail and check.detail
-    related = {"no-safe-state": ("sensor timeout", "bad CRC"), "bad-crc": ("E2E CRC", "alive counter")}
+    # a loop 1.25 x too slow also sends its status frame late, which on the FD profile's 40 ms status cycle
+    # takes the reaction past its bound
+    related = {"no-safe-state": ("sensor timeout", "bad CRC"), "bad-crc": ("E2E CRC", "alive counter"),
+               "wrong-cycle-time": ("cycle time", "sensor timeout", "bad CRC")}
     prefixes = related.get(variant, (EXPECTED_FAILURE[variant],))
     assert all(c.name.startswith(prefixes) for c in failed), [c.name for c in failed]
 
@@ -75,15 +84,25 @@ def test_a_late_reaction_to_a_stopped_input_fails():
     assert late["no unexpected frames"].passed and late["cycle time EBCM_MotorTorqueReq"].passed
 
 
-def test_junit_xml_has_a_testcase_per_check_and_the_failures():
-    checks = simulate_builtin(DB, "frozen-counter")
+def test_a_late_reaction_fails_on_the_fd_profile_too():
+    """FD: 1 ms inputs, a 40 ms status cycle, bound 3 x 1 ms + 40 ms + 1 ms = 44 ms; an ECU that waits 60 input
+    cycles misses it, the built-in's 3 do not."""
+    late = {c.name: c for c in simulate_builtin(FD_DB, timeout_cycles=60)}
+    assert not late["sensor timeout: safe state"].passed
+    assert "(bound 44 ms" in late["sensor timeout: safe state"].detail
+    assert late["no unexpected frames"].passed and late["cycle time EBCM_BrakeCmd"].passed
+
+
+@PROFILES
+def test_junit_xml_has_a_testcase_per_check_and_the_failures(db):
+    checks = simulate_builtin(db, "frozen-counter")
     root = ElementTree.fromstring(junit_xml({"frozen": checks}))
     (suite,) = root.findall("testsuite")
     cases = suite.findall("testcase")
     assert len(cases) == len(checks) == int(suite.get("tests"))
     failures = [case for case in cases if case.find("failure") is not None]
     assert len(failures) == int(suite.get("failures")) == sum(not c.passed for c in checks) >= 1
-    assert failures[0].find("failure").get("message").startswith("EBCM_MotorTorqueReq: ")
+    assert failures[0].find("failure").get("message").startswith(f"{_fastest_tx(db, 'EBCM').name}: ")
 
 
 def _hil(*args, cwd, timeout=300, netns=None):
@@ -110,9 +129,11 @@ def test_frames_option_prints_the_table(tmp_path):
 
 
 @pytest.mark.slow
-def test_self_test_cli_realtime_catches_the_five(tmp_path):
+@pytest.mark.parametrize("dbc", ["brake_hil.dbc", "brake_hil_fd.dbc"])
+def test_self_test_cli_realtime_catches_the_five(tmp_path, dbc):
     junit = tmp_path / "conformance.xml"
-    result = _hil("conformance", "--self-test", "--time-scale", "0.25", "--junit", str(junit), cwd=tmp_path)
+    result = _hil("conformance", "--self-test", "--dbc", str(ROOT / "dbc" / dbc), "--time-scale", "0.25",
+                  "--junit", str(junit), cwd=tmp_path)
     assert result.returncode == 0, result.stdout + result.stderr
     lines = result.stdout.splitlines()
     assert "built-in ECU: PASS" in result.stdout and lines[-1] == "self-test: PASS"
