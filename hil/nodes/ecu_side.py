@@ -18,6 +18,7 @@ import math
 from operator import attrgetter, itemgetter
 from pathlib import Path
 
+from controller.battery_share import ChargeLimitVoltage
 from controller.brake_controller import ControllerOutput, Measurements, safe_state_output
 from controller.estimation import SpeedEstimate, estimate_speed, predict_speed
 from controller.friction_estimation import estimate_friction, estimated_peak, initial_estimate
@@ -115,6 +116,9 @@ class EcuCore:
         self._seen = (0, 0, 0)   # CRC rejections, counter jumps, out-of-range inputs already flagged
         # mode, fault flags, safe state over time (the run report): written to reaction_path as it goes
         self.reaction = ReactionTimeline(reaction_path)
+        # past the BMS charge limit, the pack voltage at the limit sizes the charge share (controller.battery_share)
+        self._charge_limit_voltage = ChargeLimitVoltage(params.model)
+        self.charge_voltage_corrections = 0   # ticks sized at the limit's voltage (the current past the limit)
 
     def compute(self, tick: int, now_s: float, frames) -> list[Frame]:
         """Ingest ``frames`` received since the last tick at simulated time ``now_s`` [s]; the frames to send."""
@@ -136,6 +140,8 @@ class EcuCore:
         else:
             self.in_safe_state = False
             measurements = self._measurements()
+            if measurements.battery_current_a + measurements.charge_current_limit_a < 0.0:   # past the limit
+                measurements = self._at_charge_limit(measurements)
             params = self._params_now = self._surface_params()
             # the built-in laws take the ECU's road knowledge (paper mode) and its speed probes
             context = ({"params": params, "release_rear": self.estimate.releases_rear}
@@ -165,6 +171,17 @@ class EcuCore:
         if self.estimating:
             self._estimate(fields)
         return Measurements(**fields)
+
+    def _at_charge_limit(self, meas: Measurements) -> Measurements:
+        """``meas`` with the pack voltage at the BMS charge limit, from the voltage and current of one
+        ``BMS_PackStatus`` frame (:mod:`controller.battery_share`): the pack charging past its limit sits above
+        that voltage, and a share sized from it would ask for more than the BMS admits."""
+        voltage = self._charge_limit_voltage(meas.battery_voltage_v, meas.battery_current_a,
+                                             meas.charge_current_limit_a, meas.soc)
+        if voltage == meas.battery_voltage_v:   # within the limit's tolerance
+            return meas
+        self.charge_voltage_corrections += 1
+        return dataclasses.replace(meas, battery_voltage_v=voltage)
 
     def _estimate(self, values: dict[str, float]) -> None:
         """Replace the reference speed the paper assumes by the estimate (controller.estimation)."""
@@ -277,7 +294,8 @@ class EcuCore:
                 "safe_state_entries": self.safe_state_entries, "codec": self.codec.stats(),
                 "receive": self.supervisor.stats(), "controller": self.guard.stats(),
                 "implausible": dict(sorted(self.plausibility.rejected.items())), "reaction": self.reaction.to_json(),
-                "requalified": dict(sorted(self.plausibility.requalified.items()))}
+                "requalified": dict(sorted(self.plausibility.requalified.items())),
+                "charge_voltage_corrections": self.charge_voltage_corrections}
 
 
 def _getter(fields, getter=attrgetter):

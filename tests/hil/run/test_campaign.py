@@ -89,3 +89,17 @@ def test_the_monitor_counts_the_packs_true_current_past_its_limit():
     late = campaign.run_case(Case("delay", "*", "10ms", "dry", 1, "delay:*:10ms"), RunConfig("emergency"))
     assert clean["battery_overcurrent_ticks"] == 0 and clean["envelope_violations"] == 0
     assert late["battery_overcurrent_ticks"] > 10
+
+
+def test_forged_regen_at_the_plant_does_not_make_the_ecu_size_its_share_past_the_limit():
+    """Forged regen commands the plant accepts (valid CRC and counter) drive the pack past its charge limit; the
+    BMS frame then reports a voltage above the pack's voltage at the limit. The ECU used to size its battery share
+    from that voltage (144 of its own commands past the envelope with this schedule, up to 3 %); it now sizes it at the
+    voltage at the limit (controller.battery_share), and none of its commands is past the envelope."""
+    from hil.run import campaign
+
+    spec = "forge:EBCM_MotorTorqueReq:0.2,MotorTorqueReqFront=-440@0.0-0.5"
+    row = campaign.run_case(Case("forge", "EBCM_MotorTorqueReq", "0.2", "dry", 1, spec), RunConfig("emergency"))
+    assert row["_inserted"]["forge:EBCM_MotorTorqueReq"] > 30
+    assert row["battery_overcurrent_ticks"] > 50           # the forged commands did pass the limit at the plant
+    assert row["envelope_violations"] == 0, row["_reasons"]
