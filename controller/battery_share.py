@@ -11,7 +11,9 @@ that voltage asks for more than the BMS admits: the over-current feeds itself.
 :func:`charge_limit_voltage_v` gives the voltage a production ECU sizes with: the measured voltage, or,
 when the measured current is past the charge limit, the voltage the pack has at the limit, from the
 voltage and current of one BMS frame (one instant: the two signals of ``BMS_PackStatus``) and the pack's
-resistance from the ECU's own model of the battery (the cell table at the measured SOC):
+resistance from the ECU's own model of the battery (its copy of the cell table at the measured SOC,
+interpolated as the plant's ``plant.battery.CellTable`` does; the controller imports no plant simulation
+module):
 
     V_lim = V_b + R_pack (i + I_ch')         (i + I_ch' < 0: past the limit; V_lim < V_b)
 
@@ -21,7 +23,8 @@ more computes what it always did. Pure: no bus, no clock.
 """
 from __future__ import annotations
 
-from plant.battery import CellTable
+from bisect import bisect_right
+
 from plant.params import VehicleParams
 
 
@@ -41,13 +44,22 @@ class ChargeLimitVoltage:
     REL, ABS_A = 0.05, 1.0
 
     def __init__(self, model: VehicleParams):
-        self._cells = CellTable.of(model)
+        self._soc, self._rint = tuple(model.cell_soc), tuple(model.cell_rint_ohm)
         battery = model.battery
         self._series_over_parallel = battery.cells_series / battery.cells_parallel
 
     def pack_resistance_ohm(self, soc: float) -> float:
-        """R_pack = n_s R_int(SOC) / n_p [ohm] (Eq. 10)."""
-        return self._series_over_parallel * self._cells.rint_ohm(soc)
+        """R_pack = n_s R_int(SOC) / n_p [ohm] (Eq. 10; R_int linear in SOC between the table's points, clamped)."""
+        grid, values = self._soc, self._rint
+        if soc <= grid[0]:
+            cell = values[0]
+        elif soc >= grid[-1]:
+            cell = values[-1]
+        else:
+            index = bisect_right(grid, soc) - 1
+            fraction = (soc - grid[index]) / (grid[index + 1] - grid[index])
+            cell = values[index] + fraction * (values[index + 1] - values[index])
+        return self._series_over_parallel * cell
 
     def __call__(self, voltage_v: float, current_a: float, charge_limit_a: float, soc: float) -> float:
         """The pack voltage [V] to size the charge share with (``current_a`` < 0 charging [A])."""

@@ -43,6 +43,13 @@ def test_within_the_limit_the_measured_voltage_is_returned_as_it_is(vehicle, cur
     assert share(371.234567, current_a, 550.0, 0.5) == 371.234567
 
 
+def test_the_pack_resistance_is_the_plants_cell_table(vehicle):
+    cells, battery, share = CellTable.of(vehicle), vehicle.battery, ChargeLimitVoltage(vehicle)
+    for soc in (-0.1, 0.0, 0.05, 0.33, 0.5, 0.77, 1.0, 1.2):
+        assert share.pack_resistance_ohm(soc) == pytest.approx(
+            battery.cells_series * cells.rint_ohm(soc) / battery.cells_parallel, rel=1e-12)
+
+
 def test_the_tolerance_edge_at_plus_minus_eps(vehicle):
     share = ChargeLimitVoltage(vehicle)
     edge_a = 550.0 * (1 + share.REL) + share.ABS_A
