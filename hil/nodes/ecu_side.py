@@ -18,6 +18,7 @@ import math
 from operator import attrgetter, itemgetter
 from pathlib import Path
 
+from controller.accel_stuck import StuckSignal, commanded_acceleration_mps2, stuck_frames
 from controller.battery_share import ChargeLimitVoltage
 from controller.brake_controller import ControllerOutput, Measurements, safe_state_output
 from controller.estimation import SpeedEstimate, estimate_speed, predict_speed
@@ -102,6 +103,10 @@ class EcuCore:
         self._imu_period_s = cycle_time_s(db, self._imu_name) if self._imu_name else period
         self._imu_accel_signal = next((signal for name, pairs in self._input_fields if name == self._imu_name
                                        for signal, field in pairs if field == "long_accel_mps2"), None)
+        # the stuck-signal check of the accelerometer (controller.accel_stuck): n frames with one raw value
+        lsb = (get_message(db, self._imu_name).get_signal_by_name(self._imu_accel_signal).scale
+               if self._imu_accel_signal else 0.0)
+        self.imu_stuck = StuckSignal(stuck_frames(params.estimator.accel_noise_mps2, lsb) if self.estimating else None)
         self._estimated_tick = None   # the tick of the speed filter's last step
         self._imu_stamp = None   # (receive time, counter) of the accelerometer frame the classifier last used
         self.odometer_m = 0.0
@@ -187,6 +192,14 @@ class EcuCore:
         """Replace the reference speed the paper assumes by the estimate (controller.estimation)."""
         model = self.params.model
         accel = values.pop("long_accel_mps2")
+        imu = self.supervisor.latest_frame(self._imu_name)
+        fresh, self._imu_stamp = (imu.time_s, imu.counter) != self._imu_stamp, (imu.time_s, imu.counter)
+        if fresh and self.imu_stuck.sample(accel, self._now_s):
+            # found stuck: what the filter learned of the sensor's offset goes with it (controller.accel_stuck)
+            prior = self.params.estimator.bias_prior_mps2
+            self.estimate = dataclasses.replace(self.estimate, bias_mps2=0.0, p_vb=0.0, p_bb=prior * prior)
+        if self.imu_stuck.stuck:
+            accel = self._commanded_accel_mps2()
         braking = values["brake_pedal"] > 0.0
         # a wheel whose sensor broke a plausibility bound lately is no measurement (its accepted frames carry the
         # same fault: a noise burst's draws inside the rate bound), for the speed filter nor the road classifier
@@ -205,10 +218,10 @@ class EcuCore:
             period_s=self.params.control_period_s, front_qualified=front_ok, rear_qualified=rear_ok)
         values["vehicle_speed_mps"] = self.estimate.speed_mps
         values["vehicle_accel_mps2"] = accel - self.estimate.bias_mps2
-        imu = self.supervisor.latest_frame(self._imu_name)
-        fresh, self._imu_stamp = (imu.time_s, imu.counter) != self._imu_stamp, (imu.time_s, imu.counter)
-        if not fresh or not (front_ok and rear_ok):
-            return    # the road classifier pairs each accelerometer sample with the slips of the same instant
+        if not fresh or not (front_ok and rear_ok) or self.imu_stuck.stuck:
+            # the road classifier pairs each accelerometer sample with the slips of the same instant (a stuck
+            # sensor has none: the classifier keeps the road it has)
+            return
         floor = self.params.model_settings.slip_speed_floor_mps
         self.friction = estimate_friction(
             self.friction, accel_mps2=values["vehicle_accel_mps2"], speed_mps=self.estimate.speed_mps, braking=braking,
@@ -230,8 +243,18 @@ class EcuCore:
     def _predict(self, period_s: float) -> None:
         imu = self.supervisor.latest_frame(self._imu_name)
         if imu is not None:
-            self.estimate = predict_speed(self.estimate, accel_mps2=imu.signals[self._imu_accel_signal],
-                                          params=self.params.estimator, period_s=period_s)
+            accel = self._commanded_accel_mps2() if self.imu_stuck.stuck else imu.signals[self._imu_accel_signal]
+            self.estimate = predict_speed(self.estimate, accel_mps2=accel, params=self.params.estimator,
+                                          period_s=period_s)
+
+    def _commanded_accel_mps2(self) -> float:
+        """The accelerometer's substitute once it is found stuck: V' from the net axle torques of the ECU's last
+        commands (controller.accel_stuck)."""
+        output, speed = self.output, self.estimate.speed_mps
+        if output is None or not self.estimate.initialized:
+            return 0.0
+        return commanded_acceleration_mps2(output.net_torque_front_nm, output.net_torque_rear_nm, speed,
+                                           self.params.model)
 
     def _predict_only(self, tick: int) -> None:
         """An input is stale (the safe state): the speed filter integrates the latest accelerometer sample alone
@@ -262,7 +285,9 @@ class EcuCore:
                 if now > before:
                     self._sticky_faults |= bit
             self._seen = seen
-        return self._sticky_faults | (protocol.fault_input_stale if stale else 0)
+        flags = self._sticky_faults | (protocol.fault_input_stale if stale else 0)
+        # a stuck accelerometer is an implausible input, flagged for as long as it is out of use
+        return flags | protocol.fault_input_out_of_range if self.imu_stuck.stuck else flags
 
     def _status_frame(self, tick: int, output: ControllerOutput, faults: int) -> Frame | None:
         """The inspection frames go out one per tick in rotation (each at its DBC cycle), to even the load."""
@@ -295,7 +320,8 @@ class EcuCore:
                 "receive": self.supervisor.stats(), "controller": self.guard.stats(),
                 "implausible": dict(sorted(self.plausibility.rejected.items())), "reaction": self.reaction.to_json(),
                 "requalified": dict(sorted(self.plausibility.requalified.items())),
-                "charge_voltage_corrections": self.charge_voltage_corrections}
+                "charge_voltage_corrections": self.charge_voltage_corrections,
+                "imu_stuck_at_s": self.imu_stuck.stuck_at_s, "imu_stuck_frames": self.imu_stuck.frames}
 
 
 def _getter(fields, getter=attrgetter):
