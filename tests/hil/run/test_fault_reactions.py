@@ -234,6 +234,22 @@ def test_with_estimation_an_accelerometer_offset_step_is_re_learned_from_a_relea
     assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.10
 
 
+def test_with_estimation_a_stuck_accelerometer_is_found_in_5_frames_and_the_filter_integrates_the_commands():
+    """--estimation on, dry: IMU_Accel's value stuck from 1.0 s. Five frames with one raw value (controller.accel_stuck:
+    1.8e-9 for a working sensor) find it at 1.04 s; from then the speed filter integrates the acceleration of the
+    ECU's own net torques, and InputOutOfRange is raised to the end of the run. Measured 1.027; before: not found,
+    1.672 x ideal (the estimate integrated the held value and ran away)."""
+    run = faulted_run("sensor:imu_accel:stuck@1.0", estimation=True)
+    assert run.ecu_stats["imu_stuck_frames"] == 5
+    assert run.ecu_stats["imu_stuck_at_s"] == pytest.approx(1.04, abs=1e-9)
+    assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.05
+    points = run.ecu_stats["reaction"]["points"]
+    flagged = [t for t, _mode, flags, _safe in points if flags & 8]
+    assert flagged and flagged[0] == pytest.approx(1.04, abs=1e-9)
+    assert points[-1][2] & 8                          # still flagged at the last change point (latched)
+    assert faulted_run(estimation=True).ecu_stats["imu_stuck_at_s"] is None
+
+
 def _vehicle():
     from plant.params import load_vehicle
 
