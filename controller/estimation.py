@@ -204,8 +204,15 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         if phase_ticks >= params.probe_measure_ticks:
             phase, phase_ticks, since = PROBE_IDLE, 0, 0.0
         if fixed and _reads_high(axle_r, axle_f, speed, p_vv + params.wheel_speed_noise_mps ** 2):
-            measurements, phase, phase_ticks, since = [], PROBE_IDLE, 0, 0.0
-            outliers += 1
+            if _motor_agrees(history[-1], axle_r, accel_mps2 - bias, model, params):
+                # both sensors of the released axle ahead of the estimate beyond the gate: the estimate is low (an
+                # accelerometer reading too much deceleration), not the wheel sensor high; restart on the wheel, the
+                # offset unknown again (its prior)
+                speed, p_vv, p_vb, p_bb = free_r, params.wheel_speed_noise_mps ** 2, 0.0, params.bias_prior_mps2 ** 2
+                measurements = []
+            else:
+                measurements, phase, phase_ticks, since = [], PROBE_IDLE, 0, 0.0
+                outliers += 1
     noise = params.wheel_speed_noise_mps ** 2
     if braking and not free_rolling and max(axle_f, axle_r) > speed and not measurements:
         # a braked wheel never runs ahead of the car: a one-sided measurement, of the fastest wheel inside the
@@ -371,6 +378,21 @@ def _ahead_of_estimate(axle_speeds_mps, speed_mps: float, innovation_var: float)
     if inside:
         return max(inside)
     return min(ahead) if len(ahead) >= 2 else None
+
+
+MOTOR_FRAME_S = 0.010   # MCU_MotorSpeeds' cycle time: the rear motor speed is up to this much older than the WSS's
+
+
+def _motor_agrees(motor_rear_mps: float, axle_rear_mps: float, accel_mps2: float, model: VehicleParams,
+                  params: EstimatorParams) -> bool:
+    """The rear motor's speed over its gear (r omega_m / g [m/s], the latest MCU_MotorSpeeds frame) agrees with the
+    rear wheel-speed sensor's r omega [m/s]: within 3 sigma of a free wheel's noise, one MotorSpeedRear LSB and the
+    motor frame's age at the car's deceleration. Two independent sensors of one axle that agree, ahead of the
+    estimate, say the estimate is low; a wheel-speed sensor reading high (an offset, a scale) the motor contradicts."""
+    radius, gear = model.rear_wheel.loaded_radius_m, model.rear_motor.gear_ratio
+    tolerance = (GATE_SIGMAS * params.wheel_speed_noise_mps + MOTOR_SPEED_LSB_RADPS * radius / gear
+                 + MOTOR_FRAME_S * abs(accel_mps2))
+    return abs(motor_rear_mps - axle_rear_mps) <= tolerance
 
 
 def _reads_high(axle_rear_mps: float, axle_front_mps: float, speed_mps: float, innovation_var: float) -> bool:

@@ -231,6 +231,21 @@ def test_a_measurement_phase_cut_short_gives_back_the_offset_it_taught():
     assert entered.phase == PROBE_MEASURE and entered.measure_start[0] == 0.07
 
 
+def test_a_released_rear_wheel_ahead_with_its_motor_agreeing_restarts_a_low_estimate():
+    """The released rear wheel ahead of the estimate beyond the gate and the front not ahead: with the rear motor's
+    speed agreeing (both sensors of the axle) the estimate is low and restarts on the wheel, the offset back at its
+    prior, no outlier counted; with the motor disagreeing (the WSS reads high) it is an outlier, as before."""
+    from controller.estimation import _motor_agrees
+
+    assert _motor_agrees(20.0, 20.05, -9.0, VEHICLE, ESTIMATOR)
+    assert not _motor_agrees(20.0, 21.0, -9.0, VEHICLE, ESTIMATOR)
+    low = _measuring(20.0, 0.0)
+    low = dataclasses.replace(low, speed_mps=19.0, phase=PROBE_MEASURE, phase_ticks=1)   # 1 m/s low, both rear sensors at 20
+    after = _tick(low, 20.0, -0.16, 0.0, -9.0)
+    assert after.rear_outliers == 0 and after.speed_mps == pytest.approx(20.0, abs=0.05)
+    assert after.p_bb == pytest.approx(ESTIMATOR.bias_prior_mps2 ** 2)
+
+
 def _release_with_a_wrong_estimate(error_mps: float, spins_up: bool = True):
     """A stop at -6 m/s^2 whose estimate is ``error_mps`` too high and sure of it (sigma_V 2 cm/s, the offset
     learned to 5 mm/s^2, so sigma_V grows by 5 mm/s a second): the first release (forced) runs its full

@@ -259,6 +259,17 @@ def test_with_estimation_a_plant_freeze_on_ice_in_the_first_fix_stops_as_on_dry(
     assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.06
 
 
+def test_with_estimation_an_accelerometer_reading_too_much_deceleration_is_found_by_both_rear_sensors_on_snow():
+    """--estimation on, snow: the accelerometer's offset steps by -0.5 m/s^2 at 1.0 s (it reads more deceleration).
+    V drifts low; the slip controller holds the wheels in slip below that low estimate, so no braked wheel runs ahead.
+    The next release finds the released rear wheel ahead beyond the gate; its motor speed agrees with it, so the
+    estimate is low, not the sensor high (controller.estimation._motor_agrees): V restarts on the wheel. Measured
+    1.037; before, the wheel was taken for a sensor reading high, the rear latched onto its motor and the controller
+    drove the rear axle: 1.657 x ideal."""
+    run = faulted_run("sensor:imu_accel:offset=-0.5@1.0", surface="snow", estimation=True)
+    assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.06
+
+
 def _vehicle():
     from plant.params import load_vehicle
 
