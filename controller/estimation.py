@@ -100,8 +100,6 @@ class SpeedEstimate:
                                               # motor (latched, as a diagnostic trouble code; see rear_from_motor)
     guard_sum_mps2: float = 0.0               # the accelerometer guard's disagreements summed over this release's
     guard_ticks: int = 0                      # measurement ticks below the gate, and their count (_accel_guard_mps2)
-    measure_start: tuple[float, float] = ()   # (offset, P_bb) when the present measurement phase began: restored if
-                                              # the phase is interrupted (predict_speed)
 
     @property
     def initialized(self) -> bool:
@@ -150,7 +148,6 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
     spun_up, interrupted, fixed = state.spun_up, state.interrupted, state.qualified
     outliers = state.rear_outliers
     guard_sum, guard_ticks = state.guard_sum_mps2, state.guard_ticks
-    measure_start = state.measure_start
     ahead_only = False
     measurements: list[float] = []
     if free_rolling or phase == PROBE_MEASURE:
@@ -184,7 +181,6 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         spun_up = spun_up or spin_up >= params.probe_resync_accel_mps2
         if spun_up and phase_ticks >= DERIVATIVE_TICKS and spin_up < params.probe_resync_accel_mps2:
             phase, phase_ticks = PROBE_MEASURE, 0
-            measure_start = (bias, p_bb)
     elif abs(slip_r) > VALID_SLIP_FRACTION * optimal_slip(surface):
         phase, phase_ticks = PROBE_RELEASE, 0    # still far from rolling freely: no measurement yet
     else:  # PROBE_MEASURE
@@ -250,7 +246,7 @@ def estimate_speed(state: SpeedEstimate, *, wheel_front_radps: float, wheel_rear
         fixed = phase == PROBE_IDLE
         p_vb = 0.0
     return SpeedEstimate(max(speed, 0.0), bias, p_vv, p_vb, p_bb, phase, phase_ticks, since, probe_s, history,
-                         probes, spun_up, interrupted, fixed, outliers, guard_sum, guard_ticks, measure_start)
+                         probes, spun_up, interrupted, fixed, outliers, guard_sum, guard_ticks)
 
 
 def _braked_start(fastest_mps: float, history: tuple[float, ...], surface: SurfaceParams,
@@ -295,12 +291,6 @@ def predict_speed(state: SpeedEstimate, *, accel_mps2: float, params: EstimatorP
                                     since_probe_s=state.since_probe_s + period_s)
     if state.phase == PROBE_IDLE:
         return predicted
-    if state.phase == PROBE_MEASURE and state.measure_start:
-        # a measurement phase cut short: its first samples are the released wheel's slowest (the tail of its
-        # recovery, 0.12 s on ice), which the rest of the phase would have outweighed; the offset they taught the
-        # filter goes back to what it was at the phase's start (V keeps their fix)
-        bias, p_bb = state.measure_start
-        predicted = dataclasses.replace(predicted, bias_mps2=bias, p_vb=0.0, p_bb=p_bb)
     # the release's clock runs on: frequent short losses must not hold the rear axle released beyond probe_max_s
     return dataclasses.replace(predicted, phase=PROBE_RELEASE, phase_ticks=0, probe_s=state.probe_s + period_s,
                                rear_history_mps=(), spun_up=False, interrupted=True)

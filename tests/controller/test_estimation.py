@@ -211,26 +211,6 @@ def test_prediction_alone_integrates_the_accelerometer_and_a_release_starts_over
     assert predict_speed(SpeedEstimate(), accel_mps2=-9.0, params=ESTIMATOR, period_s=0.2) == SpeedEstimate()
 
 
-def test_a_measurement_phase_cut_short_gives_back_the_offset_it_taught():
-    """A release's measurement phase that the safe state interrupts: the offset and its variance go back to what
-    they were when the phase began (its first samples are the still-recovering wheel's slowest), V keeps its fix;
-    the phase's start is recorded when the release enters it. (node:plant:freeze=50ms@1.0 on ice: 1.586 x ideal
-    before, the first sample of the stop's first fix taught +0.32 m/s^2.)"""
-    measuring = dataclasses.replace(_braking_at(17.0), phase=PROBE_MEASURE, phase_ticks=1, probe_s=0.4, spun_up=True,
-                                    bias_mps2=0.32, p_vb=-0.004, p_bb=0.001, measure_start=(0.02, 0.03))
-    after = predict_speed(measuring, accel_mps2=-9.0, params=ESTIMATOR, period_s=0.002)
-    assert after.bias_mps2 == 0.02 and after.p_bb == 0.03 and after.p_vb == 0.0
-    assert after.speed_mps == pytest.approx(measuring.speed_mps + 0.002 * (-9.0 - 0.32), abs=1e-12)   # before the undo
-    assert after.phase == PROBE_RELEASE
-    releasing = dataclasses.replace(measuring, phase=PROBE_RELEASE)
-    assert predict_speed(releasing, accel_mps2=-9.0, params=ESTIMATOR, period_s=0.002).bias_mps2 == 0.32
-    # entering the measurement phase records its start: a release whose wheel has spun up and rolls along
-    state = dataclasses.replace(_braking_at(20.0), phase=PROBE_RELEASE, phase_ticks=20, spun_up=True, bias_mps2=0.07,
-                                rear_history_mps=(20.0,) * 11)
-    entered = _tick(state, 20.0, -0.16, 0.0, 0.0)      # the rear rolls along: no spin-up left
-    assert entered.phase == PROBE_MEASURE and entered.measure_start[0] == 0.07
-
-
 def test_a_released_rear_wheel_ahead_with_its_motor_agreeing_restarts_a_low_estimate():
     """The released rear wheel ahead of the estimate beyond the gate and the front not ahead: with the rear motor's
     speed agreeing (both sensors of the axle) the estimate is low and restarts on the wheel, the offset back at its

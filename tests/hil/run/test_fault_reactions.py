@@ -253,8 +253,9 @@ def test_with_estimation_a_stuck_accelerometer_is_found_in_5_frames_and_the_filt
 def test_with_estimation_a_plant_freeze_on_ice_in_the_first_fix_stops_as_on_dry():
     """--estimation on, ice: the plant freezes for 50 ms at 1.0 s, one tick into the stop's first measurement phase
     (the released rear wheel on ice still ~1 % slow). That one sample taught the offset +0.32 m/s^2, the safe state
-    cut the phase short before the rest could outweigh it, V ran away low: 1.586 x ideal. The offset now goes back
-    to the phase's start (controller.estimation.predict_speed): measured 1.038."""
+    cut the phase short before the rest could outweigh it, and V ran away low; the next release's rear wheel, ahead
+    of it beyond the gate, was taken for a sensor reading high: 1.586 x ideal. Its motor speed agrees with it, so the
+    estimate is low (controller.estimation._motor_agrees) and restarts on the wheel: measured 1.021."""
     run = faulted_run("node:plant:freeze=50ms@1.0", surface="ice", estimation=True)
     assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.06
 
