@@ -234,6 +234,43 @@ def test_with_estimation_an_accelerometer_offset_step_is_re_learned_from_a_relea
     assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.10
 
 
+def test_with_estimation_a_stuck_accelerometer_is_found_in_5_frames_and_the_filter_integrates_the_commands():
+    """--estimation on, dry: IMU_Accel's value stuck from 1.0 s. Five frames with one raw value (controller.accel_stuck:
+    1.8e-9 for a working sensor) find it at 1.04 s; from then the speed filter integrates the acceleration of the
+    ECU's own net torques, and InputOutOfRange is raised to the end of the run. Measured 1.027; before: not found,
+    1.672 x ideal (the estimate integrated the held value and ran away)."""
+    run = faulted_run("sensor:imu_accel:stuck@1.0", estimation=True)
+    assert run.ecu_stats["imu_stuck_frames"] == 5
+    assert run.ecu_stats["imu_stuck_at_s"] == pytest.approx(1.04, abs=1e-9)
+    assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.05
+    points = run.ecu_stats["reaction"]["points"]
+    flagged = [t for t, _mode, flags, _safe in points if flags & 8]
+    assert flagged and flagged[0] == pytest.approx(1.04, abs=1e-9)
+    assert points[-1][2] & 8                          # still flagged at the last change point (latched)
+    assert faulted_run(estimation=True).ecu_stats["imu_stuck_at_s"] is None
+
+
+def test_with_estimation_a_plant_freeze_on_ice_in_the_first_fix_stops_as_on_dry():
+    """--estimation on, ice: the plant freezes for 50 ms at 1.0 s, one tick into the stop's first measurement phase
+    (the released rear wheel on ice still ~1 % slow). That one sample taught the offset +0.32 m/s^2, the safe state
+    cut the phase short before the rest could outweigh it, and V ran away low; the next release's rear wheel, ahead
+    of it beyond the gate, was taken for a sensor reading high: 1.586 x ideal. Its motor speed agrees with it, so the
+    estimate is low (controller.estimation._motor_agrees) and restarts on the wheel: measured 1.021."""
+    run = faulted_run("node:plant:freeze=50ms@1.0", surface="ice", estimation=True)
+    assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.06
+
+
+def test_with_estimation_an_accelerometer_reading_too_much_deceleration_is_found_by_both_rear_sensors_on_snow():
+    """--estimation on, snow: the accelerometer's offset steps by -0.5 m/s^2 at 1.0 s (it reads more deceleration).
+    V drifts low; the slip controller holds the wheels in slip below that low estimate, so no braked wheel runs ahead.
+    The next release finds the released rear wheel ahead beyond the gate; its motor speed agrees with it, so the
+    estimate is low, not the sensor high (controller.estimation._motor_agrees): V restarts on the wheel. Measured
+    1.037; before, the wheel was taken for a sensor reading high, the rear latched onto its motor and the controller
+    drove the rear axle: 1.657 x ideal."""
+    run = faulted_run("sensor:imu_accel:offset=-0.5@1.0", surface="snow", estimation=True)
+    assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.06
+
+
 def _vehicle():
     from plant.params import load_vehicle
 
