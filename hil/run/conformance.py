@@ -13,7 +13,10 @@ Timeline (simulated seconds; ``time_scale`` K stretches it by 1/K on the wall cl
 0.6     the fastest input (the first RX message with the shortest cycle) stops: **sensor timeout**
 0.8     it comes back: **recovery**
 1.2     it is sent with a wrong CRC: **bad-CRC reaction**
-1.4     it is sent correctly again: **recovery**; the run ends at 1.8
+1.4     it is sent correctly again: **recovery**; the run ends at 1.8 (unauthenticated)
+1.8     with a key on an authenticated profile: it is sent with a wrong MAC (valid E2E CRC, the rig's
+        freshness: a forger without the key): **wrong-MAC reaction**
+2.0     it is sent correctly again: **recovery**; the run ends at 2.4
 ======  =====================================================================================
 
 Checks (one row each, see :func:`check_record`): each TX message's median cycle within +-10 % of
@@ -24,6 +27,16 @@ the input-stale flag within 3 cycles of that input plus one cycle of the status 
 status frame that can say so) plus one control period; it leaves the safe state within the same
 bound after the input returns; the bad-CRC frames raise the CRC-error flag and are treated as no
 frame (safe state, then recovery).
+
+With a key (``--key FILE`` or ``$HIL_SECOC_KEY``) on a profile with SecOC (``dbc/brake_hil_fd.dbc``)
+the rig's frames are authenticated (:meth:`hil.wire.secoc.SecOC.protect`, as the nodes' codecs do)
+and, for every authenticated TX message of the ECU, the rig verifies each frame as a receiver does
+(:meth:`hil.wire.secoc.SecOC.verify`, from L = 0: an ECU fresh from power-up): "SecOC MAC <msg>"
+(no frame whose MAC fails) and "SecOC freshness <msg>" (no replayed or out-of-window freshness: strictly
+increasing, at most W ahead). The wrong-MAC frames are no frame to an ECU that verifies: it must enter
+the safe state with InputStale within the same bound and recover after (the built-in ECU counts them
+as SecOC rejections, raises no CrcError: the DBC's FaultFlags have no authentication bit). Without a
+key the FD profile runs unauthenticated (trailers zero, not checked) and the summary says so.
 """
 from __future__ import annotations
 
@@ -47,6 +60,8 @@ TIMEOUT_CYCLES = 3              # the ECU's reaction to a stopped input: within 
 PHASES_S = {"timeout": (0.6, 0.8), "bad_crc": (1.2, 1.4)}
 STARTUP_S = 0.2
 END_S = 1.8
+BAD_MAC_S = (1.8, 2.0)          # authenticated: the stopped input with a wrong MAC
+END_AUTHENTICATED_S = 2.4
 # the steady brake application the rig's sensor frames carry (measurement field -> value)
 STEADY_BRAKING = {
     "wheel_speed_front_radps": 62.0, "wheel_speed_rear_radps": 61.0, "vehicle_speed_mps": 25.0,
@@ -120,19 +135,26 @@ class Record:
     events: dict = field(default_factory=dict)     # phase -> (wall start, wall end) [s]
     stopped_input: str = ""
     time_scale: float = 1.0
+    authenticated: bool = False     # the rig's frames carried valid MACs (a key on a SecOC profile)
 
 
 class SensorDriver:
     """Sends the ECU's RX messages on their DBC cycles, with the timeline's faults, and records the bus."""
 
-    def __init__(self, bus, db, node: str = DEFAULT_NODE, time_scale: float = 1.0):
+    def __init__(self, bus, db, node: str = DEFAULT_NODE, time_scale: float = 1.0, key=None):
         from hil.wire.codec import FrameCodec
+        from hil.wire.secoc import SecOC, secoc_profile
 
         self.bus = bus
         self.db = db
         self.node = node
         self.time_scale = time_scale
-        self.codec = FrameCodec(db)
+        self.codec = FrameCodec(db)     # no SecOC attached: the trailer is filled in after a bad-CRC fault
+        profile = secoc_profile(db)
+        if key is not None and profile is None:
+            raise HilError(f"{dbc_label(db)} declares no authenticated (SecOC) message; it takes no key")
+        self.secoc = SecOC(profile, key) if key is not None else None
+        self._protected = set(profile.messages) if self.secoc is not None else set()
         self.rx = [row.message for row in frame_table(db, node) if row.direction == "RX" and row.periodic]
         if not self.rx:
             raise HilError(f"{dbc_label(db)}: node {node} receives no periodic message; nothing to drive it with")
@@ -140,9 +162,16 @@ class SensorDriver:
         self.stopped = next(m for m in self.rx if m.cycle_time / 1000.0 == self.period_s)
         self._signals_of = {m.name: self._signals(m) for m in self.rx}
         self._every = {m.name: max(1, round(m.cycle_time / 1000.0 / self.period_s)) for m in self.rx}
-        self.ticks = int(round(END_S / self.period_s))
+        phases, end_s = dict(PHASES_S), END_S
+        if self.stopped.name in self._protected:
+            phases["bad_mac"], end_s = BAD_MAC_S, END_AUTHENTICATED_S
+        self.ticks = int(round(end_s / self.period_s))
         self.phase_ticks = {name: (int(round(a / self.period_s)), int(round(b / self.period_s)))
-                            for name, (a, b) in PHASES_S.items()}
+                            for name, (a, b) in phases.items()}
+
+    @property
+    def authenticated(self) -> bool:
+        return self.secoc is not None
 
     def _signals(self, message) -> dict[str, float]:
         from hil.wire.signals import SENSOR_SIGNALS as mapping   # signal -> measurement field
@@ -162,6 +191,7 @@ class SensorDriver:
         """The frames the rig sends on its tick ``tick`` (DBC schedule, with the timeline's faults)."""
         frames = []
         timeout, bad_crc = self.phase_ticks["timeout"], self.phase_ticks["bad_crc"]
+        bad_mac = self.phase_ticks.get("bad_mac", (-1, -1))
         for message in self.rx:
             if tick % self._every[message.name]:
                 continue
@@ -170,7 +200,11 @@ class SensorDriver:
                 continue
             arbitration_id, data = self.codec.encode(message.name, self._signals_of[message.name], clamp=True)
             if stopped and bad_crc[0] <= tick < bad_crc[1]:
-                data = bytes([data[0] ^ 0x5A]) + data[1:]
+                data = bytes([data[0] ^ 0x5A]) + data[1:]     # a sender's wrong CRC, then authenticated
+            if message.name in self._protected:
+                data = self.secoc.protect(message.name, data)
+                if stopped and bad_mac[0] <= tick < bad_mac[1]:
+                    data = data[:-1] + bytes([data[-1] ^ 0xA5])   # valid CRC and freshness, MAC without the key
             frames.append((arbitration_id, data))
         return frames
 
@@ -183,14 +217,17 @@ class SensorDriver:
         import can
 
         from hil.run.clock import RealtimeClock
-        from hil.wire.bus import drain
+        from hil.wire.bus import drain, fd_frame_ids
 
-        record = Record(stopped_input=self.stopped.name, time_scale=self.time_scale)
+        record = Record(stopped_input=self.stopped.name, time_scale=self.time_scale,
+                        authenticated=self.authenticated)
         clock = RealtimeClock(self.period_s, self.time_scale)
         start = time.time()
         started: dict[int, float] = {}
         marks = {tick for pair in self.phase_ticks.values() for tick in pair}
-        sent: set[tuple[int, bytes]] = set()   # a handful of distinct frames: steady values, 16 counters
+        fd_ids = fd_frame_ids(self.db)    # the DBC's FD frames go out with is_fd and bit-rate switching
+        # unauthenticated a handful of distinct frames (steady values, 16 counters); with SecOC one per frame
+        sent: set[tuple[int, bytes]] = set()
         while True:
             tick = clock.wait_next()
             if tick >= self.ticks or (stop is not None and stop.is_set()):
@@ -201,8 +238,9 @@ class SensorDriver:
                     started[mark] = now
             for arbitration_id, data in self.frames_for(tick):
                 sent.add((arbitration_id, data))
+                fd = arbitration_id in fd_ids
                 self.bus.send(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False,
-                                          is_fd=len(data) > 8))
+                                          is_fd=fd, bitrate_switch=fd))
             for message in drain(self.bus):
                 # udp_multicast loops the rig's own frames back: those are not the ECU's
                 if not (message.is_error_frame or message.is_remote_frame) and \
@@ -244,9 +282,14 @@ def _status_signals(db, node: str):
                    "flags with label InputStale; the safe-state checks need both")
 
 
-def check_record(record: Record, db, node: str = DEFAULT_NODE) -> list[Check]:
-    """Every check of the module docstring on ``record``; one row each, in a fixed order."""
+def check_record(record: Record, db, node: str = DEFAULT_NODE, key=None) -> list[Check]:
+    """Every check of the module docstring on ``record``; one row each, in a fixed order. ``key`` (a
+    :class:`hil.wire.secoc.SecocKey`): also the SecOC MAC and freshness of every authenticated TX message."""
     import cantools  # noqa: F401  (cantools' Message.decode is the oracle)
+    from hil.wire.secoc import SecOC, secoc_profile
+
+    profile = secoc_profile(db) if key is not None else None
+    verifier = SecOC(profile, key) if profile is not None else None   # the MACs of the ECU's frames
 
     table = frame_table(db, node)
     tx = {row.message.frame_id: row.message for row in table if row.direction == "TX"}
@@ -285,10 +328,14 @@ def check_record(record: Record, db, node: str = DEFAULT_NODE) -> list[Check]:
         values = []
         bad_crc = bad_length = 0
         counters = []
+        authenticated = verifier is not None and message.name in profile.messages
+        freshness: list[bytes] = []
         for stamp, data in frames:
             if len(data) != message.length:
                 bad_length += 1
                 continue
+            if authenticated:
+                freshness.append(data)
             if layout is not None:
                 if profile2_crc(data[:crc_span], layout.data_id) != data[0]:
                     bad_crc += 1
@@ -308,6 +355,8 @@ def check_record(record: Record, db, node: str = DEFAULT_NODE) -> list[Check]:
             checks.append(Check(f"alive counter {message.name}", ok,
                                 f"{message.name}: {repeats} repeated and {gaps} skipped counters in {len(steps) + 1} "
                                 "frames" if steps else f"{message.name}: no frame with a valid CRC"))
+        if authenticated and frames:
+            checks += _secoc_checks(message.name, freshness, verifier, profile.messages[message.name], profile.window)
         outside = []
         for _stamp, signals in values:
             for signal in message.signals:
@@ -331,6 +380,35 @@ def check_record(record: Record, db, node: str = DEFAULT_NODE) -> list[Check]:
     return checks
 
 
+def _secoc_checks(name: str, frames: list[bytes], verifier, layout, window: int) -> list[Check]:
+    """"SecOC MAC" and "SecOC freshness" of one message's frames (of the right length), judged apart.
+
+    The full freshness value of each frame is the one nearest the previous frame's whose low bits are
+    the frame's (from 0: an ECU fresh from power-up); it must be strictly above the previous one and at
+    most W ahead of it (what a receiver accepts), and the MAC must verify for it
+    (:meth:`hil.wire.secoc.SecOC.mac_matches`: the codec's CMAC, not a second one)."""
+    auth = layout.authentic_length
+    modulus = 1 << (8 * layout.freshness_bytes)
+    last = 0
+    bad_mac = behind = ahead = 0
+    for data in frames:
+        delta = (int.from_bytes(data[auth:auth + layout.freshness_bytes], "little") - last) % modulus
+        fresh = last + delta if delta <= modulus // 2 else last + delta - modulus
+        if fresh <= last:
+            behind += 1
+        elif fresh > last + window:
+            ahead += 1
+        if fresh < 0 or not verifier.mac_matches(name, data, fresh):
+            bad_mac += 1
+        last = max(last, fresh)
+    n = len(frames)
+    return [Check(f"SecOC MAC {name}", n > 0 and bad_mac == 0,
+                  f"{name}: {bad_mac} of {n} frames with a MAC that does not verify"),
+            Check(f"SecOC freshness {name}", n > 0 and behind + ahead == 0,
+                  f"{name}: {behind} repeated or older and {ahead} more than W = {window} ahead freshness values "
+                  f"in {n} frames")]
+
+
 def _reaction_checks(record: Record, db, node: str, decoded) -> list[Check]:
     message, mode, safe, faults, stale_bit, crc_bit = _status_signals(db, node)
     status = decoded.get(message.frame_id, [])
@@ -350,13 +428,16 @@ def _reaction_checks(record: Record, db, node: str, decoded) -> list[Check]:
     checks.append(Check("no safe state with valid inputs", bool(nominal) and not bad,
                         f"{len(bad)} of {len(nominal)} {message.name} frames in SAFE_STATE before any fault"
                         if nominal else f"no {message.name} frame before the first fault"))
-    for phase, label in (("timeout", f"{record.stopped_input} stopped"), ("bad_crc", f"{record.stopped_input} with a bad CRC")):
+    phases = [("timeout", f"{record.stopped_input} stopped"), ("bad_crc", f"{record.stopped_input} with a bad CRC")]
+    if "bad_mac" in record.events:
+        phases.append(("bad_mac", f"{record.stopped_input} with a wrong MAC"))
+    for phase, label in phases:
         begin, end = record.events[phase]
         # the last valid frame of the input was sent one input cycle before the phase began, at the latest
         entered = next((t for t, s in status if t >= begin and in_safe(s) and int(s[faults]) & stale_bit), None)
         latency = None if entered is None else entered - (begin - input_cycle_s / scale)
         ok = latency is not None and latency <= bound_s and entered < end + bound_s
-        what = "sensor timeout" if phase == "timeout" else "bad CRC"
+        what = {"timeout": "sensor timeout", "bad_crc": "bad CRC", "bad_mac": "wrong MAC"}[phase]
         if latency is None:
             detail = f"{label}: no SAFE_STATE with InputStale in {message.name} within {bound_s * 1e3:.0f} ms ({bound_text})"
         else:

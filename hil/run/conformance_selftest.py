@@ -9,6 +9,14 @@ as a realtime node on python-can's virtual bus in this process (the checker does
 - ``out-of-range-torque``: its fastest message carries a value 20 % beyond its first payload signal's DBC
   maximum (a motor torque request above the DBC's 500 N*m);
 - ``no-safe-state``: it ignores stale inputs and keeps controlling on the last frames it had.
+
+With a key (an authenticated profile) the built-in ECU runs authenticated with that key, a broken
+variant still authenticates what it sends (the ECU's bug is in the PDU, not in its MAC: the changed
+frame gets a valid MAC for its freshness), and one more variant is added (:data:`KEY_VARIANTS`):
+
+- ``bad-mac``: its fastest message carries a wrong MAC (valid CRC, counter and freshness);
+- ``frozen-freshness``: its fastest message carries freshness value 1 in every frame (a counter that is
+  never advanced or restarts; the MAC valid for it): a receiver takes each as a replay.
 """
 from __future__ import annotations
 
@@ -21,9 +29,11 @@ from hil.wire.fastcodec import profile2_crc
 from hil.wire.secoc import secoc_trailer
 
 VARIANTS = ("wrong-cycle-time", "frozen-counter", "bad-crc", "out-of-range-torque", "no-safe-state")
+KEY_VARIANTS = ("bad-mac", "frozen-freshness")     # only with a key
 # the check each variant must fail (the name of a conformance row starts with it)
 EXPECTED_FAILURE = {"wrong-cycle-time": "cycle time", "frozen-counter": "alive counter", "bad-crc": "E2E CRC",
-                    "out-of-range-torque": "signal ranges", "no-safe-state": "sensor timeout: safe state"}
+                    "out-of-range-torque": "signal ranges", "no-safe-state": "sensor timeout: safe state",
+                    "bad-mac": "SecOC MAC", "frozen-freshness": "SecOC freshness"}
 _channels = itertools.count()
 
 
@@ -32,22 +42,55 @@ def _fastest_tx(db, node: str):
     return min(rows, key=lambda m: m.cycle_time)
 
 
-def _mutator(variant: str, db, node: str):
+def variants(key=None) -> tuple[str, ...]:
+    """The broken variants the self-test runs: the five, and with a key :data:`KEY_VARIANTS` too."""
+    return VARIANTS + (KEY_VARIANTS if key is not None else ())
+
+
+def ecu_codec(db, key=None):
+    """The built-in ECU's codec, with SecOC on ``key`` attached on an authenticated profile (as a node's)."""
+    from hil.wire.codec import FrameCodec
+    from hil.wire.secoc import SecOC, secoc_profile
+
+    codec = FrameCodec(db)
+    profile = secoc_profile(db)
+    if profile is not None:
+        codec.attach_secoc(SecOC(profile, key))
+    return codec
+
+
+def _mutator(variant: str, db, node: str, key=None):
     """A function frames -> frames that breaks the fastest TX message as ``variant`` says, or None."""
+    from hil.wire.secoc import SecOC, secoc_profile
+
     message = _fastest_tx(db, node)
     layout = e2e_layout(message)
     trailer = secoc_trailer(message)
     crc_span = trailer[0] if trailer else message.length   # E2E covers the authentic PDU, not a SecOC trailer
+    profile = secoc_profile(db) if key is not None else None
+    # with a key the broken ECU authenticates the changed PDU: the same freshness sequence (one call per frame)
+    sender = SecOC(profile, key) if profile is not None and message.name in profile.messages else None
+
+    def authenticate(data: bytes) -> bytes:
+        return sender.protect(message.name, data) if sender is not None else data
 
     def reseal(data: bytes) -> bytes:
-        return bytes([profile2_crc(data[:crc_span], layout.data_id)]) + data[1:] if layout else data
+        return authenticate(bytes([profile2_crc(data[:crc_span], layout.data_id)]) + data[1:] if layout else data)
 
     if variant == "frozen-counter":
         def change(data):
             return reseal(data[:1] + bytes([data[1] & 0xF0]) + data[2:])
     elif variant == "bad-crc":
         def change(data):
-            return bytes([data[0] ^ 0x5A]) + data[1:]
+            return authenticate(bytes([data[0] ^ 0x5A]) + data[1:])
+    elif variant in KEY_VARIANTS and sender is None:
+        raise ValueError(f"{variant} needs a key and an authenticated fastest message")
+    elif variant == "bad-mac":
+        def change(data):
+            return data[:-1] + bytes([data[-1] ^ 0xA5])
+    elif variant == "frozen-freshness":
+        def change(data):
+            return SecOC(profile, key).protect(message.name, data)    # a sender fresh each time: FV = 1
     elif variant == "out-of-range-torque":
         skip = ((layout.crc_signal, layout.counter_signal) if layout else ()) + (trailer[1:] if trailer else ())
         target = next(s for s in message.signals if s.name not in skip and s.maximum is not None)
@@ -67,21 +110,23 @@ def _mutator(variant: str, db, node: str):
 
 
 def run_builtin(db, variant: str | None = None, *, node: str = DEFAULT_NODE, time_scale: float = 1.0,
-                controller_file: str | None = None):
-    """Run the conformance drive against the built-in ECU (``variant``: one of :data:`VARIANTS`); the checks."""
+                controller_file: str | None = None, key=None):
+    """Run the conformance drive against the built-in ECU (``variant``: one of :func:`variants`); the checks.
+    ``key``: the rig and the ECU authenticate with it (an authenticated profile), and the checks verify it."""
     from hil.nodes.ecu_node import EcuNode
     from hil.run.clock import RealtimeClock
     from hil.run.config import RunConfig
     from hil.wire.bus import BusSpec, open_bus
-    from hil.wire.codec import FrameCodec
 
     params = RunConfig(controller_file=controller_file).load_controller(db)
+    driver = SensorDriver(None, db, node, time_scale, key)    # refuses a key for a profile without SecOC
     spec = BusSpec("virtual", f"conformance-{next(_channels)}", "self-test")
     ecu_bus, driver_bus = open_bus(spec), open_bus(spec)
-    node_ = EcuNode(ecu_bus, db, params, codec=FrameCodec(db))
+    driver.bus = driver_bus
+    node_ = EcuNode(ecu_bus, db, params, codec=ecu_codec(db, key))
     core = node_.core
     compute = core.compute
-    mutate = _mutator(variant, db, node) if variant else None
+    mutate = _mutator(variant, db, node, key) if variant else None
     state = {"first": True}
 
     def broken_compute(tick, now_s, frames):
@@ -104,7 +149,7 @@ def run_builtin(db, variant: str | None = None, *, node: str = DEFAULT_NODE, tim
     thread = threading.Thread(target=ecu_main, name="EBCM-under-test", daemon=True)
     thread.start()
     try:
-        record = SensorDriver(driver_bus, db, node, time_scale).run()
+        record = driver.run()
     finally:
         stop.set()
         thread.join(timeout=5.0)
@@ -113,30 +158,30 @@ def run_builtin(db, variant: str | None = None, *, node: str = DEFAULT_NODE, tim
         driver_bus.shutdown()
     if errors:
         raise errors[0]
-    return check_record(record, db, node)
+    return check_record(record, db, node, key)
 
 
-def self_test(db, *, node: str = DEFAULT_NODE, time_scale: float = 1.0):
+def self_test(db, *, node: str = DEFAULT_NODE, time_scale: float = 1.0, key=None):
     """(checks of the built-in ECU, {variant: checks}) for the built-in and each broken variant."""
-    builtin = run_builtin(db, node=node, time_scale=time_scale)
-    return builtin, {variant: run_builtin(db, variant, node=node, time_scale=time_scale) for variant in VARIANTS}
+    builtin = run_builtin(db, node=node, time_scale=time_scale, key=key)
+    return builtin, {variant: run_builtin(db, variant, node=node, time_scale=time_scale, key=key)
+                     for variant in variants(key)}
 
 
 def simulate_builtin(db, variant: str | None = None, *, node: str = DEFAULT_NODE, controller_file: str | None = None,
-                     timeout_cycles: float = 3.0):
+                     timeout_cycles: float = 3.0, key=None):
     """The same drive in simulated time, no bus and no threads (deterministic): the ECU core's frames stamped
     with the instant of the ECU tick that computed them. For tests of the checks and the variants."""
     from hil.nodes.ecu_side import EcuCore
     from hil.run.config import RunConfig
     from hil.run.conformance import Record
-    from hil.wire.codec import FrameCodec
 
     params = RunConfig(controller_file=controller_file).load_controller(db)
-    core = EcuCore(db, params, FrameCodec(db), timeout_cycles)
-    driver = SensorDriver(None, db, node)
-    mutate = _mutator(variant, db, node) if variant else None
+    driver = SensorDriver(None, db, node, key=key)
+    core = EcuCore(db, params, ecu_codec(db, key), timeout_cycles)
+    mutate = _mutator(variant, db, node, key) if variant else None
     ecu_period = params.control_period_s * (1.25 if variant == "wrong-cycle-time" else 1.0)
-    record = Record(stopped_input=driver.stopped.name)
+    record = Record(stopped_input=driver.stopped.name, authenticated=driver.authenticated)
     pending: list = []
     ecu_tick = 0
     started = False
@@ -161,4 +206,4 @@ def simulate_builtin(db, variant: str | None = None, *, node: str = DEFAULT_NODE
                 record.frames.append((ecu_now, arbitration_id, data))
             ecu_tick += 1
     record.events = driver.events_s(lambda tick: tick * driver.period_s)
-    return check_record(record, db, node)
+    return check_record(record, db, node, key)

@@ -293,6 +293,12 @@ class SecOC:
         counters.accepted += 1
         return True
 
+    def mac_matches(self, name: str, data: bytes, freshness: int) -> bool:
+        """Whether the MAC in ``data`` (a frame of message ``name``) is the one for the full freshness value
+        ``freshness``; no receiver state changes (a checker's view: freshness and MAC judged apart)."""
+        channel = self._by_name[name]
+        return channel.mac(data[:channel.layout.authentic_length], freshness) == data[channel.mac_slice]
+
     def stats(self) -> dict:
         """``{"authenticated": bool, "window": W, "messages": {name: counters}}`` (JSON-serialisable)."""
         from dataclasses import asdict

@@ -1,8 +1,9 @@
 """`hil conformance`: the frame table from the DBC, the checks, the five broken variants, JUnit XML, the CLI.
 
 The checks and the variants are tested deterministically in simulated time (`simulate_builtin`: the
-ECU core and the rig's sensor schedule, no threads); the CLI's realtime self-test runs once, slowed
-to K = 0.25, and an external ECU process is checked over udp_multicast in a network namespace.
+ECU core and the rig's sensor schedule, no threads), unauthenticated and with a SecOC key on the FD
+profile; the CLI's realtime self-test runs once per profile, slowed to K = 0.25, and an external ECU
+process is checked over udp_multicast in a network namespace (classical, and FD authenticated).
 """
 from __future__ import annotations
 
@@ -18,14 +19,18 @@ import pytest
 
 from hil.errors import HilError
 from hil.run.conformance import format_frame_table, frame_table, junit_xml
-from hil.run.conformance_selftest import EXPECTED_FAILURE, VARIANTS, _fastest_tx, simulate_builtin
+from hil.run.conformance_selftest import EXPECTED_FAILURE, KEY_VARIANTS, VARIANTS, _fastest_tx, simulate_builtin, \
+    variants
 from hil.wire.codec import load_dbc
+from hil.wire.secoc import KEY_ENV, parse_key, secoc_profile
 
 ROOT = Path(__file__).resolve().parents[3]
 DB = load_dbc()
 FD_DB = load_dbc(ROOT / "dbc" / "brake_hil_fd.dbc")
 # both profiles pass the same checks: the FD profile's E2E covers the authentic PDU, before the SecOC trailer
 PROFILES = pytest.mark.parametrize("db", [DB, FD_DB], ids=["classical", "fd"])
+KEY_HEX = "2b7e151628aed2a6abf7158809cf4f3c"
+KEY = parse_key(KEY_HEX, "test key")
 
 
 @PROFILES
@@ -76,6 +81,61 @@ def test_each_broken_variant_is_caught_by_its_check(db, variant):
     assert all(c.name.startswith(prefixes) for c in failed), [c.name for c in failed]
 
 
+def test_unauthenticated_fd_run_has_no_secoc_rows():
+    """Without a key the FD profile runs as before: no MAC or freshness rows, no wrong-MAC phase."""
+    names = [c.name for c in simulate_builtin(FD_DB)]
+    assert not [n for n in names if n.startswith(("SecOC", "wrong MAC"))]
+
+
+def test_authenticated_builtin_ecu_passes_every_check_with_a_key():
+    checks = simulate_builtin(FD_DB, key=KEY)
+    assert [c for c in checks if not c.passed] == [] and not [c for c in checks if c.skipped]
+    by_name = {c.name: c for c in checks}
+    authenticated = [m for m in FD_DB.messages if "EBCM" in m.senders and m.cycle_time
+                     and m.name in secoc_profile(FD_DB).messages]
+    assert authenticated          # EBCM_BrakeCmd: the 1 ms command frame
+    for message in authenticated:
+        mac, fresh = by_name[f"SecOC MAC {message.name}"], by_name[f"SecOC freshness {message.name}"]
+        assert mac.detail.startswith(f"{message.name}: 0 of 2399 frames")
+        assert fresh.detail.startswith(f"{message.name}: 0 repeated or older and 0 more than W = 1000 ahead")
+    # the wrong-MAC frames are no frame to the ECU: the same reaction and bound as a stopped input
+    assert "SAFE_STATE + InputStale after 41.0 ms (bound 44 ms" in by_name["wrong MAC: safe state"].detail
+    assert by_name["wrong MAC: recovery"].passed
+
+
+@pytest.mark.parametrize("variant", variants(KEY))
+def test_each_broken_variant_is_caught_with_a_key(variant):
+    """With a key the five are caught by their own check and no SecOC row (a broken ECU still authenticates
+    what it sends); bad-mac and frozen-freshness by the MAC and the freshness check alone."""
+    checks = simulate_builtin(FD_DB, variant, key=KEY)
+    failed = [c.name for c in checks if not c.passed]
+    assert any(name.startswith(EXPECTED_FAILURE[variant]) for name in failed), failed
+    related = {"no-safe-state": ("sensor timeout", "bad CRC", "wrong MAC"), "bad-crc": ("E2E CRC", "alive counter"),
+               "wrong-cycle-time": ("cycle time", "sensor timeout", "bad CRC", "wrong MAC")}
+    assert all(name.startswith(related.get(variant, (EXPECTED_FAILURE[variant],))) for name in failed), failed
+    if variant in KEY_VARIANTS:
+        assert failed == [f"{EXPECTED_FAILURE[variant]} {_fastest_tx(FD_DB, 'EBCM').name}"]
+
+
+def test_an_ecu_that_accepts_wrong_macs_fails_the_wrong_mac_reaction(monkeypatch):
+    """An ECU that does not verify MACs (it takes the forged frames, valid CRC, as genuine) stays in control:
+    only the wrong-MAC reaction fails; the bad-CRC and timeout reactions still pass."""
+    from hil.wire.secoc import SecOC
+
+    monkeypatch.setattr(SecOC, "verify", lambda self, frame_id, data: True)   # the ECU's receive side only
+    checks = simulate_builtin(FD_DB, key=KEY)
+    failed = [c for c in checks if not c.passed]
+    assert [c.name for c in failed] == ["wrong MAC: safe state"], [c.name for c in failed]
+    assert failed[0].detail.startswith("SNS_ChassisFast with a wrong MAC: no SAFE_STATE with InputStale")
+    assert {c.name for c in checks if c.skipped} == {"wrong MAC: recovery"}
+
+
+def test_a_late_reaction_to_a_wrong_mac_fails():
+    late = {c.name: c for c in simulate_builtin(FD_DB, timeout_cycles=60, key=KEY)}
+    assert not late["wrong MAC: safe state"].passed and "(bound 44 ms" in late["wrong MAC: safe state"].detail
+    assert late["SecOC MAC EBCM_BrakeCmd"].passed
+
+
 def test_a_late_reaction_to_a_stopped_input_fails():
     """An ECU that waits 12 input cycles (24 ms) before its safe state misses the 3-cycle bound; one at 3 passes."""
     late = {c.name: c for c in simulate_builtin(DB, timeout_cycles=12)}
@@ -105,11 +165,13 @@ def test_junit_xml_has_a_testcase_per_check_and_the_failures(db):
     assert failures[0].find("failure").get("message").startswith(f"{_fastest_tx(db, 'EBCM').name}: ")
 
 
-def _hil(*args, cwd, timeout=300, netns=None):
+def _hil(*args, cwd, timeout=300, netns=None, env=None):
     command = [sys.executable, "-m", "hil", *args]
     if netns:
         command = ["ip", "netns", "exec", netns, *command]
-    return subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    environ = {k: v for k, v in os.environ.items() if k != KEY_ENV}
+    return subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=timeout,
+                          env={**environ, **(env or {})})
 
 
 @pytest.mark.parametrize("args, words", [
@@ -121,6 +183,26 @@ def test_bad_input_is_one_line_exit_2(tmp_path, args, words):
     result = _hil("conformance", *args, cwd=tmp_path)
     assert result.returncode == 2, result.stderr
     assert result.stderr.count("\n") == 1 and words in result.stderr and "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize("key_text, dbc, env, words", [
+    (KEY_HEX, "brake_hil.dbc", None, "--key rig.key: DBC file "),
+    (None, "brake_hil.dbc", {KEY_ENV: KEY_HEX}, f"${KEY_ENV}: DBC file "),
+    (KEY_HEX[:-2], "brake_hil_fd.dbc", None, "--key rig.key: not a 128-bit key (expected 32 hex digits"),
+    (None, "brake_hil_fd.dbc", {KEY_ENV: "xyz"}, f"${KEY_ENV}: not a 128-bit key"),
+])
+def test_bad_key_is_one_line_exit_2(tmp_path, key_text, dbc, env, words):
+    args = ["--self-test", "--dbc", str(ROOT / "dbc" / dbc), "--junit", "out.xml"]
+    if key_text is not None:
+        (tmp_path / "rig.key").write_text(key_text + "\n")
+        args += ["--key", "rig.key"]
+    result = _hil("conformance", *args, cwd=tmp_path, env=env)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert result.stderr.count("\n") == 1 and words in result.stderr and "Traceback" not in result.stderr
+    if dbc == "brake_hil.dbc":
+        assert result.stderr.endswith("brake_hil.dbc declares no authenticated (SecOC) message\n")
+    assert KEY_HEX[:8] not in result.stderr + result.stdout       # the key is never echoed
+    assert not (tmp_path / "out.xml").exists()
 
 
 def test_frames_option_prints_the_table(tmp_path):
@@ -136,7 +218,8 @@ def test_self_test_cli_realtime_catches_the_five(tmp_path, dbc):
                   "--junit", str(junit), cwd=tmp_path)
     assert result.returncode == 0, result.stdout + result.stderr
     lines = result.stdout.splitlines()
-    assert "built-in ECU: PASS" in result.stdout and lines[-1] == "self-test: PASS"
+    secoc = " (SecOC: unauthenticated (no key: MACs and freshness not checked))" if "fd" in dbc else ""
+    assert "built-in ECU: PASS" in result.stdout and lines[-1] == "self-test: PASS" + secoc
     for variant in VARIANTS:
         (line,) = [line for line in lines if line.startswith(variant + " ")]
         assert " caught: " in line
@@ -162,6 +245,35 @@ def test_external_ecu_process_over_udp_multicast(tmp_path, namespace):
         assert result.returncode == 0, result.stdout + result.stderr
         assert result.stdout.splitlines()[-1].endswith("checks passed")
         assert ElementTree.parse(junit).getroot().find("testsuite").get("failures") == "0"
+    finally:
+        ecu.send_signal(signal.SIGTERM)
+        try:
+            ecu.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            ecu.kill()
+            ecu.wait()
+
+
+@pytest.mark.netns
+def test_authenticated_external_ecu_process_over_udp_multicast(tmp_path, namespace):
+    """`hil ecu --key` on the FD profile as its own process, checked by `hil conformance --key` (the same key
+    file): every MAC and freshness value of its 1 ms command frame, and its safe state on wrong-MAC frames.
+    K = 0.1 (bounds 44 ms simulated, 440 ms wall): 24 s of drive."""
+    (tmp_path / "rig.key").write_text(KEY_HEX + "\n")
+    fd = str(ROOT / "dbc" / "brake_hil_fd.dbc")
+    ecu = subprocess.Popen(["ip", "netns", "exec", namespace, sys.executable, "-m", "hil", "ecu", "--bus",
+                            "udp_multicast", "--dbc", fd, "--key", "rig.key", "--time-scale", "0.1"], cwd=tmp_path,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(1.0)
+        result = _hil("conformance", "--bus", "udp_multicast", "--dbc", fd, "--key", "rig.key", "--time-scale", "0.1",
+                      cwd=tmp_path, netns=namespace)
+        assert result.returncode == 0, result.stdout + result.stderr
+        assert result.stdout.splitlines()[-1].endswith("checks passed; SecOC: authenticated (AES-128-CMAC)")
+        for name in ("SecOC MAC EBCM_BrakeCmd", "SecOC freshness EBCM_BrakeCmd", "wrong MAC: safe state",
+                     "wrong MAC: recovery"):
+            assert f"PASS  {name}" in result.stdout
+        assert KEY_HEX[:8] not in result.stdout + result.stderr
     finally:
         ecu.send_signal(signal.SIGTERM)
         try:
