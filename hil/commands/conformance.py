@@ -16,7 +16,7 @@ def register(subparsers) -> None:
         subparsers, "conformance", help="check the ECU on a bus against the DBC; pass/fail table and JUnit XML",
         description="Drive the ECU on --bus with the sensor frames of every other node of the DBC (a steady brake "
                     "application at 25 m/s), then stop one input, send it with a bad CRC, and check: cycle times "
-                    "within +-10 %% of GenMsgCycleTime, alive counters and CRCs, signal ranges, no unexpected "
+                    "within +-10 % of GenMsgCycleTime, alive counters and CRCs, signal ranges, no unexpected "
                     "frames, the safe state (mode and fault flags in the status frame) within 3 input cycles and "
                     "its recovery. With --key on an authenticated profile (dbc/brake_hil_fd.dbc) the sensor frames "
                     "carry SecOC MACs, every authenticated frame of the ECU must verify with fresh freshness "

@@ -103,20 +103,33 @@ def frame_table(db, node: str = DEFAULT_NODE) -> list[FrameRow]:
 
 
 def format_frame_table(db, node: str = DEFAULT_NODE) -> str:
-    """The frame table as Markdown: what an external ECU must send and receive."""
+    """The frame table as Markdown: what an external ECU must send and receive (a SecOC column on a profile
+    with authenticated messages: freshness and MAC bits, DataID)."""
+    from hil.wire.secoc import secoc_profile
+
+    profile = secoc_profile(db)
+    secoc_head, secoc_rule = (" SecOC (DataID) |", "---|") if profile is not None else ("", "")
     lines = [f"Frames of node {node} in {dbc_label(db)}:", "",
-             "| dir | ID | message | DLC | cycle | E2E (DataID) | signals: name [min, max] unit (scale) |",
-             "|---|---|---|---|---|---|---|"]
+             "| dir | ID | message | DLC | cycle | E2E (DataID) |" + secoc_head
+             + " signals: name [min, max] unit (scale) |",
+             "|---|---|---|---|---|---|" + secoc_rule + "---|"]
     for row in frame_table(db, node):
         message = row.message
         layout = e2e_layout(message)
+        trailer = secoc_trailer(message)
+        skip = ((layout.crc_signal, layout.counter_signal) if layout else ()) + (trailer[1:] if trailer else ())
         signals = ", ".join(
             f"{s.name} [{_num(s.minimum)}, {_num(s.maximum)}] {s.unit or ''} ({_num(s.scale)})".replace("  ", " ")
-            for s in message.signals if layout is None or s.name not in (layout.crc_signal, layout.counter_signal))
+            for s in message.signals if s.name not in skip)
         cycle = f"{message.cycle_time} ms" if message.cycle_time else "event"
         e2e = f"Profile 2 ({layout.data_id})" if layout else "none"
+        secoc = ""
+        if profile is not None:
+            auth = profile.messages.get(message.name)
+            secoc = (f" {8 * auth.freshness_bytes}-bit FV + {8 * auth.mac_bytes}-bit MAC ({auth.data_id}) |"
+                     if auth else " none |")
         lines.append(f"| {row.direction} | 0x{message.frame_id:03X} | {message.name} | {message.length} | {cycle} | "
-                     f"{e2e} | {signals} |")
+                     f"{e2e} |{secoc} {signals} |")
     return "\n".join(lines)
 
 

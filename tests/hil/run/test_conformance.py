@@ -48,6 +48,13 @@ def test_frame_table_is_the_dbc_nodes_tx_and_rx(db):
         assert (f"| 0x{message.frame_id:03X} | {message.name} |" in text) == (message.name in tx | rx)
     with pytest.raises(HilError, match="no node 'ABS'"):
         frame_table(db, "ABS")
+    # the FD profile's table names each frame's SecOC trailer (what a keyed ECU must send), not its signals
+    profile = secoc_profile(db)
+    assert ("SecOC (DataID)" in text) == (profile is not None)
+    for name in (profile.messages if profile else ()):
+        if name in tx | rx:
+            layout = profile.messages[name]
+            assert f"| 16-bit FV + 32-bit MAC ({layout.data_id}) |" in text and f"{name}_MAC [" not in text
 
 
 @PROFILES
