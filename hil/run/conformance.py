@@ -148,7 +148,6 @@ class Record:
     events: dict = field(default_factory=dict)     # phase -> (wall start, wall end) [s]
     stopped_input: str = ""
     time_scale: float = 1.0
-    authenticated: bool = False     # the rig's frames carried valid MACs (a key on a SecOC profile)
 
 
 class SensorDriver:
@@ -232,8 +231,7 @@ class SensorDriver:
         from hil.run.clock import RealtimeClock
         from hil.wire.bus import drain, fd_frame_ids
 
-        record = Record(stopped_input=self.stopped.name, time_scale=self.time_scale,
-                        authenticated=self.authenticated)
+        record = Record(stopped_input=self.stopped.name, time_scale=self.time_scale)
         clock = RealtimeClock(self.period_s, self.time_scale)
         start = time.time()
         started: dict[int, float] = {}

@@ -181,7 +181,7 @@ def simulate_builtin(db, variant: str | None = None, *, node: str = DEFAULT_NODE
     core = EcuCore(db, params, ecu_codec(db, key), timeout_cycles)
     mutate = _mutator(variant, db, node, key) if variant else None
     ecu_period = params.control_period_s * (1.25 if variant == "wrong-cycle-time" else 1.0)
-    record = Record(stopped_input=driver.stopped.name, authenticated=driver.authenticated)
+    record = Record(stopped_input=driver.stopped.name)
     pending: list = []
     ecu_tick = 0
     started = False
