@@ -1,6 +1,7 @@
 r"""A stuck accelerometer, and what the speed filter integrates instead (``--estimation on``).
 
-**The check.** A working accelerometer reads the car's acceleration plus white noise of sigma
+**The check** (:mod:`controller.stuck_signal`, shared with the wheel and vehicle speeds). A working
+accelerometer reads the car's acceleration plus white noise of sigma
 (``accel_noise_mps2``, 0.05 m/s^2) and is quantised on the wire to the LSB of ``IMU_Accel.LongAccel``
 (0.001 m/s^2, the DBC's factor). Its raw value changes between frames: n consecutive frames with one
 raw value, for i.i.d. Gaussian draws rounded to the LSB (sigma >> LSB), have the probability
@@ -29,51 +30,8 @@ Pure: no bus, no clock.
 """
 from __future__ import annotations
 
-import math
-
+from controller.stuck_signal import FALSE_RATE, StuckSignal, repeat_probability, stuck_frames  # noqa: F401
 from plant.params import VehicleParams
-
-FALSE_RATE = 1e-8    # the stuck check's false detections per accelerometer frame it accepts
-
-
-def repeat_probability(frames: int, noise_sigma: float, lsb: float) -> float:
-    """P_n: ``frames`` consecutive frames of a working accelerometer carrying one raw value (module doc)."""
-    n = frames
-    return lsb ** (n - 1) * (2.0 * math.pi * noise_sigma ** 2) ** (-(n - 1) / 2.0) / math.sqrt(n)
-
-
-def stuck_frames(noise_sigma: float, lsb: float, false_rate: float = FALSE_RATE) -> int | None:
-    """The smallest number of frames with one raw value that a working sensor shows with probability at most
-    ``false_rate``; None where the noise does not reach the LSB (repeats are normal there)."""
-    if not noise_sigma >= 2.0 * lsb or lsb <= 0.0:
-        return None
-    frames = 2
-    while repeat_probability(frames, noise_sigma, lsb) > false_rate:
-        frames += 1
-    return frames
-
-
-class StuckSignal:
-    """Counts consecutive frames (each a new alive counter or receive time) carrying one raw value; ``stuck``
-    latches at :func:`stuck_frames` of them."""
-
-    def __init__(self, frames: int | None):
-        self.frames = frames
-        self.stuck = False
-        self.stuck_at_s: float | None = None
-        self._value: float | None = None
-        self._repeats = 0
-
-    def sample(self, value: float, now_s: float) -> bool:
-        """One new frame's raw value; True on the frame that finds the signal stuck."""
-        if self.frames is None or self.stuck:
-            return False
-        self._repeats = self._repeats + 1 if value == self._value else 1
-        self._value = value
-        if self._repeats >= self.frames:
-            self.stuck, self.stuck_at_s = True, now_s
-            return True
-        return False
 
 
 def commanded_acceleration_mps2(net_front_nm: float, net_rear_nm: float, speed_mps: float,

@@ -59,6 +59,15 @@ class AbsParams:
 
 
 @dataclass(frozen=True)
+class SensorNoiseParams:
+    """What the ECU knows of its sensors' white noise (1 sigma), for the stuck-signal checks
+    (controller.stuck_signal); 0: the sensor is taken as noise-free and its stuck check is off."""
+
+    wheel_slip_noise_relative: float = 0.0   # the WSS's error relative to the slip: lambda (1 + s n) [-]
+    vehicle_speed_noise_mps: float = 0.0     # the reference speed sensor's noise [m/s]
+
+
+@dataclass(frozen=True)
 class ModelParams:
     vehicle_file: str               # relative to plant/vehicles/, or absolute
     slip_speed_floor_mps: float     # floor in the Eq. 7 denominator
@@ -81,6 +90,7 @@ class ControllerParams:
     abs_cycle: AbsParams | None = None   # [abs] of the file: the rule-based ABS (--controller abs)
     lag_fill: bool = False      # the motors fill the friction brake's lag (controller.brake_controller, model.actuators)
     mismatch: Mismatch = Mismatch()   # applied to `model` (plant.mismatch); none: the plant's own model
+    sensor_noise: SensorNoiseParams = SensorNoiseParams()   # [sensor_noise] of the file (none: every stuck check off)
 
     @property
     def controller_name(self) -> str:
@@ -118,6 +128,11 @@ class ControllerParams:
             raise ParameterError("--estimation on: the controller file has no [friction_estimation] section")
         return dataclasses.replace(self, estimation=bool(estimation))
 
+    def with_sensor_noise(self, noise: bool) -> "ControllerParams":
+        """The same controller; ``noise`` False: the rig's sensors are noise-free (``--no-noise``), so the ECU's
+        stuck-signal checks, which need the noise, are off."""
+        return self if noise else dataclasses.replace(self, sensor_noise=SensorNoiseParams())
+
     def with_actuation(self, lag_fill: bool, mismatch: Mismatch) -> "ControllerParams":
         """The same controller with the lag fill on or off and its model copy changed by ``mismatch``."""
         model = apply_mismatch(self.model, mismatch)
@@ -141,7 +156,8 @@ def load_controller(control_period_s: float, surface_name: str, path: Path | str
     try:
         allowed = ("law", "smc", "low_speed", "model")
         for key in data:
-            if key not in allowed and key not in ("estimation", "friction_estimation", "abs"):
+            if key not in allowed and key not in ("estimation", "friction_estimation", "abs",
+                                                                 "sensor_noise"):
                 raise ParameterError(f"{key}: unknown key")
         for key in allowed:
             if key not in data:
@@ -162,6 +178,11 @@ def load_controller(control_period_s: float, surface_name: str, path: Path | str
             raise ParameterError("low_speed.standstill_speed_mps: must be in (0, handover_speed_mps)")
         estimator = _estimator_params(data["estimation"]) if "estimation" in data else None
         abs_cycle = _abs_params(data["abs"]) if "abs" in data else None
+        sensor_noise = build_section(SensorNoiseParams, data["sensor_noise"], "sensor_noise") \
+            if "sensor_noise" in data else SensorNoiseParams()
+        for field in dataclasses.fields(SensorNoiseParams):
+            if not getattr(sensor_noise, field.name) >= 0:
+                raise ParameterError(f"sensor_noise.{field.name}: must be non-negative")
         model_settings = build_section(ModelParams, data["model"], "model")
         if not model_settings.slip_speed_floor_mps > 0:
             raise ParameterError("model.slip_speed_floor_mps: must be positive")
@@ -174,7 +195,8 @@ def load_controller(control_period_s: float, surface_name: str, path: Path | str
                 if "friction_estimation" in data else None)
     road = parse_road(surface_name, tuple(model.surfaces))   # the first piece's surface; EcuCore follows the rest
     return ControllerParams(chosen, smc, low, model_settings, model, model.surface(road.first), surface_name,
-                            control_period_s, estimator, friction_estimator=friction, abs_cycle=abs_cycle)
+                            control_period_s, estimator, friction_estimator=friction, abs_cycle=abs_cycle,
+                            sensor_noise=sensor_noise)
 
 
 def _estimator_params(table) -> EstimatorParams:

@@ -22,6 +22,8 @@ def register(subparsers) -> None:
     add_actuation_arguments(parser, plant=False)
     parser.add_argument("--controller-config", default=None, metavar="TOML",
                         help="controller parameters (default: the packaged brake_ecu.toml)")
+    parser.add_argument("--no-noise", action="store_true",
+                        help="the plant's sensors are noise-free (as its --no-noise): the stuck-signal checks are off")
     add_wire_arguments(parser)
     parser.add_argument("--out", default=None, metavar="DIR", help="folder for this node's trace, stats and config")
     add_trace_arguments(parser)

@@ -49,7 +49,8 @@ class EcuCore:
         self.codec = codec
         self.protocol = ProtocolConstants.from_dbc(db)
         self.plausibility = InputPlausibility(PlausibilityBounds.from_vehicle(params.model, db), db,
-                                              rig_messages(db).sensors(params.estimation), timeout_cycles)
+                                              rig_messages(db).sensors(params.estimation), timeout_cycles,
+                                              noise=params.sensor_noise)
         self.supervisor = ReceiveSupervisor(codec, timeout_cycles, plausible=self.plausibility)
         self.controller, self.state = build_controller(params.controller_name, params)   # hil.nodes.controllers
         self.guard = ControllerGuard(db, params.controller_name)
@@ -218,6 +219,8 @@ class EcuCore:
             model=model, surface=self._params_now.surface, params=self.params.estimator,
             period_s=self.params.control_period_s, front_qualified=front_ok, rear_qualified=rear_ok)
         values["vehicle_speed_mps"] = self.estimate.speed_mps
+        # the wheel-speed stuck check's reference without a reference speed (hil.nodes.plausibility)
+        self.plausibility.speed_estimate = (self.estimate.speed_mps, self.estimate.speed_sigma_mps)
         values["vehicle_accel_mps2"] = accel - self.estimate.bias_mps2
         if not fresh or not (front_ok and rear_ok) or self.imu_stuck.stuck:
             # the road classifier pairs each accelerometer sample with the slips of the same instant (a stuck
@@ -264,6 +267,7 @@ class EcuCore:
         self._catch_up()
         self._predict(self.params.control_period_s)
         self.speed_used_mps = self.estimate.speed_mps    # the trace's speed_est_mps: the estimate through the loss
+        self.plausibility.speed_estimate = (self.estimate.speed_mps, self.estimate.speed_sigma_mps)
 
     def _advance_odometer(self, tick: int, speed_mps: float) -> None:
         """The odometer at this tick's start: the trapezoid of the speed since its last sample (the plant's
@@ -330,7 +334,9 @@ class EcuCore:
                 "implausible": dict(sorted(self.plausibility.rejected.items())), "reaction": self.reaction.to_json(),
                 "requalified": dict(sorted(self.plausibility.requalified.items())),
                 "charge_voltage_corrections": self.charge_voltage_corrections,
-                "imu_stuck_at_s": self.imu_stuck.stuck_at_s, "imu_stuck_frames": self.imu_stuck.frames}
+                "imu_stuck_at_s": self.imu_stuck.stuck_at_s, "imu_stuck_frames": self.imu_stuck.frames,
+                "stuck_at_s": {field: check.stuck_at_s for field, check in sorted(self.plausibility.stuck.items())
+                               if check.stuck_at_s is not None}}
 
 
 def _getter(fields, getter=attrgetter):

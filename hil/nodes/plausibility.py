@@ -46,6 +46,20 @@ not estimators, and each comes from the controller's own copy of the vehicle par
   bound (tests/hil/nodes/test_speed_plausibility.py). What it cannot: a speed that is wrong but moves
   the right way (a scale factor, a stuck value while braking); only a redundant estimate (the
   ``--estimation on`` observer) or authentication (SecOC) helps there.
+* **stuck signals** (``wheel_speed_stuck``, ``vehicle_speed_stuck``): a noisy sensor's raw value
+  changes between frames, so n frames with one raw value are refused (the check and its n:
+  :mod:`controller.stuck_signal`, at most 1e-8 false detections per frame). The noise is what the
+  ECU knows of each sensor (``[sensor_noise]`` of the controller file). A wheel's is relative to its
+  slip, sigma = s |omega r - V| / r: each frame's sigma is bounded below from the difference to the
+  latest vehicle speed (less the two quantisations, the skew margin above, and without a reference
+  speed 6 sigma of the ECU's estimate) divided by 1 + 6 s, and a run needs the frames of its least
+  noisy frame (12 at 2 LSB = 0.01 rad/s, 7 from 0.037 rad/s, 5 from 0.163 rad/s: a
+  braked wheel at 10 % slip and 25 m/s has 0.35); a wheel rolling freely (sigma < 2 LSB) is
+  never checked. The reference vehicle speed is noise-free (plant.sensors), so its check is off: a
+  value stuck while braking is still not found in paper mode. ``--no-noise`` switches both off. A
+  stuck signal's frames are refused while its value stays (not healed by requalification: the run
+  of repeats is the fault), so the input goes stale and the safe state engages as for loss; the
+  first frame with another value is checked as usual again.
 
 A bound is measured from the last *accepted* frame of the message (the reference) and grows with
 the time since it, so a rejected value never becomes the reference by itself, and the genuine sender
@@ -100,6 +114,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from controller.stuck_signal import StuckSignal, stuck_frames
 from hil.wire.codec import COUNTER_MODULUS
 
 SENSOR_NOISE_SIGMAS = 6.0        # how many sigma of the WSS slip noise a reading may differ by
@@ -200,11 +215,13 @@ class InputPlausibility:
     :attr:`requalified` (for the ECU's stats; see *Requalification* in the module docstring).
     """
 
-    def __init__(self, bounds: PlausibilityBounds, db, sensors=None, timeout_cycles: float = 3.0):
+    def __init__(self, bounds: PlausibilityBounds, db, sensors=None, timeout_cycles: float = 3.0, noise=None):
         """``sensors``: the messages the ECU reads, ``{message: {signal: field}}`` (default: the DBC's sensor
         messages; an estimating ECU passes ``rig_messages(db).sensors(True)``, without the reference speed).
         ``timeout_cycles``: the receiver's freshness timeout (:class:`hil.wire.codec.ReceiveSupervisor`); an
-        input requalifies only once it has been refused that long (stale)."""
+        input requalifies only once it has been refused that long (stale). ``noise``: what the ECU knows of its
+        sensors' noise (controller.params.SensorNoiseParams) for the stuck-signal checks (*Stuck signals* in the
+        module docstring); None or zeros: off."""
         from hil.wire.signals import rig_messages
 
         self.bounds = bounds
@@ -242,6 +259,26 @@ class InputPlausibility:
         # per wheel-speed field, the time of the last frame refused because that wheel broke its rate bound [s]
         # (the ECU's estimators leave a wheel out for a while after it: hil.nodes.ecu_side)
         self.wheel_refused_s: dict[str, float] = {}
+        # stuck signals (controller.stuck_signal): per sensor message, (signal, field, check) of the checked signals;
+        # a wheel's noise is relative to its slip (sigma per frame), the reference speed's is fixed
+        slip_noise = noise.wheel_slip_noise_relative if noise is not None else 0.0
+        speed_frames = stuck_frames(noise.vehicle_speed_noise_mps, b.speed_lsb_mps) if noise is not None else None
+        self._slip_noise = slip_noise
+        self.stuck: dict[str, StuckSignal] = {}   # per measurement field
+        self._stuck_checks: dict[str, tuple] = {}
+        for name, fields in self._fields.items():
+            checks = []
+            for field, signal in fields.items():
+                if field in ("wheel_speed_front_radps", "wheel_speed_rear_radps") and slip_noise > 0.0:
+                    checks.append((signal, field, StuckSignal(None, lsb=b.wheel_lsb_radps, latch=False)))
+                elif field == "vehicle_speed_mps" and speed_frames is not None:
+                    checks.append((signal, field, StuckSignal(speed_frames, latch=False)))
+            for _, field, check in checks:
+                self.stuck[field] = check
+            if checks:
+                self._stuck_checks[name] = tuple(checks)
+        # --estimation on (no reference speed): the ECU's estimate (V [m/s], its sigma [m/s]), set by the ECU
+        self.speed_estimate: tuple[float, float] | None = None
 
     def __call__(self, frame, previous, latest_frame) -> bool:
         fields = self._checked.get(frame.name)
@@ -250,6 +287,8 @@ class InputPlausibility:
         # the chain of _reason, inlined: this is the hot path (one call per received sensor frame)
         reason = (self._motion(frame, previous, fields) or self._speed_vs_wheels(frame, fields)
                   or self._wheels(frame, previous, fields, latest_frame) or self._motors(frame, previous, fields))
+        if reason is None and self._stuck_checks:
+            reason = self._stuck(frame, fields, latest_frame)
         if reason is None:
             if self._runs:                         # an accepted frame ends a requalifying run
                 self._runs.pop(frame.name, None)
@@ -268,6 +307,47 @@ class InputPlausibility:
         """The first check ``frame`` fails against ``previous`` (the rate bounds' reference), None if it passes."""
         return (self._motion(frame, previous, fields) or self._speed_vs_wheels(frame, fields)
                 or self._wheels(frame, previous, fields, latest_frame) or self._motors(frame, previous, fields))
+
+    def _stuck(self, frame, fields, latest_frame) -> str | None:
+        """A wheel or vehicle speed whose raw value repeats beyond what its noise allows (*Stuck signals* in the
+        module docstring); every frame of the message passing the other checks is one sample."""
+        checks = self._stuck_checks.get(frame.name)
+        if checks is None:
+            return None
+        reason = None
+        for signal, field, check in checks:
+            value = frame.signals[signal]
+            sigma = self._wheel_sigma(frame, fields, field, value, latest_frame) if check.frames is None else None
+            if check.sample(value, frame.time_s, sigma) and reason is None:
+                reason = "vehicle_speed_stuck" if field == "vehicle_speed_mps" else "wheel_speed_stuck"
+        return reason
+
+    def _wheel_sigma(self, frame, fields, field, omega, latest_frame) -> float | None:
+        """A lower bound of the wheel-speed sensor's noise in this frame [rad/s]: s |omega r - V| / r (plant.sensors:
+        the error is relative to the slip), the difference less the speeds' quantisation and skew (and the
+        estimate's 6 sigma without a reference speed) and divided by 1 + 6 s (the reading's own noise); None when
+        the ECU has no speed to compare with."""
+        b = self.bounds
+        radius = b.radius_front_m if field == "wheel_speed_front_radps" else b.radius_rear_m
+        if "vehicle_speed_mps" in fields:
+            speed, margin = frame.signals[fields["vehicle_speed_mps"]], 0.0
+        elif self._speed_message is not None:
+            motion = latest_frame(self._speed_message)
+            if motion is None:
+                return None
+            speed = motion.signals[self._fields[self._speed_message]["vehicle_speed_mps"]]
+            margin = b.vehicle_accel_mps2 * abs(frame.time_s - motion.time_s)
+        elif self.speed_estimate is not None:
+            speed, sigma_v = self.speed_estimate
+            margin = SENSOR_NOISE_SIGMAS * sigma_v
+        else:
+            return None
+        margin += radius * b.wheel_lsb_radps + b.speed_lsb_mps + b.vehicle_accel_mps2 * b.sample_period_s
+        difference = abs(omega * radius - speed) - margin
+        if not difference > 0.0:
+            return 0.0
+        s = self._slip_noise
+        return s * difference / (1.0 + SENSOR_NOISE_SIGMAS * s) / radius
 
     def _requalifies(self, frame, previous, fields, latest_frame) -> bool:
         """Signal requalification (module docstring): ``frame``, refused by a rate bound against the last

@@ -186,7 +186,7 @@ class RunConfig:
         for option, value in options.items():
             if value is not None:
                 argv.append(f"{option}={value}")
-        if kind == "plant" and not self.noise:
+        if not self.noise:   # the plant's sensors, and the ECU's knowledge of them
             argv.append("--no-noise")
         mine = [fault for fault in self.faults if (fault.kind == "sensor") == (kind == "plant")
                 and fault.kind != "node"]
@@ -350,6 +350,7 @@ class RunConfig:
             params = load_controller(control_period_from_dbc(db), self.surface,
                                      self.controller_file or DEFAULT_CONTROLLER_FILE,
                                      law=self.law if builtin else None).with_estimation(self.estimation)
+            params = params.with_sensor_noise(self.noise)
             if self.lag_fill or self.mismatch != "none":
                 params = params.with_actuation(self.lag_fill, self.mismatch_spec)
         except ParameterError as exc:

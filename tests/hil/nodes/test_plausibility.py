@@ -194,3 +194,76 @@ def test_unit_a_refused_wheel_speed_is_noted_per_wheel(check):
     assert not plausibility(_axle_speeds(1.004, 40.0 + 3.0 * per_cycle, 40.0 - 3.0 * per_cycle, 4), first, {}.get)
     assert plausibility.wheel_refused_s == {"wheel_speed_front_radps": 1.004, "wheel_speed_rear_radps": 1.004}
     assert plausibility.rejected == {"wheel_speed_rate": 2}
+
+
+@pytest.fixture
+def noisy():
+    """The ECU's check with the packaged sensor noise (controller/brake_ecu.toml [sensor_noise])."""
+    setup = RunConfig("emergency").load()
+    bounds = PlausibilityBounds.from_vehicle(setup.controller.model, setup.db)
+    return InputPlausibility(bounds, setup.db, noise=setup.controller.sensor_noise), bounds
+
+
+def _held_wheels(plausibility, front, rear, speed, frames, decel_mps2=9.0):
+    """``frames`` wheel-speed frames 2 ms apart with one raw value each, against a reference speed ``speed`` [m/s]
+    that falls at ``decel_mps2`` (a stop); which frames the check accepted."""
+    accepted, previous = [], None
+    for k in range(frames):
+        motion = _motion(1.0 + 0.002 * k, speed - decel_mps2 * 0.002 * k, (3 + k) % 16)
+        frame = _axle_speeds(1.0 + 0.002 * k, front, rear, (3 + k) % 16)
+        ok = plausibility(frame, previous, {"REF_VehicleMotion": motion}.get)
+        accepted.append(ok)
+        previous = frame if ok else previous
+    return accepted
+
+
+def test_unit_a_braked_wheel_stuck_is_refused_from_the_fifth_frame_of_one_raw_value(noisy):
+    """A front wheel at 20 % slip of 25 m/s (sigma 0.05 x 5 m/s / r = 0.7 rad/s: 5 frames), held: refused from the
+    5th frame on, as long as it is held; the rear wheel rolling freely (slip ~0, no noise) repeats unchecked."""
+    plausibility, bounds = noisy
+    speed = 25.0
+    front, rear = 0.8 * speed / bounds.radius_front_m, speed / bounds.radius_rear_m
+    front, rear = round(front / bounds.wheel_lsb_radps) * bounds.wheel_lsb_radps, \
+        round(rear / bounds.wheel_lsb_radps) * bounds.wheel_lsb_radps
+    accepted = _held_wheels(plausibility, front, rear, speed, 8)
+    assert accepted == [True] * 4 + [False] * 4
+    assert plausibility.rejected == {"wheel_speed_stuck": 4}
+    assert plausibility.stuck["wheel_speed_front_radps"].stuck_at_s == pytest.approx(1.008)
+    assert plausibility.stuck["wheel_speed_rear_radps"].stuck_at_s is None
+    # the first frame with another value is accepted again (checked as usual)
+    moved = _axle_speeds(1.016, front - bounds.wheel_lsb_radps, rear, 11)
+    assert plausibility(moved, _axle_speeds(1.006, front, rear, 6), {"REF_VehicleMotion": _motion(1.016, 24.9, 11)}.get)
+
+
+def test_unit_a_wheel_rolling_freely_and_a_sensor_without_noise_are_never_checked(check, noisy):
+    plausibility, bounds = noisy
+    speed = 25.0
+    rolling = round(speed / bounds.radius_front_m / bounds.wheel_lsb_radps) * bounds.wheel_lsb_radps
+    assert all(_held_wheels(plausibility, rolling, rolling, speed, 40, 0.0))   # a cruise: within V's margins
+    assert plausibility.rejected == {}
+    quiet, bounds = check                                                   # no noise figure (--no-noise): off
+    braked = round(0.8 * speed / bounds.radius_front_m / bounds.wheel_lsb_radps) * bounds.wheel_lsb_radps
+    assert all(_held_wheels(quiet, braked, braked, speed, 40)) and quiet.rejected == {} and quiet.stuck == {}
+    assert RunConfig("emergency", noise=False).load_controller().sensor_noise.wheel_slip_noise_relative == 0.0
+
+
+def test_unit_the_reference_speed_is_checked_only_with_a_noise_figure():
+    """The packaged reference speed sensor is noise-free (no check); with a sigma the ECU knows, its repeats are."""
+    import dataclasses
+
+    from controller.params import SensorNoiseParams
+
+    setup = RunConfig("emergency").load()
+    bounds = PlausibilityBounds.from_vehicle(setup.controller.model, setup.db)
+    assert "vehicle_speed_mps" not in InputPlausibility(bounds, setup.db, noise=setup.controller.sensor_noise).stuck
+    noise = dataclasses.replace(setup.controller.sensor_noise, vehicle_speed_noise_mps=0.05)
+    plausibility = InputPlausibility(bounds, setup.db, noise=noise)
+    assert plausibility.stuck["vehicle_speed_mps"].frames == 5            # sigma 50 LSB: as the accelerometer
+    previous, accepted = None, []
+    for k in range(6):
+        frame = _motion(1.0 + 0.01 * k, 20.0, 3 + k)
+        ok = plausibility(frame, previous, {}.get)
+        accepted.append(ok)
+        previous = frame if ok else previous
+    assert accepted == [True] * 4 + [False] * 2 and plausibility.rejected == {"vehicle_speed_stuck": 2}
+    assert SensorNoiseParams() == SensorNoiseParams(0.0, 0.0)

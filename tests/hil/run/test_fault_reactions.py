@@ -284,3 +284,23 @@ def test_same_specs_and_seed_give_the_same_summary():
     assert first.layer_counts == second.layer_counts
     other = faulted_run(*specs, seed=4)
     assert other.layer_counts != first.layer_counts
+
+
+@pytest.mark.parametrize("spec, estimation, bound, before", [
+    ("sensor:wheel_speed_front:stuck@1.0", False, 1.08, 1.883),
+    ("sensor:wheel_speed_rear:stuck@1.0", True, 1.08, 1.443),
+])
+def test_a_stuck_wheel_speed_is_refused_and_the_safe_state_engages_as_for_loss(spec, estimation, bound, before):
+    """A wheel-speed sensor held at 1.0 s in a stop on dry (controller.stuck_signal via hil.nodes.plausibility): its
+    noise at ~10 % slip is ~0.3 rad/s, so 5 frames of one raw value find it at 1.008 s; every later frame with that
+    value is refused (InputOutOfRange), WSS_WheelSpeeds goes stale and the safe state holds to the end. Measured
+    1.062 (front, told V) and 1.065 (rear, --estimation on); before: not found, ``before`` x ideal."""
+    run = faulted_run(spec, estimation=estimation)
+    field = spec.split(":")[1] + "_radps"
+    assert run.ecu_stats["stuck_at_s"] == {field: pytest.approx(1.008, abs=1e-9)}
+    assert run.ecu_stats["implausible"].get("wheel_speed_stuck", 0) > 500
+    assert 1.008 < run.first(run.ecu_safe, 1.0) <= 1.008 + 0.0065     # stale within the 3-cycle timeout
+    assert run.summary["stopped"] and run.summary["distance_ratio"] <= bound < before
+    points = run.ecu_stats["reaction"]["points"]
+    assert any(flags & 8 for t, _mode, flags, _safe in points if t > 1.008)   # the ECU's timeline shows it
+    assert faulted_run(estimation=estimation).ecu_stats["stuck_at_s"] == {}
