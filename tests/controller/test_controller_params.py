@@ -145,3 +145,12 @@ def test_derived_constants_are_computed_once_per_params_and_follow_replace():
     heavier = dataclasses.replace(params, model=dataclasses.replace(
         model, front_wheel=dataclasses.replace(model.front_wheel, wheel_inertia_kgm2=2.0)))
     assert heavier.axle_inertias_kgm2[0] == heavier.model.axle_inertia_kgm2("front") != params.axle_inertias_kgm2[0]
+
+
+def test_sensor_noise_is_validated_and_absent_means_every_stuck_check_off(tmp_path):
+    assert load_controller(0.002, "dry").sensor_noise.wheel_slip_noise_relative == 0.05
+    text = SHIPPED.replace("wheel_slip_noise_relative = 0.05", "wheel_slip_noise_relative = -0.05")
+    assert "sensor_noise.wheel_slip_noise_relative" in _error(_write(tmp_path, text))
+    start, end = SHIPPED.index("[sensor_noise]"), SHIPPED.index("[estimation]")
+    params = load_controller(0.002, "dry", _write(tmp_path, SHIPPED[:start] + SHIPPED[end:]))
+    assert params.sensor_noise.wheel_slip_noise_relative == 0.0 and params.sensor_noise.vehicle_speed_noise_mps == 0.0

@@ -30,9 +30,10 @@ def test_to_argv_starts_a_node_with_the_same_config(kind):
     back = RunConfig.from_args(build_parser(kind).parse_args(argv))
     if kind == "plant":   # the plant neither knows nor needs the law
         assert back == config.replace(law=None)
-    else:                 # the ECU has no scenario, seed, noise or disturbance of its own
+    else:                 # the ECU has no scenario, seed or disturbance of its own; it knows the sensors' noise
         assert back == RunConfig(law="traditional", surface="wet", bus="udp_multicast", clock="lockstep",
-                                 time_scale=0.25, codec="reference", startup_timeout_s=5.0)
+                                 time_scale=0.25, codec="reference", startup_timeout_s=5.0, noise=False)
+        assert back.load_controller().sensor_noise.wheel_slip_noise_relative == 0.0   # its stuck checks are off
 
 
 @pytest.mark.parametrize("changes, fragment", [
