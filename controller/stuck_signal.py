@@ -19,7 +19,8 @@ sensor cluster (a frozen raw value over a debounce count).
 in free rolling, where a constant speed repeats its raw value normally. :class:`StuckSignal` then takes
 each frame's sigma (a lower bound the caller derives from what it knows) and asks of a run of repeats
 the frames its *least* noisy frame needs (P_n falls with sigma, so this bounds the false rate by
-``FALSE_RATE`` per frame); a frame whose sigma is below 2 LSB ends the run's count.
+``FALSE_RATE`` per frame); a frame whose sigma is below 2 LSB is not counted, and does not end the run
+either (the counted frames are independent draws all the same).
 Pure: no bus, no clock. Used for the accelerometer (controller.accel_stuck, ``--estimation on``) and
 for the wheel speeds and the reference vehicle speed (hil.nodes.plausibility).
 """
@@ -89,12 +90,14 @@ class StuckSignal:
             self.stuck = False
         if self.frames is not None:
             needed = self.frames
-        elif self._sigma_for and noise_sigma is not None:
+        elif self._sigma_for:
+            if noise_sigma is None or self._needed(noise_sigma) is None:
+                # a frame whose noise does not reach 2 LSB says nothing: it neither counts nor breaks the run (the
+                # frames that do count are still independent draws with one raw value), and a value found stuck
+                # stays stuck through it (a held wheel speed passing the car's speed)
+                return self.stuck
             self._sigma = min(self._sigma, noise_sigma)
             needed = self._needed(self._sigma)
-            if needed is None:    # this frame says nothing: the run's count starts again after it
-                self._repeats, self._sigma = 0, math.inf
-                return False
         else:
             return False
         self._repeats += 1

@@ -57,6 +57,8 @@ not estimators, and each comes from the controller's own copy of the vehicle par
   braked wheel at 10 % slip and 25 m/s has 0.35); a wheel rolling freely (sigma < 2 LSB) is
   never checked. The reference vehicle speed is noise-free (plant.sensors), so its check is off: a
   value stuck while braking is still not found in paper mode. ``--no-noise`` switches both off. A
+  reading clamped at its DBC range's end (a spinning wheel at 163.8 rad/s, a speed of 0 at standstill)
+  repeats by the clamp, not by a fault: it is not counted (neither does it end a run). A
   stuck signal's frames are refused while its value stays (not healed by requalification: the run
   of repeats is the fault), so the input goes stale and the safe state engages as for loss; the
   first frame with another value is checked as usual again.
@@ -264,6 +266,7 @@ class InputPlausibility:
         slip_noise = noise.wheel_slip_noise_relative if noise is not None else 0.0
         speed_frames = stuck_frames(noise.vehicle_speed_noise_mps, b.speed_lsb_mps) if noise is not None else None
         self._slip_noise = slip_noise
+        self._speed_noise = noise.vehicle_speed_noise_mps if speed_frames is not None else 0.0
         self.stuck: dict[str, StuckSignal] = {}   # per measurement field
         self._stuck_checks: dict[str, tuple] = {}
         for name, fields in self._fields.items():
@@ -272,7 +275,7 @@ class InputPlausibility:
                 if field in ("wheel_speed_front_radps", "wheel_speed_rear_radps") and slip_noise > 0.0:
                     checks.append((signal, field, StuckSignal(None, lsb=b.wheel_lsb_radps, latch=False)))
                 elif field == "vehicle_speed_mps" and speed_frames is not None:
-                    checks.append((signal, field, StuckSignal(speed_frames, latch=False)))
+                    checks.append((signal, field, StuckSignal(None, lsb=b.speed_lsb_mps, latch=False)))
             for _, field, check in checks:
                 self.stuck[field] = check
             if checks:
@@ -317,7 +320,12 @@ class InputPlausibility:
         reason = None
         for signal, field, check in checks:
             value = frame.signals[signal]
-            sigma = self._wheel_sigma(frame, fields, field, value, latest_frame) if check.frames is None else None
+            if field == "vehicle_speed_mps":   # a reading at its DBC range's ends (standstill: 0) is clamped
+                b = self.bounds
+                sigma = self._speed_noise if 2 * b.speed_lsb_mps < value < b.top_speed_mps - 2 * b.speed_lsb_mps \
+                    else None
+            else:
+                sigma = self._wheel_sigma(frame, fields, field, value, latest_frame)
             if check.sample(value, frame.time_s, sigma) and reason is None:
                 reason = "vehicle_speed_stuck" if field == "vehicle_speed_mps" else "wheel_speed_stuck"
         return reason
@@ -328,6 +336,8 @@ class InputPlausibility:
         estimate's 6 sigma without a reference speed) and divided by 1 + 6 s (the reading's own noise); None when
         the ECU has no speed to compare with."""
         b = self.bounds
+        if abs(omega) >= b.wheel_limit_radps - 2 * b.wheel_lsb_radps:   # clamped at its DBC range: says nothing
+            return None
         radius = b.radius_front_m if field == "wheel_speed_front_radps" else b.radius_rear_m
         if "vehicle_speed_mps" in fields:
             speed, margin = frame.signals[fields["vehicle_speed_mps"]], 0.0

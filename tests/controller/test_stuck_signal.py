@@ -1,5 +1,5 @@
 """The stuck-signal check with a state-dependent noise (controller.stuck_signal, the wheel speeds): the frames a run
-needs follow its least noisy frame (P_n <= 1e-8 at +-eps of each bound), a frame below 2 LSB restarts the count, and
+needs follow its least noisy frame (P_n <= 1e-8 at +-eps of each bound), a frame below 2 LSB is not counted, and
 without the latch the check clears at the first frame with another value."""
 from __future__ import annotations
 
@@ -38,11 +38,13 @@ def test_the_least_noisy_frame_of_a_run_sets_its_count_and_a_silent_frame_restar
     assert not check.sample(1.0, 4, 0.02)
     assert stuck_frames(0.35, LSB) == 5 and stuck_frames(0.02, LSB) == 9
     assert [check.sample(1.0, k, 0.35) for k in range(5, 9)] == [False, False, False, True]
-    # a frame whose noise does not reach 2 LSB (free rolling) says nothing: the count starts again after it
+    # a frame whose noise does not reach 2 LSB (free rolling) says nothing: it neither counts nor ends the run
     other = StuckSignal(None, lsb=LSB, latch=False)
     assert not any(other.sample(2.0, k, 0.35) for k in range(4))
-    assert not other.sample(2.0, 4, 1.9 * LSB)
-    assert [other.sample(2.0, k, 0.35) for k in range(5, 10)] == [False, False, False, False, True]
+    assert not other.sample(2.0, 4, 1.9 * LSB) and not other.sample(2.0, 5, None)
+    assert other.sample(2.0, 6, 0.35)                                      # the 5th frame that counts
+    assert other.sample(2.0, 7, 0.0) and other.stuck                      # found stuck: it stays so through it
+    assert not other.sample(2.005, 8, 0.0) and not other.stuck            # until the value moves
     assert _frames_to_find(StuckSignal(None, lsb=LSB), 0.0) is None      # a noise-free sensor: never
     assert _frames_to_find(StuckSignal(None, lsb=LSB), None) is None     # no sigma known: never
 

@@ -252,13 +252,14 @@ def test_unit_the_reference_speed_is_checked_only_with_a_noise_figure():
     import dataclasses
 
     from controller.params import SensorNoiseParams
+    from controller.stuck_signal import stuck_frames
 
     setup = RunConfig("emergency").load()
     bounds = PlausibilityBounds.from_vehicle(setup.controller.model, setup.db)
     assert "vehicle_speed_mps" not in InputPlausibility(bounds, setup.db, noise=setup.controller.sensor_noise).stuck
     noise = dataclasses.replace(setup.controller.sensor_noise, vehicle_speed_noise_mps=0.05)
     plausibility = InputPlausibility(bounds, setup.db, noise=noise)
-    assert plausibility.stuck["vehicle_speed_mps"].frames == 5            # sigma 50 LSB: as the accelerometer
+    assert stuck_frames(0.05, bounds.speed_lsb_mps) == 5                 # sigma 50 LSB: as the accelerometer
     previous, accepted = None, []
     for k in range(6):
         frame = _motion(1.0 + 0.01 * k, 20.0, 3 + k)
@@ -266,4 +267,9 @@ def test_unit_the_reference_speed_is_checked_only_with_a_noise_figure():
         accepted.append(ok)
         previous = frame if ok else previous
     assert accepted == [True] * 4 + [False] * 2 and plausibility.rejected == {"vehicle_speed_stuck": 2}
+    standstill, previous = InputPlausibility(bounds, setup.db, noise=noise), None    # 0 is the DBC's end: clamped
+    for k in range(20):
+        frame = _motion(2.0 + 0.01 * k, 0.0, k % 16)
+        assert standstill(frame, previous, {}.get)
+        previous = frame
     assert SensorNoiseParams() == SensorNoiseParams(0.0, 0.0)

@@ -47,7 +47,6 @@ def test_wheel_speed_noise_burst_is_rejected_frame_by_frame():
 
 
 @pytest.mark.parametrize("spec, bound", [
-    ("sensor:wheel_speed_front:stuck@1.0-1.5", 1.07),     # measured 1.045: the front wheel locks unseen
     ("sensor:wheel_speed_rear:offset=3@1.0", 1.04),       # measured 1.024
     ("sensor:wheel_speed_front:scale=1.1@1.0", 1.02),     # measured 1.0065
 ])
@@ -294,7 +293,7 @@ def test_a_stuck_wheel_speed_is_refused_and_the_safe_state_engages_as_for_loss(s
     """A wheel-speed sensor held at 1.0 s in a stop on dry (controller.stuck_signal via hil.nodes.plausibility): its
     noise at ~10 % slip is ~0.3 rad/s, so 5 frames of one raw value find it at 1.008 s; every later frame with that
     value is refused (InputOutOfRange), WSS_WheelSpeeds goes stale and the safe state holds to the end. Measured
-    1.062 (front, told V) and 1.065 (rear, --estimation on); before: not found, ``before`` x ideal."""
+    1.056 (front, told V) and 1.065 (rear, --estimation on); before: not found, ``before`` x ideal."""
     run = faulted_run(spec, estimation=estimation)
     field = spec.split(":")[1] + "_radps"
     assert run.ecu_stats["stuck_at_s"] == {field: pytest.approx(1.008, abs=1e-9)}
@@ -304,3 +303,15 @@ def test_a_stuck_wheel_speed_is_refused_and_the_safe_state_engages_as_for_loss(s
     points = run.ecu_stats["reaction"]["points"]
     assert any(flags & 8 for t, _mode, flags, _safe in points if t > 1.008)   # the ECU's timeline shows it
     assert faulted_run(estimation=estimation).ecu_stats["stuck_at_s"] == {}
+
+
+def test_a_wheel_speed_stuck_for_half_a_second_is_refused_while_held_and_accepted_once_it_moves():
+    """The README's ``sensor:wheel_speed_front:stuck@1.0-1.5``: found at 1.008 s, the safe state from 1.012 s (3
+    cycles) to the window's end, in control again at once (the next value is reachable: no requalification).
+    Measured 1.026; before: not seen, the front wheel locked unseen, 1.045."""
+    run = faulted_run("sensor:wheel_speed_front:stuck@1.0-1.5")
+    assert run.ecu_stats["stuck_at_s"] == {"wheel_speed_front_radps": pytest.approx(1.008, abs=1e-9)}
+    assert run.first(run.ecu_safe, 1.0) == pytest.approx(1.012, abs=1e-9)
+    assert run.ecu_safe[(run.t >= 1.012) & (run.t < 1.49)].all()      # held: refused throughout
+    assert run.last(run.ecu_safe) < 1.5 + 0.002
+    assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.035
