@@ -293,7 +293,7 @@ def test_a_stuck_wheel_speed_is_refused_and_the_safe_state_engages_as_for_loss(s
     """A wheel-speed sensor held at 1.0 s in a stop on dry (controller.stuck_signal via hil.nodes.plausibility): its
     noise at ~10 % slip is ~0.3 rad/s, so 5 frames of one raw value find it at 1.008 s; every later frame with that
     value is refused (InputOutOfRange), WSS_WheelSpeeds goes stale and the safe state holds to the end. Measured
-    1.056 (front, told V) and 1.065 (rear, --estimation on); before: not found, ``before`` x ideal."""
+    1.056 (front, told V) and 1.070 (rear, --estimation on); before: not found, ``before`` x ideal."""
     run = faulted_run(spec, estimation=estimation)
     field = spec.split(":")[1] + "_radps"
     assert run.ecu_stats["stuck_at_s"] == {field: pytest.approx(1.008, abs=1e-9)}
