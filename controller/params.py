@@ -65,6 +65,7 @@ class SensorNoiseParams:
 
     wheel_slip_noise_relative: float = 0.0   # the WSS's error relative to the slip: lambda (1 + s n) [-]
     vehicle_speed_noise_mps: float = 0.0     # the reference speed sensor's noise [m/s]
+    wheel_radius_tolerance: float = 0.0      # the rolling radius's relative uncertainty (wear, pressure) [-]
 
 
 @dataclass(frozen=True)

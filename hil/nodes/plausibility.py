@@ -51,7 +51,9 @@ not estimators, and each comes from the controller's own copy of the vehicle par
   :mod:`controller.stuck_signal`, at most 1e-8 false detections per frame). The noise is what the
   ECU knows of each sensor (``[sensor_noise]`` of the controller file). A wheel's is relative to its
   slip, sigma = s |omega r - V| / r: each frame's sigma is bounded below from the difference to the
-  latest vehicle speed (less the two quantisations, the skew margin above, and without a reference
+  latest vehicle speed (less the two quantisations, the skew margin above, the rolling radius's
+  tolerance ``wheel_radius_tolerance`` x max(|omega r|, |V|), 5 %: without it an ECU whose radius
+  is 5 % off, ``--mismatch rw=+5%``, refused 114 genuine frames in US06, and without a reference
   speed 6 sigma of the ECU's estimate) divided by 1 + 6 s, and a run needs the frames of its least
   noisy frame (12 at 2 LSB = 0.01 rad/s, 7 from 0.037 rad/s, 5 from 0.163 rad/s: a
   braked wheel at 10 % slip and 25 m/s has 0.35); a wheel rolling freely (sigma < 2 LSB) is
@@ -266,6 +268,7 @@ class InputPlausibility:
         slip_noise = noise.wheel_slip_noise_relative if noise is not None else 0.0
         speed_frames = stuck_frames(noise.vehicle_speed_noise_mps, b.speed_lsb_mps) if noise is not None else None
         self._slip_noise = slip_noise
+        self._radius_tolerance = noise.wheel_radius_tolerance if noise is not None else 0.0
         self._speed_noise = noise.vehicle_speed_noise_mps if speed_frames is not None else 0.0
         self.stuck: dict[str, StuckSignal] = {}   # per measurement field
         self._stuck_checks: dict[str, tuple] = {}
@@ -332,7 +335,8 @@ class InputPlausibility:
 
     def _wheel_sigma(self, frame, fields, field, omega, latest_frame) -> float | None:
         """A lower bound of the wheel-speed sensor's noise in this frame [rad/s]: s |omega r - V| / r (plant.sensors:
-        the error is relative to the slip), the difference less the speeds' quantisation and skew (and the
+        the error is relative to the slip), the difference less the speeds' quantisation and skew, the radius's
+        tolerance times the larger speed (and the
         estimate's 6 sigma without a reference speed) and divided by 1 + 6 s (the reading's own noise); None when
         the ECU has no speed to compare with."""
         b = self.bounds
@@ -352,8 +356,10 @@ class InputPlausibility:
             margin = SENSOR_NOISE_SIGMAS * sigma_v
         else:
             return None
-        margin += radius * b.wheel_lsb_radps + b.speed_lsb_mps + b.vehicle_accel_mps2 * b.sample_period_s
-        difference = abs(omega * radius - speed) - margin
+        surface = omega * radius
+        margin += radius * b.wheel_lsb_radps + b.speed_lsb_mps + b.vehicle_accel_mps2 * b.sample_period_s \
+            + self._radius_tolerance * max(abs(surface), abs(speed))
+        difference = abs(surface - speed) - margin
         if not difference > 0.0:
             return 0.0
         s = self._slip_noise

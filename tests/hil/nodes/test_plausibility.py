@@ -240,6 +240,9 @@ def test_unit_a_wheel_rolling_freely_and_a_sensor_without_noise_are_never_checke
     speed = 25.0
     rolling = round(speed / bounds.radius_front_m / bounds.wheel_lsb_radps) * bounds.wheel_lsb_radps
     assert all(_held_wheels(plausibility, rolling, rolling, speed, 40, 0.0))   # a cruise: within V's margins
+    # an ECU whose rolling radius is 5 % off (--mismatch rw=+5%) sees a free-rolling wheel 5 % fast: the tolerance
+    fast = round(1.05 * rolling / bounds.wheel_lsb_radps) * bounds.wheel_lsb_radps
+    assert all(_held_wheels(plausibility, fast, fast, speed, 40, 0.0))
     assert plausibility.rejected == {}
     quiet, bounds = check                                                   # no noise figure (--no-noise): off
     braked = round(0.8 * speed / bounds.radius_front_m / bounds.wheel_lsb_radps) * bounds.wheel_lsb_radps
@@ -272,4 +275,4 @@ def test_unit_the_reference_speed_is_checked_only_with_a_noise_figure():
         frame = _motion(2.0 + 0.01 * k, 0.0, k % 16)
         assert standstill(frame, previous, {}.get)
         previous = frame
-    assert SensorNoiseParams() == SensorNoiseParams(0.0, 0.0)
+    assert SensorNoiseParams() == SensorNoiseParams(0.0, 0.0, 0.0)      # no figures: every check off
