@@ -60,7 +60,10 @@ not estimators, and each comes from the controller's own copy of the vehicle par
   never checked. The reference vehicle speed is noise-free (plant.sensors), so its check is off: a
   value stuck while braking is still not found in paper mode. ``--no-noise`` switches both off. A
   reading clamped at its DBC range's end (a spinning wheel at 163.8 rad/s, a speed of 0 at standstill)
-  repeats by the clamp, not by a fault: it is not counted (neither does it end a run). A
+  repeats by the clamp, not by a fault: it is not counted (neither does it end a run). Nor is a wheel
+  frame while the speed it is compared with has not moved (2 LSB) since the wheel's run began: a
+  frozen scene (a held stimulus such as ``hil conformance``'s, a speed that is itself stale) tells
+  nothing of the slip; in a stop the speed moves ~18 LSB a frame, so this costs no frame there. A
   stuck signal's frames are refused while its value stays (not healed by requalification: the run
   of repeats is the fault), so the input goes stale and the safe state engages as for loss; the
   first frame with another value is checked as usual again.
@@ -269,6 +272,7 @@ class InputPlausibility:
         speed_frames = stuck_frames(noise.vehicle_speed_noise_mps, b.speed_lsb_mps) if noise is not None else None
         self._slip_noise = slip_noise
         self._radius_tolerance = noise.wheel_radius_tolerance if noise is not None else 0.0
+        self._run_start: dict[str, tuple[float, float]] = {}   # per wheel field: (its held value, V when it began)
         self._speed_noise = noise.vehicle_speed_noise_mps if speed_frames is not None else 0.0
         self.stuck: dict[str, StuckSignal] = {}   # per measurement field
         self._stuck_checks: dict[str, tuple] = {}
@@ -357,6 +361,13 @@ class InputPlausibility:
         else:
             return None
         surface = omega * radius
+        start = self._run_start.get(field)
+        if start is None or start[0] != omega:     # a new value: its run begins at this speed
+            self._run_start[field] = (omega, speed)
+        elif abs(speed - start[1]) <= 2 * b.speed_lsb_mps:
+            # the speed has not moved since the run began: a frozen scene (a held stimulus, a stale speed) says
+            # nothing about the wheel's slip, so its repeats say nothing either
+            return None
         margin += radius * b.wheel_lsb_radps + b.speed_lsb_mps + b.vehicle_accel_mps2 * b.sample_period_s \
             + self._radius_tolerance * max(abs(surface), abs(speed))
         difference = abs(surface - speed) - margin

@@ -15,11 +15,9 @@ from rig_testkit import authenticated, run_hil
 
 @pytest.fixture
 def ecu_and_peer(open_buses):
-    """(the ECU node on the classical DBC, told dry; a second bus on the same channel for the test's side). The tests'
-    sensor sides send held values, as no noisy sensor does: the ECU is told its sensors are noise-free (no stuck
-    checks, controller.stuck_signal)."""
+    """(the ECU node on the classical DBC, told dry; a second bus on the same channel for the test's side)."""
     ecu_bus, peer = open_buses(2)
-    node = EcuNode(ecu_bus, load_dbc(), load_controller(0.002, "dry").with_sensor_noise(False))
+    node = EcuNode(ecu_bus, load_dbc(), load_controller(0.002, "dry"))
     yield node, peer
     node.close()
 

@@ -47,8 +47,7 @@ def test_wheel_rate_bound_is_the_axle_torque_over_the_axle_inertia():
 
 
 def _core_ticks(core, sensors, values, ticks, start=0, override=None):
-    """Run ``ticks`` ECU ticks on the DBC schedule; ``override(tick, frames)`` may rewrite the frames. The values
-    are held, as no noisy sensor's are: the ECUs here are told their sensors are noise-free (no stuck checks)."""
+    """Run ``ticks`` ECU ticks on the DBC schedule; ``override(tick, frames)`` may rewrite the frames."""
     period = core.params.control_period_s
     for tick in range(start, start + ticks):
         frames = sensor_frames(tick, values, sensors.schedule, sensors.codec)
@@ -68,7 +67,7 @@ FD_DB = load_dbc(default_dbc_path().with_name("brake_hil_fd.dbc"))
 @pytest.mark.parametrize("db", [DB, FD_DB], ids=["classical", "fd"])
 def test_an_impossible_wheel_speed_step_is_rejected_counts_toward_staleness_and_the_sender_is_back_after(db):
     wheels = rig_messages(db).message_of("WheelSpeedFront")
-    core = EcuCore(db, load_controller(control_period_from_dbc(db), "dry").with_sensor_noise(False), FrameCodec(db))
+    core = EcuCore(db, load_controller(control_period_from_dbc(db), "dry"), FrameCodec(db))
     sensors = _sensors(db)
     tick = _core_ticks(core, sensors, SENSORS, 30)
     assert not core.in_safe_state
@@ -88,7 +87,7 @@ def test_an_impossible_wheel_speed_step_is_rejected_counts_toward_staleness_and_
 
 
 def test_a_value_outside_its_dbc_range_is_rejected_not_only_counted():
-    core = EcuCore(DB, load_controller(PERIOD, "dry").with_sensor_noise(False), FrameCodec(DB))
+    core = EcuCore(DB, load_controller(PERIOD, "dry"), FrameCodec(DB))
     sensors = _sensors()
     _core_ticks(core, sensors, SENSORS, 30)
     before = core.supervisor.latest("BMS_PackStatus")
@@ -104,7 +103,7 @@ def test_a_value_outside_its_dbc_range_is_rejected_not_only_counted():
 
 
 def test_a_forged_plausible_vehicle_speed_step_is_bounded():
-    core = EcuCore(DB, load_controller(PERIOD, "dry").with_sensor_noise(False), FrameCodec(DB))
+    core = EcuCore(DB, load_controller(PERIOD, "dry"), FrameCodec(DB))
     sensors = _sensors()
     tick = _core_ticks(core, sensors, SENSORS, 30)
     _core_ticks(core, sensors, dict(SENSORS, vehicle_speed_mps=5.0), 1, start=tick)   # 25 -> 5 m/s in 2 ms

@@ -239,10 +239,13 @@ def test_unit_a_wheel_rolling_freely_and_a_sensor_without_noise_are_never_checke
     plausibility, bounds = noisy
     speed = 25.0
     rolling = round(speed / bounds.radius_front_m / bounds.wheel_lsb_radps) * bounds.wheel_lsb_radps
-    assert all(_held_wheels(plausibility, rolling, rolling, speed, 40, 0.0))   # a cruise: within V's margins
+    assert all(_held_wheels(plausibility, rolling, rolling, speed, 40, 1.0))   # coasting: within V's margins
     # an ECU whose rolling radius is 5 % off (--mismatch rw=+5%) sees a free-rolling wheel 5 % fast: the tolerance
     fast = round(1.05 * rolling / bounds.wheel_lsb_radps) * bounds.wheel_lsb_radps
-    assert all(_held_wheels(plausibility, fast, fast, speed, 40, 0.0))
+    assert all(_held_wheels(plausibility, fast, fast, speed, 40, 1.0))
+    # a frozen scene (the speed held too: a held stimulus, hil conformance's) says nothing of the slip
+    braked = round(0.8 * speed / bounds.radius_front_m / bounds.wheel_lsb_radps) * bounds.wheel_lsb_radps
+    assert all(_held_wheels(plausibility, braked, braked, speed, 40, 0.0))
     assert plausibility.rejected == {}
     quiet, bounds = check                                                   # no noise figure (--no-noise): off
     braked = round(0.8 * speed / bounds.radius_front_m / bounds.wheel_lsb_radps) * bounds.wheel_lsb_radps
