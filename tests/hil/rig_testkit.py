@@ -72,3 +72,15 @@ def run_hil(*args: str, key: bool = False, timeout: float = 3000) -> subprocess.
                             timeout=timeout, env=env)
     assert result.returncode == 0, result.stderr[-2000:]
     return result
+
+
+def stop_process(process: subprocess.Popen, timeout_s: float = 30.0) -> None:
+    """SIGTERM a node process the test started, and SIGKILL it if it has not exited within ``timeout_s``."""
+    import signal
+
+    process.send_signal(signal.SIGTERM)
+    try:
+        process.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()

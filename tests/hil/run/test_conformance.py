@@ -8,10 +8,10 @@ process is checked over udp_multicast in a network namespace (classical, and FD 
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 from xml.etree import ElementTree
 
@@ -23,6 +23,7 @@ from hil.run.conformance_selftest import EXPECTED_FAILURE, KEY_VARIANTS, VARIANT
     variants
 from hil.wire.codec import load_dbc
 from hil.wire.secoc import KEY_ENV, parse_key, secoc_profile
+from rig_testkit import stop_process
 
 ROOT = Path(__file__).resolve().parents[3]
 DB = load_dbc()
@@ -234,6 +235,20 @@ def test_self_test_cli_realtime_catches_the_five(tmp_path, dbc):
     assert [s.get("failures") for s in suites] == ["0", "0"] and suites[1].get("tests") == "5"
 
 
+@contextmanager
+def _ecu_process(namespace: str, cwd: Path, *options: str):
+    """`hil ecu --bus udp_multicast OPTIONS` as its own process in ``namespace``, given 1 s to start; SIGTERM
+    (then SIGKILL after 30 s) when the block ends."""
+    ecu = subprocess.Popen(["ip", "netns", "exec", namespace, sys.executable, "-m", "hil", "ecu", "--bus",
+                            "udp_multicast", *options], cwd=cwd, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(1.0)
+        yield ecu
+    finally:
+        stop_process(ecu)
+
+
 @pytest.mark.netns
 def test_external_ecu_process_over_udp_multicast(tmp_path, namespace):
     """Any ECU on the bus: `hil ecu` as its own process, checked by `hil conformance --bus udp_multicast`.
@@ -241,24 +256,13 @@ def test_external_ecu_process_over_udp_multicast(tmp_path, namespace):
     Two processes whose reaction times are checked in wall time: at K = 0.1 the bounds (28 ms simulated) are
     280 ms of wall time. At K = 0.25 (112 ms) a recovery took 138 ms once while a QEMU guest held one of the
     two cores (CI runs it beside the suite); unloaded it takes ~60 ms."""
-    ecu = subprocess.Popen(["ip", "netns", "exec", namespace, sys.executable, "-m", "hil", "ecu", "--bus",
-                            "udp_multicast", "--time-scale", "0.1"], cwd=tmp_path, stdout=subprocess.DEVNULL,
-                           stderr=subprocess.PIPE, text=True)
-    try:
-        time.sleep(1.0)
+    with _ecu_process(namespace, tmp_path, "--time-scale", "0.1"):
         junit = tmp_path / "ecu.xml"
         result = _hil("conformance", "--bus", "udp_multicast", "--time-scale", "0.1", "--junit", str(junit),
                       cwd=tmp_path, netns=namespace)
         assert result.returncode == 0, result.stdout + result.stderr
         assert result.stdout.splitlines()[-1].endswith("checks passed")
         assert ElementTree.parse(junit).getroot().find("testsuite").get("failures") == "0"
-    finally:
-        ecu.send_signal(signal.SIGTERM)
-        try:
-            ecu.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            ecu.kill()
-            ecu.wait()
 
 
 @pytest.mark.netns
@@ -268,11 +272,7 @@ def test_authenticated_external_ecu_process_over_udp_multicast(tmp_path, namespa
     K = 0.1 (bounds 44 ms simulated, 440 ms wall): 24 s of drive."""
     (tmp_path / "rig.key").write_text(KEY_HEX + "\n")
     fd = str(ROOT / "dbc" / "brake_hil_fd.dbc")
-    ecu = subprocess.Popen(["ip", "netns", "exec", namespace, sys.executable, "-m", "hil", "ecu", "--bus",
-                            "udp_multicast", "--dbc", fd, "--key", "rig.key", "--time-scale", "0.1"], cwd=tmp_path,
-                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    try:
-        time.sleep(1.0)
+    with _ecu_process(namespace, tmp_path, "--dbc", fd, "--key", "rig.key", "--time-scale", "0.1"):
         result = _hil("conformance", "--bus", "udp_multicast", "--dbc", fd, "--key", "rig.key", "--time-scale", "0.1",
                       cwd=tmp_path, netns=namespace)
         assert result.returncode == 0, result.stdout + result.stderr
@@ -281,10 +281,3 @@ def test_authenticated_external_ecu_process_over_udp_multicast(tmp_path, namespa
                      "wrong MAC: recovery"):
             assert f"PASS  {name}" in result.stdout
         assert KEY_HEX[:8] not in result.stdout + result.stderr
-    finally:
-        ecu.send_signal(signal.SIGTERM)
-        try:
-            ecu.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            ecu.kill()
-            ecu.wait()

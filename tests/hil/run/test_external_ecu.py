@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import json
 import math
-import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
+
+from rig_testkit import stop_process
 
 ROOT = Path(__file__).resolve().parents[3]
 ECU = ROOT / "examples" / "external_ecu" / "minimal_ecu.py"
@@ -32,12 +33,7 @@ def external_ecu(namespace, tmp_path):
     time.sleep(1.0)
     assert ecu.poll() is None, ecu.stderr.read()
     yield namespace
-    ecu.send_signal(signal.SIGTERM)
-    try:
-        ecu.wait(timeout=30)
-    except subprocess.TimeoutExpired:
-        ecu.kill()
-        ecu.wait()
+    stop_process(ecu)
 
 
 def test_conformance_of_an_ecu_in_another_codebase(external_ecu, tmp_path):
