@@ -166,11 +166,12 @@ def parse_spec(data: dict) -> SweepSpec:
     return SweepSpec(scenario, quantize, grid, mc_cases, mc_seed, distributions, data)
 
 
-def _accepted_by(check: Callable[[object], object], value) -> bool:
-    """True when ``check(value)`` raises no HilError (the module's own one-line validators)."""
+def _accepted_by(check: Callable[[object], object], value, errors=HilError) -> bool:
+    """True when ``check(value)`` raises none of ``errors`` (default HilError: the module's own one-line
+    validators)."""
     try:
         check(value)
-    except HilError:
+    except errors:
         return False
     return True
 
@@ -184,11 +185,7 @@ def _whole_ms(value: float) -> bool:
 def _mismatch_parses(text: str) -> bool:
     from plant.mismatch import parse_mismatch
 
-    try:
-        parse_mismatch(text)
-    except ParameterError:
-        return False
-    return True
+    return _accepted_by(parse_mismatch, text, ParameterError)
 
 
 def _options(case: dict) -> dict:
