@@ -28,7 +28,7 @@ from controller.protocol import takes_ecu_context
 from hil.errors import HilError
 from hil.nodes.controller_guard import ControllerGuard
 from hil.nodes.controllers import build_controller
-from hil.nodes.plausibility import InputPlausibility, PlausibilityBounds
+from hil.nodes.plausibility import MOTOR_OF_WHEEL, InputPlausibility, PlausibilityBounds
 from hil.nodes.reaction import ReactionTimeline
 from hil.wire.codec import ReceiveSupervisor, cycle_time_s, dbc_label, get_message
 from hil.wire.protocol import ProtocolConstants
@@ -172,12 +172,22 @@ class EcuCore:
         values: tuple[float, ...] = ()
         for name, getter in self._input_getters:
             values += getter(latest(name).signals)
-        if self._measurement_order is not None:
+        substituted = self.plausibility.substituted
+        if self._measurement_order is not None and not substituted:
             return Measurements(*self._measurement_order(values))
         fields = dict(zip(self._input_order, values))
+        for field in substituted:   # a wheel-speed reading found faulty: its axle's motor speed instead
+            self._wheel_from_motor(fields, field)
         if self.estimating:
             self._estimate(fields)
         return Measurements(**fields)
+
+    def _wheel_from_motor(self, values: dict[str, float], field: str) -> None:
+        """Replace the wheel speed ``field`` of ``values`` by its axle's motor speed over the gear ratio [rad/s]: the
+        redundant sensor of the axle (one wheel per axle; the inverter's resolver, MCU_MotorSpeeds), for a wheel
+        whose own sensor is found faulty (hil.nodes.plausibility, *Substitution*) or reads high (estimation.py)."""
+        motor = self.params.model.front_motor if field == "wheel_speed_front_radps" else self.params.model.rear_motor
+        values[field] = values[MOTOR_OF_WHEEL[field]] / motor.gear_ratio
 
     def _at_charge_limit(self, meas: Measurements) -> Measurements:
         """``meas`` with the pack voltage at the BMS charge limit, from the voltage and current of one
@@ -209,7 +219,7 @@ class EcuCore:
         front_ok = not refused or self._now_s - refused.get("wheel_speed_front_radps", -math.inf) > healing
         rear_ok = not refused or self._now_s - refused.get("wheel_speed_rear_radps", -math.inf) > healing
         if self.estimate.rear_from_motor:   # the rear wheel-speed sensor read high in a release (estimation.py)
-            values["wheel_speed_rear_radps"] = values["motor_speed_rear_radps"] / model.rear_motor.gear_ratio
+            self._wheel_from_motor(values, "wheel_speed_rear_radps")
         self._catch_up()
         self.estimate = estimate_speed(
             self.estimate, wheel_front_radps=values["wheel_speed_front_radps"],
@@ -299,8 +309,11 @@ class EcuCore:
                     self._sticky_faults |= bit
             self._seen = seen
         flags = self._sticky_faults | (protocol.fault_input_stale if stale else 0)
-        # a stuck accelerometer is an implausible input, flagged for as long as it is out of use
-        return flags | protocol.fault_input_out_of_range if self.imu_stuck.stuck else flags
+        # a stuck accelerometer, or a wheel speed read from its motor, is an implausible input, flagged for as long
+        # as it is out of use
+        if self.imu_stuck.stuck or self.plausibility.substituted:
+            flags |= protocol.fault_input_out_of_range
+        return flags
 
     def _status_frame(self, tick: int, output: ControllerOutput, faults: int) -> Frame | None:
         """The inspection frames go out one per tick in rotation (each at its DBC cycle), to even the load."""
@@ -333,6 +346,7 @@ class EcuCore:
                 "receive": self.supervisor.stats(), "controller": self.guard.stats(),
                 "implausible": dict(sorted(self.plausibility.rejected.items())), "reaction": self.reaction.to_json(),
                 "requalified": dict(sorted(self.plausibility.requalified.items())),
+                "substituted": dict(sorted(self.plausibility.substitutions.items())),
                 "charge_voltage_corrections": self.charge_voltage_corrections,
                 "imu_stuck_at_s": self.imu_stuck.stuck_at_s, "imu_stuck_frames": self.imu_stuck.frames,
                 "stuck_at_s": {field: check.stuck_at_s for field, check in sorted(self.plausibility.stuck.items())

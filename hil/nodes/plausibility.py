@@ -131,6 +131,8 @@ _G0 = 9.80665                    # standard gravity [m/s^2] (the margin's g)
 REQUALIFY_FRAMES = 8             # N: a run of this many consistent frames requalifies a stale input
 REQUALIFY_SLIP_MAX = 0.8         # a requalifying speed agrees with the other sensor within this slip [-]
 _RELATIVE = frozenset(("vehicle_speed_rate", "wheel_speed_rate", "motor_speed_rate"))   # checks with a reference
+# the redundant sensor of each wheel speed: its axle's motor speed (the inverter's resolver), over the gear ratio
+MOTOR_OF_WHEEL = {"wheel_speed_front_radps": "motor_speed_front_radps", "wheel_speed_rear_radps": "motor_speed_rear_radps"}
 
 
 @dataclass(frozen=True)
@@ -289,29 +291,83 @@ class InputPlausibility:
                 self._stuck_checks[name] = tuple(checks)
         # --estimation on (no reference speed): the ECU's estimate (V [m/s], its sigma [m/s]), set by the ECU
         self.speed_estimate: tuple[float, float] | None = None
+        # substitution (*Substitution* in the module docstring): per wheel field, where its motor speed is read
+        # (message, signal, gear ratio); the wheels of the latest accepted wheel-speed frame read from their motor
+        # ({field: substitute [rad/s]}, empty when none), that frame, and the substituted frames per wheel field
+        self._motor_source = {field: (name, fields[motor], gear) for field, motor, gear in (
+            ("wheel_speed_front_radps", "motor_speed_front_radps", b.gear_ratio_front),
+            ("wheel_speed_rear_radps", "motor_speed_rear_radps", b.gear_ratio_rear))
+            for name, fields in self._fields.items() if motor in fields}
+        self.substituted: dict[str, float] = {}
+        self._substituted_frame = None
+        self.substitutions: dict[str, int] = {}
+        self._stuck_now: list[str] = []       # the fields the last stuck check found stuck
+        self._degraded_over: list[str] = []   # substituted wheels' signals whose new reading broke the rate bound
 
     def __call__(self, frame, previous, latest_frame) -> bool:
         fields = self._checked.get(frame.name)
         if fields is None:
             return True
         # the chain of _reason, inlined: this is the hot path (one call per received sensor frame)
+        self._degraded_over, self._stuck_now = [], []
         reason = (self._motion(frame, previous, fields) or self._speed_vs_wheels(frame, fields)
                   or self._wheels(frame, previous, fields, latest_frame) or self._motors(frame, previous, fields))
         if reason is None and self._stuck_checks:
             reason = self._stuck(frame, fields, latest_frame)
+        substitutes = None
+        if (reason is None and self._degraded_over) or reason == "wheel_speed_stuck":
+            substitutes = self._substitutes(frame, fields, latest_frame)
+            if substitutes is not None:
+                reason = None
+            elif reason is None:   # a substituted wheel still implausible, its motor speed gone: refused as today
+                reason = "wheel_speed_rate"
         if reason is None:
             if self._runs:                         # an accepted frame ends a requalifying run
                 self._runs.pop(frame.name, None)
+            if substitutes is not None or self._substituted_frame is not None and frame.name == self._wheel_message:
+                self._substitute(frame, substitutes or {})
             self._accepted(frame, fields, latest_frame)
             return True
         if reason in _RELATIVE and self._requalifies(frame, previous, fields, latest_frame):
             self.requalified[frame.name] = self.requalified.get(frame.name, 0) + 1
+            if frame.name == self._wheel_message:
+                self._substitute(frame, {})
             self._accepted(frame, fields, latest_frame)
             return True
         self.rejected[reason] = self.rejected.get(reason, 0) + 1
         if reason == "wheel_speed_rate":
             self._refused_wheels(frame, previous, fields, latest_frame)
         return False
+
+    def _substitutes(self, frame, fields, latest_frame) -> dict[str, float] | None:
+        """The motor-speed substitutes of the wheels of ``frame`` found faulty (stuck, or substituted before and
+        still beyond the rate bound from their substitute): ``{field: omega_motor / gear [rad/s]}``, or None where
+        any faulty input has no substitute (a stuck vehicle speed; a motor speed not in this frame and stale or
+        never received): the frame is then refused as without substitution (*Substitution*, module docstring)."""
+        faulty = set(self._stuck_now)
+        for signal in self._degraded_over:
+            faulty.update(field for field in MOTOR_OF_WHEEL if fields.get(field) == signal)
+        if not faulty or not faulty <= self._motor_source.keys():
+            return None
+        substitutes = {}
+        for field in faulty:
+            name, signal, gear = self._motor_source[field]
+            if name == frame.name:
+                source = frame
+            else:
+                source = latest_frame(name)
+                if source is None or frame.time_s - source.time_s > self._timeout_s[name]:
+                    return None
+            substitutes[field] = source.signals[signal] / gear
+        return substitutes
+
+    def _substitute(self, frame, substitutes: dict[str, float]) -> None:
+        """``frame`` (the wheel-speed message's) is accepted with ``substitutes`` for its faulty wheels: they become
+        the rate bounds' reference of those wheels, and the ECU reads those wheels from their motors."""
+        self.substituted = substitutes
+        self._substituted_frame = frame if substitutes else None
+        for field in substitutes:
+            self.substitutions[field] = self.substitutions.get(field, 0) + 1
 
     def _reason(self, frame, previous, fields, latest_frame) -> str | None:
         """The first check ``frame`` fails against ``previous`` (the rate bounds' reference), None if it passes."""
@@ -325,6 +381,7 @@ class InputPlausibility:
         if checks is None:
             return None
         reason = None
+        stuck_now = self._stuck_now = []
         for signal, field, check in checks:
             value = frame.signals[signal]
             if field == "vehicle_speed_mps":   # a reading at its DBC range's ends (standstill: 0) is clamped
@@ -333,8 +390,10 @@ class InputPlausibility:
                     else None
             else:
                 sigma = self._wheel_sigma(frame, fields, field, value, latest_frame)
-            if check.sample(value, frame.time_s, sigma) and reason is None:
-                reason = "vehicle_speed_stuck" if field == "vehicle_speed_mps" else "wheel_speed_stuck"
+            if check.sample(value, frame.time_s, sigma):
+                stuck_now.append(field)
+                if reason is None:
+                    reason = "vehicle_speed_stuck" if field == "vehicle_speed_mps" else "wheel_speed_stuck"
         return reason
 
     def _wheel_sigma(self, frame, fields, field, omega, latest_frame) -> float | None:
@@ -496,8 +555,8 @@ class InputPlausibility:
         signs = []
         for field, radius in (("wheel_speed_front_radps", b.radius_front_m), ("wheel_speed_rear_radps", b.radius_rear_m)):
             omega = frame.signals[fields[field]]
-            if abs(omega) >= b.wheel_limit_radps - 2 * b.wheel_lsb_radps:   # clamped at the DBC range: unknown
-                signs.append(0)
+            if abs(omega) >= b.wheel_limit_radps - 2 * b.wheel_lsb_radps or field in self.substituted:
+                signs.append(0)   # clamped at the DBC range, or a faulty reading read from the motor: unknown
                 continue
             difference = omega * radius - speed
             eps = radius * b.wheel_lsb_radps + margin_v
@@ -514,6 +573,12 @@ class InputPlausibility:
         return None if motion is None else motion.signals[self._fields[self._speed_message]["vehicle_speed_mps"]]
 
     def _wheels(self, frame, previous, fields, latest_frame) -> str | None:
+        if previous is not None and previous is self._substituted_frame:
+            # a substituted wheel beyond the rate bound from its substitute stays substituted (_substitutes)
+            over = self._wheels_over(frame, previous, fields, latest_frame, False)
+            degraded = [fields[field] for field in self.substituted]
+            self._degraded_over = [signal for signal in over if signal in degraded]
+            return "wheel_speed_rate" if len(over) > len(self._degraded_over) else None
         return "wheel_speed_rate" if self._wheels_over(frame, previous, fields, latest_frame, True) else None
 
     def _refused_wheels(self, frame, previous, fields, latest_frame) -> None:
@@ -533,9 +598,12 @@ class InputPlausibility:
         dt = self._interval_s(frame, previous)
         lsb2 = 2 * self.bounds.wheel_lsb_radps
         old_signals, new_signals = previous.signals, frame.signals
+        # a wheel read from its motor in ``previous``: its substitute is the reference
+        substitutes = {fields[field]: value for field, value in self.substituted.items()} \
+            if previous is self._substituted_frame else {}
         over = []
         for signal, accel, radius in checks:
-            old, new = old_signals[signal], new_signals[signal]
+            old, new = substitutes.get(signal, old_signals[signal]), new_signals[signal]
             old_surface = old * radius
             reference = speed if speed is not None else old_surface
             surface = max(abs(old_surface), abs(reference))
