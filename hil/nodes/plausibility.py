@@ -64,9 +64,29 @@ not estimators, and each comes from the controller's own copy of the vehicle par
   frame while the speed it is compared with has not moved (2 LSB) since the wheel's run began: a
   frozen scene (a held stimulus such as ``hil conformance``'s, a speed that is itself stale) tells
   nothing of the slip; in a stop the speed moves ~18 LSB a frame, so this costs no frame there. A
-  stuck signal's frames are refused while its value stays (not healed by requalification: the run
-  of repeats is the fault), so the input goes stale and the safe state engages as for loss; the
-  first frame with another value is checked as usual again.
+  stuck wheel speed is substituted (below) where its motor speed is at hand; otherwise, and for a
+  stuck vehicle speed, the signal's frames are refused while its value stays (not healed by
+  requalification: the run of repeats is the fault), so the input goes stale and the safe state
+  engages as for loss; the first frame with another value is checked as usual again.
+* **substitution** (a stuck wheel speed): one wheel-speed sensor found stuck does not refuse the
+  whole ``WSS_WheelSpeeds`` frame (both axles): that wheel alone is read from the redundant sensor of
+  its axle the ECU already receives, the motor speed (the inverter's resolver, ``MCU_MotorSpeeds``;
+  one wheel per axle and a rigid driveline, so omega = omega_motor / g, Eq. 3's axle; the plant's
+  motor speed is the true axle speed times g, noise-free, LSB 0.05 rad/s = 0.005 rad/s of wheel on
+  the LYRIQ-like car's g ~ 10, against the WSS's 0.005 rad/s and 5 % slip noise). The frame is
+  accepted, the other wheel's reading stays in use, slip control runs on both axles, and
+  ``FaultFlags`` InputOutOfRange (bit 3: "physically implausible") is raised for as long as a wheel
+  is substituted (a degraded input, as for the stuck accelerometer: Mode stays the controller's,
+  InputStale stays clear, which tells it from a refusal; no new bit). The substitute is the
+  wheel's rate-bound reference while it lasts: a later reading beyond the one-cycle bound from it
+  (the stuck value as the car slows, an offset, a dropout) keeps the wheel substituted, and the first
+  reading that is not stuck and within the bound is the sensor's own again (a stuck value that ends:
+  at once). The substitute's age: in the classic profile the motor frame is 10 ms (at most 3 cycles'
+  timeout) older than the wheel frame; on the FD profile's fast frame, none. A substituted wheel says
+  nothing to *vehicle speed vs wheel speeds* (its sign counts as unknown: a 10 ms old speed of a
+  slip-controlled wheel is no sign of its slip). Both sources of an axle gone (the motor frame stale,
+  or the frame's own motor speed implausible) or a stuck vehicle speed: the frame is refused as
+  without substitution. Counted per wheel in ``substitutions`` (the ECU's stats ``substituted``).
 
 A bound is measured from the last *accepted* frame of the message (the reference) and grows with
 the time since it, so a rejected value never becomes the reference by itself, and the genuine sender

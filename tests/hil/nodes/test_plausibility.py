@@ -279,3 +279,74 @@ def test_unit_the_reference_speed_is_checked_only_with_a_noise_figure():
         assert standstill(frame, previous, {}.get)
         previous = frame
     assert SensorNoiseParams() == SensorNoiseParams(0.0, 0.0, 0.0)      # no figures: every check off
+
+
+def _motor_speeds(time_s, front_wheel, rear_wheel, counter, bounds):
+    """An MCU_MotorSpeeds frame whose motors turn the wheels at ``front_wheel``/``rear_wheel`` [rad/s]."""
+    return DecodedFrame("MCU_MotorSpeeds", 0, {"MotorSpeedFront": front_wheel * bounds.gear_ratio_front,
+                                               "MotorSpeedRear": rear_wheel * bounds.gear_ratio_rear},
+                        counter, time_s, 0, ())
+
+
+def _stuck_front(plausibility, bounds, motor_age_s=0.0, frames=8):
+    """The front wheel at 20 % slip of 25 m/s held for ``frames`` frames (found stuck at the 5th) while the car and
+    the front motor go on: the motor frame ``motor_age_s`` old. The verdicts and the last accepted frame."""
+    speed = 25.0
+    front = round(0.8 * speed / bounds.radius_front_m / bounds.wheel_lsb_radps) * bounds.wheel_lsb_radps
+    rear = round(speed / bounds.radius_rear_m / bounds.wheel_lsb_radps) * bounds.wheel_lsb_radps
+    accepted, previous, latest = [], None, {}
+    for k in range(frames):
+        t = 1.0 + 0.002 * k
+        latest["REF_VehicleMotion"] = _motion(t, speed - 9.0 * 0.002 * k, (3 + k) % 16)
+        latest["MCU_MotorSpeeds"] = _motor_speeds(t - motor_age_s, front - 0.5 * k, rear, k % 16, bounds)
+        frame = _axle_speeds(t, front, rear, (3 + k) % 16)
+        ok = plausibility(frame, previous, latest.get)
+        accepted.append(ok)
+        previous = frame if ok else previous
+    return accepted, previous, latest, front, rear
+
+
+def test_unit_a_stuck_wheel_is_read_from_its_motor_the_frame_accepted(noisy):
+    """Substitution: from the 5th frame of one raw value the front wheel is read from the front motor's speed over
+    the gear ratio (the latest MCU_MotorSpeeds frame); the frame is accepted (the rear wheel's reading stays in use),
+    nothing is refused, and the rear wheel, rolling freely, is never substituted."""
+    plausibility, bounds = noisy
+    accepted, _previous, latest, front, _rear = _stuck_front(plausibility, bounds)
+    assert accepted == [True] * 8
+    assert plausibility.rejected == {}
+    assert plausibility.substitutions == {"wheel_speed_front_radps": 4}
+    motor = latest["MCU_MotorSpeeds"].signals["MotorSpeedFront"]
+    assert plausibility.substituted == {"wheel_speed_front_radps": motor / bounds.gear_ratio_front}
+    assert plausibility.substituted["wheel_speed_front_radps"] == pytest.approx(front - 3.5)
+
+
+@pytest.mark.parametrize("age_cycles, substituted", [(3.0 - 1e-6, True), (3.0 + 1e-6, False)])
+def test_unit_a_stuck_wheel_without_a_fresh_motor_speed_is_refused_as_before(noisy, age_cycles, substituted):
+    """No substitute where the motor speed is stale (older than the receiver's 3-cycle timeout of its 10 ms frame,
+    swept at +-eps): the wheel-speed frame is refused as without substitution (its input goes stale: safe state)."""
+    plausibility, bounds = noisy
+    accepted, *_ = _stuck_front(plausibility, bounds, motor_age_s=age_cycles * 0.010)
+    if substituted:
+        assert accepted == [True] * 8 and plausibility.rejected == {}
+    else:
+        assert accepted == [True] * 4 + [False] * 4 and plausibility.rejected == {"wheel_speed_stuck": 4}
+        assert plausibility.substituted == {} and plausibility.substitutions == {}
+
+
+@pytest.mark.parametrize("step_eps, healed", [(-1e-6, True), (1e-6, False)])
+def test_unit_a_substituted_wheel_is_its_own_reading_again_once_within_the_rate_bound_of_its_substitute(
+        noisy, step_eps, healed):
+    """While substituted, the substitute is the wheel's rate reference: a new reading within the one-cycle bound of
+    it (the free-rolling substitute: no noise term; bound = accel T + 2 LSB, swept at +-eps) is the sensor's own
+    again; one beyond it (an offset, a dropout) stays substituted, with the frame accepted."""
+    plausibility, bounds = noisy
+    _accepted, previous, latest, _front, rear = _stuck_front(plausibility, bounds)
+    substitute = plausibility.substituted["wheel_speed_front_radps"]
+    t = previous.time_s + 0.002
+    # the car at the substitute's tread speed: the substitute's slip is 0, so the bound has no noise term
+    latest["REF_VehicleMotion"] = _motion(t, substitute * bounds.radius_front_m, 0)
+    bound = bounds.wheel_accel_front_radps2 * 0.002 + 2 * bounds.wheel_lsb_radps
+    frame = _axle_speeds(t, substitute + bound + step_eps, rear, (previous.counter + 1) % 16)
+    assert plausibility(frame, previous, latest.get)
+    assert plausibility.rejected == {}
+    assert plausibility.substituted == ({} if healed else {"wheel_speed_front_radps": substitute})

@@ -45,7 +45,7 @@ def _genuine(scenario: str, surface: str, disturbance_nm: float, ticks: int):
 ])
 def test_genuine_runs_are_never_rejected(scenario, surface, disturbance_nm, ticks, checked):
     ecu = _genuine(scenario, surface, disturbance_nm, ticks)
-    assert ecu.plausibility.rejected == {}
+    assert ecu.plausibility.rejected == {} and ecu.plausibility.substitutions == {}
     assert ecu.safe_state_ticks == 0
     assert sum(ecu.plausibility.checked.values()) > checked         # the check was active, not skipped
 

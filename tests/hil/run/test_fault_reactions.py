@@ -286,32 +286,54 @@ def test_same_specs_and_seed_give_the_same_summary():
 
 
 @pytest.mark.parametrize("spec, estimation, bound, before", [
-    ("sensor:wheel_speed_front:stuck@1.0", False, 1.08, 1.883),
-    ("sensor:wheel_speed_rear:stuck@1.0", True, 1.08, 1.443),
+    ("sensor:wheel_speed_front:stuck@1.0", False, 1.010, 1.056),
+    ("sensor:wheel_speed_rear:stuck@1.0", True, 1.026, 1.070),
 ])
-def test_a_stuck_wheel_speed_is_refused_and_the_safe_state_engages_as_for_loss(spec, estimation, bound, before):
+def test_a_stuck_wheel_speed_is_read_from_its_motor_and_slip_control_keeps_running(spec, estimation, bound, before):
     """A wheel-speed sensor held at 1.0 s in a stop on dry (controller.stuck_signal via hil.nodes.plausibility): its
-    noise at ~10 % slip is ~0.3 rad/s, so 5 frames of one raw value find it at 1.008 s; every later frame with that
-    value is refused (InputOutOfRange), WSS_WheelSpeeds goes stale and the safe state holds to the end. Measured
-    1.056 (front, told V) and 1.070 (rear, --estimation on); before: not found, ``before`` x ideal."""
+    noise at ~10 % slip is ~0.3 rad/s, so 5 frames of one raw value find it at 1.008 s. From then on that wheel
+    alone is read from its axle's motor speed over the gear ratio (*Substitution*): no safe state, InputOutOfRange
+    in FaultFlags for as long as it lasts (to the end: the fault is permanent). Measured 1.0053 (front, told V;
+    1.0054 without the fault) and 1.0219 (rear, --estimation on; 1.0218 without); ``before``: the whole
+    WSS_WheelSpeeds frame refused, the safe state to the end (1.883 / 1.443 before the stuck check)."""
     run = faulted_run(spec, estimation=estimation)
     field = spec.split(":")[1] + "_radps"
     assert run.ecu_stats["stuck_at_s"] == {field: pytest.approx(1.008, abs=1e-9)}
-    assert run.ecu_stats["implausible"].get("wheel_speed_stuck", 0) > 500
-    assert 1.008 < run.first(run.ecu_safe, 1.0) <= 1.008 + 0.0065     # stale within the 3-cycle timeout
+    assert run.ecu_stats["substituted"][field] > 500 and list(run.ecu_stats["substituted"]) == [field]
+    assert run.ecu_stats["implausible"].get("wheel_speed_stuck", 0) == 0      # the frame is not refused
+    assert not run.ecu_safe.any()
     assert run.summary["stopped"] and run.summary["distance_ratio"] <= bound < before
     points = run.ecu_stats["reaction"]["points"]
-    assert any(flags & 8 for t, _mode, flags, _safe in points if t > 1.008)   # the ECU's timeline shows it
-    assert faulted_run(estimation=estimation).ecu_stats["stuck_at_s"] == {}
+    assert any(flags & 8 for t, _mode, flags, _safe in points if t >= 1.008)   # the ECU's timeline shows it
+    assert not any(safe for _t, _mode, _flags, safe in points)
+    clean = faulted_run(estimation=estimation)
+    assert clean.ecu_stats["stuck_at_s"] == {} and clean.ecu_stats["substituted"] == {}
 
 
-def test_a_wheel_speed_stuck_for_half_a_second_is_refused_while_held_and_accepted_once_it_moves():
-    """The README's ``sensor:wheel_speed_front:stuck@1.0-1.5``: found at 1.008 s, the safe state from 1.012 s (3
-    cycles) to the window's end, in control again at once (the next value is reachable: no requalification).
-    Measured 1.026; before: not seen, the front wheel locked unseen, 1.045."""
+def test_a_wheel_speed_stuck_for_half_a_second_is_substituted_while_held_and_read_again_once_it_moves():
+    """The README's ``sensor:wheel_speed_front:stuck@1.0-1.5``: found at 1.008 s, read from the front motor to the
+    window's end (246 frames), the sensor's own reading again on the first frame after it (the genuine value is
+    within the rate bound of the substitute, the reference while substituted). No safe state. Measured 1.0054;
+    before: the safe state 1.012-1.498 s, 1.026; before the stuck check: the front wheel locked unseen, 1.045."""
     run = faulted_run("sensor:wheel_speed_front:stuck@1.0-1.5")
     assert run.ecu_stats["stuck_at_s"] == {"wheel_speed_front_radps": pytest.approx(1.008, abs=1e-9)}
-    assert run.first(run.ecu_safe, 1.0) == pytest.approx(1.012, abs=1e-9)
-    assert run.ecu_safe[(run.t >= 1.012) & (run.t < 1.49)].all()      # held: refused throughout
-    assert run.last(run.ecu_safe) < 1.5 + 0.002
-    assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.035
+    assert 240 <= run.ecu_stats["substituted"]["wheel_speed_front_radps"] <= 250
+    assert not run.ecu_safe.any() and run.ecu_stats["implausible"] == {}
+    flagged = [t for t, _mode, flags, _safe in run.ecu_stats["reaction"]["points"] if flags & 8]
+    cleared = [t for t, _mode, flags, _safe in run.ecu_stats["reaction"]["points"] if t > 1.008 and not flags & 8]
+    assert flagged and flagged[0] == pytest.approx(1.008, abs=1e-9)
+    assert cleared and cleared[0] <= 1.5 + 0.004                         # InputOutOfRange gone once it moves
+    assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.010
+
+
+def test_a_stuck_wheel_speed_without_its_motor_speed_is_refused_as_before():
+    """Both sensors of the front axle gone: the wheel stuck from 1.0 s and MCU_MotorSpeeds lost 1.2-1.4 s. While the
+    motor speed is stale there is no substitute, so WSS_WheelSpeeds is refused as without substitution (and the ECU
+    is in its safe state: the motor speeds are an input too); before and after it the front wheel is read from its
+    motor. Measured: safe state 1.22-1.42 s, 101 wheel-speed frames refused, 1.0125."""
+    run = faulted_run("sensor:wheel_speed_front:stuck@1.0", "drop:MCU_MotorSpeeds:1@1.2-1.4")
+    assert 80 <= run.ecu_stats["implausible"]["wheel_speed_stuck"] <= 110
+    assert 1.2 < run.first(run.ecu_safe, 1.0) <= 1.2 + 0.03 + 0.0065     # the motor frame's 30 ms timeout
+    assert run.last(run.ecu_safe) <= 1.4 + 0.025     # measured 1.42: the motor frames' 10 ms cycle, then a WSS frame
+    assert run.ecu_stats["substituted"]["wheel_speed_front_radps"] > 500   # before 1.2 s and after 1.4 s
+    assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.02
