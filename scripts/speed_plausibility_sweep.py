@@ -1,6 +1,7 @@
 """Genuine runs against the ECU's plausibility checks: prints, per scenario x road x disturbance, the
 frames each check rejected (must be none) and how many vehicle-speed frames the speed-vs-wheels check
-judged while both axles braked / both drove (hil/nodes/plausibility.py).
+judged while both axles braked / both drove, and the speed-vs-slip check while both braked at a slip that
+imposes a deceleration (hil/nodes/plausibility.py).
 
     python scripts/speed_plausibility_sweep.py [--scenarios us06,emergency,locked]
         [--surfaces dry,wet,snow,ice] [--disturbances 0,1000,-1000,4000]
@@ -29,7 +30,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     started = time.perf_counter()
     rejected_any = 0
-    print(f"{'scenario':10} {'road':5} {'dist [N m]':>10} {'ticks':>6} {'rejected':>9} {'braking':>8} {'driving':>8}")
+    print(f"{'scenario':10} {'road':5} {'dist [N m]':>10} {'ticks':>6} {'rejected':>9} {'braking':>8} {'driving':>8} "
+          f"{'slip':>6}")
     for scenario, surface, disturbance in itertools.product(args.scenarios.split(","), args.surfaces.split(","),
                                                             [float(x) for x in args.disturbances.split(",")]):
         setup = RunConfig(scenario, surface=surface, disturbance_nm=disturbance).load()
@@ -39,7 +41,7 @@ def main(argv=None) -> int:
         rejected_any += rejected
         checked = ecu.plausibility.checked
         print(f"{scenario:10} {surface:5} {disturbance:10.0f} {len(trace['time_s']):6d} {rejected:9d} "
-              f"{checked['braking']:8d} {checked['driving']:8d}"
+              f"{checked['braking']:8d} {checked['driving']:8d} {checked['slip']:6d}"
               + (f"  {ecu.plausibility.rejected}" if rejected else ""), flush=True)
     print(f"genuine frames rejected: {rejected_any}; {time.perf_counter() - started:.0f} s")
     return 1 if rejected_any else 0

@@ -150,6 +150,9 @@ GRADE_MARGIN_G = 0.05            # rolling resistance and road grade, as a fract
 _G0 = 9.80665                    # standard gravity [m/s^2] (the margin's g)
 REQUALIFY_FRAMES = 8             # N: a run of this many consistent frames requalifies a stale input
 REQUALIFY_SLIP_MAX = 0.8         # a requalifying speed agrees with the other sensor within this slip [-]
+SLIP_GRID = 0.01                 # the braking-deceleration table's slip step [-]
+SLIP_CHECK_MIN_SPEED_MPS = 2.0   # below this V the slip-implied deceleration is not checked (Eq. 7's floor) [m/s]
+SLIP_RADIUS_TOLERANCE = 0.05     # the least rolling-radius tolerance that check assumes (the packaged figure) [-]
 _RELATIVE = frozenset(("vehicle_speed_rate", "wheel_speed_rate", "motor_speed_rate"))   # checks with a reference
 # the redundant sensor of each wheel speed: its axle's motor speed (the inverter's resolver), over the gear ratio
 MOTOR_OF_WHEEL = {"wheel_speed_front_radps": "motor_speed_front_radps", "wheel_speed_rear_radps": "motor_speed_rear_radps"}
@@ -174,6 +177,9 @@ class PlausibilityBounds:
     sample_period_s: float = 0.002     # the wheel-speed frames' cycle time T [s]
     top_speed_mps: float = 65.535      # the vehicle speed signal's DBC maximum [m/s]
     wheel_limit_radps: float = 163.835  # the wheel-speed signals' DBC range |limit| (readings there are clamped)
+    # the least deceleration both axles braking at a slip of at least k*SLIP_GRID impose on any road, less the
+    # grade margin (*vehicle speed vs slip*): (min over surfaces and slips >= k*SLIP_GRID of |mu| - 0.05) g [m/s^2]
+    braking_decel_mps2: tuple[float, ...] = ()
 
     @classmethod
     def from_vehicle(cls, vehicle, db) -> "PlausibilityBounds":
@@ -217,7 +223,29 @@ class PlausibilityBounds:
             sample_period_s=_cycle_s(db, rig, "wheel_speed_front_radps"),
             top_speed_mps=_maximum(db, rig, "vehicle_speed_mps"),
             wheel_limit_radps=_maximum(db, rig, "wheel_speed_front_radps"),
+            braking_decel_mps2=_braking_decel(vehicle),
         )
+
+
+def _braking_decel(vehicle) -> tuple[float, ...]:
+    """Per slip k*SLIP_GRID (k = 0..1/SLIP_GRID), the least deceleration [m/s^2] of a car whose two axles both brake
+    at a slip of at least that: Eq. 1 (M V' = F_x,f + F_x,r - F_aero, the drag only adding to it), Eq. 6 (F_x =
+    mu(lambda) N with N_f + N_r = M g, Eq. 3-4), so V' <= -min |mu| g over the surfaces of the vehicle file and the
+    slips from k*SLIP_GRID to 1 (the magic formula, each surface's own curve), less the 0.05 g grade margin; 0 where
+    that is not positive. The minimum over the slips: a grid of 1e-3 and the curve's end point (the curve rises to
+    its peak and falls slowly after it, so the minimum over [lambda, 1] is at one of the ends)."""
+    from plant.tire import friction_coefficient
+
+    g0 = vehicle.body.gravity_mps2
+    steps = round(1.0 / SLIP_GRID)
+    fine = [k / 1000.0 for k in range(1001)]
+    lowest = [min(abs(friction_coefficient(-slip, surface)) for surface in vehicle.surfaces.values()) for slip in fine]
+    table = []
+    for k in range(steps + 1):
+        start = round(k * SLIP_GRID * 1000)
+        mu = min(lowest[start:])
+        table.append(max(0.0, (mu - GRADE_MARGIN_G) * g0))
+    return tuple(table)
 
 
 def _maximum(db, rig, field: str) -> float:
@@ -275,7 +303,12 @@ class InputPlausibility:
         # at once, as every check would pass them (nothing to check, nothing to remember)
         self._checked = {name: fields for name, fields in self._fields.items()
                          if "vehicle_speed_mps" in fields or self._wheel_checks[name] or self._motor_checks[name]}
-        self.checked = {"braking": 0, "driving": 0}   # vehicle-speed frames checked against the wheels, per class
+        self.checked = {"braking": 0, "driving": 0, "slip": 0}   # vehicle-speed frames checked against the wheels
+        # vehicle speed vs slip (module docstring): the run's integral of the least deceleration [m/s], the bound at
+        # its last wheel sample [m/s^2], that sample's time [s], the run's min of V + integral [m/s]; a speed value
+        # refused by it (refused while it stays)
+        self._slip_integral, self._slip_decel, self._slip_last_s, self._slip_extreme = 0.0, 0.0, -math.inf, None
+        self._held_speed = None
         self._class = 0                  # the wheel samples' run: -1 both braking, +1 both driving, 0 neither
         self._extreme = None             # the run's min (braking) / max (driving) of V - slope*t [m/s]
         self._last_wheel_s = -math.inf   # the last accepted wheel-speed sample [s]
@@ -294,6 +327,7 @@ class InputPlausibility:
         speed_frames = stuck_frames(noise.vehicle_speed_noise_mps, b.speed_lsb_mps) if noise is not None else None
         self._slip_noise = slip_noise
         self._radius_tolerance = noise.wheel_radius_tolerance if noise is not None else 0.0
+        self._slip_radius_tolerance = max(self._radius_tolerance, SLIP_RADIUS_TOLERANCE)
         self._run_start: dict[str, tuple[float, float]] = {}   # per wheel field: (its held value, V when it began)
         self._speed_noise = noise.vehicle_speed_noise_mps if speed_frames is not None else 0.0
         self.stuck: dict[str, StuckSignal] = {}   # per measurement field
@@ -522,10 +556,64 @@ class InputPlausibility:
         return max(dt, 0.0)
 
     def _speed_vs_wheels(self, frame, fields) -> str | None:
-        """The vehicle speed's change against what the wheel slips' signs allow (module docstring)."""
+        """The vehicle speed's change against what the wheel slips' signs allow (module docstring), then against the
+        deceleration their magnitude imposes (*vehicle speed vs slip*)."""
         signal = fields.get("vehicle_speed_mps")
+        if signal is None:
+            return None
+        return self._speed_vs_signs(frame, signal) or self._speed_vs_slip(frame, signal)
+
+    def _speed_vs_slip(self, frame, signal) -> str | None:
+        """Both axles braking at a known least slip: the vehicle speed must fall by the integral of the least
+        deceleration that slip imposes on any road (*vehicle speed vs slip*, module docstring); a value refused by
+        it is refused while it stays."""
+        speed = frame.signals[signal]
+        if self._held_speed is not None:
+            if speed == self._held_speed:
+                return "vehicle_speed_vs_slip"
+            self._held_speed = None
+        if self._slip_extreme is None or self._stale_run(frame):
+            return None
         b = self.bounds
-        if signal is None or self._class == 0 or self._extreme is None or self._stale_run(frame):
+        self.checked["slip"] += 1
+        if speed + self._slip_integral > self._slip_extreme + 2 * b.speed_lsb_mps + b.vehicle_accel_mps2 * b.sample_period_s:
+            self._held_speed = speed
+            return "vehicle_speed_vs_slip"
+        return None
+
+    def _slip_sample(self, frame, fields, speed: float, margin_v: float, signal) -> None:
+        """A wheel-speed sample moves the run of *vehicle speed vs slip*: the least true braking slip of both axles
+        (from the readings less their quantisation, the radius tolerance, the speed's margin and the WSS noise)
+        gives the least deceleration over the interval since the last sample (the smaller of its two ends')."""
+        b = self.bounds
+        table = b.braking_decel_mps2
+        least = 1.0
+        if not table or speed - margin_v < SLIP_CHECK_MIN_SPEED_MPS:
+            least = 0.0
+        else:
+            for field, radius in (("wheel_speed_front_radps", b.radius_front_m),
+                                  ("wheel_speed_rear_radps", b.radius_rear_m)):
+                omega = frame.signals[fields[field]]
+                if field in self.substituted or abs(omega) >= b.wheel_limit_radps - 2 * b.wheel_lsb_radps:
+                    least = 0.0
+                    break
+                surface = max(omega * radius, 0.0) + radius * b.wheel_lsb_radps
+                slip = 1.0 - surface / ((1.0 - self._slip_radius_tolerance) * (speed - margin_v))
+                least = min(least, max(slip, 0.0) / (1.0 + SENSOR_NOISE_SIGMAS * WSS_SLIP_NOISE_RELATIVE))
+        decel = table[min(int(least / SLIP_GRID), len(table) - 1)] if least > 0.0 else 0.0
+        now, gap = frame.time_s, frame.time_s - self._slip_last_s
+        if decel <= 0.0 or self._slip_decel <= 0.0 or gap > 1.5 * b.sample_period_s:   # a new run (or none)
+            self._slip_integral, self._slip_extreme = 0.0, None
+        else:
+            self._slip_integral += min(decel, self._slip_decel) * gap
+        self._slip_decel, self._slip_last_s = decel, now
+        if decel > 0.0 and signal is not None:   # the frame's own speed (a fast frame carrying it)
+            value = speed + self._slip_integral
+            self._slip_extreme = value if self._slip_extreme is None else min(self._slip_extreme, value)
+
+    def _speed_vs_signs(self, frame, signal) -> str | None:
+        b = self.bounds
+        if self._class == 0 or self._extreme is None or self._stale_run(frame):
             return None
         slack = 2 * b.speed_lsb_mps + b.vehicle_accel_mps2 * b.sample_period_s
         value = frame.signals[signal] - self._slope() * frame.time_s
@@ -557,6 +645,10 @@ class InputPlausibility:
                 self._extreme = value
             else:
                 self._extreme = min(self._extreme, value) if self._class < 0 else max(self._extreme, value)
+        if signal is not None and self._slip_decel > 0.0 and not self._stale_run(frame) \
+                and "wheel_speed_front_radps" not in fields:
+            value = frame.signals[signal] + self._slip_integral
+            self._slip_extreme = value if self._slip_extreme is None else min(self._slip_extreme, value)
         if "wheel_speed_front_radps" not in fields or "wheel_speed_rear_radps" not in fields:
             return
         b = self.bounds
@@ -568,6 +660,7 @@ class InputPlausibility:
             motion = latest_frame(self._speed_message) if self._speed_message else None
             if motion is None:
                 self._class, self._extreme = 0, None
+                self._slip_decel, self._slip_extreme = 0.0, None
                 return
             speed = motion.signals[self._fields[self._speed_message]["vehicle_speed_mps"]]
             skew = abs(frame.time_s - motion.time_s)
@@ -582,6 +675,7 @@ class InputPlausibility:
             eps = radius * b.wheel_lsb_radps + margin_v
             signs.append(-1 if difference < -eps else (1 if difference > eps else 0))
         now = signs[0] if signs[0] == signs[1] else 0
+        self._slip_sample(frame, fields, speed, margin_v, signal)
         if now != self._class or gap > 1.5 * b.sample_period_s:   # a lost sample: the class may have changed
             self._class = now
             self._extreme = None if now == 0 or signal is None else speed - self._slope() * frame.time_s
