@@ -576,7 +576,10 @@ class InputPlausibility:
             return None
         b = self.bounds
         self.checked["slip"] += 1
-        if speed + self._slip_integral > self._slip_extreme + 2 * b.speed_lsb_mps + b.vehicle_accel_mps2 * b.sample_period_s:
+        # slack: the two speeds' quantisation, and the integral's start at the wheel sample before the extreme's speed
+        # frame (at most 1.5 cycles before it, _stale_run) at the largest deceleration of the table
+        slack = 2 * b.speed_lsb_mps + b.braking_decel_mps2[-1] * 1.5 * b.sample_period_s
+        if speed + self._slip_integral > self._slip_extreme + slack:
             self._held_speed = speed
             return "vehicle_speed_vs_slip"
         return None
