@@ -44,8 +44,29 @@ not estimators, and each comes from the controller's own copy of the vehicle par
   one sample interval after the last wheel-speed sample, in which the class may already have changed. What it catches: a vehicle speed that rises while both wheels
   brake, or falls faster than drag while both drive - a forged or drifting speed within the rate
   bound (tests/hil/nodes/test_speed_plausibility.py). What it cannot: a speed that is wrong but moves
-  the right way (a scale factor, a stuck value while braking); only a redundant estimate (the
-  ``--estimation on`` observer) or authentication (SecOC) helps there.
+  the right way (a scale factor; a stuck value while braking: the next check); only a redundant
+  estimate (the ``--estimation on`` observer) or authentication (SecOC) helps there.
+* **vehicle speed vs slip** (``vehicle_speed_vs_slip``): the magnitude of the slips, not only their
+  sign. Both axles braking at a true slip of at least lambda: V' <= -(min |mu(lambda')| over the
+  surfaces of the vehicle file and lambda' in [lambda, 1] - 0.05) g (Eq. 1: M V' = F_x,f + F_x,r -
+  F_aero, the drag only adding to it; Eq. 6 with N_f + N_r = M g, Eq. 3-4; the 0.05 g grade margin).
+  No torque enters, so the unknown axle disturbance does not (a torque balance, Eq. 2, is loose by
+  its +-4840 N m per axle: +-10 m/s^2). ``PlausibilityBounds.braking_decel_mps2`` tabulates it per
+  SLIP_GRID: 0 up to 0.06 (ice below 0.05), 0.16 m/s^2 at 0.10, 0.453 from 0.24 (ice locked, 0.096).
+  Each accepted wheel sample bounds each axle's true slip from below: 1 - (omega r + r LSB) /
+  ((1 - tol) (V - margin)), with V the latest accepted speed less the classification's margin, tol
+  the radius tolerance (at least SLIP_RADIUS_TOLERANCE), divided by 1 + 6 x the WSS's 5 % relative
+  noise; 0 below SLIP_CHECK_MIN_SPEED_MPS (Eq. 7's floor), for a clamped or a substituted reading.
+  Over a run of consecutive samples (a lost one ends it; so does a bound of 0) the bound is
+  integrated, each interval at the smaller of its two ends' bounds (a slip that is not below both
+  ends inside one 2 ms cycle), and every accepted speed frame must keep V + integral <= the run's
+  minimum of it + slack, ``slack = 2 LSB_V + 0.453 m/s^2 x 1.5 T`` (the integral starts at the
+  wheel sample before the extreme's speed frame, at most 1.5 cycles before it). Refused: never
+  requalified, and later frames with the same raw value are refused too (a held value; any other
+  value is checked as usual). Detection: slack / bound = 7.6 ms once both slips are past 0.24; a
+  stuck speed in a stop on dry goes to the safe state 56-60 ms after the fault's start, on wet 0.56 s
+  (the controller holds the slips it sees against the held speed near its reference). Never refused
+  a genuine frame in scripts/speed_plausibility_sweep.py nor in the runs of scripts/sim_digests.py.
 * **stuck signals** (``wheel_speed_stuck``, ``vehicle_speed_stuck``): a noisy sensor's raw value
   changes between frames, so n frames with one raw value are refused (the check and its n:
   :mod:`controller.stuck_signal`, at most 1e-8 false detections per frame). The noise is what the
