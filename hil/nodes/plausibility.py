@@ -582,17 +582,16 @@ class InputPlausibility:
         signal = fields.get("vehicle_speed_mps")
         if signal is None:
             return None
+        if self._held_speed is not None:     # a value refused by the slip check is refused while it stays
+            if frame.signals[signal] == self._held_speed:
+                return "vehicle_speed_vs_slip"
+            self._held_speed = None
         return self._speed_vs_signs(frame, signal) or self._speed_vs_slip(frame, signal)
 
     def _speed_vs_slip(self, frame, signal) -> str | None:
         """Both axles braking at a known least slip: the vehicle speed must fall by the integral of the least
-        deceleration that slip imposes on any road (*vehicle speed vs slip*, module docstring); a value refused by
-        it is refused while it stays."""
+        deceleration that slip imposes on any road (*vehicle speed vs slip*, module docstring)."""
         speed = frame.signals[signal]
-        if self._held_speed is not None:
-            if speed == self._held_speed:
-                return "vehicle_speed_vs_slip"
-            self._held_speed = None
         if self._slip_extreme is None or self._stale_run(frame):
             return None
         b = self.bounds

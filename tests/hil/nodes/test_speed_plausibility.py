@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from hil.nodes.plausibility import InputPlausibility, PlausibilityBounds
+from hil.nodes.plausibility import REQUALIFY_FRAMES, InputPlausibility, PlausibilityBounds
 from hil.nodes.tick import run_ticks
 from hil.run.config import RunConfig
 from hil.run.faultrun import faulted_run
@@ -83,9 +83,13 @@ def test_genuine_runs_never_break_the_slip_implied_deceleration(config, ticks, c
 def test_a_forged_speed_rising_while_braking_is_rejected_where_the_rate_bound_is_not():
     run = faulted_run("sensor:vehicle_speed:drift=12@1.0-1.5")      # V' = -9.8 + 12 = +2.2 m/s^2 < the rate bound
     rejected = run.ecu_stats["implausible"]
-    assert rejected.get("vehicle_speed_vs_wheels", 0) > 100 and "vehicle_speed_rate" not in rejected
-    assert 1.0 < run.first(run.ecu_safe, 1.0) <= 1.03                 # a rise of 2 LSB + slack, then 3 cycles
-    assert run.last(run.ecu_safe) < 1.5 + 0.01                        # back as soon as the genuine speed returns
+    assert rejected.get("vehicle_speed_vs_wheels", 0) > 100
+    # found first by vehicle speed vs slip (the speed does not fall as the braking slips impose: 1.002 s), then by
+    # the slips' signs (it rises); the one accepted drifted frame (1.478 s: the runs end as the margin of the last
+    # accepted speed grows) makes the genuine speed's return a step: refused by the rate bound, requalified (8 frames)
+    assert rejected.get("vehicle_speed_vs_slip", 0) > 0 and rejected.get("vehicle_speed_rate", 0) < REQUALIFY_FRAMES
+    assert 1.0 < run.first(run.ecu_safe, 1.0) <= 1.01                 # 1.006 measured (1.018 by the signs alone)
+    assert run.last(run.ecu_safe) <= 1.5 + 0.002 * (REQUALIFY_FRAMES - 1)   # the requalification after the window
     assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.04
 
 
