@@ -44,8 +44,29 @@ not estimators, and each comes from the controller's own copy of the vehicle par
   one sample interval after the last wheel-speed sample, in which the class may already have changed. What it catches: a vehicle speed that rises while both wheels
   brake, or falls faster than drag while both drive - a forged or drifting speed within the rate
   bound (tests/hil/nodes/test_speed_plausibility.py). What it cannot: a speed that is wrong but moves
-  the right way (a scale factor, a stuck value while braking); only a redundant estimate (the
-  ``--estimation on`` observer) or authentication (SecOC) helps there.
+  the right way (a scale factor; a stuck value while braking: the next check); only a redundant
+  estimate (the ``--estimation on`` observer) or authentication (SecOC) helps there.
+* **vehicle speed vs slip** (``vehicle_speed_vs_slip``): the magnitude of the slips, not only their
+  sign. Both axles braking at a true slip of at least lambda: V' <= -(min |mu(lambda')| over the
+  surfaces of the vehicle file and lambda' in [lambda, 1] - 0.05) g (Eq. 1: M V' = F_x,f + F_x,r -
+  F_aero, the drag only adding to it; Eq. 6 with N_f + N_r = M g, Eq. 3-4; the 0.05 g grade margin).
+  No torque enters, so the unknown axle disturbance does not (a torque balance, Eq. 2, is loose by
+  its +-4840 N m per axle: +-10 m/s^2). ``PlausibilityBounds.braking_decel_mps2`` tabulates it per
+  SLIP_GRID: 0 up to 0.06 (ice below 0.05), 0.16 m/s^2 at 0.10, 0.453 from 0.24 (ice locked, 0.096).
+  Each accepted wheel sample bounds each axle's true slip from below: 1 - (omega r + r LSB) /
+  ((1 - tol) (V - margin)), with V the latest accepted speed less the classification's margin, tol
+  the radius tolerance (at least SLIP_RADIUS_TOLERANCE), divided by 1 + 6 x the WSS's 5 % relative
+  noise; 0 below SLIP_CHECK_MIN_SPEED_MPS (Eq. 7's floor), for a clamped or a substituted reading.
+  Over a run of consecutive samples (a lost one ends it; so does a bound of 0) the bound is
+  integrated, each interval at the smaller of its two ends' bounds (a slip that is not below both
+  ends inside one 2 ms cycle), and every accepted speed frame must keep V + integral <= the run's
+  minimum of it + slack, ``slack = 2 LSB_V + 0.453 m/s^2 x 1.5 T`` (the integral starts at the
+  wheel sample before the extreme's speed frame, at most 1.5 cycles before it). Refused: never
+  requalified, and later frames with the same raw value are refused too (a held value; any other
+  value is checked as usual). Detection: slack / bound = 7.6 ms once both slips are past 0.24; a
+  stuck speed in a stop on dry goes to the safe state 56-60 ms after the fault's start, on wet 0.56 s
+  (the controller holds the slips it sees against the held speed near its reference). Never refused
+  a genuine frame in scripts/speed_plausibility_sweep.py nor in the runs of scripts/sim_digests.py.
 * **stuck signals** (``wheel_speed_stuck``, ``vehicle_speed_stuck``): a noisy sensor's raw value
   changes between frames, so n frames with one raw value are refused (the check and its n:
   :mod:`controller.stuck_signal`, at most 1e-8 false detections per frame). The noise is what the
@@ -64,9 +85,29 @@ not estimators, and each comes from the controller's own copy of the vehicle par
   frame while the speed it is compared with has not moved (2 LSB) since the wheel's run began: a
   frozen scene (a held stimulus such as ``hil conformance``'s, a speed that is itself stale) tells
   nothing of the slip; in a stop the speed moves ~18 LSB a frame, so this costs no frame there. A
-  stuck signal's frames are refused while its value stays (not healed by requalification: the run
-  of repeats is the fault), so the input goes stale and the safe state engages as for loss; the
-  first frame with another value is checked as usual again.
+  stuck wheel speed is substituted (below) where its motor speed is at hand; otherwise, and for a
+  stuck vehicle speed, the signal's frames are refused while its value stays (not healed by
+  requalification: the run of repeats is the fault), so the input goes stale and the safe state
+  engages as for loss; the first frame with another value is checked as usual again.
+* **substitution** (a stuck wheel speed): one wheel-speed sensor found stuck does not refuse the
+  whole ``WSS_WheelSpeeds`` frame (both axles): that wheel alone is read from the redundant sensor of
+  its axle the ECU already receives, the motor speed (the inverter's resolver, ``MCU_MotorSpeeds``;
+  one wheel per axle and a rigid driveline, so omega = omega_motor / g, Eq. 3's axle; the plant's
+  motor speed is the true axle speed times g, noise-free, LSB 0.05 rad/s = 0.005 rad/s of wheel on
+  the LYRIQ-like car's g ~ 10, against the WSS's 0.005 rad/s and 5 % slip noise). The frame is
+  accepted, the other wheel's reading stays in use, slip control runs on both axles, and
+  ``FaultFlags`` InputOutOfRange (bit 3: "physically implausible") is raised for as long as a wheel
+  is substituted (a degraded input, as for the stuck accelerometer: Mode stays the controller's,
+  InputStale stays clear, which tells it from a refusal; no new bit). The substitute is the
+  wheel's rate-bound reference while it lasts: a later reading beyond the one-cycle bound from it
+  (the stuck value as the car slows, an offset, a dropout) keeps the wheel substituted, and the first
+  reading that is not stuck and within the bound is the sensor's own again (a stuck value that ends:
+  at once). The substitute's age: in the classic profile the motor frame is 10 ms (at most 3 cycles'
+  timeout) older than the wheel frame; on the FD profile's fast frame, none. A substituted wheel says
+  nothing to *vehicle speed vs wheel speeds* (its sign counts as unknown: a 10 ms old speed of a
+  slip-controlled wheel is no sign of its slip). Both sources of an axle gone (the motor frame stale,
+  or the frame's own motor speed implausible) or a stuck vehicle speed: the frame is refused as
+  without substitution. Counted per wheel in ``substitutions`` (the ECU's stats ``substituted``).
 
 A bound is measured from the last *accepted* frame of the message (the reference) and grows with
 the time since it, so a rejected value never becomes the reference by itself, and the genuine sender
@@ -130,7 +171,12 @@ GRADE_MARGIN_G = 0.05            # rolling resistance and road grade, as a fract
 _G0 = 9.80665                    # standard gravity [m/s^2] (the margin's g)
 REQUALIFY_FRAMES = 8             # N: a run of this many consistent frames requalifies a stale input
 REQUALIFY_SLIP_MAX = 0.8         # a requalifying speed agrees with the other sensor within this slip [-]
+SLIP_GRID = 0.01                 # the braking-deceleration table's slip step [-]
+SLIP_CHECK_MIN_SPEED_MPS = 2.0   # below this V the slip-implied deceleration is not checked (Eq. 7's floor) [m/s]
+SLIP_RADIUS_TOLERANCE = 0.05     # the least rolling-radius tolerance that check assumes (the packaged figure) [-]
 _RELATIVE = frozenset(("vehicle_speed_rate", "wheel_speed_rate", "motor_speed_rate"))   # checks with a reference
+# the redundant sensor of each wheel speed: its axle's motor speed (the inverter's resolver), over the gear ratio
+MOTOR_OF_WHEEL = {"wheel_speed_front_radps": "motor_speed_front_radps", "wheel_speed_rear_radps": "motor_speed_rear_radps"}
 
 
 @dataclass(frozen=True)
@@ -152,6 +198,9 @@ class PlausibilityBounds:
     sample_period_s: float = 0.002     # the wheel-speed frames' cycle time T [s]
     top_speed_mps: float = 65.535      # the vehicle speed signal's DBC maximum [m/s]
     wheel_limit_radps: float = 163.835  # the wheel-speed signals' DBC range |limit| (readings there are clamped)
+    # the least deceleration both axles braking at a slip of at least k*SLIP_GRID impose on any road, less the
+    # grade margin (*vehicle speed vs slip*): (min over surfaces and slips >= k*SLIP_GRID of |mu| - 0.05) g [m/s^2]
+    braking_decel_mps2: tuple[float, ...] = ()
 
     @classmethod
     def from_vehicle(cls, vehicle, db) -> "PlausibilityBounds":
@@ -195,7 +244,29 @@ class PlausibilityBounds:
             sample_period_s=_cycle_s(db, rig, "wheel_speed_front_radps"),
             top_speed_mps=_maximum(db, rig, "vehicle_speed_mps"),
             wheel_limit_radps=_maximum(db, rig, "wheel_speed_front_radps"),
+            braking_decel_mps2=_braking_decel(vehicle),
         )
+
+
+def _braking_decel(vehicle) -> tuple[float, ...]:
+    """Per slip k*SLIP_GRID (k = 0..1/SLIP_GRID), the least deceleration [m/s^2] of a car whose two axles both brake
+    at a slip of at least that: Eq. 1 (M V' = F_x,f + F_x,r - F_aero, the drag only adding to it), Eq. 6 (F_x =
+    mu(lambda) N with N_f + N_r = M g, Eq. 3-4), so V' <= -min |mu| g over the surfaces of the vehicle file and the
+    slips from k*SLIP_GRID to 1 (the magic formula, each surface's own curve), less the 0.05 g grade margin; 0 where
+    that is not positive. The minimum over the slips: a grid of 1e-3 and the curve's end point (the curve rises to
+    its peak and falls slowly after it, so the minimum over [lambda, 1] is at one of the ends)."""
+    from plant.tire import friction_coefficient
+
+    g0 = vehicle.body.gravity_mps2
+    steps = round(1.0 / SLIP_GRID)
+    fine = [k / 1000.0 for k in range(1001)]
+    lowest = [min(abs(friction_coefficient(-slip, surface)) for surface in vehicle.surfaces.values()) for slip in fine]
+    table = []
+    for k in range(steps + 1):
+        start = round(k * SLIP_GRID * 1000)
+        mu = min(lowest[start:])
+        table.append(max(0.0, (mu - GRADE_MARGIN_G) * g0))
+    return tuple(table)
 
 
 def _maximum(db, rig, field: str) -> float:
@@ -253,7 +324,12 @@ class InputPlausibility:
         # at once, as every check would pass them (nothing to check, nothing to remember)
         self._checked = {name: fields for name, fields in self._fields.items()
                          if "vehicle_speed_mps" in fields or self._wheel_checks[name] or self._motor_checks[name]}
-        self.checked = {"braking": 0, "driving": 0}   # vehicle-speed frames checked against the wheels, per class
+        self.checked = {"braking": 0, "driving": 0, "slip": 0}   # vehicle-speed frames checked against the wheels
+        # vehicle speed vs slip (module docstring): the run's integral of the least deceleration [m/s], the bound at
+        # its last wheel sample [m/s^2], that sample's time [s], the run's min of V + integral [m/s]; a speed value
+        # refused by it (refused while it stays)
+        self._slip_integral, self._slip_decel, self._slip_last_s, self._slip_extreme = 0.0, 0.0, -math.inf, None
+        self._held_speed = None
         self._class = 0                  # the wheel samples' run: -1 both braking, +1 both driving, 0 neither
         self._extreme = None             # the run's min (braking) / max (driving) of V - slope*t [m/s]
         self._last_wheel_s = -math.inf   # the last accepted wheel-speed sample [s]
@@ -272,6 +348,7 @@ class InputPlausibility:
         speed_frames = stuck_frames(noise.vehicle_speed_noise_mps, b.speed_lsb_mps) if noise is not None else None
         self._slip_noise = slip_noise
         self._radius_tolerance = noise.wheel_radius_tolerance if noise is not None else 0.0
+        self._slip_radius_tolerance = max(self._radius_tolerance, SLIP_RADIUS_TOLERANCE)
         self._run_start: dict[str, tuple[float, float]] = {}   # per wheel field: (its held value, V when it began)
         self._speed_noise = noise.vehicle_speed_noise_mps if speed_frames is not None else 0.0
         self.stuck: dict[str, StuckSignal] = {}   # per measurement field
@@ -289,29 +366,83 @@ class InputPlausibility:
                 self._stuck_checks[name] = tuple(checks)
         # --estimation on (no reference speed): the ECU's estimate (V [m/s], its sigma [m/s]), set by the ECU
         self.speed_estimate: tuple[float, float] | None = None
+        # substitution (*Substitution* in the module docstring): per wheel field, where its motor speed is read
+        # (message, signal, gear ratio); the wheels of the latest accepted wheel-speed frame read from their motor
+        # ({field: substitute [rad/s]}, empty when none), that frame, and the substituted frames per wheel field
+        self._motor_source = {field: (name, fields[motor], gear) for field, motor, gear in (
+            ("wheel_speed_front_radps", "motor_speed_front_radps", b.gear_ratio_front),
+            ("wheel_speed_rear_radps", "motor_speed_rear_radps", b.gear_ratio_rear))
+            for name, fields in self._fields.items() if motor in fields}
+        self.substituted: dict[str, float] = {}
+        self._substituted_frame = None
+        self.substitutions: dict[str, int] = {}
+        self._stuck_now: list[str] = []       # the fields the last stuck check found stuck
+        self._degraded_over: list[str] = []   # substituted wheels' signals whose new reading broke the rate bound
 
     def __call__(self, frame, previous, latest_frame) -> bool:
         fields = self._checked.get(frame.name)
         if fields is None:
             return True
         # the chain of _reason, inlined: this is the hot path (one call per received sensor frame)
+        self._degraded_over, self._stuck_now = [], []
         reason = (self._motion(frame, previous, fields) or self._speed_vs_wheels(frame, fields)
                   or self._wheels(frame, previous, fields, latest_frame) or self._motors(frame, previous, fields))
         if reason is None and self._stuck_checks:
             reason = self._stuck(frame, fields, latest_frame)
+        substitutes = None
+        if (reason is None and self._degraded_over) or reason == "wheel_speed_stuck":
+            substitutes = self._substitutes(frame, fields, latest_frame)
+            if substitutes is not None:
+                reason = None
+            elif reason is None:   # a substituted wheel still implausible, its motor speed gone: refused as today
+                reason = "wheel_speed_rate"
         if reason is None:
             if self._runs:                         # an accepted frame ends a requalifying run
                 self._runs.pop(frame.name, None)
+            if substitutes is not None or self._substituted_frame is not None and frame.name == self._wheel_message:
+                self._substitute(frame, substitutes or {})
             self._accepted(frame, fields, latest_frame)
             return True
         if reason in _RELATIVE and self._requalifies(frame, previous, fields, latest_frame):
             self.requalified[frame.name] = self.requalified.get(frame.name, 0) + 1
+            if frame.name == self._wheel_message:
+                self._substitute(frame, {})
             self._accepted(frame, fields, latest_frame)
             return True
         self.rejected[reason] = self.rejected.get(reason, 0) + 1
         if reason == "wheel_speed_rate":
             self._refused_wheels(frame, previous, fields, latest_frame)
         return False
+
+    def _substitutes(self, frame, fields, latest_frame) -> dict[str, float] | None:
+        """The motor-speed substitutes of the wheels of ``frame`` found faulty (stuck, or substituted before and
+        still beyond the rate bound from their substitute): ``{field: omega_motor / gear [rad/s]}``, or None where
+        any faulty input has no substitute (a stuck vehicle speed; a motor speed not in this frame and stale or
+        never received): the frame is then refused as without substitution (*Substitution*, module docstring)."""
+        faulty = set(self._stuck_now)
+        for signal in self._degraded_over:
+            faulty.update(field for field in MOTOR_OF_WHEEL if fields.get(field) == signal)
+        if not faulty or not faulty <= self._motor_source.keys():
+            return None
+        substitutes = {}
+        for field in faulty:
+            name, signal, gear = self._motor_source[field]
+            if name == frame.name:
+                source = frame
+            else:
+                source = latest_frame(name)
+                if source is None or frame.time_s - source.time_s > self._timeout_s[name]:
+                    return None
+            substitutes[field] = source.signals[signal] / gear
+        return substitutes
+
+    def _substitute(self, frame, substitutes: dict[str, float]) -> None:
+        """``frame`` (the wheel-speed message's) is accepted with ``substitutes`` for its faulty wheels: they become
+        the rate bounds' reference of those wheels, and the ECU reads those wheels from their motors."""
+        self.substituted = substitutes
+        self._substituted_frame = frame if substitutes else None
+        for field in substitutes:
+            self.substitutions[field] = self.substitutions.get(field, 0) + 1
 
     def _reason(self, frame, previous, fields, latest_frame) -> str | None:
         """The first check ``frame`` fails against ``previous`` (the rate bounds' reference), None if it passes."""
@@ -325,6 +456,7 @@ class InputPlausibility:
         if checks is None:
             return None
         reason = None
+        stuck_now = self._stuck_now = []
         for signal, field, check in checks:
             value = frame.signals[signal]
             if field == "vehicle_speed_mps":   # a reading at its DBC range's ends (standstill: 0) is clamped
@@ -333,8 +465,10 @@ class InputPlausibility:
                     else None
             else:
                 sigma = self._wheel_sigma(frame, fields, field, value, latest_frame)
-            if check.sample(value, frame.time_s, sigma) and reason is None:
-                reason = "vehicle_speed_stuck" if field == "vehicle_speed_mps" else "wheel_speed_stuck"
+            if check.sample(value, frame.time_s, sigma):
+                stuck_now.append(field)
+                if reason is None:
+                    reason = "vehicle_speed_stuck" if field == "vehicle_speed_mps" else "wheel_speed_stuck"
         return reason
 
     def _wheel_sigma(self, frame, fields, field, omega, latest_frame) -> float | None:
@@ -443,10 +577,66 @@ class InputPlausibility:
         return max(dt, 0.0)
 
     def _speed_vs_wheels(self, frame, fields) -> str | None:
-        """The vehicle speed's change against what the wheel slips' signs allow (module docstring)."""
+        """The vehicle speed's change against what the wheel slips' signs allow (module docstring), then against the
+        deceleration their magnitude imposes (*vehicle speed vs slip*)."""
         signal = fields.get("vehicle_speed_mps")
+        if signal is None:
+            return None
+        if self._held_speed is not None:     # a value refused by the slip check is refused while it stays
+            if frame.signals[signal] == self._held_speed:
+                return "vehicle_speed_vs_slip"
+            self._held_speed = None
+        return self._speed_vs_signs(frame, signal) or self._speed_vs_slip(frame, signal)
+
+    def _speed_vs_slip(self, frame, signal) -> str | None:
+        """Both axles braking at a known least slip: the vehicle speed must fall by the integral of the least
+        deceleration that slip imposes on any road (*vehicle speed vs slip*, module docstring)."""
+        speed = frame.signals[signal]
+        if self._slip_extreme is None or self._stale_run(frame):
+            return None
         b = self.bounds
-        if signal is None or self._class == 0 or self._extreme is None or self._stale_run(frame):
+        self.checked["slip"] += 1
+        # slack: the two speeds' quantisation, and the integral's start at the wheel sample before the extreme's speed
+        # frame (at most 1.5 cycles before it, _stale_run) at the largest deceleration of the table
+        slack = 2 * b.speed_lsb_mps + b.braking_decel_mps2[-1] * 1.5 * b.sample_period_s
+        if speed + self._slip_integral > self._slip_extreme + slack:
+            self._held_speed = speed
+            return "vehicle_speed_vs_slip"
+        return None
+
+    def _slip_sample(self, frame, fields, speed: float, margin_v: float, signal) -> None:
+        """A wheel-speed sample moves the run of *vehicle speed vs slip*: the least true braking slip of both axles
+        (from the readings less their quantisation, the radius tolerance, the speed's margin and the WSS noise)
+        gives the least deceleration over the interval since the last sample (the smaller of its two ends')."""
+        b = self.bounds
+        table = b.braking_decel_mps2
+        least = 1.0
+        if not table or speed - margin_v < SLIP_CHECK_MIN_SPEED_MPS:
+            least = 0.0
+        else:
+            for field, radius in (("wheel_speed_front_radps", b.radius_front_m),
+                                  ("wheel_speed_rear_radps", b.radius_rear_m)):
+                omega = frame.signals[fields[field]]
+                if field in self.substituted or abs(omega) >= b.wheel_limit_radps - 2 * b.wheel_lsb_radps:
+                    least = 0.0
+                    break
+                surface = max(omega * radius, 0.0) + radius * b.wheel_lsb_radps
+                slip = 1.0 - surface / ((1.0 - self._slip_radius_tolerance) * (speed - margin_v))
+                least = min(least, max(slip, 0.0) / (1.0 + SENSOR_NOISE_SIGMAS * WSS_SLIP_NOISE_RELATIVE))
+        decel = table[min(int(least / SLIP_GRID), len(table) - 1)] if least > 0.0 else 0.0
+        now, gap = frame.time_s, frame.time_s - self._slip_last_s
+        if decel <= 0.0 or self._slip_decel <= 0.0 or gap > 1.5 * b.sample_period_s:   # a new run (or none)
+            self._slip_integral, self._slip_extreme = 0.0, None
+        else:
+            self._slip_integral += min(decel, self._slip_decel) * gap
+        self._slip_decel, self._slip_last_s = decel, now
+        if decel > 0.0 and signal is not None:   # the frame's own speed (a fast frame carrying it)
+            value = speed + self._slip_integral
+            self._slip_extreme = value if self._slip_extreme is None else min(self._slip_extreme, value)
+
+    def _speed_vs_signs(self, frame, signal) -> str | None:
+        b = self.bounds
+        if self._class == 0 or self._extreme is None or self._stale_run(frame):
             return None
         slack = 2 * b.speed_lsb_mps + b.vehicle_accel_mps2 * b.sample_period_s
         value = frame.signals[signal] - self._slope() * frame.time_s
@@ -478,6 +668,10 @@ class InputPlausibility:
                 self._extreme = value
             else:
                 self._extreme = min(self._extreme, value) if self._class < 0 else max(self._extreme, value)
+        if signal is not None and self._slip_decel > 0.0 and not self._stale_run(frame) \
+                and "wheel_speed_front_radps" not in fields:
+            value = frame.signals[signal] + self._slip_integral
+            self._slip_extreme = value if self._slip_extreme is None else min(self._slip_extreme, value)
         if "wheel_speed_front_radps" not in fields or "wheel_speed_rear_radps" not in fields:
             return
         b = self.bounds
@@ -489,6 +683,7 @@ class InputPlausibility:
             motion = latest_frame(self._speed_message) if self._speed_message else None
             if motion is None:
                 self._class, self._extreme = 0, None
+                self._slip_decel, self._slip_extreme = 0.0, None
                 return
             speed = motion.signals[self._fields[self._speed_message]["vehicle_speed_mps"]]
             skew = abs(frame.time_s - motion.time_s)
@@ -496,13 +691,14 @@ class InputPlausibility:
         signs = []
         for field, radius in (("wheel_speed_front_radps", b.radius_front_m), ("wheel_speed_rear_radps", b.radius_rear_m)):
             omega = frame.signals[fields[field]]
-            if abs(omega) >= b.wheel_limit_radps - 2 * b.wheel_lsb_radps:   # clamped at the DBC range: unknown
-                signs.append(0)
+            if abs(omega) >= b.wheel_limit_radps - 2 * b.wheel_lsb_radps or field in self.substituted:
+                signs.append(0)   # clamped at the DBC range, or a faulty reading read from the motor: unknown
                 continue
             difference = omega * radius - speed
             eps = radius * b.wheel_lsb_radps + margin_v
             signs.append(-1 if difference < -eps else (1 if difference > eps else 0))
         now = signs[0] if signs[0] == signs[1] else 0
+        self._slip_sample(frame, fields, speed, margin_v, signal)
         if now != self._class or gap > 1.5 * b.sample_period_s:   # a lost sample: the class may have changed
             self._class = now
             self._extreme = None if now == 0 or signal is None else speed - self._slope() * frame.time_s
@@ -514,6 +710,12 @@ class InputPlausibility:
         return None if motion is None else motion.signals[self._fields[self._speed_message]["vehicle_speed_mps"]]
 
     def _wheels(self, frame, previous, fields, latest_frame) -> str | None:
+        if previous is not None and previous is self._substituted_frame:
+            # a substituted wheel beyond the rate bound from its substitute stays substituted (_substitutes)
+            over = self._wheels_over(frame, previous, fields, latest_frame, False)
+            degraded = [fields[field] for field in self.substituted]
+            self._degraded_over = [signal for signal in over if signal in degraded]
+            return "wheel_speed_rate" if len(over) > len(self._degraded_over) else None
         return "wheel_speed_rate" if self._wheels_over(frame, previous, fields, latest_frame, True) else None
 
     def _refused_wheels(self, frame, previous, fields, latest_frame) -> None:
@@ -533,9 +735,12 @@ class InputPlausibility:
         dt = self._interval_s(frame, previous)
         lsb2 = 2 * self.bounds.wheel_lsb_radps
         old_signals, new_signals = previous.signals, frame.signals
+        # a wheel read from its motor in ``previous``: its substitute is the reference
+        substitutes = {fields[field]: value for field, value in self.substituted.items()} \
+            if previous is self._substituted_frame else {}
         over = []
         for signal, accel, radius in checks:
-            old, new = old_signals[signal], new_signals[signal]
+            old, new = substitutes.get(signal, old_signals[signal]), new_signals[signal]
             old_surface = old * radius
             reference = speed if speed is not None else old_surface
             surface = max(abs(old_surface), abs(reference))
