@@ -11,7 +11,11 @@ replaying once and twice; the difference of the two totals is one replay: the st
 and the cores' construction cancel. Needs valgrind on PATH; a few minutes (valgrind runs Python ~50x slower).
 Prints figures; asserts nothing.
 
+``--ecu-jit on``: the built-in law's step compiled with numba (hil.nodes.compiled_law); the run outside valgrind
+compiles it into numba's cache first, the runs under valgrind load it (the load cancels like the construction).
+
 Run: python benchmarks/bench_ecu_instructions.py [--dbc fd|classical|FILE] [--key FILE] [--scenario emergency]
+         [--ecu-jit off|on]
 """
 from __future__ import annotations
 
@@ -59,10 +63,13 @@ def main() -> None:
     parser.add_argument("--dbc", default="fd", help="fd, classical or a DBC file (default: fd)")
     parser.add_argument("--key", default=None, metavar="FILE", help="SecOC key file (authenticated frames)")
     parser.add_argument("--scenario", default="emergency")
+    parser.add_argument("--ecu-jit", choices=("off", "on"), default="off",
+                        help="the ECU's built-in law compiled with numba (default off: the scalar step)")
     parser.add_argument("--replays", type=int, default=None, help=argparse.SUPPRESS)   # the run under valgrind
     args = parser.parse_args()
     dbc = resolve_dbc(args.dbc)
-    config = RunConfig(args.scenario, dbc_file=str(dbc), quantize=True, key_file=args.key)
+    config = RunConfig(args.scenario, dbc_file=str(dbc), quantize=True, key_file=args.key,
+                       ecu_jit=args.ecu_jit == "on")
     if args.replays is not None:
         print(replay(config, args.replays))
         return
@@ -70,11 +77,13 @@ def main() -> None:
         print("bench_ecu_instructions: needs valgrind on PATH (apt-get install valgrind)", file=sys.stderr)
         sys.exit(2)
     ticks = replay(config, 0)
-    argv = ["--dbc", str(dbc), "--scenario", args.scenario] + (["--key", args.key] if args.key else [])
+    argv = (["--dbc", str(dbc), "--scenario", args.scenario, "--ecu-jit", args.ecu_jit]
+            + (["--key", args.key] if args.key else []))
     with tempfile.TemporaryDirectory(prefix="bench_ecu_instructions-") as folder:
         once, twice = instructions(__file__, argv, 1, folder), instructions(__file__, argv, 2, folder)
     print(f"ECU compute + row per tick: {dbc.name}, SecOC {'on' if args.key else 'off'}, hil sim --quantize "
-          f"{args.scenario} loop ({ticks} ticks), valgrind callgrind")
+          f"{args.scenario} loop ({ticks} ticks), valgrind callgrind"
+          + (", control step compiled (--ecu-jit on)" if config.ecu_jit else ""))
     print(f"  instructions per tick {(twice - once) / ticks:10.0f}   (one replay: {twice - once} of "
           f"{once} and {twice} in total)")
 

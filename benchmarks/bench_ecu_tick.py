@@ -15,8 +15,11 @@ ticks: the compute then starts with colder caches, nearer the realtime nodes' fi
 loop. "CPU, best run": the run with the lowest CPU p50 (on a shared machine, the least disturbed one).
 Prints figures; asserts nothing.
 
+``--ecu-jit on``: the built-in law's step compiled with numba (hil.nodes.compiled_law); the compile (or numba
+cache load) happens when the cores are built, outside the timed ticks, and its time is printed.
+
 Run: python benchmarks/bench_ecu_tick.py [--dbc fd|classical|FILE] [--key FILE] [--scenario emergency] [--runs N]
-         [--sleep-us N]
+         [--sleep-us N] [--ecu-jit off|on]
 """
 from __future__ import annotations
 
@@ -100,9 +103,13 @@ def resolve_dbc(text: str) -> Path:
 
 def run(config: RunConfig, timer_class):
     plant, ecu = build_cores(config.load(), exact=False)
+    run.compile_s.append(ecu.compile_s)
     timer = timer_class(ecu)
     run_ticks(plant, timer)
     return timer
+
+
+run.compile_s = []   # per run: the compiled step's compile or cache-load time [s] (None: scalar)
 
 
 def main() -> None:
@@ -112,10 +119,13 @@ def main() -> None:
     parser.add_argument("--scenario", default="emergency")
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--sleep-us", type=float, default=0.0, help="idle after every timed tick [us] (default 0)")
+    parser.add_argument("--ecu-jit", choices=("off", "on"), default="off",
+                        help="the ECU's built-in law compiled with numba (default off: the scalar step)")
     args = parser.parse_args()
     TotalTimer.sleep_s = args.sleep_us * 1e-6
     dbc = resolve_dbc(args.dbc)
-    config = RunConfig(args.scenario, dbc_file=str(dbc), quantize=True, key_file=args.key)
+    config = RunConfig(args.scenario, dbc_file=str(dbc), quantize=True, key_file=args.key,
+                       ecu_jit=args.ecu_jit == "on")
     totals = [run(config, TotalTimer) for _ in range(args.runs)]
     staged = [run(config, StageTimer) for _ in range(args.runs)]
 
@@ -125,7 +135,12 @@ def main() -> None:
     ticks = len(totals[0].wall_us)
     print(f"ECU compute per tick: {dbc.name}, SecOC {'on' if args.key else 'off'}, hil sim --quantize "
           f"{args.scenario} loop ({ticks} ticks), median over {args.runs} runs [us]"
-          + (f", total after {args.sleep_us:g} us idle per tick" if args.sleep_us else ""))
+          + (f", total after {args.sleep_us:g} us idle per tick" if args.sleep_us else "")
+          + (", control step compiled (--ecu-jit on)" if config.ecu_jit else ""))
+    if config.ecu_jit:
+        first, *later = run.compile_s
+        print(f"  compiled step ready in {first:.2f} s in the first core (compile, or numba cache load), "
+              f"then {max(later, default=0.0) * 1e3:.1f} ms at most per core")
     print(f"  {'':14s} {'mean':>7s} {'p50':>7s} {'p99':>7s} {'max':>8s}")
     for label, values in (("total wall", [t.wall_us for t in totals]), ("total CPU", [t.cpu_us for t in totals])):
         means = statistics.median(float(np.mean(v)) for v in values)

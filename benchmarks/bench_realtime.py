@@ -4,7 +4,9 @@ Targets: cycle jitter p99 <= 20 % of the period, < 0.1 % deadline misses, ECU co
 (decode + control + encode) p99 <= 100 us. Uses vcan0 when it is up, else udp_multicast inside a
 throw-away network namespace (root; lo only, hop limit 0). Prints figures; asserts nothing.
 Run: python benchmarks/bench_realtime.py [--scenario emergency] [--time-scale K] [--dbc FILE] [--key FILE]
-(the FD profile at 1 ms: --dbc dbc/brake_hil_fd.dbc; with --key its frames are authenticated)
+         [--ecu-jit on]
+(the FD profile at 1 ms: --dbc dbc/brake_hil_fd.dbc; with --key its frames are authenticated; --ecu-jit on: the
+ECU's control step compiled with numba, compiled or loaded from numba's cache before the ECU's loop starts)
 """
 from __future__ import annotations
 
@@ -29,6 +31,8 @@ def main() -> None:
                         help="run the rig under chrt -f N (SCHED_FIFO, inherited by both node processes; root)")
     parser.add_argument("--dbc", default=None, metavar="FILE", help="the DBC (profile) to run (default: classical)")
     parser.add_argument("--key", default=None, metavar="FILE", help="SecOC key file (an authenticated profile)")
+    parser.add_argument("--ecu-jit", choices=("off", "on"), default=None,
+                        help="the ECU's built-in law compiled with numba (hil run --ecu-jit; default off)")
     args = parser.parse_args()
     out = Path(tempfile.mkdtemp(prefix="bench-rt-"))
     command = [sys.executable, "-m", "hil", "run", args.scenario, "--clock", "realtime", "--time-scale",
@@ -36,6 +40,8 @@ def main() -> None:
     for option, value in (("--dbc", args.dbc), ("--key", args.key)):
         if value is not None:
             command += [option, str(Path(value).resolve())]
+    if args.ecu_jit is not None:
+        command += ["--ecu-jit", args.ecu_jit]
     namespace = None
     if vcan_state("vcan0") == "up":
         command += ["--bus", "socketcan:vcan0"]
@@ -74,6 +80,9 @@ def main() -> None:
           f"p99 {compute.percentile(99):.1f} us  max {compute.max:.1f} us (target p99 <= 100 us)")
     print(f"  the same in the ECU thread's CPU time (no preemption): p50 {cpu.percentile(50):.1f} us  "
           f"p99 {cpu.percentile(99):.1f} us")
+    if ecu.get("compiled_step_ready_s") is not None:
+        print(f"  ECU control step compiled (--ecu-jit on): ready {ecu['compiled_step_ready_s']:.2f} s after the "
+              "ECU started building (compile, or numba cache load; before its loop)")
     print(f"  stopping distance {summary['stopping_distance_m']:.3f} m (ratio {summary['distance_ratio']:.4f}), "
           f"run folder {out}")
 

@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 
+import numpy as np
+
 from controller.batch import LOW_SPEED_HOLD, SMC_BRAKING, STANDBY, TRACTION, _constants
 from controller.params import ControllerParams
 from plant.jit_equations import (drive_torque_limit_nm, friction, njit, pymax2, pymin2, regen_torque_limit_nm,
@@ -71,9 +73,9 @@ def _saturation(value):
 
 
 @njit
-def _axle_net(c, speed_mps, speed, abs_v, tanh, slip, mu, load, omega, accel, radius, inertia, damping, pressure,
-              slip_ref, rate):
-    """u_SMC,x + u_SMC,S of one axle (Eq. 8, 16, 20-22: controller.smc.axle_terms)."""
+def _axle_terms(c, speed_mps, speed, abs_v, tanh, slip, mu, load, omega, accel, radius, inertia, damping, pressure,
+                slip_ref, rate):
+    """(u_SMC,x, S, u_SMC,S) of one axle (Eq. 8, 16, 21-22: controller.smc.axle_terms)."""
     rolling = 0.0
     if load > 0.0:
         rolling = (load ** c.rolling_load_exponent * pressure
@@ -81,7 +83,7 @@ def _axle_net(c, speed_mps, speed, abs_v, tanh, slip, mu, load, omega, accel, ra
     u_state = radius * mu * load + damping * omega + rolling + inertia * omega * accel / speed                  # Eq. 21
     sliding = slip_ref - slip                                                                               # Eq. 16
     u_sliding = inertia * speed / radius * rate * _saturation(sliding / c.boundary_layer)                    # Eq. 22
-    return u_state + u_sliding                                                                              # Eq. 20
+    return u_state, sliding, u_sliding
 
 
 @njit
@@ -116,10 +118,20 @@ def _next_mode(mode, speed, brake_pedal, accel_pedal, c):
 def step(c, mode, wheel_f, wheel_r, speed_mps, brake_pedal, accel_pedal, motor_speed_f, motor_speed_r, voltage_v,
          charge_limit_a, discharge_limit_a):
     """One control tick: (mode, tau_m,f, tau_m,r, tau_b,f, tau_b,r, lambda_ref, tau_n,f, tau_n,r)."""
+    out = step_terms(c, mode, wheel_f, wheel_r, speed_mps, brake_pedal, accel_pedal, motor_speed_f, motor_speed_r,
+                     voltage_v, charge_limit_a, discharge_limit_a)
+    return out[0], out[1], out[2], out[3], out[4], out[5], out[14], out[15]
+
+
+@njit
+def step_terms(c, mode, wheel_f, wheel_r, speed_mps, brake_pedal, accel_pedal, motor_speed_f, motor_speed_r,
+               voltage_v, charge_limit_a, discharge_limit_a):
+    """One control tick with every term of controller.brake_controller.ControllerOutput, in its field order:
+    (mode, tau_m,f, tau_m,r, tau_b,f, tau_b,r, lambda_ref, lambda_f, lambda_r, S_f, S_r, u_SMC,x f, r, u_SMC,S f, r,
+    tau_n,f, tau_n,r); lambda_ref stands for both axles' (the scalar step's slip_ref_front = slip_ref_rear)."""
     mode = _next_mode(mode, speed_mps, brake_pedal, accel_pedal, c)
     if mode == STANDBY:
-        return mode, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    slip_ref = 0.0
+        return mode, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     if mode == TRACTION:
         share = 0.5 * discharge_limit_a * voltage_v
         front = pymin2(accel_pedal * c.peak_torque_front_nm,
@@ -129,12 +141,15 @@ def step(c, mode, wheel_f, wheel_r, speed_mps, brake_pedal, accel_pedal, motor_s
                       drive_torque_limit_nm(motor_speed_r, c.peak_torque_rear_nm, c.peak_power_rear_w,
                                             c.efficiency_rear, share))
         torque = pymin2(front, rear)
-        return mode, torque, torque, 0.0, 0.0, 0.0, torque * c.gear_front, torque * c.gear_rear
+        return (mode, torque, torque, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                torque * c.gear_front, torque * c.gear_rear)
+    slip_ref = slip_f = slip_r = sliding_f = sliding_r = 0.0
+    u_state_f = u_state_r = u_sliding_f = u_sliding_r = 0.0
     if mode == LOW_SPEED_HOLD:
         if speed_mps <= c.standstill_speed_mps:
             front = brake_pedal * c.pedal_torque_front_nm
             rear = brake_pedal * c.pedal_torque_rear_nm
-            return mode, 0.0, 0.0, front, rear, 0.0, -front, -rear
+            return mode, 0.0, 0.0, front, rear, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -front, -rear
         net_f = -brake_pedal * c.pedal_torque_front_nm
         net_r = -brake_pedal * c.pedal_torque_rear_nm
     else:
@@ -157,12 +172,40 @@ def step(c, mode, wheel_f, wheel_r, speed_mps, brake_pedal, accel_pedal, motor_s
         speed = pymax2(speed_mps, floor)
         abs_v = abs(speed_mps)
         tanh = saturating_tanh(4.0 * speed_mps)
-        net_f = _axle_net(c, speed_mps, speed, abs_v, tanh, slip_f, mu_f, load_f, wheel_f, accel, c.radius_front_m,
-                          c.inertia_front_kgm2, c.damping_front_nmspr, c.pressure_term_front, slip_ref, rate)
-        net_r = _axle_net(c, speed_mps, speed, abs_v, tanh, slip_r, mu_r, load_r, wheel_r, accel, c.radius_rear_m,
-                          c.inertia_rear_kgm2, c.damping_rear_nmspr, c.pressure_term_rear, slip_ref, rate)
+        u_state_f, sliding_f, u_sliding_f = _axle_terms(
+            c, speed_mps, speed, abs_v, tanh, slip_f, mu_f, load_f, wheel_f, accel, c.radius_front_m,
+            c.inertia_front_kgm2, c.damping_front_nmspr, c.pressure_term_front, slip_ref, rate)
+        u_state_r, sliding_r, u_sliding_r = _axle_terms(
+            c, speed_mps, speed, abs_v, tanh, slip_r, mu_r, load_r, wheel_r, accel, c.radius_rear_m,
+            c.inertia_rear_kgm2, c.damping_rear_nmspr, c.pressure_term_rear, slip_ref, rate)
+        net_f = u_state_f + u_sliding_f                                                        # Eq. 20
+        net_r = u_state_r + u_sliding_r
     charge_share = 0.5 * charge_limit_a * voltage_v
     discharge_share = 0.5 * discharge_limit_a * voltage_v
     motor_f, friction_f = _split(c, True, net_f, motor_speed_f, charge_share, discharge_share)      # Eq. 23-24
     motor_r, friction_r = _split(c, False, net_r, motor_speed_r, charge_share, discharge_share)
-    return mode, motor_f, motor_r, friction_f, friction_r, slip_ref, net_f, net_r
+    return (mode, motor_f, motor_r, friction_f, friction_r, slip_ref, slip_f, slip_r, sliding_f, sliding_r,
+            u_state_f, u_state_r, u_sliding_f, u_sliding_r, net_f, net_r)
+
+
+def constants_array(params: ControllerParams) -> np.ndarray:
+    """One ECU's constants as float64 in ControllerConstants' field order (the argument of :func:`ecu_step`)."""
+    return np.array(controller_constants(params), dtype=np.float64)
+
+
+@njit
+def _from_array(a):
+    """The ControllerConstants of :func:`constants_array`'s array (each field at its index)."""
+    return ControllerConstants(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12],
+                               a[13], a[14], a[15], a[16], a[17], a[18], a[19], a[20], a[21], a[22], a[23], a[24],
+                               a[25], a[26], a[27], a[28], a[29], a[30], a[31], a[32], a[33], a[34], a[35], a[36],
+                               a[37], a[38], a[39], a[40], a[41], a[42], a[43], a[44], a[45], a[46], a[47])
+
+
+@njit
+def ecu_step(a, mode, wheel_f, wheel_r, speed_mps, brake_pedal, accel_pedal, motor_speed_f, motor_speed_r,
+             voltage_v, charge_limit_a, discharge_limit_a):
+    """:func:`step_terms` with the constants as :func:`constants_array`'s float64 array: the ECU's per-tick call
+    (an array argument costs a fraction of a microsecond to pass; the 48-field named tuple ~10x that)."""
+    return step_terms(_from_array(a), mode, wheel_f, wheel_r, speed_mps, brake_pedal, accel_pedal, motor_speed_f,
+                      motor_speed_r, voltage_v, charge_limit_a, discharge_limit_a)

@@ -4,7 +4,10 @@ Each line is a run's name, its tick count, the digest of every trace column's by
 order) and the digest of its summary (without the loop's wall time; the checkout's path masked). Run it
 on two commits and compare the outputs: an optimisation that changes no result prints the same lines.
 
-    python scripts/sim_digests.py [--only NAME,NAME,...]
+    python scripts/sim_digests.py [--only NAME,NAME,...] [--ecu-jit on]
+
+``--ecu-jit on`` runs the ECU's compiled control step (hil.nodes.compiled_law) in every run it covers (the
+built-in laws in paper mode: all but the estimating and lag-filling runs); its lines must equal the default's.
 
 The runs cover the plant's paths: roads (a jump, a checkerboard), surfaces, the lagged actuators, the
 estimating ECU, sensor faults, both laws, both DBC profiles, exact and quantized frames, the US06
@@ -67,6 +70,8 @@ def digests(config: RunConfig) -> tuple[int, str, str]:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default="", help="comma-separated run names (default: all)")
+    parser.add_argument("--ecu-jit", choices=("off", "on"), default="off",
+                        help="'on': the ECU's compiled control step wherever it applies (default off)")
     args = parser.parse_args(argv)
     cases = _cases()
     names = [name for name in args.only.split(",") if name] or list(cases)
@@ -74,7 +79,10 @@ def main(argv=None) -> int:
     if unknown:
         parser.error(f"unknown run {unknown[0]!r} (known: {', '.join(cases)})")
     for name in names:
-        ticks, trace, summary = digests(cases[name])
+        config = cases[name]
+        if args.ecu_jit == "on" and not (config.estimation or config.lag_fill):
+            config = config.replace(ecu_jit=True)
+        ticks, trace, summary = digests(config)
         print(f"{name:34s} {ticks:6d} ticks  trace {trace}  summary {summary}", flush=True)
     return 0
 

@@ -183,7 +183,7 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
                 node = EcuNode(bus, db, controller, codec=config.make_codec(db),
                                trace_path=out / config.node_trace_name("ecu") if out else None, notice=notice,
                                trace_every=config.node_trace_every,
-                               reaction_path=out / REACTION_FILE if out else None)
+                               reaction_path=out / REACTION_FILE if out else None, compiled=config.ecu_jit)
             else:
                 from hil.nodes.plant_node import PlantNode
 

@@ -60,6 +60,8 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, *, with_controller: 
     parser.add_argument("--cycle", default=None, metavar="FILE.csv",
                         help="the scenario 'cycle': your own speed trace, header time_s,speed_<mph|kmh|mps>")
     add_estimation_argument(parser)
+    if with_controller:
+        add_ecu_jit_argument(parser)
     add_actuation_arguments(parser)
     parser.add_argument("--vehicle", default=None, metavar="TOML",
                         help="plant vehicle parameters (default: the packaged lyriq_awd.toml)")
@@ -96,6 +98,13 @@ def add_estimation_argument(parser: argparse.ArgumentParser) -> None:
                              "signals (IMU_Accel on the bus instead of the reference speed) and the road "
                              "(mu_max, lambda_opt) instead of being told the surface; 'off' (default): the "
                              "paper's reference speed and road")
+
+
+def add_ecu_jit_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--ecu-jit", choices=("off", "on"), default=None,
+                        help="'on': the ECU's built-in law (paper mode) runs compiled with numba, the same commands "
+                             "bit for bit in less time; compiled or loaded from numba's cache before the ECU starts "
+                             "(needs the 'fast' extra); 'off' (default): the scalar Python step")
 
 
 def add_surface_argument(parser: argparse.ArgumentParser, help_text: str = "road surface") -> None:

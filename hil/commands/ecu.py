@@ -4,7 +4,8 @@ from __future__ import annotations
 import argparse
 
 from hil.commands._node import add_bus_arguments, serve_node
-from hil.commands._options import (add_actuation_arguments, add_controller_argument, add_estimation_argument,
+from hil.commands._options import (add_actuation_arguments, add_controller_argument, add_ecu_jit_argument,
+                                   add_estimation_argument,
                                    add_fault_arguments, add_parser,
                                    add_surface_argument, add_trace_arguments, add_wire_arguments)
 
@@ -19,6 +20,7 @@ def register(subparsers) -> None:
     add_controller_argument(parser)
     add_surface_argument(parser, "the road surface the controller assumes (the paper's known mu; with --estimation on it estimates the road instead)")
     add_estimation_argument(parser)
+    add_ecu_jit_argument(parser)
     add_actuation_arguments(parser, plant=False)
     parser.add_argument("--controller-config", default=None, metavar="TOML",
                         help="controller parameters (default: the packaged brake_ecu.toml)")

@@ -57,12 +57,15 @@ class EcuNode(Node):
 
     def __init__(self, bus: can.BusABC, db, controller: ControllerParams, *, codec=None,
                  trace_path: Path | None = None, timeout_cycles: float = 3.0, notice=None, trace_every: int = 1,
-                 reaction_path: Path | None = None):
+                 reaction_path: Path | None = None, compiled: bool = False):
         self.rig = rig_messages(db)
         super().__init__(bus, db, (*self.rig.sensors(controller.estimation), self.rig.sync), trace_path=trace_path,
                          notice=notice, trace_every=trace_every)
         self.core = EcuCore(db, controller, codec if codec is not None else FrameCodec(db), timeout_cycles,
-                            reaction_path)
+                            reaction_path, compiled=compiled)   # compiled (--ecu-jit on): here, before any loop
+        if self.core.compile_s is not None:
+            self.say_once("compiled", f"compiled control step ready in {self.core.compile_s:.2f} s "
+                                      "(numba: compiled, or loaded from its cache)")
         self.codec = self.core.codec
         self.protocol = self.core.protocol
         self.period_s = controller.control_period_s
@@ -218,4 +221,5 @@ class EcuNode(Node):
         faults = self.bus.layer.stats() if self._faulty else None
         return {**self.core.stats(), "faults": faults, "end_reason": self.end_reason, "last_tick": self.last_tick,
                 "ignored_syncs": self.ignored_syncs, "stops_cancelled": self.stops_cancelled,
-                "compute_us": self.compute_us.to_dict(), "compute_cpu_us": self.compute_cpu_us.to_dict()}
+                "compute_us": self.compute_us.to_dict(), "compute_cpu_us": self.compute_cpu_us.to_dict(),
+                "compiled_step_ready_s": self.core.compile_s}

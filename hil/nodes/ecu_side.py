@@ -44,7 +44,9 @@ class EcuCore:
     """Controller state, receive supervision and the frames of one tick; no bus, no clock."""
 
     def __init__(self, db, params: ControllerParams, codec, timeout_cycles: float = 3.0,
-                 reaction_path: Path | None = None):
+                 reaction_path: Path | None = None, *, compiled: bool = False):
+        """``compiled``: the built-in law's step compiled with numba (``--ecu-jit on``, hil.nodes.compiled_law),
+        compiled or loaded here, before any tick; the same commands bit for bit."""
         self.params = params
         self.codec = codec
         self.protocol = ProtocolConstants.from_dbc(db)
@@ -54,6 +56,12 @@ class EcuCore:
         self.supervisor = ReceiveSupervisor(codec, timeout_cycles, plausible=self.plausibility)
         self.controller, self.state = build_controller(params.controller_name, params)   # hil.nodes.controllers
         self.guard = ControllerGuard(db, params.controller_name)
+        self.compile_s = None   # --ecu-jit on: the compiled step's compile (or cache load) time [s]
+        if compiled:
+            from hil.nodes.compiled_law import compiled_law
+
+            self.controller = compiled_law(self.controller, params)
+            self.compile_s = self.controller.compile_s
         self._takes_context = takes_ecu_context(self.controller)
         rig = self.rig = rig_messages(db)
         self.estimating = params.estimation      # V from wheels, motors and accelerometer (no reference speed)

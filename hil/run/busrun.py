@@ -152,7 +152,7 @@ def run_threads(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -> RunR
     logger = open_logger(setup, log_bus, out, threaded=True)
     ecu = EcuNode(ecu_bus, setup.db, setup.controller, codec=config.make_codec(setup.db),
                   trace_path=out / config.node_trace_name("ecu"), trace_every=config.node_trace_every,
-                  reaction_path=out / REACTION_FILE)
+                  reaction_path=out / REACTION_FILE, compiled=config.ecu_jit)
     plant = PlantNode(plant_bus, setup.db, setup.vehicle, setup.settings, codec=config.make_codec(setup.db),
                       trace_path=out / config.node_trace_name("plant"), trace_every=config.node_trace_every)
     period = setup.settings.control_period_s

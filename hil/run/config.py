@@ -68,6 +68,7 @@ class RunConfig:
     lag_fill: bool = False               # the ECU's motors fill the friction brakes' predicted lag
     mismatch: str = "none"               # the controller's model vs the plant's (plant.mismatch: mass=+20%,...)
     keep_node_traces: bool = False       # hil run, streamed: keep <kind>_trace.csv[.gz] once merged into the trace
+    ecu_jit: bool = False                # the ECU's built-in law compiled with numba (hil.nodes.compiled_law)
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2 ** 63:
@@ -108,6 +109,18 @@ class RunConfig:
         if self.actuators not in ACTUATORS:
             raise HilError(f"--actuators must be one of {', '.join(ACTUATORS)}, got {self.actuators!r}")
         object.__setattr__(self, "mismatch", self.mismatch_spec.text)   # checked once, kept canonical
+        if self.ecu_jit:
+            self._check_ecu_jit()
+
+    def _check_ecu_jit(self) -> None:
+        """--ecu-jit on covers the built-in laws in paper mode (hil.nodes.compiled_law); else one line."""
+        from hil.nodes.controllers import is_builtin
+
+        if self.law is not None and not is_builtin(self.law):
+            raise HilError(f"--ecu-jit on: the compiled step covers the built-in laws only, not --controller {self.law}")
+        for option, on in (("--estimation", self.estimation), ("--lag-fill", self.lag_fill)):
+            if on:
+                raise HilError(f"--ecu-jit on: the compiled step covers paper mode only, not {option} on")
 
     @property
     def mismatch_spec(self):
@@ -158,6 +171,8 @@ class RunConfig:
             values["mismatch"] = args.mismatch
         if getattr(args, "keep_node_traces", False) is True:
             values["keep_node_traces"] = True
+        if getattr(args, "ecu_jit", None) is not None:
+            values["ecu_jit"] = args.ecu_jit == "on"
         for key in ("vehicle_file", "controller_file", "dbc_file", "key_file", "cycle_file"):
             if key in values:
                 values[key] = str(values[key])
@@ -201,6 +216,8 @@ class RunConfig:
             argv.append("--lag-fill=on")
         if kind != "plant" and self.mismatch != "none":
             argv.append(f"--mismatch={self.mismatch}")
+        if kind != "plant" and self.ecu_jit:
+            argv.append("--ecu-jit=on")
         if self.streamed:   # the nodes' own traces honour the run's trace options (bounded disk)
             argv += [f"--trace-decimate={self.trace_every}", f"--trace-format={self.trace_format_name}"]
         return argv

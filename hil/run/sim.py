@@ -71,7 +71,8 @@ class CoreRun:
 def build_cores(setup: RunSetup, *, exact: bool) -> tuple[PlantCore, EcuCore]:
     """The plant and the ECU cores of a run, each with its own codec (each node numbers what it sends)."""
     plant = PlantCore(setup.vehicle, setup.settings, setup.db, setup.config.make_codec(setup.db, exact=exact))
-    ecu = EcuCore(setup.db, setup.controller, setup.config.make_codec(setup.db, exact=exact))
+    ecu = EcuCore(setup.db, setup.controller, setup.config.make_codec(setup.db, exact=exact),
+                  compiled=setup.config.ecu_jit)
     return plant, ecu
 
 

@@ -129,6 +129,9 @@ OPTION_CASES = [
     ("mismatch-no-percent", ["--mismatch", "mass=20"], ("sim",), ["--mismatch 'mass=20'", "KEY=+N%"]),
     ("mismatch-too-large", ["--mismatch", "jw=+80%"], ("sim",), ["--mismatch jw: +80% is outside"]),
     ("actuators-unknown", ["--actuators", "slow"], ("sim",), ["--actuators", "slow"]),
+    ("ecu-jit-unknown", ["--ecu-jit", "fast"], ("sim",), ["--ecu-jit", "fast"]),
+    ("ecu-jit-estimation", ["--ecu-jit", "on", "--estimation", "on"], ("sim", "run"), ["--ecu-jit on", "--estimation on"]),
+    ("ecu-jit-plug-in", ["--ecu-jit", "on", "--controller", "abs"], ("sim",), ["--ecu-jit on", "--controller abs"]),
     ("robustness-bad-case", ["--robustness", "rw=+3%;bogus=+1%"], ("compare",), ["--mismatch bogus: unknown key"]),
 ]
 CASES = [pytest.param(command, extra, needles, id=f"{command}-{name}")
