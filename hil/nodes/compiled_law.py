@@ -37,9 +37,9 @@ NEEDS_NUMBA = "--ecu-jit on needs numba (pip install 'brake-hil[fast]')"
 _ARGUMENTS = attrgetter("wheel_speed_front_radps", "wheel_speed_rear_radps", "vehicle_speed_mps", "brake_pedal",
                         "accel_pedal", "motor_speed_front_radps", "motor_speed_rear_radps", "battery_voltage_v",
                         "charge_current_limit_a", "discharge_current_limit_a")
-_MODES = {float(int(mode)): mode for mode in Mode}           # controller.batch's float codes -> Mode
-_CODES = {mode: float(int(mode)) for mode in Mode}
-_STATES = {mode: ControllerState(mode) for mode in Mode}     # as controller.brake_controller's (frozen)
+# controller.batch's float code of a mode -> (the Mode, the state after a tick in it: frozen, built once); keyed by
+# float, not by Mode (an Enum member's hash is a Python-level call: the state's mode goes in as float(mode))
+_RESULTS = {float(int(mode)): (mode, ControllerState(mode)) for mode in Mode}
 
 
 def _default_cache_dir() -> str:
@@ -57,6 +57,7 @@ class CompiledLaw:
         self._jit = jit_step
         self._step = jit_step.ecu_step
         self._arrays: dict[int, tuple] = {}   # id(params) -> (params, constants): the ECU's few parameter objects
+        self._last = (None, None)             # (params, constants) of the last tick (a road piece lasts many)
         self.compile_s = 0.0                  # the first call's time: compile, or load from numba's cache [s]
 
     def initial_state(self) -> ControllerState:
@@ -75,11 +76,15 @@ class CompiledLaw:
         params = self.params if params is None else params
         if release_rear:
             return law_step(meas, state, params, release_rear=True)
-        out = self._step(self._constants(params), _CODES[state.mode], *_ARGUMENTS(meas))
-        mode = _MODES[out[0]]
+        last_params, constants = self._last
+        if params is not last_params:
+            constants = self._constants(params)
+            self._last = (params, constants)
+        out = self._step(constants, float(state.mode), *_ARGUMENTS(meas))
+        mode, new_state = _RESULTS[out[0]]
         # ControllerOutput's fields in their order; the slip reference is both axles'
         return (ControllerOutput(mode, out[1], out[2], out[3], out[4], out[5], out[5], out[6], out[7], out[8], out[9],
-                                 out[10], out[11], out[12], out[13], out[14], out[15]), _STATES[mode])
+                                 out[10], out[11], out[12], out[13], out[14], out[15]), new_state)
 
 
 def compiled_law(controller, params: ControllerParams) -> CompiledLaw:

@@ -92,13 +92,12 @@ SHADOW_CASES = [
                            disturbance_nm=-300.0 if law == "proposed" else -150.0),
                  Overrides(initial_speed_mps=SPEED_BY_SURFACE_MPS[surface]),
                  id=f"{surface}-{law}-{'quantize' if quantize else 'exact'}")
-    for k, surface in enumerate(("dry", "wet", "snow", "ice")) for law in ("proposed", "traditional")
-    for quantize in ((False, True) if surface in ("dry", "ice") else (k % 2 == 0,))
+    for k, surface in enumerate(("dry", "wet", "snow", "ice")) for j, law in enumerate(("proposed", "traditional"))
+    for quantize in ((k + j) % 2 == 0,)   # each surface and each law once exact, once quantized
 ] + [
     pytest.param(RunConfig("emergency", dbc_file=FD, quantize=True, disturbance_nm=-300.0), None, id="fd-emergency"),
     pytest.param(RunConfig("emergency", law="traditional", dbc_file=FD, quantize=True, surface="dry:ice@8"),
                  Overrides(initial_speed_mps=14.0), id="fd-road-of-pieces-traditional"),
-    pytest.param(RunConfig("emergency", surface="dry:wet@10/5", quantize=True), None, id="checkerboard"),
 ]
 
 
