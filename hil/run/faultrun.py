@@ -111,7 +111,8 @@ def build_faulty_cores(setup, plan: FaultPlan, *, exact: bool = False):
 
     config = setup.config
     plant = PlantCore(setup.vehicle, setup.settings, setup.db, config.make_codec(setup.db, exact=exact))
-    make = lambda: EcuCore(setup.db, setup.controller, config.make_codec(setup.db, exact=exact))   # noqa: E731
+    make = lambda: EcuCore(setup.db, setup.controller, config.make_codec(setup.db, exact=exact),   # noqa: E731
+                           compiled=config.ecu_jit)
     ecu = FaultyEcu(make, plan.node) if plan.node else make()
     link = NodeFaultLink(FaultLayer(setup.db, plan.frame, plan.seed), plan.node)
     return plant, ecu, link

@@ -167,3 +167,19 @@ def test_the_default_ecu_never_imports_numba():
             "print(sorted(name for name in sys.modules if name.startswith('numba') or 'jit' in name))")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     assert result.stdout.strip() == "[]"
+
+
+def test_under_frame_faults_the_compiled_step_gives_the_same_run(numba_ready):
+    """Dropped frames (the safe state in and out, hil.run.faultrun) and an ECU restart: the same trace bit for bit."""
+    from hil.run.faultrun import FaultPlan, build_faulty_cores
+    from hil.wire.faultspec import parse_fault
+
+    faults = (parse_fault("drop:*:0.1"), parse_fault("node:ecu:restart@1.0"))
+    traces = []
+    for ecu_jit in (False, True):
+        setup = RunConfig("emergency", quantize=True, faults=faults, ecu_jit=ecu_jit).load()
+        plant, ecu, link = build_faulty_cores(setup, FaultPlan.of(faults, 1))
+        traces.append(run_ticks(plant, ecu, link=link))
+    assert traces[1]["mode"].tolist().count(5.0) > 0      # SAFE_STATE ticks between the compiled steps
+    for name in TRACE_COLUMNS:
+        assert traces[0][name].tobytes() == traces[1][name].tobytes(), name
