@@ -13,6 +13,9 @@ Prints figures; asserts nothing.
 
 ``--ecu-jit on``: the built-in law's step compiled with numba (hil.nodes.compiled_law); the run outside valgrind
 compiles it into numba's cache first, the runs under valgrind load it (the load cancels like the construction).
+All three compile for a generic x86-64 CPU (``NUMBA_CPU_NAME=generic``): numba keys its cache by the CPU, and
+valgrind's emulated CPU is not the host's, so otherwise the first run under valgrind compiles and the second
+loads, and the difference is meaningless. The host's own build may use wider instructions (fewer of them).
 
 Run: python benchmarks/bench_ecu_instructions.py [--dbc fd|classical|FILE] [--key FILE] [--scenario emergency]
          [--ecu-jit off|on]
@@ -20,6 +23,7 @@ Run: python benchmarks/bench_ecu_instructions.py [--dbc fd|classical|FILE] [--ke
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import sys
 import tempfile
@@ -67,6 +71,8 @@ def main() -> None:
                         help="the ECU's built-in law compiled with numba (default off: the scalar step)")
     parser.add_argument("--replays", type=int, default=None, help=argparse.SUPPRESS)   # the run under valgrind
     args = parser.parse_args()
+    if args.ecu_jit == "on":
+        os.environ["NUMBA_CPU_NAME"] = "generic"   # one cache entry inside and outside valgrind (before numba loads)
     dbc = resolve_dbc(args.dbc)
     config = RunConfig(args.scenario, dbc_file=str(dbc), quantize=True, key_file=args.key,
                        ecu_jit=args.ecu_jit == "on")
