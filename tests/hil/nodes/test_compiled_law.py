@@ -183,3 +183,13 @@ def test_under_frame_faults_the_compiled_step_gives_the_same_run(numba_ready):
     assert traces[1]["mode"].tolist().count(5.0) > 0      # SAFE_STATE ticks between the compiled steps
     for name in TRACE_COLUMNS:
         assert traces[0][name].tobytes() == traces[1][name].tobytes(), name
+
+
+def test_hil_run_passes_ecu_jit_to_the_ecu_process_only():
+    import argparse
+
+    config = RunConfig("emergency", ecu_jit=True)
+    assert "--ecu-jit=on" in config.to_argv("ecu") and "--ecu-jit=on" not in config.to_argv("plant")
+    assert "--ecu-jit=on" not in RunConfig("emergency").to_argv("ecu")
+    assert RunConfig.from_args(argparse.Namespace(scenario="emergency", ecu_jit="on")).ecu_jit is True
+    assert RunConfig.from_args(argparse.Namespace(scenario="emergency", ecu_jit="off")).ecu_jit is False
