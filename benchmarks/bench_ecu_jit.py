@@ -8,8 +8,12 @@ time; the controller stage (the guarded control step) is timed alone in a second
 are checked equal tick by tick (the compiled step's commands are the scalar's, bit for bit). Prints the compile
 (or numba cache load) time and the figures; asserts nothing but that equality.
 
+``--call-overhead``: instead, the compiled step's call alone (timeit, the best of 7), its constants passed as the
+48-field named tuple (``jit_step.step_terms``) or as the float64 array the ECU passes (``jit_step.ecu_step``), and
+the ECU's whole compiled law (``CompiledLaw.step``: measurements in, a ControllerOutput out) and the scalar step.
+
 Run: python benchmarks/bench_ecu_jit.py [--dbc fd|classical|FILE] [--key FILE] [--scenario emergency]
-         [--passes N]
+         [--passes N] [--call-overhead]
 """
 from __future__ import annotations
 
@@ -69,12 +73,40 @@ def replay(setups, recorded, staged: bool):
     return cores, cpu, wall
 
 
+def call_overhead(setup) -> None:
+    """The compiled step's call: named tuple vs array of constants, and the law around it [us per call]."""
+    import timeit
+
+    from controller import jit_step
+    from controller.brake_controller import ControllerState, Measurements, Mode
+    from controller.brake_controller import step as scalar_step
+
+    law = build_cores(setup, exact=False)[1].controller   # CompiledLaw, compiled or loaded
+    params = setup.controller
+    state = ControllerState(Mode.SMC_BRAKING)
+    named, array = jit_step.controller_constants(params), jit_step.constants_array(params)
+    # full pedal: the reference saturates at lambda_opt (the emergency stop); part pedal: Eq. 6's inverse (bisection)
+    for pedal, label in ((1.0, "full pedal (emergency stop)"), (0.3, "part pedal (bisection of Eq. 6's inverse)")):
+        meas = Measurements(80.0, 78.0, 25.0, -5.0, 800.0, 790.0, pedal, 0.0, 0.7, 400.0, -10.0, 200.0, 300.0)
+        arguments = (3.0, 80.0, 78.0, 25.0, pedal, 0.0, 800.0, 790.0, 400.0, 200.0, 300.0)
+        jit_step.step_terms(named, *arguments)   # compiled for the named tuple (not cached with the ECU's entry)
+        cases = (("step_terms(named tuple of 48, ...)", lambda: jit_step.step_terms(named, *arguments)),
+                 ("ecu_step(float64 array, ...)", lambda: jit_step.ecu_step(array, *arguments)),
+                 ("CompiledLaw.step(meas, state)", lambda: law.step(meas, state, params=params)),
+                 ("scalar controller.brake_controller.step", lambda: scalar_step(meas, state, params)))
+        print(f"  one slip-control tick, {label}, best of 7 timeit repeats [us per call]:")
+        for name, call in cases:
+            number = 2000
+            print(f"    {name:42s} {min(timeit.repeat(call, number=number, repeat=7)) / number * 1e6:7.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dbc", default="fd", help="fd, classical or a DBC file (default: fd)")
     parser.add_argument("--key", default=None, metavar="FILE", help="SecOC key file (authenticated frames)")
     parser.add_argument("--scenario", default="emergency")
     parser.add_argument("--passes", type=int, default=3, help="replays of the recorded loop (default 3)")
+    parser.add_argument("--call-overhead", action="store_true", help="time the compiled step's call alone")
     args = parser.parse_args()
     dbc = resolve_dbc(args.dbc)
     config = RunConfig(args.scenario, dbc_file=str(dbc), quantize=True, key_file=args.key)
@@ -82,9 +114,13 @@ def main() -> None:
     started = time.perf_counter()
     first = build_cores(setups[1], exact=False)[1]
     print(f"ECU tick, scalar vs compiled control step: {dbc.name}, SecOC {'on' if args.key else 'off'}, "
-          f"hil sim --quantize {args.scenario} loop, alternating tick by tick, {args.passes} passes [us]")
+          + ("the control step's call alone" if args.call_overhead else
+             f"hil sim --quantize {args.scenario} loop, alternating tick by tick, {args.passes} passes [us]"))
     print(f"  compiled step ready in {first.compile_s:.2f} s (numba import + compile or cache load; the core built "
           f"in {time.perf_counter() - started:.2f} s)")
+    if args.call_overhead:
+        call_overhead(setups[1])
+        return
     recorded = record(setups[0])
     totals = [[], []]
     walls = [[], []]
