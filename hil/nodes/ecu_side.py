@@ -43,6 +43,8 @@ Frame = tuple[int, bytes]
 class EcuCore:
     """Controller state, receive supervision and the frames of one tick; no bus, no clock."""
 
+    compile_s = None   # --ecu-jit on: the compiled step's compile (or cache load) time [s]; None: the scalar step
+
     def __init__(self, db, params: ControllerParams, codec, timeout_cycles: float = 3.0,
                  reaction_path: Path | None = None, *, compiled: bool = False):
         """``compiled``: the built-in law's step compiled with numba (``--ecu-jit on``, hil.nodes.compiled_law),
@@ -56,7 +58,6 @@ class EcuCore:
         self.supervisor = ReceiveSupervisor(codec, timeout_cycles, plausible=self.plausibility)
         self.controller, self.state = build_controller(params.controller_name, params)   # hil.nodes.controllers
         self.guard = ControllerGuard(db, params.controller_name)
-        self.compile_s = None   # --ecu-jit on: the compiled step's compile (or cache load) time [s]
         if compiled:
             from hil.nodes.compiled_law import compiled_law
 
