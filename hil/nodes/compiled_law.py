@@ -17,20 +17,19 @@ compiled, or loaded from numba's cache, in :func:`compiled_law`, which the ECU c
 is built: before the node announces itself or starts its loop, never inside a tick.
 
 numba's cache lives where ``NUMBA_CACHE_DIR`` points; unset, it is set here (before numba loads) to
-the user's cache folder, ``$XDG_CACHE_HOME/brake-hil/numba`` or ``~/.cache/brake-hil/numba``, the rule of
-:mod:`hil.run.batch_jit`: never beside the sources.
+the user's cache folder, one subfolder per version of the compiled sources (:mod:`hil.run.jit_cache`, the
+rule :mod:`hil.run.batch_jit` follows too): never beside the sources.
 """
 from __future__ import annotations
 
-import os
 import time
 from operator import attrgetter
-from pathlib import Path
 
 from controller.brake_controller import ControllerOutput, ControllerState, Mode
 from controller.brake_controller import step as law_step
 from controller.params import ControllerParams
 from hil.errors import HilError
+from hil.run.jit_cache import use_default_cache_dir
 
 NEEDS_NUMBA = "--ecu-jit on needs numba (pip install 'brake-hil[fast]')"
 # the Measurements fields controller.jit_step.ecu_step takes after the mode, in its argument order
@@ -40,11 +39,6 @@ _ARGUMENTS = attrgetter("wheel_speed_front_radps", "wheel_speed_rear_radps", "ve
 # controller.batch's float code of a mode -> (the Mode, the state after a tick in it: frozen, built once); keyed by
 # float, not by Mode (an Enum member's hash is a Python-level call: the state's mode goes in as float(mode))
 _RESULTS = {float(int(mode)): (mode, ControllerState(mode)) for mode in Mode}
-
-
-def _default_cache_dir() -> str:
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return str(Path(base) / "brake-hil" / "numba")
 
 
 class CompiledLaw:
@@ -97,7 +91,7 @@ def compiled_law(controller, params: ControllerParams) -> CompiledLaw:
                        f"{params.controller_spec or type(controller).__name__}")
     if params.estimation or params.lag_fill:
         raise HilError("--ecu-jit on: the compiled step covers paper mode only (--estimation off, --lag-fill off)")
-    os.environ.setdefault("NUMBA_CACHE_DIR", _default_cache_dir())
+    use_default_cache_dir()   # hil.run.jit_cache: one folder per version of the compiled sources
     try:
         from controller import jit_step
     except ImportError:
