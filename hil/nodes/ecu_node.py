@@ -37,7 +37,6 @@ from hil.errors import HilError
 from hil.nodes.ecu_side import EcuCore
 from hil.nodes.node import Node
 from hil.nodes.streamstats import StreamStats
-from hil.wire.bus import drain
 from hil.wire.codec import FrameCodec, cycle_time_s, get_message
 from hil.wire.signals import rig_messages
 
@@ -77,14 +76,19 @@ class EcuNode(Node):
                                   if abs(cycle_time_s(db, name) - self.period_s) < 1e-9)   # silent at the end
         self.compute_us = StreamStats()       # wall time of decode + control + encode [us], fixed size
         self.compute_cpu_us = StreamStats()   # the same in this thread's CPU time [us]
+        self.drain_us = StreamStats()         # realtime: wall time of the tick's bus read and acceptance filter [us]
 
     def control_tick(self, tick: int, now_s: float, messages: list[can.Message]) -> ControllerOutput:
         """Compute tick ``tick`` at simulated time ``now_s`` [s] from ``messages`` and send the frames."""
+        return self.control_frames(tick, now_s, self.frames_of(messages))
+
+    def control_frames(self, tick: int, now_s: float, received: list[tuple[int, bytes]]) -> ControllerOutput:
+        """:meth:`control_tick` from the consumed frames ``(id, bytes)`` (:meth:`Node.drain_frames`)."""
         if self._faulty:
             self.bus.now_s = now_s   # the fault layer's windows are in simulated time
         started = time.perf_counter()
         started_cpu = time.thread_time()
-        frames = self.core.compute(tick, now_s, self.frames_of(messages))
+        frames = self.core.compute(tick, now_s, received)
         compute_us = (time.perf_counter() - started) * 1e6
         self.compute_cpu_us.add((time.thread_time() - started_cpu) * 1e6)
         self.compute_us.add(compute_us)
@@ -100,7 +104,10 @@ class EcuNode(Node):
 
     def _sync(self, message: can.Message):
         """(tick, stop?) of a RIG_Sync frame, or None if it does not decode."""
-        sync = self.codec.decode(message.arbitration_id, bytes(message.data), 0.0)
+        return self._sync_frame(message.arbitration_id, bytes(message.data))
+
+    def _sync_frame(self, arbitration_id: int, data: bytes):
+        sync = self.codec.decode(arbitration_id, data, 0.0)
         if sync is None:
             return None
         return int(sync.signals["SyncTick"]), int(sync.signals["RunState"]) == self.protocol.run_state_stop
@@ -179,16 +186,20 @@ class EcuNode(Node):
                                "on the same bus?)")
 
     def _tick(self, tick: int, clock) -> bool:
-        messages = []
         now_s = tick * clock.period_s
-        for message in drain(self.bus):
-            if message.arbitration_id != self._sync_id:
-                messages.append(message)
+        started = time.perf_counter()
+        received = self.drain_frames()
+        self.drain_us.add((time.perf_counter() - started) * 1e6)
+        sync_id = self._sync_id
+        inputs = []
+        for frame in received:
+            if frame[0] != sync_id:
+                inputs.append(frame)
                 continue
-            sync = self._sync(message)
+            sync = self._sync_frame(*frame)
             if sync is not None and sync[1] and self._stop_at_s is None:
                 self._stop_at_s = now_s
-        self.control_tick(tick, now_s, messages)
+        self.control_frames(tick, now_s, inputs)
         self.last_tick = tick
         return self._stop_and_silence(now_s)
 
@@ -218,4 +229,5 @@ class EcuNode(Node):
         faults = self.bus.layer.stats() if self._faulty else None
         return {**self.core.stats(), "faults": faults, "end_reason": self.end_reason, "last_tick": self.last_tick,
                 "ignored_syncs": self.ignored_syncs, "stops_cancelled": self.stops_cancelled,
-                "compute_us": self.compute_us.to_dict(), "compute_cpu_us": self.compute_cpu_us.to_dict()}
+                "compute_us": self.compute_us.to_dict(), "compute_cpu_us": self.compute_cpu_us.to_dict(),
+                "drain_us": self.drain_us.to_dict()}

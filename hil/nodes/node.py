@@ -25,7 +25,7 @@ from typing import Callable
 import can
 
 from hil.nodes.trace import NodeTrace
-from hil.wire.bus import consume_only, fd_frame_ids, send_frame
+from hil.wire.bus import FrameReader, accepted_frames, consume_only, fd_frame_ids, send_frame
 
 Frame = tuple[int, bytes]
 
@@ -39,6 +39,7 @@ class Node:
         self.bus = bus
         self.db = db
         self._wanted = consume_only(bus, db, consumes)
+        self._reader = FrameReader(bus, self._wanted)   # the realtime drain: consumed frames only
         self._fd_ids = fd_frame_ids(db)
         self._trace = NodeTrace(trace_path, self.trace_fields, every=trace_every)
         self._notice = notice
@@ -88,10 +89,13 @@ class Node:
 
     def frames_of(self, messages) -> list[Frame]:
         """``(id, bytes)`` of the received messages this node consumes (udp_multicast also loops a
-        node's own frames back; error and remote frames carry no data)."""
-        wanted = self._wanted
-        return [(m.arbitration_id, bytes(m.data)) for m in messages
-                if m.arbitration_id in wanted and not (m.is_error_frame or m.is_remote_frame)]
+        node's own frames back; standard-ID data frames only, as SocketCAN's kernel filters pass them)."""
+        return accepted_frames(messages, self._wanted)
+
+    def drain_frames(self) -> list[Frame]:
+        """The consumed frames waiting on the bus, without blocking (:class:`hil.wire.bus.FrameReader`: on
+        udp_multicast, a frame of another ID is dropped at the socket before any object is built)."""
+        return self._reader.drain()
 
     def write_trace_row(self, row: list) -> None:
         if self._trace.enabled:

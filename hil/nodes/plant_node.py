@@ -26,7 +26,6 @@ from hil.errors import HilError
 from hil.nodes.node import Node
 from hil.nodes.plant_side import PlantCore, RunSettings, sensor_frames
 from hil.nodes.trace import TRACE_COLUMNS
-from hil.wire.bus import drain
 from hil.wire.codec import COUNTER_MODULUS, SYNC_FRAMES, FrameCodec, cycle_time_s, get_message
 from hil.wire.protocol import ProtocolConstants
 from hil.wire.signals import rig_messages, signals_from_fields
@@ -172,7 +171,7 @@ class PlantNode(Node):
             clock.wait_next()
             self.send(sensor_frames(hold_tick, core.values, core.schedule, self.codec, self.periodic_by_bcm))
             hold_tick += 1
-            core.receive(self.frames_of(drain(self.bus)))
+            core.receive(self.drain_frames())
             if all(core.supervisor.latest_frame(name) is not None for name in core.command_names):
                 clock.align()
                 self.say_once("running", "ECU commands valid, running")
@@ -185,7 +184,7 @@ class PlantNode(Node):
         core = self.core
         self.send(core.sense(skip=self.periodic_by_bcm))
         self._refresh_periodic(core.values)
-        core.receive(self.frames_of(drain(self.bus)))
+        core.receive(self.drain_frames())
         core.apply()
         return self._end_tick()
 

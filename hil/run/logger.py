@@ -6,7 +6,9 @@ message in a bus run's summary is what the logger saw on the wire.
 
 Losing no frame: the receive path does no per-frame decoding (the status frames are checked in
 batches of ``CHECK_BATCH`` and when the log is closed, :meth:`BusLogger.check_status_frames`, so
-the pending list stays bounded however long the run), the logger asks the kernel for a large socket
+the pending list stays bounded however long the run); on python-can's udp_multicast bus its thread
+reads the socket itself (:class:`UdpLogReader`: one system call per datagram, no ``can.Message``
+per standard data frame, the candump line written directly as python-can's writer writes it), the logger asks the kernel for a large socket
 receive buffer (:func:`hil.wire.bus.enlarge_receive_buffer`), and what the kernel still drops
 at its socket is counted (:func:`hil.wire.bus.socket_drops`, udp_multicast) and reported as
 ``socket_drops`` in the run's summary, so ``count + socket_drops`` is every frame on the bus.
@@ -81,7 +83,11 @@ class BusLogger(can.Listener):
         self.receive_buffer_bytes = enlarge_receive_buffer(bus) if bus is not None else None
         self._drops_at_start = socket_drops(bus) if bus is not None else None
         self.socket_drops: int | None = None if self._drops_at_start is None else 0
-        self.notifier = can.Notifier(bus, [self], timeout=0.05) if threaded and bus is not None else None
+        self.notifier = self.reader = None
+        if threaded and bus is not None:
+            self.reader = UdpLogReader.start(self, bus)
+            if self.reader is None:
+                self.notifier = can.Notifier(bus, [self], timeout=0.05)
 
     @classmethod
     def replay(cls, path: Path, db, notes: list[str]) -> "BusLogger | None":
@@ -164,8 +170,11 @@ class BusLogger(can.Listener):
             self._rotate()
 
     def _candump_file(self):
-        writer = self.writer.writer if self.rotating else self.writer
-        return writer.file
+        return self._inner_writer().file
+
+    def _inner_writer(self):
+        """python-can's candump writer of the current piece (under a SizedRotatingLogger when rotating)."""
+        return self.writer.writer if self.rotating else self.writer
 
     def _rotate(self) -> None:
         """python-can's own rollover (what SizedRotatingLogger does on a message), for the direct writes."""
@@ -187,6 +196,9 @@ class BusLogger(can.Listener):
         """Log what is queued at the close; frames stamped after it (a third node still sending: a flood)
         belong to no run and would keep the drain going for ever."""
         closed_at = time.time()
+        if self.reader is not None:
+            self.reader.read_waiting(until=closed_at)
+            return
         while (message := self.bus.recv(timeout=0.0)) is not None:
             self.on_message_received(message)
             if message.timestamp and message.timestamp > closed_at:
@@ -207,12 +219,17 @@ class BusLogger(can.Listener):
         if self.notifier is not None:
             self.notifier.stop()
             self.notifier = None
+        if self.reader is not None:
+            self.reader.stop()
         if self.bus is not None:
             self.drain()
             drops = socket_drops(self.bus)
             if drops is not None and self._drops_at_start is not None:
                 self.socket_drops = drops - self._drops_at_start
         self.check_status_frames()
+        if self.reader is not None and self.reader.error is not None:
+            error, self.reader.error = self.reader.error, None
+            raise HilError(f"bus logger: reading the bus failed: {' '.join(str(error).split()) or type(error).__name__}")
         if self.writer is not None:
             self.writer.stop()
             if self._compress_pieces:   # the last piece too: every piece of a .gz log is gzip
@@ -224,6 +241,146 @@ class BusLogger(can.Listener):
         if self.path is None:
             return []
         return [path.name for path in log_pieces(self.path)]
+
+
+class UdpLogReader:
+    """The logger's thread on python-can's udp_multicast bus: reads the socket itself (what python-can's
+    Notifier and ``recv`` do per frame, less the ``select`` per frame and the ``can.Message``).
+
+    A standard-ID data frame (the rig's and any flood's) goes straight into the log as the line python-can's
+    candump writer makes of it (:func:`candump_line`; the writer's timestamp rule: never before the first
+    frame's), into the per-ID counts and, for the status frames, into the batch check; any other frame
+    (extended, remote, error, FD without bit-rate switch or with ESI, a channel in the datagram) is built
+    as python-can builds it and takes :meth:`BusLogger.on_message_received`. The kernel's receive timestamp
+    (SO_TIMESTAMPNS) is the frame's, as in python-can. A datagram python-can could not unpack is counted
+    (:attr:`undecodable`), not logged.
+    """
+
+    def __init__(self, logger: BusLogger, bus, multicast) -> None:
+        import struct
+
+        self.logger = logger
+        self.bus = bus
+        self._socket = multicast._socket
+        self._size = multicast.max_buffer
+        self._ancillary = multicast.received_ancillary_buffer_size
+        self._stamp = struct.Struct(multicast.received_timestamp_struct).unpack
+        self._fd = bus.protocol.name == "CAN_FD"
+        self.undecodable = 0
+        self.error: BaseException | None = None
+        import threading
+
+        self._stopping = threading.Event()
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._run, name="hil-bus-logger", daemon=True)
+
+    @classmethod
+    def start(cls, logger: BusLogger, bus) -> "UdpLogReader | None":
+        """A running reader of ``bus``, or None where it does not apply (another bus; no nanosecond stamps)."""
+        from hil.wire.bus import udp_multicast_socket
+
+        multicast = udp_multicast_socket(bus)
+        if multicast is None or not getattr(multicast, "timestamp_nanosecond", False) or logger.writer is not None \
+                and not hasattr(logger._inner_writer(), "file"):
+            return None
+        reader = cls(logger, bus, multicast)
+        reader._thread.start()
+        return reader
+
+    def _run(self) -> None:
+        import select
+
+        sock, stopping = self._socket, self._stopping
+        try:
+            while not stopping.is_set():
+                if select.select([sock], [], [], 0.05)[0]:
+                    self.read_waiting()
+        except BaseException as exc:   # noqa: BLE001 - reported by BusLogger.close
+            self.error = exc
+
+    def stop(self) -> None:
+        self._stopping.set()
+        if self._thread.is_alive():
+            self._thread.join()
+
+    def read_waiting(self, until: float | None = None) -> None:
+        """Log every datagram waiting at the socket (``until``: stop after a frame stamped later)."""
+        import socket
+
+        import msgpack
+
+        logger = self.logger
+        recvmsg, size, ancillary, stamp = self._socket.recvmsg, self._size, self._ancillary, self._stamp
+        flags, unpack, fd_bus = socket.MSG_DONTWAIT, msgpack.unpackb, self._fd
+        writer = logger._inner_writer() if logger.writer is not None else None
+        write = writer.file.write if writer is not None else _no_file
+        channel = _writer_channel(writer)
+        checked, intervals, watch_id = logger._checked, logger.intervals, logger.watch_id
+        with self._lock:
+            while True:
+                try:
+                    datagram, ancdata, _, _ = recvmsg(size, ancillary, flags)
+                except BlockingIOError:
+                    break
+                try:
+                    seconds, nanoseconds = stamp(ancdata[0][2])
+                    timestamp = seconds + nanoseconds * 1.0e-9
+                    fields = unpack(datagram, raw=False)
+                    arbitration_id, data, fd = fields["arbitration_id"], fields["data"], fields["is_fd"]
+                    standard = not (fields["is_extended_id"] or fields["is_remote_frame"] or fields["is_error_frame"]
+                                    or fields["channel"] is not None or fields["error_state_indicator"]
+                                    or (fd and not fields["bitrate_switch"])) and data.__class__ is bytes \
+                        and arbitration_id.__class__ is int and 0 <= arbitration_id < 0x800
+                except Exception:   # noqa: BLE001 - whatever a datagram holds, it is no frame
+                    self.undecodable += 1
+                    continue
+                if fd and not fd_bus:
+                    continue                 # python-can drops an FD frame on a classical bus
+                if not standard:
+                    try:
+                        message = can.Message(check=True, **{**fields, "timestamp": timestamp})
+                    except Exception:   # noqa: BLE001
+                        self.undecodable += 1
+                        continue
+                    logger.on_message_received(message)
+                    writer = logger._inner_writer() if logger.writer is not None else None   # a rollover
+                    write = writer.file.write if writer is not None else _no_file
+                else:
+                    if writer is not None:       # CanutilsLogWriter's rule: never before the first frame's stamp
+                        if writer.last_timestamp is None:
+                            writer.last_timestamp = timestamp or 0.0
+                        line_time = timestamp if timestamp >= writer.last_timestamp else writer.last_timestamp
+                    else:
+                        line_time = timestamp
+                    write(candump_line(line_time, channel, arbitration_id, data, fd))
+                    logger.count += 1
+                    if logger.first_timestamp is None:
+                        logger.first_timestamp = timestamp
+                    stamps = intervals.get(arbitration_id)
+                    if stamps is None:
+                        stamps = intervals[arbitration_id] = IntervalStats()
+                    stamps.add(timestamp)
+                    if arbitration_id in checked:
+                        logger._unchecked.append((arbitration_id, data, timestamp))
+                        if len(logger._unchecked) >= CHECK_BATCH:
+                            logger.check_status_frames()
+                    if arbitration_id == watch_id:
+                        logger.watched = can.Message(timestamp=timestamp, arbitration_id=arbitration_id, data=data,
+                                                     is_extended_id=False, is_fd=fd, bitrate_switch=fd, check=False)
+                    if logger.rotating and logger.writer.should_rollover(None):
+                        logger._rotate()
+                        writer = logger._inner_writer()
+                        write = writer.file.write
+                if until is not None and timestamp > until:
+                    break
+
+
+def _writer_channel(writer) -> str:
+    """The channel python-can's candump writer names for a frame without one (``vcan0`` unless set)."""
+    channel = getattr(writer, "channel", "vcan0") if writer is not None else "vcan0"
+    if isinstance(channel, int) or (isinstance(channel, str) and channel.isdigit()):
+        channel = f"can{channel}"
+    return channel
 
 
 def log_pieces(path: Path) -> list[Path]:

@@ -177,6 +177,122 @@ def drain(bus: can.BusABC) -> list[can.Message]:
     return messages
 
 
+def accepted_frames(messages, wanted: frozenset[int] | None) -> list[tuple[int, bytes]]:
+    """``(id, bytes)`` of the standard-ID data frames among ``messages`` whose ID is in ``wanted`` (None: all).
+
+    The acceptance filter of a node: what SocketCAN's kernel filters of :func:`consume_only` pass (standard
+    IDs only; error and remote frames carry no data)."""
+    return [(m.arbitration_id, bytes(m.data)) for m in messages
+            if (wanted is None or m.arbitration_id in wanted)
+            and not (m.is_extended_id or m.is_error_frame or m.is_remote_frame)]
+
+
+# python-can's udp_multicast datagram (can.interfaces.udp_multicast.utils.pack_message): a msgpack map of 11
+# entries whose first two are "timestamp" (a float64) and "arbitration_id"; the ID's encoding starts at byte 35
+_UDP_HEAD = b"\x8b\xa9timestamp\xcb"
+_UDP_ID_KEY = b"\xaearbitration_id"
+_UDP_ID_AT = 35
+
+
+class FrameReader:
+    """The frames a node consumes, read off its bus connection without blocking: ``(id, bytes)`` in arrival order.
+
+    On python-can's ``udp_multicast`` bus (which has no kernel filter: every node reads every frame on the
+    bus) it reads the socket itself, as an acceptance filter would: the arbitration ID is read from the
+    datagram's fixed position and a frame of an ID the node does not consume is dropped there, before any
+    object is built; a consumed one is unpacked (msgpack) straight into ``(id, bytes)``, without python-can's
+    ``can.Message``. What it returns is what ``accepted_frames(drain(bus), wanted)`` returns for the same
+    datagrams, except that a datagram python-can cannot unpack is dropped and counted in :attr:`undecodable`
+    (python-can's ``recv`` raises on it) and an FD frame on a classical bus is dropped without ending the drain.
+    Any other bus (``virtual``, SocketCAN, a :class:`hil.wire.faults.FaultyBus` wrapping any of them) is read
+    with :func:`drain` and :func:`accepted_frames`.
+    """
+
+    def __init__(self, bus: can.BusABC, wanted: frozenset[int] | None):
+        self.bus = bus
+        self.wanted = wanted
+        self.undecodable = 0     # udp_multicast datagrams that are no python-can frame
+        self._recv = None
+        self._size = 4096
+        self._fd = True
+        udp = udp_multicast_socket(bus)
+        if udp is not None:
+            self._recv, self._size = udp._socket.recv, udp.max_buffer
+            self._fd = getattr(getattr(bus, "protocol", None), "name", "CAN_FD") == "CAN_FD"
+
+    @classmethod
+    def for_socket(cls, recv, wanted: frozenset[int] | None, fd: bool = True) -> "FrameReader":
+        """A reader of a socket's ``recv(bufsize, flags)`` (python-can udp_multicast datagrams; benchmarks, tests)."""
+        reader = cls.__new__(cls)
+        reader.bus, reader.wanted, reader.undecodable = None, wanted, 0
+        reader._recv, reader._size, reader._fd = recv, 4096, fd
+        return reader
+
+    def drain(self) -> list[tuple[int, bytes]]:
+        """Every consumed frame already waiting, without blocking."""
+        recv = self._recv
+        if recv is None:
+            return accepted_frames(drain(self.bus), self.wanted)
+        import socket
+
+        wanted, size, flags = self.wanted, self._size, socket.MSG_DONTWAIT
+        head, id_key, at = _UDP_HEAD, _UDP_ID_KEY, _UDP_ID_AT
+        frames = []
+        while True:
+            try:
+                datagram = recv(size, flags)
+            except BlockingIOError:
+                return frames
+            if wanted is not None and datagram[20:35] == id_key and datagram[:12] == head and len(datagram) > 37:
+                tag = datagram[at]
+                if tag < 0x80:
+                    arbitration_id = tag
+                elif tag == 0xCD:
+                    arbitration_id = (datagram[at + 1] << 8) | datagram[at + 2]
+                elif tag == 0xCC:
+                    arbitration_id = datagram[at + 1]
+                else:
+                    arbitration_id = -1      # a 32-bit ID (extended): never a consumed standard ID
+                if arbitration_id not in wanted:
+                    continue
+            frame = self._unpack(datagram)
+            if frame is not None and (wanted is None or frame[0] in wanted):
+                frames.append(frame)
+
+    def _unpack(self, datagram: bytes) -> tuple[int, bytes] | None:
+        """``(id, bytes)`` of a standard-ID data frame, or None (another kind of frame, or undecodable)."""
+        import msgpack
+
+        try:
+            fields = msgpack.unpackb(datagram, raw=False)
+            arbitration_id = fields["arbitration_id"]
+            data = fields["data"]
+            if fields.get("is_extended_id") or fields.get("is_remote_frame") or fields.get("is_error_frame"):
+                return None
+            if fields.get("is_fd") and not self._fd:
+                return None          # python-can drops an FD frame on a classical bus
+            if arbitration_id.__class__ is not int:
+                raise TypeError("arbitration_id")
+            return arbitration_id, data if data.__class__ is bytes else bytes(data)
+        except Exception:   # noqa: BLE001 - whatever a datagram holds, it is no frame
+            self.undecodable += 1
+            return None
+
+
+def udp_multicast_socket(bus: can.BusABC):
+    """The multicast socket wrapper of python-can's own UdpMulticastBus (not a subclass or a wrapper), or None."""
+    try:
+        from can.interfaces.udp_multicast import UdpMulticastBus
+    except ImportError:
+        return None
+    if type(bus) is not UdpMulticastBus:
+        return None
+    multicast = getattr(bus, "_multicast", None)
+    if multicast is None or not hasattr(getattr(multicast, "_socket", None), "recv"):
+        return None
+    return multicast
+
+
 LOGGER_RECEIVE_BUFFER_BYTES = 64 * 1024 * 1024   # the logger's socket buffer: seconds of a flooded bus
 
 

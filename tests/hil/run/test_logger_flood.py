@@ -60,3 +60,65 @@ def test_logger_count_equals_what_was_sent_under_flood(namespace):
     assert figures["drops"] is not None               # the kernel's count is read (udp: /proc/net/udp)
     assert figures["logged"] + figures["drops"] == figures["sent"]
     assert figures["drops"] == 0, figures             # the 64 MB socket buffer absorbs the backlog
+
+
+SAME_LOG = r"""
+import json, random, sys, time
+import can
+import hil.run.logger as logging_
+from hil.run.logger import BusLogger
+from hil.wire.bus import open_bus, parse_bus_spec
+from hil.wire.codec import load_dbc
+
+db = load_dbc(sys.argv[2])
+spec = parse_bus_spec("udp_multicast")
+fd = any(m.is_fd for m in db.messages)
+fast_bus, plain_bus, tx = open_bus(spec, fd=fd), open_bus(spec, fd=fd), open_bus(spec, fd=True)
+fast = BusLogger(fast_bus, __import__("pathlib").Path(sys.argv[1]) / "fast.log", db, threaded=True)
+start = logging_.UdpLogReader.start
+logging_.UdpLogReader.start = classmethod(lambda cls, logger, bus: None)      # python-can's Notifier
+plain = BusLogger(plain_bus, __import__("pathlib").Path(sys.argv[1]) / "plain.log", db, threaded=True)
+logging_.UdpLogReader.start = start
+rng = random.Random(3)
+ids = [m.frame_id for m in db.messages]
+for k in range(3000):
+    kind = rng.random()
+    frame_id = rng.choice(ids) if rng.random() < 0.5 else rng.randrange(0x800)
+    is_fd = kind < 0.2
+    data = rng.randbytes(rng.choice((0, 8, 12, 64)) if is_fd else rng.randrange(9))
+    message = can.Message(arbitration_id=frame_id if kind < 0.9 else rng.randrange(1 << 29), data=data,
+                          is_extended_id=kind >= 0.9, is_fd=is_fd, bitrate_switch=is_fd and kind < 0.15,
+                          error_state_indicator=is_fd and kind < 0.02)
+    if 0.85 <= kind < 0.87:
+        message = can.Message(arbitration_id=frame_id, is_remote_frame=True, is_extended_id=False, dlc=2)
+    tx.send(message)
+    if k % 200 == 0:
+        time.sleep(0.01)
+time.sleep(0.5)
+fast.close(); plain.close()
+out = {}
+for name, logger in (("fast", fast), ("plain", plain)):
+    out[name] = {"count": logger.count, "per_id": {str(i): s.count for i, s in sorted(logger.intervals.items())},
+                 "rx": logger.codec.stats()["rx"], "reader": logger.reader is not None}
+print(json.dumps(out))
+for bus in (fast_bus, plain_bus, tx):
+    bus.shutdown()
+"""
+
+
+@pytest.mark.parametrize("profile", ["classical", "fd"])
+def test_the_logger_s_udp_reader_writes_the_log_python_can_s_notifier_writes(namespace, tmp_path, profile):
+    result = subprocess.run(["ip", "netns", "exec", namespace, sys.executable, "-c", SAME_LOG, str(tmp_path), profile],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    figures = json.loads(result.stdout.strip().splitlines()[-1])
+    fast, plain = figures["fast"], figures["plain"]
+    assert fast["reader"] is True and plain["reader"] is False
+    assert fast["count"] == plain["count"] > 2000
+    assert fast["per_id"] == plain["per_id"] and fast["rx"] == plain["rx"]
+    # every line equal but its kernel receive timestamp (each socket has its own)
+    strip = lambda path: [line.split(") ", 1)[1] for line in path.read_text().splitlines()]   # noqa: E731
+    fast_lines, plain_lines = strip(tmp_path / "fast.log"), strip(tmp_path / "plain.log")
+    assert fast_lines == plain_lines
+    assert any("##1" in line for line in fast_lines) == (profile == "fd")
+    assert any(line.split()[1].split("#")[0].__len__() == 8 for line in fast_lines)     # extended IDs logged too
