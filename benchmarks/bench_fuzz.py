@@ -90,8 +90,16 @@ def realtime(rate: float, time_scale: str, scenario: str, surface: str) -> None:
            int(ecu.get("skipped_ticks") or 0) + int(plant.get("skipped_ticks") or 0))
     print(f"  battery over-current ticks {trace_overcurrent_ticks(trace, setup)} (the pack's true current past its "
           "BMS limits, any cause; not a target)")
+    figures = lambda name: ecu.get(name) or {}   # noqa: E731
+    print("  ECU per tick [us]: compute p50 {p50} p99 {p99}".format(**_rounded(figures("compute_us")))
+          + ", CPU p50 {p50} p99 {p99}".format(**_rounded(figures("compute_cpu_us")))
+          + "; bus read + acceptance filter p50 {p50} p99 {p99}".format(**_rounded(figures("drain_us"))))
     print(f"  (run folder {out}; ECU end: {summary.get('ecu_end')}; ECU unknown IDs "
           f"{ecu.get('receive', {}).get('unknown_ids')}; logger socket drops {summary.get('logger_socket_drops')})")
+
+
+def _rounded(stats: dict) -> dict:
+    return {key: "-" if stats.get(key) is None else f"{stats[key]:.0f}" for key in ("p50", "p99")}
 
 
 def _print(mode, fuzzed, exits, violations, ecu_ticks, plant_ticks, misses, ratio, wall_s, skipped=0) -> None:

@@ -313,11 +313,13 @@ def run_under_valgrind(argv) -> list[int]:
 
 
 def _run_child(items) -> None:
-    """Under valgrind: every item once to warm up, then once inside the functools.reduce callgrind dumps."""
+    """Under valgrind: every item once to warm up, every item's state set up, then every item once inside a
+    functools.reduce call, in a row: the last len(items) dumps (libraries call reduce in their set-up too)."""
     for _node, _kind, _stage, _count, setup, work in items:
         work(setup())
-        state = setup()
-        functools.reduce(lambda _acc, _x: work(state), (0,), None)
+    states = [setup() for _node, _kind, _stage, _count, setup, _work in items]
+    for (_node, _kind, _stage, _count, _setup, work), state in zip(items, states):
+        functools.reduce(lambda _acc, _x, work=work, state=state: work(state), (0,), None)
 
 
 def main() -> None:
@@ -338,8 +340,9 @@ def main() -> None:
         return
     if args.instructions:
         totals = run_under_valgrind(["--dbc", args.dbc, "--frames", str(args.frames)])
-        if len(totals) != len(items):
+        if len(totals) < len(items):
             sys.exit(f"bench_receive: {len(totals)} callgrind dumps for {len(items)} items")
+        totals = totals[-len(items):]
         figures = {(n, k, s): total / count for (n, k, s, count, _, _), total in zip(items, totals)}
         unit, fmt = "instructions per frame (callgrind)", "{:9.0f}"
     else:

@@ -38,9 +38,9 @@ def main() -> int:
                 continue
             for _ in range(min(due - sent, 200)):
                 arbitration_id = rng.choice(rig_ids) if rng.random() < 0.5 else rng.randrange(0x800)
-                data = bytes(rng.randrange(256) for _ in range(rng.randrange(9)))
+                data = rng.randbytes(rng.randrange(9))   # DLC 0..8, random bytes (one call: less CPU per frame)
                 try:
-                    bus.send(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False))
+                    bus.send(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False, check=False))
                 except can.CanError:
                     continue
                 sent += 1

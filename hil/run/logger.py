@@ -346,6 +346,10 @@ class UdpLogReader:
                     writer = logger._inner_writer() if logger.writer is not None else None   # a rollover
                     write = writer.file.write if writer is not None else _no_file
                 else:
+                    if logger.rotating and logger.writer.should_rollover(None):   # as SizedRotatingLogger: first
+                        logger._rotate()
+                        writer = logger._inner_writer()
+                        write = writer.file.write
                     if writer is not None:       # CanutilsLogWriter's rule: never before the first frame's stamp
                         if writer.last_timestamp is None:
                             writer.last_timestamp = timestamp or 0.0
@@ -367,10 +371,6 @@ class UdpLogReader:
                     if arbitration_id == watch_id:
                         logger.watched = can.Message(timestamp=timestamp, arbitration_id=arbitration_id, data=data,
                                                      is_extended_id=False, is_fd=fd, bitrate_switch=fd, check=False)
-                    if logger.rotating and logger.writer.should_rollover(None):
-                        logger._rotate()
-                        writer = logger._inner_writer()
-                        write = writer.file.write
                 if until is not None and timestamp > until:
                     break
 

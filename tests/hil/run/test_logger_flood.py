@@ -74,17 +74,22 @@ db = load_dbc(sys.argv[2])
 spec = parse_bus_spec("udp_multicast")
 fd = any(m.is_fd for m in db.messages)
 fast_bus, plain_bus, tx = open_bus(spec, fd=fd), open_bus(spec, fd=fd), open_bus(spec, fd=True)
-fast = BusLogger(fast_bus, __import__("pathlib").Path(sys.argv[1]) / "fast.log", db, threaded=True)
+rotate = int(sys.argv[3])
+fast = BusLogger(fast_bus, __import__("pathlib").Path(sys.argv[1]) / "fast" / "bus.log", db, threaded=True,
+                 rotate_bytes=rotate)
 start = logging_.UdpLogReader.start
 logging_.UdpLogReader.start = classmethod(lambda cls, logger, bus: None)      # python-can's Notifier
-plain = BusLogger(plain_bus, __import__("pathlib").Path(sys.argv[1]) / "plain.log", db, threaded=True)
+plain = BusLogger(plain_bus, __import__("pathlib").Path(sys.argv[1]) / "plain" / "bus.log", db, threaded=True,
+                  rotate_bytes=rotate)
 logging_.UdpLogReader.start = start
 rng = random.Random(3)
 ids = [m.frame_id for m in db.messages]
 for k in range(3000):
     kind = rng.random()
     frame_id = rng.choice(ids) if rng.random() < 0.5 else rng.randrange(0x800)
-    is_fd = kind < 0.2
+    # (rotated: no FD frame on the classical bus: python-can's recv(timeout=0) returns None at one, which ends
+    # the Notifier logger's drain at its close early, and that path is what the reader is compared with)
+    is_fd = kind < 0.2 and not rotate
     data = rng.randbytes(rng.choice((0, 8, 12, 64)) if is_fd else rng.randrange(9))
     message = can.Message(arbitration_id=frame_id if kind < 0.9 else rng.randrange(1 << 29), data=data,
                           is_extended_id=kind >= 0.9, is_fd=is_fd, bitrate_switch=is_fd and kind < 0.15,
@@ -99,17 +104,20 @@ fast.close(); plain.close()
 out = {}
 for name, logger in (("fast", fast), ("plain", plain)):
     out[name] = {"count": logger.count, "per_id": {str(i): s.count for i, s in sorted(logger.intervals.items())},
-                 "rx": logger.codec.stats()["rx"], "reader": logger.reader is not None}
+                 "rx": logger.codec.stats()["rx"], "reader": logger.reader is not None, "pieces": logger.pieces()}
 print(json.dumps(out))
 for bus in (fast_bus, plain_bus, tx):
     bus.shutdown()
 """
 
 
-@pytest.mark.parametrize("profile", ["classical", "fd"])
-def test_the_logger_s_udp_reader_writes_the_log_python_can_s_notifier_writes(namespace, tmp_path, profile):
-    result = subprocess.run(["ip", "netns", "exec", namespace, sys.executable, "-c", SAME_LOG, str(tmp_path), profile],
-                            capture_output=True, text=True, timeout=120)
+@pytest.mark.parametrize("profile, rotate", [("classical", 0), ("fd", 0), ("classical", 20_000)],
+                         ids=["classical", "fd", "rotated"])
+def test_the_logger_s_udp_reader_writes_the_log_python_can_s_notifier_writes(namespace, tmp_path, profile, rotate):
+    for name in ("fast", "plain"):
+        (tmp_path / name).mkdir()
+    result = subprocess.run(["ip", "netns", "exec", namespace, sys.executable, "-c", SAME_LOG, str(tmp_path), profile,
+                             str(rotate)], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     figures = json.loads(result.stdout.strip().splitlines()[-1])
     fast, plain = figures["fast"], figures["plain"]
@@ -117,8 +125,13 @@ def test_the_logger_s_udp_reader_writes_the_log_python_can_s_notifier_writes(nam
     assert fast["count"] == plain["count"] > 2000
     assert fast["per_id"] == plain["per_id"] and fast["rx"] == plain["rx"]
     # every line equal but its kernel receive timestamp (each socket has its own)
+    assert len(fast["pieces"]) == len(plain["pieces"]) == (1 if not rotate else len(plain["pieces"]))
+    if rotate:
+        assert len(plain["pieces"]) > 3
     strip = lambda path: [line.split(") ", 1)[1] for line in path.read_text().splitlines()]   # noqa: E731
-    fast_lines, plain_lines = strip(tmp_path / "fast.log"), strip(tmp_path / "plain.log")
-    assert fast_lines == plain_lines
+    for fast_piece, plain_piece in zip(fast["pieces"], plain["pieces"]):
+        assert strip(tmp_path / "fast" / fast_piece) == strip(tmp_path / "plain" / plain_piece)
+    fast_lines = [line for piece in fast["pieces"] for line in strip(tmp_path / "fast" / piece)]
+    assert len(fast_lines) == fast["count"]
     assert any("##1" in line for line in fast_lines) == (profile == "fd")
     assert any(line.split()[1].split("#")[0].__len__() == 8 for line in fast_lines)     # extended IDs logged too
