@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import gc
 import os
 import random
 import struct
@@ -318,6 +319,8 @@ def _run_child(items) -> None:
     for _node, _kind, _stage, _count, setup, work in items:
         work(setup())
     states = [setup() for _node, _kind, _stage, _count, setup, _work in items]
+    gc.collect()
+    gc.freeze()     # as a node does before its loop: the set-up's objects leave the collector's view
     for (_node, _kind, _stage, _count, _setup, work), state in zip(items, states):
         functools.reduce(lambda _acc, _x, work=work, state=state: work(state), (0,), None)
 

@@ -25,7 +25,7 @@ import can
 
 from hil.errors import HilError
 from hil.nodes.streamstats import IntervalStats
-from hil.wire.bus import enlarge_receive_buffer, socket_drops
+from hil.wire.bus import enlarge_receive_buffer, socket_drops, udp_data_frame
 from hil.wire.codec import FrameCodec
 from hil.wire.signals import rig_messages
 
@@ -322,15 +322,20 @@ class UdpLogReader:
                     datagram, ancdata, _, _ = recvmsg(size, ancillary, flags)
                 except BlockingIOError:
                     break
+                plain = udp_data_frame(datagram)
                 try:
                     seconds, nanoseconds = stamp(ancdata[0][2])
                     timestamp = seconds + nanoseconds * 1.0e-9
-                    fields = unpack(datagram, raw=False)
-                    arbitration_id, data, fd = fields["arbitration_id"], fields["data"], fields["is_fd"]
-                    standard = not (fields["is_extended_id"] or fields["is_remote_frame"] or fields["is_error_frame"]
-                                    or fields["channel"] is not None or fields["error_state_indicator"]
-                                    or (fd and not fields["bitrate_switch"])) and data.__class__ is bytes \
-                        and arbitration_id.__class__ is int and 0 <= arbitration_id < 0x800
+                    if plain is not None:
+                        arbitration_id, data, fd = plain
+                        standard = True
+                    else:
+                        fields = unpack(datagram, raw=False)
+                        arbitration_id, data, fd = fields["arbitration_id"], fields["data"], fields["is_fd"]
+                        standard = not (fields["is_extended_id"] or fields["is_remote_frame"]
+                                        or fields["is_error_frame"] or fields["channel"] is not None
+                                        or fields["error_state_indicator"] or (fd and not fields["bitrate_switch"])) \
+                            and data.__class__ is bytes and arbitration_id.__class__ is int and 0 <= arbitration_id < 0x800
                 except Exception:   # noqa: BLE001 - whatever a datagram holds, it is no frame
                     self.undecodable += 1
                     continue

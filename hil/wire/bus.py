@@ -192,6 +192,46 @@ def accepted_frames(messages, wanted: frozenset[int] | None) -> list[tuple[int, 
 _UDP_HEAD = b"\x8b\xa9timestamp\xcb"
 _UDP_ID_KEY = b"\xaearbitration_id"
 _UDP_ID_AT = 35
+# ... then, for a standard-ID data frame without a channel: the three flags False, channel nil, the DLC (a fixint),
+# the data (bin 8), and is_fd / bitrate_switch / error_state_indicator (classical, or FD with bit-rate switch)
+_UDP_FLAGS = b"\xaeis_extended_id\xc2\xafis_remote_frame\xc2\xaeis_error_frame\xc2\xa7channel\xc0\xa3dlc"
+_UDP_FLAGS_LENGTH = len(_UDP_FLAGS)
+_UDP_DATA_KEY = b"\xa4data\xc4"
+_UDP_TAILS = {b"\xa5is_fd\xc2\xaebitrate_switch\xc2\xb5error_state_indicator\xc2": False,
+              b"\xa5is_fd\xc3\xaebitrate_switch\xc3\xb5error_state_indicator\xc2": True}
+
+
+def udp_data_frame(datagram: bytes) -> tuple[int, bytes, bool] | None:
+    """``(id, data, fd)`` of a python-can udp_multicast datagram of a standard-ID data frame without a channel
+    (classical, or FD with bit-rate switching), read at the fixed positions of python-can's msgpack layout;
+    None for anything else (another kind of frame, another layout: then unpack it with msgpack).
+
+    The same values msgpack and python-can's ``unpack_message`` give (``tests/hil/wire/test_frame_reader.py``),
+    at a fraction of the cost: no dict, no key strings, no ``can.Message``."""
+    try:
+        if datagram[20:35] != _UDP_ID_KEY or datagram[:12] != _UDP_HEAD:
+            return None
+        tag = datagram[35]
+        if tag < 0x80:
+            arbitration_id, at = tag, 36
+        elif tag == 0xCD:
+            arbitration_id, at = (datagram[36] << 8) | datagram[37], 38
+        elif tag == 0xCC:
+            arbitration_id, at = datagram[36], 37
+        else:
+            return None
+        flags_end = at + _UDP_FLAGS_LENGTH
+        if datagram[at:flags_end] != _UDP_FLAGS or datagram[flags_end] >= 0x80 \
+                or datagram[flags_end + 1:flags_end + 7] != _UDP_DATA_KEY:
+            return None
+        start = flags_end + 8
+        end = start + datagram[flags_end + 7]
+        fd = _UDP_TAILS.get(datagram[end:])
+        if fd is None or arbitration_id >= 0x800:
+            return None
+        return arbitration_id, datagram[start:end], fd
+    except IndexError:
+        return None
 
 
 class FrameReader:
@@ -255,7 +295,13 @@ class FrameReader:
                     arbitration_id = -1      # a 32-bit ID (extended): never a consumed standard ID
                 if arbitration_id not in wanted:
                     continue
-            frame = self._unpack(datagram)
+            plain = udp_data_frame(datagram)
+            if plain is not None:
+                if plain[2] and not self._fd:
+                    continue                 # python-can drops an FD frame on a classical bus
+                frame = plain[:2]
+            else:
+                frame = self._unpack(datagram)
             if frame is not None and (wanted is None or frame[0] in wanted):
                 frames.append(frame)
 

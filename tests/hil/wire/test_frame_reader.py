@@ -16,7 +16,7 @@ import can
 import pytest
 from can.interfaces.udp_multicast.utils import pack_message, unpack_message
 
-from hil.wire.bus import FrameReader, accepted_frames
+from hil.wire.bus import FrameReader, accepted_frames, udp_data_frame
 
 
 class _Socket:
@@ -52,8 +52,31 @@ def _random_messages(rng, count, ids):
                                     bitrate_switch=fd and rng.random() < 0.5, is_remote_frame=kind < 0.05 and not fd,
                                     is_error_frame=0.05 <= kind < 0.1,
                                     data=None if kind < 0.05 and not fd else bytes(rng.randrange(256) for _ in range(length)),
+                                    error_state_indicator=fd and rng.random() < 0.05,
+                                    channel=rng.choice((None,) * 8 + ("vcan0", 3)),
                                     dlc=length, timestamp=rng.random() * 1e9))
     return messages
+
+
+def test_the_fixed_layout_read_gives_what_msgpack_gives_or_steps_aside():
+    rng = random.Random(11)
+    read = 0
+    for message in _random_messages(rng, 5000, [0x7F, 0x80, 0xFF, 0x100, 0x7FF]):
+        datagram = pack_message(message)
+        unpacked = unpack_message(datagram, check=True)
+        plain = (not (unpacked.is_extended_id or unpacked.is_remote_frame or unpacked.is_error_frame)
+                 and unpacked.channel is None and not unpacked.error_state_indicator
+                 and unpacked.bitrate_switch == unpacked.is_fd)
+        got = udp_data_frame(datagram)
+        if plain:
+            assert got == (unpacked.arbitration_id, bytes(unpacked.data), unpacked.is_fd)
+            read += 1
+        else:
+            assert got is None
+        for cut in (1, 5, len(datagram) // 2):            # a datagram cut short is never read as a frame
+            assert udp_data_frame(datagram[:-cut]) is None
+        assert udp_data_frame(datagram + b"\x00") is None
+    assert read > 2000
 
 
 @pytest.mark.parametrize("fd", [False, True], ids=["classical-bus", "fd-bus"])
