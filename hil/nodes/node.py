@@ -65,7 +65,8 @@ class Node:
             self._finish()
 
     def stats_dict(self, clock=None) -> dict:
-        stats = {"startup_wait_s": self.startup_wait_s, **self._stats()}
+        stats = {"startup_wait_s": self.startup_wait_s, **self._stats(),
+                 "undecodable_datagrams": self._reader.undecodable}   # udp_multicast datagrams that held no frame
         if clock is not None:
             stats.update(clock.timing_stats())
         return stats

@@ -155,3 +155,21 @@ def test_on_udp_multicast_the_reader_reads_the_socket_and_agrees_with_python_can
     assert result["reader"] == result["python_can"]
     expected = [[0x0C0, bytes(range(8)).hex()], [0x7F0, "02" * 8]] + ([[0x0C0, "04" * 12]] if profile == "fd" else [])
     assert result["reader"] == expected
+
+
+def test_on_any_other_bus_the_reader_drains_it_and_applies_the_filter():
+    channel = f"frame-reader-{random.random()}"
+    receiver, sender = (can.Bus(interface="virtual", channel=channel) for _ in range(2))
+    try:
+        reader = FrameReader(receiver, frozenset({0x0C0}))
+        assert reader._recv is None           # no socket: python-can's recv, then accepted_frames
+        for message in (can.Message(arbitration_id=0x0C0, data=b"\x01", is_extended_id=False),
+                        can.Message(arbitration_id=0x0C0, data=b"\x02", is_extended_id=True),
+                        can.Message(arbitration_id=0x0C1, data=b"\x03", is_extended_id=False),
+                        can.Message(arbitration_id=0x0C0, data=b"\x04", is_extended_id=False)):
+            sender.send(message)
+        assert reader.drain() == [(0x0C0, b"\x01"), (0x0C0, b"\x04")]
+        assert reader.drain() == []
+    finally:
+        receiver.shutdown()
+        sender.shutdown()
