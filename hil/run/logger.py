@@ -77,8 +77,10 @@ class BusLogger(can.Listener):
         self.watch_id = watch_id
         self.watched: can.Message | None = None     # latest frame with ``watch_id`` (for progress)
         self.first_timestamp: float | None = None
-        # per arbitration ID: frame count and cycle times [ms], fixed size whatever the run length
-        self.intervals: dict[int, IntervalStats] = {}
+        # per arbitration ID: frame count and cycle times [ms], fixed size whatever the run length (an ID
+        # the DBC does not define: its count, first and last stamp only, see FrameCount)
+        self.intervals: dict[int, IntervalStats | FrameCount] = {}
+        self._rig_ids = frozenset(message.frame_id for message in db.messages)
         self._unchecked: list[tuple[int, bytes, float]] = []   # status frames not yet checked
         self.receive_buffer_bytes = enlarge_receive_buffer(bus) if bus is not None else None
         self._drops_at_start = socket_drops(bus) if bus is not None else None
@@ -134,7 +136,7 @@ class BusLogger(can.Listener):
             self.first_timestamp = msg.timestamp
         stamps = self.intervals.get(msg.arbitration_id)
         if stamps is None:
-            stamps = self.intervals[msg.arbitration_id] = IntervalStats()
+            stamps = self.intervals[msg.arbitration_id] = self._stamps(msg.arbitration_id)
         stamps.add(msg.timestamp)
         if msg.arbitration_id in self._checked:
             self._unchecked.append((msg.arbitration_id, msg.data, msg.timestamp))
@@ -160,7 +162,7 @@ class BusLogger(can.Listener):
                 self.count += 1
                 stamps = intervals.get(arbitration_id)
                 if stamps is None:
-                    stamps = intervals[arbitration_id] = IntervalStats()
+                    stamps = intervals[arbitration_id] = self._stamps(arbitration_id)
                 stamps.add(time_s)
                 if arbitration_id in checked:
                     self._unchecked.append((arbitration_id, data, time_s))
@@ -168,6 +170,10 @@ class BusLogger(can.Listener):
             self.check_status_frames()
         if self.rotating and self.writer.should_rollover(None):
             self._rotate()
+
+    def _stamps(self, arbitration_id: int) -> "IntervalStats | FrameCount":
+        """The per-ID record of a first frame: cycle-time statistics for the DBC's messages, a count elsewhere."""
+        return IntervalStats() if arbitration_id in self._rig_ids else FrameCount()
 
     def _candump_file(self):
         return self._inner_writer().file
@@ -241,6 +247,26 @@ class BusLogger(can.Listener):
         if self.path is None:
             return []
         return [path.name for path in log_pieces(self.path)]
+
+
+class FrameCount:
+    """The frames of an ID the DBC does not define (a fuzzer's, a flood's): count, first and last stamp [s].
+
+    No cycle-time statistics: nothing reads them for such an ID, and each would hold a histogram of ~2 800 bins
+    (a fuzzer on every standard ID: ~45 MB, and a list built at each ID's first frame)."""
+
+    __slots__ = ("count", "first", "last")
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.first: float | None = None
+        self.last: float | None = None
+
+    def add(self, timestamp: float) -> None:
+        if self.first is None:
+            self.first = timestamp
+        self.last = timestamp
+        self.count += 1
 
 
 class UdpLogReader:
@@ -367,7 +393,7 @@ class UdpLogReader:
                         logger.first_timestamp = timestamp
                     stamps = intervals.get(arbitration_id)
                     if stamps is None:
-                        stamps = intervals[arbitration_id] = IntervalStats()
+                        stamps = intervals[arbitration_id] = logger._stamps(arbitration_id)
                     stamps.add(timestamp)
                     if arbitration_id in checked:
                         logger._unchecked.append((arbitration_id, data, timestamp))

@@ -51,3 +51,23 @@ def test_log_frames_counts_stamps_and_checks_status_frames(tmp_path):
     assert logger.count == 3 and logger.intervals[status[0]].count == 2 and logger.intervals[status[0]].last == 0.0
     rx = logger.codec.rx["EBCM_SlidingVariable"]
     assert (rx.received, rx.rejected_crc) == (1, 1)
+
+
+def test_an_id_outside_the_dbc_is_counted_without_cycle_time_statistics():
+    from hil.run.logger import FrameCount
+    from hil.nodes.streamstats import IntervalStats
+
+    db = load_dbc()
+    logger = BusLogger(None, None, db, threaded=False)
+    rig_id = db.get_message_by_name("WSS_WheelSpeeds").frame_id
+    foreign = next(i for i in range(0x800) if i not in {m.frame_id for m in db.messages})
+    for k in range(50):
+        for arbitration_id in (rig_id, foreign):
+            logger.on_message_received(can.Message(timestamp=1.0 + 0.002 * k, arbitration_id=arbitration_id,
+                                                   data=bytes(8), is_extended_id=False))
+    logger.log_frames(2.0, [(foreign, b"\x01")])
+    assert logger.count == 101
+    assert logger.frames_with_id(rig_id) == 50 and logger.frames_with_id(foreign) == 51
+    assert isinstance(logger.intervals[rig_id], IntervalStats) and logger.intervals[rig_id].intervals.count == 49
+    record = logger.intervals[foreign]
+    assert isinstance(record, FrameCount) and (record.first, record.last) == (1.0, 2.0)
