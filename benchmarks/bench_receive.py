@@ -8,12 +8,17 @@ EBCM_SyncAck) and the bus logger (every frame). Stages of one frame on udp_multi
   calls it; the datagrams come from a stand-in socket, so the two system calls per frame (select,
   recvmsg) are not counted. ``fast bus``: the nodes' reader of the same datagrams
   (:class:`hil.wire.bus.FrameReader`), which returns only the ``(id, bytes)`` frames the node consumes.
-* ``filter``: the node's acceptance filter (``Node.frames_of``: the IDs it consumes, data frames).
+* ``filter``: the node's acceptance filter (``Node.frames_of``: the IDs it consumes, data frames); before
+  the reader, a node's bus read was ``bus`` + ``filter``.
+* ``decode`` (ECU): the codec's ``decode`` alone (length, SecOC if keyed, E2E CRC and counter, scaling).
 * ``receive``: the node's core (ECU: ``EcuCore.compute``'s receive loop: codec decode, i.e. length,
   SecOC if keyed, E2E CRC and counter, scaling, then the supervisor's range and plausibility checks;
   plant: ``PlantCore.receive``).
 * logger ``log``: ``BusLogger.on_message_received`` (candump line into a temporary file, per-ID
-  counts and cycle times, the status frames held for the batch check).
+  counts and cycle times, the status frames held for the batch check): before, the logger's cost was
+  ``bus`` + ``log``; ``fast log``: its udp_multicast thread's work on the same datagrams
+  (:class:`hil.run.logger.UdpLogReader`, the socket read included), the logger's cost now.
+  The loggers are primed with one frame of every standard ID first (their per-ID records exist).
 
 Frame classes (per node, "own" = an ID that node consumes): ``genuine`` (the frames of one ``hil sim
 --quantize`` emergency loop, in order), ``foreign`` (an ID the node does not consume, random DLC and
