@@ -333,11 +333,11 @@ class UdpLogReader:
         """Log every datagram waiting at the socket (``until``: stop after a frame stamped later)."""
         import socket
 
-        import msgpack
+        from can.interfaces.udp_multicast.utils import unpack_message
 
         logger = self.logger
         recvmsg, size, ancillary, stamp = self._socket.recvmsg, self._size, self._ancillary, self._stamp
-        flags, unpack, fd_bus = socket.MSG_DONTWAIT, msgpack.unpackb, self._fd
+        flags, fd_bus = socket.MSG_DONTWAIT, self._fd
         writer = logger._inner_writer() if logger.writer is not None else None
         write = writer.file.write if writer is not None else _no_file
         channel = _writer_channel(writer)
@@ -354,25 +354,15 @@ class UdpLogReader:
                     timestamp = seconds + nanoseconds * 1.0e-9
                     if plain is not None:
                         arbitration_id, data, fd = plain
-                        standard = True
-                    else:
-                        fields = unpack(datagram, raw=False)
-                        arbitration_id, data, fd = fields["arbitration_id"], fields["data"], fields["is_fd"]
-                        standard = not (fields["is_extended_id"] or fields["is_remote_frame"]
-                                        or fields["is_error_frame"] or fields["channel"] is not None
-                                        or fields["error_state_indicator"] or (fd and not fields["bitrate_switch"])) \
-                            and data.__class__ is bytes and arbitration_id.__class__ is int and 0 <= arbitration_id < 0x800
+                    else:                    # anything else: python-can's own unpacking and check
+                        message = unpack_message(datagram, replace={"timestamp": timestamp}, check=True)
+                        fd = message.is_fd
                 except Exception:   # noqa: BLE001 - whatever a datagram holds, it is no frame
                     self.undecodable += 1
                     continue
                 if fd and not fd_bus:
                     continue                 # python-can drops an FD frame on a classical bus
-                if not standard:
-                    try:
-                        message = can.Message(check=True, **{**fields, "timestamp": timestamp})
-                    except Exception:   # noqa: BLE001
-                        self.undecodable += 1
-                        continue
+                if plain is None:            # the old path: python-can's writer, the logger's counts
                     logger.on_message_received(message)
                     writer = logger._inner_writer() if logger.writer is not None else None   # a rollover
                     write = writer.file.write if writer is not None else _no_file

@@ -225,9 +225,11 @@ def udp_data_frame(datagram: bytes) -> tuple[int, bytes, bool] | None:
                 or datagram[flags_end + 1:flags_end + 7] != _UDP_DATA_KEY:
             return None
         start = flags_end + 8
-        end = start + datagram[flags_end + 7]
+        length = datagram[flags_end + 7]
+        end = start + length
         fd = _UDP_TAILS.get(datagram[end:])
-        if fd is None or arbitration_id >= 0x800:
+        # python-can's Message check: a standard ID, DLC = the data's length, at most 8 bytes (64 for FD)
+        if fd is None or arbitration_id >= 0x800 or datagram[flags_end] != length or length > (64 if fd else 8):
             return None
         return arbitration_id, datagram[start:end], fd
     except IndexError:
@@ -306,23 +308,19 @@ class FrameReader:
                 frames.append(frame)
 
     def _unpack(self, datagram: bytes) -> tuple[int, bytes] | None:
-        """``(id, bytes)`` of a standard-ID data frame, or None (another kind of frame, or undecodable)."""
-        import msgpack
+        """``(id, bytes)`` of a standard-ID data frame, or None (another kind of frame, or undecodable): python-can's
+        own unpacking and check (``recv`` replaces the sender's timestamp by the receive time, so it is not checked)."""
+        from can.interfaces.udp_multicast.utils import unpack_message
 
         try:
-            fields = msgpack.unpackb(datagram, raw=False)
-            arbitration_id = fields["arbitration_id"]
-            data = fields["data"]
-            if fields.get("is_extended_id") or fields.get("is_remote_frame") or fields.get("is_error_frame"):
-                return None
-            if fields.get("is_fd") and not self._fd:
-                return None          # python-can drops an FD frame on a classical bus
-            if arbitration_id.__class__ is not int:
-                raise TypeError("arbitration_id")
-            return arbitration_id, data if data.__class__ is bytes else bytes(data)
-        except Exception:   # noqa: BLE001 - whatever a datagram holds, it is no frame
+            message = unpack_message(datagram, replace={"timestamp": 0.0}, check=True)
+        except Exception:   # noqa: BLE001 - whatever a datagram holds, it is no frame (python-can's recv raises)
             self.undecodable += 1
             return None
+        if message.is_fd and not self._fd:
+            return None          # python-can drops an FD frame on a classical bus
+        frames = accepted_frames((message,), None)
+        return frames[0] if frames else None
 
 
 def udp_multicast_socket(bus: can.BusABC):

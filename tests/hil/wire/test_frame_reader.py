@@ -173,3 +173,27 @@ def test_on_any_other_bus_the_reader_drains_it_and_applies_the_filter():
     finally:
         receiver.shutdown()
         sender.shutdown()
+
+
+def test_a_bit_flip_anywhere_in_a_datagram_reads_as_python_can_reads_it_or_not_at_all():
+    wanted = frozenset({0x0C0, 0x7F0})
+    for message in (can.Message(arbitration_id=0x0C0, data=bytes(range(8)), is_extended_id=False, timestamp=12.5),
+                    can.Message(arbitration_id=0x7F0, data=bytes(range(16)), is_fd=True, bitrate_switch=True,
+                                is_extended_id=False)):
+        datagram = pack_message(message)
+        for position in range(len(datagram)):
+            for bit in range(8):
+                flipped = bytearray(datagram)
+                flipped[position] ^= 1 << bit
+                flipped = bytes(flipped)
+                got = udp_data_frame(flipped)
+                try:     # as python-can's recv does it: the receive time replaces the sender's timestamp
+                    unpacked = unpack_message(flipped, replace={"timestamp": 1.0}, check=True)
+                except Exception:   # noqa: BLE001 - python-can's recv raises: no frame
+                    unpacked = None
+                if got is not None:     # read at the fixed positions: exactly what python-can reads
+                    assert unpacked is not None and not unpacked.is_extended_id and unpacked.channel is None
+                    assert got == (unpacked.arbitration_id, bytes(unpacked.data), unpacked.is_fd)
+                reader = FrameReader.for_socket(_Socket([flipped]).recv, wanted, fd=True)
+                expected = [] if unpacked is None else accepted_frames([unpacked], wanted)
+                assert reader.drain() == expected, (position, bit)
