@@ -133,6 +133,8 @@ def bus_summary(setup, *, bus: str, clock: str, time_scale: float, trace, plant_
         "logged_frames": logger.count,
         "logger_socket_drops": getattr(logger, "socket_drops", None),
         "logger_receive_buffer_bytes": getattr(logger, "receive_buffer_bytes", None),
+        # udp_multicast datagrams that held no frame (the logger's reader counts them; None on other buses)
+        "logger_undecodable_datagrams": getattr(getattr(logger, "reader", None), "undecodable", None),
         "loop_wall_s": loop_wall_s,
         "frames": frame_counters(plant_stats, ecu_stats, logger, bool(getattr(setup.settings, "estimation", False))),
         "cycle_time_median_ms": {name: stats.percentile(50) for name, stats in cycle_ms.items()},

@@ -53,6 +53,7 @@ def test_two_processes_on_udp_multicast_stop_the_car(tmp_path, namespace, clock,
         assert (out / f"{node}_stats.json").is_file()
     assert summary["frames"][rig.control_period_message]["received"] > 1000
     assert summary["frames"][rig.message_of("WheelSpeedFront")]["rejected"] == 0
+    assert summary["logger_undecodable_datagrams"] == 0   # the logger read the socket itself, every datagram a frame
     plant_wait_s = json.loads((out / "plant_stats.json").read_text())["startup_wait_s"]
     time_scale = 0.5 if dbc else 1.0
     for name, entry in summary["frames"].items():
