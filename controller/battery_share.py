@@ -44,22 +44,18 @@ class ChargeLimitVoltage:
     REL, ABS_A = 0.05, 1.0
 
     def __init__(self, model: VehicleParams):
-        self._soc, self._rint = tuple(model.cell_soc), tuple(model.cell_rint_ohm)
+        self._soc, self._rint, self._ocv = tuple(model.cell_soc), tuple(model.cell_rint_ohm), tuple(model.cell_ocv_v)
         battery = model.battery
+        self._series = battery.cells_series
         self._series_over_parallel = battery.cells_series / battery.cells_parallel
 
     def pack_resistance_ohm(self, soc: float) -> float:
         """R_pack = n_s R_int(SOC) / n_p [ohm] (Eq. 10; R_int linear in SOC between the table's points, clamped)."""
-        grid, values = self._soc, self._rint
-        if soc <= grid[0]:
-            cell = values[0]
-        elif soc >= grid[-1]:
-            cell = values[-1]
-        else:
-            index = bisect_right(grid, soc) - 1
-            fraction = (soc - grid[index]) / (grid[index + 1] - grid[index])
-            cell = values[index] + fraction * (values[index + 1] - values[index])
-        return self._series_over_parallel * cell
+        return self._series_over_parallel * _cell_value(self._soc, self._rint, soc)
+
+    def open_circuit_voltage_v(self, soc: float) -> float:
+        """n_s OCV(SOC) [V]: the pack's open-circuit voltage (Eq. 10; OCV interpolated like R_int)."""
+        return self._series * _cell_value(self._soc, self._ocv, soc)
 
     def __call__(self, voltage_v: float, current_a: float, charge_limit_a: float, soc: float) -> float:
         """The pack voltage [V] to size the charge share with (``current_a`` < 0 charging [A])."""
@@ -73,3 +69,15 @@ def charge_limit_voltage_v(voltage_v: float, current_a: float, charge_limit_a: f
                            model: VehicleParams) -> float:
     """The measured pack voltage [V], or past the BMS charge limit the voltage at the limit (module doc)."""
     return ChargeLimitVoltage(model)(voltage_v, current_a, charge_limit_a, soc)
+
+
+def _cell_value(grid: tuple[float, ...], values: tuple[float, ...], soc: float) -> float:
+    """A cell-table column at ``soc``: linear between the table's points, clamped at its ends (as
+    plant.battery.CellTable interpolates)."""
+    if soc <= grid[0]:
+        return values[0]
+    if soc >= grid[-1]:
+        return values[-1]
+    index = bisect_right(grid, soc) - 1
+    fraction = (soc - grid[index]) / (grid[index + 1] - grid[index])
+    return values[index] + fraction * (values[index + 1] - values[index])

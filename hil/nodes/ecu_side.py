@@ -54,7 +54,7 @@ class EcuCore:
         self.protocol = ProtocolConstants.from_dbc(db)
         self.plausibility = InputPlausibility(PlausibilityBounds.from_vehicle(params.model, db), db,
                                               rig_messages(db).sensors(params.estimation), timeout_cycles,
-                                              noise=params.sensor_noise)
+                                              noise=params.sensor_noise, pack=params.model)
         self.supervisor = ReceiveSupervisor(codec, timeout_cycles, plausible=self.plausibility)
         self.controller, self.state = build_controller(params.controller_name, params)   # hil.nodes.controllers
         self.guard = ControllerGuard(db, params.controller_name)

@@ -293,13 +293,15 @@ class InputPlausibility:
     :attr:`requalified` (for the ECU's stats; see *Requalification* in the module docstring).
     """
 
-    def __init__(self, bounds: PlausibilityBounds, db, sensors=None, timeout_cycles: float = 3.0, noise=None):
+    def __init__(self, bounds: PlausibilityBounds, db, sensors=None, timeout_cycles: float = 3.0, noise=None,
+                 pack=None):
         """``sensors``: the messages the ECU reads, ``{message: {signal: field}}`` (default: the DBC's sensor
         messages; an estimating ECU passes ``rig_messages(db).sensors(True)``, without the reference speed).
         ``timeout_cycles``: the receiver's freshness timeout (:class:`hil.wire.codec.ReceiveSupervisor`); an
         input requalifies only once it has been refused that long (stale). ``noise``: what the ECU knows of its
         sensors' noise (controller.params.SensorNoiseParams) for the stuck-signal checks (*Stuck signals* in the
-        module docstring); None or zeros: off."""
+        module docstring); None or zeros: off. ``pack``: the ECU's model of the vehicle (plant.params.VehicleParams)
+        for the BMS frames' checks (:mod:`hil.nodes.pack_plausibility`); None: those frames pass unchecked."""
         from hil.wire.signals import rig_messages
 
         self.bounds = bounds
@@ -320,10 +322,19 @@ class InputPlausibility:
             ("motor_speed_rear_radps", b.wheel_accel_rear_radps2 * b.gear_ratio_rear)) if field in fields)
             for name, fields in self._fields.items()}
         self._cycle_s = {name: (db.get_message_by_name(name).cycle_time or 0) * 1e-3 for name in self._fields}
-        # the messages a check applies to (a vehicle, wheel or motor speed): the others (pedals, battery) pass
+        # the messages a speed check applies to (a vehicle, wheel or motor speed): the others (pedals; the battery's,
+        # which hil.nodes.pack_plausibility checks) pass
         # at once, as every check would pass them (nothing to check, nothing to remember)
         self._checked = {name: fields for name, fields in self._fields.items()
                          if "vehicle_speed_mps" in fields or self._wheel_checks[name] or self._motor_checks[name]}
+        # the BMS frames (hil.nodes.pack_plausibility): per message its check, for the messages no speed check reads
+        self.pack = None
+        self._pack_checks: dict[str, tuple] = {}
+        if pack is not None:
+            from hil.nodes.pack_plausibility import PackPlausibility
+
+            self.pack = PackPlausibility(pack, sensors, db)
+            self._pack_checks = {name: check for name, check in self.pack.checks.items() if name not in self._checked}
         self.checked = {"braking": 0, "driving": 0, "slip": 0}   # vehicle-speed frames checked against the wheels
         # vehicle speed vs slip (module docstring): the run's integral of the least deceleration [m/s], the bound at
         # its last wheel sample [m/s^2], that sample's time [s], the run's min of V + integral [m/s]; a speed value
@@ -382,7 +393,14 @@ class InputPlausibility:
     def __call__(self, frame, previous, latest_frame) -> bool:
         fields = self._checked.get(frame.name)
         if fields is None:
-            return True
+            check = self._pack_checks.get(frame.name)
+            if check is None:
+                return True
+            reason = self.pack.reason(check, frame.signals)
+            if reason is None:
+                return True
+            self.rejected[reason] = self.rejected.get(reason, 0) + 1
+            return False
         # the chain of _reason, inlined: this is the hot path (one call per received sensor frame)
         self._degraded_over, self._stuck_now = [], []
         reason = (self._motion(frame, previous, fields) or self._speed_vs_wheels(frame, fields)
