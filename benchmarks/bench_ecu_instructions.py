@@ -30,27 +30,15 @@ import tempfile
 
 from bench_ecu_tick import resolve_dbc
 from callgrind import instructions
+from ecu_replay import record_ecu_frames
 
 
 def replay(config, replays: int) -> int:
     """Record the ECU's received frames in one loop, replay them ``replays`` times; the tick count."""
-    from hil.nodes.tick import run_ticks
     from hil.run.sim import build_cores
 
     setup = config.load()
-    plant, ecu = build_cores(setup, exact=False)
-    recorded = []
-
-    class Recorder:
-        def compute(self, tick, now_s, frames):
-            frames = list(frames)
-            recorded.append((tick, now_s, frames))
-            return ecu.compute(tick, now_s, frames)
-
-        def row(self):
-            return ecu.row()
-
-    run_ticks(plant, Recorder())
+    recorded = record_ecu_frames(setup)
     fresh = [build_cores(setup, exact=False)[1] for _ in range(2)]   # both built in every run: they cancel
     for core in fresh[:replays]:
         compute, row = core.compute, core.row

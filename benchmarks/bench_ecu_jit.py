@@ -23,27 +23,10 @@ import time
 import numpy as np
 
 from bench_ecu_tick import resolve_dbc
-from hil.nodes.tick import run_ticks
+from ecu_replay import record_ecu_frames
 from hil.run.config import RunConfig
 from hil.run.sim import build_cores
 from stage_timing import timed
-
-
-def record(setup):
-    plant, ecu = build_cores(setup, exact=False)
-    recorded = []
-
-    class Recorder:
-        def compute(self, tick, now_s, frames):
-            frames = list(frames)
-            recorded.append((tick, now_s, frames))
-            return ecu.compute(tick, now_s, frames)
-
-        def row(self):
-            return ecu.row()
-
-    run_ticks(plant, Recorder())
-    return recorded
 
 
 def replay(setups, recorded, staged: bool):
@@ -121,7 +104,7 @@ def main() -> None:
     if args.call_overhead:
         call_overhead(setups[1])
         return
-    recorded = record(setups[0])
+    recorded = record_ecu_frames(setups[0])
     totals = [[], []]
     walls = [[], []]
     stages = [[], []]

@@ -23,9 +23,8 @@ more computes what it always did. Pure: no bus, no clock.
 """
 from __future__ import annotations
 
-from bisect import bisect_right
 
-from plant.params import VehicleParams
+from plant.params import VehicleParams, cell_table_value
 
 
 class ChargeLimitVoltage:
@@ -51,11 +50,11 @@ class ChargeLimitVoltage:
 
     def pack_resistance_ohm(self, soc: float) -> float:
         """R_pack = n_s R_int(SOC) / n_p [ohm] (Eq. 10; R_int linear in SOC between the table's points, clamped)."""
-        return self._series_over_parallel * _cell_value(self._soc, self._rint, soc)
+        return self._series_over_parallel * cell_table_value(self._soc, self._rint, soc)
 
     def open_circuit_voltage_v(self, soc: float) -> float:
         """n_s OCV(SOC) [V]: the pack's open-circuit voltage (Eq. 10; OCV interpolated like R_int)."""
-        return self._series * _cell_value(self._soc, self._ocv, soc)
+        return self._series * cell_table_value(self._soc, self._ocv, soc)
 
     def __call__(self, voltage_v: float, current_a: float, charge_limit_a: float, soc: float) -> float:
         """The pack voltage [V] to size the charge share with (``current_a`` < 0 charging [A])."""
@@ -69,15 +68,3 @@ def charge_limit_voltage_v(voltage_v: float, current_a: float, charge_limit_a: f
                            model: VehicleParams) -> float:
     """The measured pack voltage [V], or past the BMS charge limit the voltage at the limit (module doc)."""
     return ChargeLimitVoltage(model)(voltage_v, current_a, charge_limit_a, soc)
-
-
-def _cell_value(grid: tuple[float, ...], values: tuple[float, ...], soc: float) -> float:
-    """A cell-table column at ``soc``: linear between the table's points, clamped at its ends (as
-    plant.battery.CellTable interpolates)."""
-    if soc <= grid[0]:
-        return values[0]
-    if soc >= grid[-1]:
-        return values[-1]
-    index = bisect_right(grid, soc) - 1
-    fraction = (soc - grid[index]) / (grid[index + 1] - grid[index])
-    return values[index] + fraction * (values[index + 1] - values[index])

@@ -8,10 +8,9 @@ Sign convention (paper): positive current discharges the pack (motoring), negati
 from __future__ import annotations
 
 import math
-from bisect import bisect_right
 from dataclasses import dataclass
 
-from plant.params import BatteryParams, VehicleParams
+from plant.params import BatteryParams, VehicleParams, cell_table_value
 from plant.records import fast_init
 
 
@@ -38,14 +37,7 @@ class CellTable:
         return cls(vehicle.cell_soc, vehicle.cell_ocv_v, vehicle.cell_rint_ohm)
 
     def _interp(self, values: tuple[float, ...], soc: float) -> float:
-        grid = self._soc
-        if soc <= grid[0]:
-            return values[0]
-        if soc >= grid[-1]:
-            return values[-1]
-        index = bisect_right(grid, soc) - 1
-        fraction = (soc - grid[index]) / (grid[index + 1] - grid[index])
-        return values[index] + fraction * (values[index + 1] - values[index])
+        return cell_table_value(self._soc, values, soc)
 
     def ocv_v(self, soc: float) -> float:
         """Open-circuit voltage of one cell [V]."""

@@ -14,6 +14,7 @@ import atexit
 import csv
 import math
 import tomllib
+from bisect import bisect_right
 from contextlib import ExitStack
 from dataclasses import dataclass, fields
 from functools import cached_property
@@ -217,6 +218,19 @@ class ActuatorParams:
     friction_full_scale_ramp_s: float  # rate limit: the axle's capacity is reached no faster than this [s]
     motor_dead_time_s: float           # the MCU's delay beyond the bus (0: the bus frame is the delay) [s]
     motor_time_constant_s: float       # first-order lag of the motor's torque loop [s]
+
+
+def cell_table_value(grid: tuple[float, ...], values: tuple[float, ...], soc: float) -> float:
+    """A column of the cell table (``cell_ocv_v``, ``cell_rint_ohm``) at ``soc``: linear between the table's
+    points of ``grid`` (``cell_soc``), clamped at its ends. The one interpolation the plant (plant.battery) and
+    the ECU's model of the pack (controller.battery_share) use."""
+    if soc <= grid[0]:
+        return values[0]
+    if soc >= grid[-1]:
+        return values[-1]
+    index = bisect_right(grid, soc) - 1
+    fraction = (soc - grid[index]) / (grid[index + 1] - grid[index])
+    return values[index] + fraction * (values[index + 1] - values[index])
 
 
 @dataclass(frozen=True)

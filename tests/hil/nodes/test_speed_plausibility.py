@@ -21,18 +21,7 @@ class _Enough(Exception):
 
 
 def _genuine(scenario: str, surface: str, disturbance_nm: float, ticks: int):
-    setup = RunConfig(scenario, surface=surface, disturbance_nm=disturbance_nm).load()
-    plant, ecu = build_cores(setup, exact=False)
-
-    def stop_after(now_s, _speed, _distance):
-        if plant.tick >= ticks:
-            raise _Enough
-
-    try:
-        run_ticks(plant, ecu, on_tick=stop_after)
-    except _Enough:
-        pass
-    return ecu
+    return _genuine_config(RunConfig(scenario, surface=surface, disturbance_nm=disturbance_nm), ticks)
 
 
 # the cases that defeated the static comparisons: us06 on ice (both axles > 90 % traction slip), a +1000 N m
