@@ -11,12 +11,15 @@ import os
 import subprocess
 import sys
 
+import can
+import cantools
 import numpy as np
 import pytest
 
 from controller.brake_controller import Mode
 from hil.cli import main
 from hil.run.runlog import read_node_trace
+from hil.wire.codec import default_dbc_path
 
 pytestmark = pytest.mark.netns
 PERIOD = 0.002
@@ -30,6 +33,19 @@ def _run(namespace, out, *faults):
     result = subprocess.run(command, capture_output=True, text=True, timeout=300, env=dict(os.environ))
     assert result.returncode == 0, result.stderr
     return json.loads((out / "summary.json").read_text()), json.loads((out / "plant_stats.json").read_text())
+
+
+def _longest_stall_s(out) -> float:
+    """The longest stall of a run's nodes beyond their normal cadence [s]: the longest silence of
+    WSS_WheelSpeeds on the bus log past its 3-cycle timeout (the plant), and the longest wall-time gap between
+    the restarted ECU's trace rows past their spacing (the ECU). Realtime at K = 1: wall time is run time."""
+    wss = cantools.database.load_file(str(default_dbc_path())).get_message_by_name("WSS_WheelSpeeds")
+    stamps = np.array([m.timestamp for m in can.LogReader(str(out / "bus.log")) if m.arbitration_id == wss.frame_id])
+    plant = float(np.diff(stamps).max()) - 3 * wss.cycle_time / 1000 if len(stamps) > 1 else 0.0
+    trace = read_node_trace(out / "ecu-restart-1" / "ecu_trace.csv")
+    rows = np.diff(trace["wall_s"])
+    ecu = float(rows.max() - np.median(rows)) if len(rows) else 0.0
+    return max(plant, ecu, 0.0)
 
 
 def test_ecu_process_killed_the_plant_holds_its_safe_state(tmp_path, module_namespace):
@@ -63,9 +79,13 @@ def test_ecu_process_frozen_then_restarted(tmp_path, module_namespace):
     # its safe state for 0.25-0.57 s after the thaw or the restart)
     assert summary["faults"]["ecu_implausible"] == {}
     safe_state = summary["faults"]["ecu_reaction"]["safe_state"]
-    # no long safe state after the thaw or the restart (the last interval: the plant's end of run; a late plant
-    # tick on a loaded machine adds intervals of a few ms, so the longest one is asserted, not their sum)
-    assert max((t1 - t0 for t0, t1 in safe_state[:-1]), default=0.0) <= 0.05
+    # no long safe state after the thaw or the restart (the last interval: the plant's end of run). A stall of
+    # the machine is not the ECU's doing: a late plant tick adds intervals of a few ms, and a stall of the plant
+    # (its sensor frames silent on the bus) or of the ECU (no tick in its trace) adds up to its own length. So the
+    # longest interval is asserted against 50 ms plus the longest stall this run measured, which is ~0 on an
+    # idle machine (a CI host running the QEMU guest beside the suite once stalled a node for ~80 ms)
+    allowed = 0.05 + _longest_stall_s(tmp_path / "freeze")
+    assert max((t1 - t0 for t0, t1 in safe_state[:-1]), default=0.0) <= allowed, (safe_state, allowed)
     assert summary["stopped"] is True and summary["distance_ratio"] <= 1.10
 
 

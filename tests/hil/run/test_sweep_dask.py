@@ -32,6 +32,19 @@ def _stop(process: subprocess.Popen) -> None:
             process.wait()
 
 
+def _scheduler_address(scheduler_file, scheduler: subprocess.Popen, log_path) -> str:
+    """The scheduler's address, once its file holds complete JSON: dask creates the file before it writes it,
+    so an existing but empty (or half-written) file means "not yet", not an error."""
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while True:
+        assert time.monotonic() < deadline, log_path.read_text()
+        assert scheduler.poll() is None, log_path.read_text()
+        try:
+            return json.loads(scheduler_file.read_text())["address"]
+        except (FileNotFoundError, json.JSONDecodeError, KeyError):
+            time.sleep(0.2)
+
+
 def test_a_sweep_on_a_dask_scheduler_equals_the_local_run(tmp_path):
     distributed = pytest.importorskip("distributed")
     (tmp_path / "spec.toml").write_text(SMALL_SPEC)
@@ -41,12 +54,7 @@ def test_a_sweep_on_a_dask_scheduler_equals_the_local_run(tmp_path):
         try:
             processes.append(_start(["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                                      "--scheduler-file", str(scheduler_file)], log))
-            deadline = time.monotonic() + START_TIMEOUT_S
-            while not scheduler_file.exists():
-                assert time.monotonic() < deadline, (tmp_path / "cluster.log").read_text()
-                assert processes[0].poll() is None, (tmp_path / "cluster.log").read_text()
-                time.sleep(0.2)
-            address = json.loads(scheduler_file.read_text())["address"]
+            address = _scheduler_address(scheduler_file, processes[0], tmp_path / "cluster.log")
             assert address.startswith("tcp://127.0.0.1:")
             for _ in range(2):
                 processes.append(_start(["worker", "--scheduler-file", str(scheduler_file), "--nthreads", "1",
