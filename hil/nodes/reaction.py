@@ -2,8 +2,9 @@
 
 :class:`ReactionTimeline` keeps a change point ``(t_s, mode, fault_flags, safe)`` whenever one of the
 three changes (simulated time of the ECU's tick [s]). A node with an ``--out`` folder writes the points
-to ``ecu_reaction.csv`` as they come and holds none of them (an hour-long realtime soak, whose late
-ticks toggle InputStale, stays at constant memory); in process they are kept in a list. Either way a
+to ``ecu_reaction.csv`` as they come, each flushed at once, and holds none of them (an hour-long realtime
+soak, whose late ticks toggle InputStale, stays at constant memory; an ECU killed by a node fault leaves its
+points up to the kill); in process they are kept in a list. Either way a
 run under a fault that toggles every status cycle is capped (:data:`MAX_POINTS` in memory,
 :data:`MAX_FILE_POINTS` in the file, ~17 bytes a point; ``truncated`` says so).
 
@@ -25,7 +26,7 @@ HEADER = "t_s,mode,fault_flags,safe_state\n"
 
 class ReactionTimeline:
     """Change points of the ECU's (mode, fault flags, safe state), as the ECU computed them; written to
-    ``path`` as they come (flushed by :meth:`close`), or kept in memory without one."""
+    ``path`` as they come (each flushed), or kept in memory without one."""
 
     def __init__(self, path: Path | None = None):
         self.points: list[list] = []
@@ -50,8 +51,9 @@ class ReactionTimeline:
             return
         self.count += 1
         point = [round(t_s, 6), mode, flags, int(safe)]
-        if self._file is not None:
-            self._file.write("%r,%d,%d,%d\n" % tuple(point))
+        if self._file is not None:   # flushed at once: a change point is rare, and a SIGKILLed ECU (a node
+            self._file.write("%r,%d,%d,%d\n" % tuple(point))   # fault's kill or restart) keeps its reaction
+            self._file.flush()
         elif self.path is None:
             self.points.append(point)   # in process; a closed file takes nothing more (the node's loop is over)
 

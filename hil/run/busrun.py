@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 from hil.errors import HilError
-from hil.nodes.reaction import reaction_points
+from hil.nodes.reaction import REACTION_FILE, reaction_points
 from hil.nodes.trace import TRACE_COLUMNS, TraceLines, open_trace_file
 from hil.run.bussummary import bus_summary, merge_traces
 from hil.run.config import RunSetup
@@ -140,7 +140,6 @@ def run_threads(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -> RunR
     """Both nodes as realtime threads of this process on the virtual bus (plus the logger)."""
     from hil.nodes.ecu_node import EcuNode
     from hil.nodes.plant_node import PlantNode
-    from hil.nodes.reaction import REACTION_FILE
     from hil.run.clock import RealtimeClock
 
     from hil.commands._node import wrap_in_faults
@@ -270,13 +269,19 @@ def _node_faulted_ecu(out: Path, injector, trace_name: str) -> dict:
     stats = _read_json(last / "ecu_stats.json") if injector.killed_at_s is None else {}
     for n in range(1, injector.restarts + 1):
         _append_trace(out / trace_name, out / f"ecu-restart-{n}" / trace_name)
-    started = [event["at_s"] for event in injector.events if event["action"] == "started"]
-    if stats.get("reaction"):   # the last instance's points, from its folder, on the run's time base (its clock
-        record = stats["reaction"]   # starts at its restart)
-        shift_s = started[-1] if started else 0.0
-        stats["reaction"] = {**{key: value for key, value in record.items() if key != "file"},
-                             "points": [[round(p[0] + shift_s, 6), *p[1:]] for p in reaction_points(record, last)],
-                             "end_s": record["end_s"] + shift_s}
+    # the reaction of every instance on the run's time base (a restarted one's clock starts at its start): the
+    # killed ones' points from their files (flushed point by point), the last one's from its stats
+    started = [0.0] + [event["at_s"] for event in injector.events if event["action"] == "started"]
+    folders = [out] + [out / f"ecu-restart-{n}" for n in range(1, injector.restarts + 1)]
+    points = []
+    for folder, shift_s in zip(folders, started):
+        record = stats["reaction"] if folder == last and stats.get("reaction") else {"file": REACTION_FILE}
+        points += [[round(p[0] + shift_s, 6), *p[1:]] for p in reaction_points(record, folder)]
+    if points:
+        record = stats.get("reaction") or {"count": len(points), "truncated": False}
+        end_s = record["end_s"] + started[-1] if "end_s" in record else injector.killed_at_s
+        stats["reaction"] = {**{key: value for key, value in record.items() if key != "file"}, "points": points,
+                             "count": len(points), "end_s": end_s}
     if injector.killed_at_s is not None:
         stats["end_reason"] = f"killed by a node fault at t = {injector.killed_at_s:.3f} s"
         stats["ecu_exit_s"] = injector.killed_at_s

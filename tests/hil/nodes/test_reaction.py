@@ -32,6 +32,15 @@ def test_a_file_backed_timeline_holds_no_points_and_reads_back_as_the_in_memory_
         reaction_intervals(memory.to_json(), bits, 0.002)
 
 
+def test_each_point_is_on_disk_before_close_so_a_killed_ecu_keeps_its_reaction(tmp_path):
+    memory, streamed = ReactionTimeline(), ReactionTimeline(tmp_path / REACTION_FILE)
+    _drive(memory)
+    _drive(streamed)
+    # never closed (a SIGKILL): the file already holds every point
+    assert reaction_points({"file": REACTION_FILE}, tmp_path) == memory.points
+    streamed.close()
+
+
 def test_the_file_is_capped_and_says_so(tmp_path, monkeypatch):
     monkeypatch.setattr(reaction, "MAX_FILE_POINTS", 10)
     timeline = ReactionTimeline(tmp_path / REACTION_FILE)

@@ -36,15 +36,19 @@ def _run(namespace, out, *faults):
 
 
 def _longest_stall_s(out) -> float:
-    """The longest stall of a run's nodes beyond their normal cadence [s]: the longest silence of
-    WSS_WheelSpeeds on the bus log past its 3-cycle timeout (the plant), and the longest wall-time gap between
-    the restarted ECU's trace rows past their spacing (the ECU). Realtime at K = 1: wall time is run time."""
+    """The longest stall of a run's nodes beyond their normal cadence [s], for a run with one freeze of the ECU
+    and then one restart: the longest silence of WSS_WheelSpeeds on the bus log past its 3-cycle timeout (the
+    plant), and the longest wall-time gap between an ECU instance's trace rows past their spacing (the ECU; in
+    the first instance the freeze's own gap, its largest, is not a stall). Realtime at K = 1: wall time is run
+    time."""
     wss = cantools.database.load_file(str(default_dbc_path())).get_message_by_name("WSS_WheelSpeeds")
     stamps = np.array([m.timestamp for m in can.LogReader(str(out / "bus.log")) if m.arbitration_id == wss.frame_id])
     plant = float(np.diff(stamps).max()) - 3 * wss.cycle_time / 1000 if len(stamps) > 1 else 0.0
-    trace = read_node_trace(out / "ecu-restart-1" / "ecu_trace.csv")
-    rows = np.diff(trace["wall_s"])
-    ecu = float(rows.max() - np.median(rows)) if len(rows) else 0.0
+    trace = read_node_trace(out / "ecu_trace.csv")   # both instances, appended: the tick count starts again
+    split = int(np.argmax(np.diff(trace["tick"]) < 0)) + 1
+    first, restarted = (np.diff(trace["wall_s"][:split]), np.diff(trace["wall_s"][split:]))
+    first = np.sort(first)[:-1]
+    ecu = max((float(gaps.max() - np.median(gaps)) for gaps in (first, restarted) if len(gaps)), default=0.0)
     return max(plant, ecu, 0.0)
 
 
@@ -78,7 +82,9 @@ def test_ecu_process_frozen_then_restarted(tmp_path, module_namespace):
     # the plant's samples a cycle apart each, not a jump (a rate check that took it for one kept the ECU in
     # its safe state for 0.25-0.57 s after the thaw or the restart)
     assert summary["faults"]["ecu_implausible"] == {}
-    safe_state = summary["faults"]["ecu_reaction"]["safe_state"]
+    reaction = summary["faults"]["ecu_reaction"]
+    assert reaction["mode"][0][0] < events[0]["at_s"]   # the first, killed instance's reaction is kept too
+    safe_state = reaction["safe_state"]
     # no long safe state after the thaw or the restart (the last interval: the plant's end of run). A stall of
     # the machine is not the ECU's doing: a late plant tick adds intervals of a few ms, and a stall of the plant
     # (its sensor frames silent on the bus) or of the ECU (no tick in its trace) adds up to its own length. So the
