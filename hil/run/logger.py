@@ -131,17 +131,7 @@ class BusLogger(can.Listener):
     def on_message_received(self, msg: can.Message) -> None:
         if self.writer is not None:
             self.writer.on_message_received(msg)
-        self.count += 1
-        if self.first_timestamp is None:
-            self.first_timestamp = msg.timestamp
-        stamps = self.intervals.get(msg.arbitration_id)
-        if stamps is None:
-            stamps = self.intervals[msg.arbitration_id] = self._stamps(msg.arbitration_id)
-        stamps.add(msg.timestamp)
-        if msg.arbitration_id in self._checked:
-            self._unchecked.append((msg.arbitration_id, msg.data, msg.timestamp))
-            if len(self._unchecked) >= CHECK_BATCH:
-                self.check_status_frames()
+        self.book(msg.arbitration_id, msg.data, msg.timestamp)
         if msg.arbitration_id == self.watch_id:
             self.watched = msg
 
@@ -153,23 +143,31 @@ class BusLogger(can.Listener):
         ``CanutilsLogWriter`` by a test), without building a ``can.Message`` per frame.
         """
         write = self._candump_file().write if self.writer is not None else _no_file
-        checked, intervals, fd_ids = self._checked, self.intervals, self._fd_ids
+        book, channel, fd_ids = self.book, self.channel, self._fd_ids
         if self.first_timestamp is None:
             self.first_timestamp = time_s
         for frames in groups:
             for arbitration_id, data in frames:
-                write(candump_line(time_s, self.channel, arbitration_id, data, arbitration_id in fd_ids))
-                self.count += 1
-                stamps = intervals.get(arbitration_id)
-                if stamps is None:
-                    stamps = intervals[arbitration_id] = self._stamps(arbitration_id)
-                stamps.add(time_s)
-                if arbitration_id in checked:
-                    self._unchecked.append((arbitration_id, data, time_s))
-        if len(self._unchecked) >= CHECK_BATCH:
-            self.check_status_frames()
+                write(candump_line(time_s, channel, arbitration_id, data, arbitration_id in fd_ids))
+                book(arbitration_id, data, time_s)
         if self.rotating and self.writer.should_rollover(None):
             self._rotate()
+
+    def book(self, arbitration_id: int, data, time_s: float) -> None:
+        """One logged frame's bookkeeping, whichever way it came (a python-can message, the lockstep's tick, the
+        udp reader): the count, the first stamp, its ID's record (cycle times, or a count for an ID outside the
+        DBC) and, for a status frame, the batch the envelope check reads."""
+        self.count += 1
+        if self.first_timestamp is None:
+            self.first_timestamp = time_s
+        stamps = self.intervals.get(arbitration_id)
+        if stamps is None:
+            stamps = self.intervals[arbitration_id] = self._stamps(arbitration_id)
+        stamps.add(time_s)
+        if arbitration_id in self._checked:
+            self._unchecked.append((arbitration_id, data, time_s))
+            if len(self._unchecked) >= CHECK_BATCH:
+                self.check_status_frames()
 
     def _stamps(self, arbitration_id: int) -> "IntervalStats | FrameCount":
         """The per-ID record of a first frame: cycle-time statistics for the DBC's messages, a count elsewhere."""
@@ -341,7 +339,7 @@ class UdpLogReader:
         writer = logger._inner_writer() if logger.writer is not None else None
         write = writer.file.write if writer is not None else _no_file
         channel = _writer_channel(writer)
-        checked, intervals, watch_id = logger._checked, logger.intervals, logger.watch_id
+        book, watch_id = logger.book, logger.watch_id
         with self._lock:
             while True:
                 try:
@@ -378,17 +376,7 @@ class UdpLogReader:
                     else:
                         line_time = timestamp
                     write(candump_line(line_time, channel, arbitration_id, data, fd))
-                    logger.count += 1
-                    if logger.first_timestamp is None:
-                        logger.first_timestamp = timestamp
-                    stamps = intervals.get(arbitration_id)
-                    if stamps is None:
-                        stamps = intervals[arbitration_id] = logger._stamps(arbitration_id)
-                    stamps.add(timestamp)
-                    if arbitration_id in checked:
-                        logger._unchecked.append((arbitration_id, data, timestamp))
-                        if len(logger._unchecked) >= CHECK_BATCH:
-                            logger.check_status_frames()
+                    book(arbitration_id, data, timestamp)
                     if arbitration_id == watch_id:
                         logger.watched = can.Message(timestamp=timestamp, arbitration_id=arbitration_id, data=data,
                                                      is_extended_id=False, is_fd=fd, bitrate_switch=fd, check=False)
