@@ -13,7 +13,7 @@ the targets 0 exits, 0 violations, every tick, stop <= 1.02 x ideal.
   envelope violations from the plant's applied commands in trace.csv (campaign.trace_envelope_violations).
 
 Run (root): python benchmarks/bench_fuzz.py [--rate 40000] [--time-scale 1.0] [--scenario S] [--surface S]
-    [--skip-lockstep] [--skip-realtime]
+    [--rt-priority N] [--skip-lockstep] [--skip-realtime]
 
 40 000 frames/s (the default, >= 100 000 frames within the 3 s emergency stop) is several times what a CAN bus
 carries (1 Mbit/s classical: ~9 000 frames/s of 8 bytes, less the rig's own third); ``--scenario us06 --rate
@@ -49,7 +49,7 @@ def lockstep(surface: str) -> None:
            0, row["distance_ratio"], time.perf_counter() - started)
 
 
-def realtime(rate: float, time_scale: str, scenario: str, surface: str) -> None:
+def realtime(rate: float, time_scale: str, scenario: str, surface: str, rt_priority: int = 0) -> None:
     from hil.run.campaign import trace_envelope_violations, trace_overcurrent_ticks
     from hil.run.config import RunConfig
     from hil.run.runlog import read_trace
@@ -68,7 +68,7 @@ def realtime(rate: float, time_scale: str, scenario: str, surface: str) -> None:
         started = time.perf_counter()
         run = subprocess.run([*inside, "-m", "hil", "run", scenario, "--bus", "udp_multicast", "--clock",
                               "realtime", "--time-scale", time_scale, "--surface", surface, "--out", str(out),
-                              "--no-report", "--quiet"],
+                              "--no-report", "--quiet"] + (["--rt-priority", str(rt_priority)] if rt_priority else []),
                              capture_output=True, text=True, env=dict(os.environ))
         wall_s = time.perf_counter() - started
         fuzzer.send_signal(signal.SIGTERM)
@@ -126,13 +126,16 @@ def main() -> int:
     parser.add_argument("--surface", default="dry",
                         help="the road (ice: a 26 s emergency stop, >= 100 000 frames at --rate 5000, a rate a CAN "
                              "bus can carry, with a stop ratio)")
+    parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                        help="realtime: hil run --rt-priority N, the two node processes at SCHED_FIFO N (the fuzzer "
+                             "and the logger stay SCHED_OTHER; default off)")
     parser.add_argument("--skip-lockstep", action="store_true")
     parser.add_argument("--skip-realtime", action="store_true")
     args = parser.parse_args()
     if not args.skip_lockstep:
         lockstep(args.surface)
     if not args.skip_realtime:
-        realtime(args.rate, args.time_scale, args.scenario, args.surface)
+        realtime(args.rate, args.time_scale, args.scenario, args.surface, args.rt_priority)
     return 0
 
 

@@ -4,7 +4,7 @@ Targets: cycle jitter p99 <= 20 % of the period, < 0.1 % deadline misses, ECU co
 (decode + control + encode) p99 <= 100 us. Uses vcan0 when it is up, else udp_multicast inside a
 throw-away network namespace (root; lo only, hop limit 0). Prints figures; asserts nothing.
 Run: python benchmarks/bench_realtime.py [--scenario emergency] [--time-scale K] [--dbc FILE] [--key FILE]
-         [--ecu-jit on]
+         [--ecu-jit on] [--rt-priority N]
 (the FD profile at 1 ms: --dbc dbc/brake_hil_fd.dbc; with --key its frames are authenticated; --ecu-jit on: the
 ECU's control step compiled with numba, compiled or loaded from numba's cache before the ECU's loop starts)
 """
@@ -28,7 +28,8 @@ def main() -> None:
     parser.add_argument("--scenario", default="emergency")
     parser.add_argument("--time-scale", default="1.0")
     parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
-                        help="run the rig under chrt -f N (SCHED_FIFO, inherited by both node processes; root)")
+                        help="hil run --rt-priority N: the two node processes at SCHED_FIFO N, memory locked (the "
+                             "runner and its logger stay SCHED_OTHER; root)")
     parser.add_argument("--dbc", default=None, metavar="FILE", help="the DBC (profile) to run (default: classical)")
     parser.add_argument("--key", default=None, metavar="FILE", help="SecOC key file (an authenticated profile)")
     parser.add_argument("--ecu-jit", choices=("off", "on"), default=None,
@@ -42,6 +43,8 @@ def main() -> None:
             command += [option, str(Path(value).resolve())]
     if args.ecu_jit is not None:
         command += ["--ecu-jit", args.ecu_jit]
+    if args.rt_priority:
+        command += ["--rt-priority", str(args.rt_priority)]
     namespace = None
     if vcan_state("vcan0") == "up":
         command += ["--bus", "socketcan:vcan0"]
@@ -51,9 +54,6 @@ def main() -> None:
         subprocess.run(["ip", "netns", "exec", namespace, "ip", "link", "set", "lo", "up"], check=True)
         subprocess.run(["ip", "netns", "exec", namespace, "ip", "route", "add", "224.0.0.0/4", "dev", "lo"], check=True)
         command = ["ip", "netns", "exec", namespace] + command + ["--bus", "udp_multicast"]
-    if args.rt_priority:
-        command = command[:4] + ["chrt", "-f", str(args.rt_priority)] + command[4:] if namespace else \
-            ["chrt", "-f", str(args.rt_priority)] + command
     try:
         subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
     finally:
@@ -64,7 +64,9 @@ def main() -> None:
     plant = json.loads((out / "plant_stats.json").read_text())
     period_us = summary["control_period_s"] * 1e6 / summary["time_scale"]
     compute = StreamStats.from_dict(ecu["compute_us"])    # fixed-size summaries (hil/nodes/streamstats.py)
-    scheduling = f"SCHED_FIFO {args.rt_priority}" if args.rt_priority else "SCHED_OTHER"
+    scheduling = (f"nodes at SCHED_FIFO {args.rt_priority}, memory locked "
+                  f"{'yes' if summary['scheduling']['ecu'].get('memory_locked') else 'no'}"
+                  if args.rt_priority else "SCHED_OTHER")
     print(f"realtime hil run {args.scenario} on {summary['bus']}, period {period_us:.0f} us wall "
           f"(time scale {summary['time_scale']:g}, {scheduling}), {compute.count} ECU ticks, DBC {summary['dbc']}, "
           f"SecOC {summary.get('secoc') or 'none'} (percentiles within {compute.relative_error * 100:g} %)")

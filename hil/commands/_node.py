@@ -32,6 +32,11 @@ def add_bus_arguments(parser: argparse.ArgumentParser, *, default_clock: str | N
                              "(default 1 = true real time; K < 1 for slow hardware)")
     parser.add_argument("--startup-timeout", type=float, default=120.0, metavar="S",
                         help="seconds a node waits for its peer at start-up before it gives up (default 120)")
+    parser.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                        help="realtime: the node process%s at SCHED_FIFO priority N (1..99) with its memory "
+                             "locked, as on a HIL target's RT OS; needs root or CAP_SYS_NICE (default: off)"
+                             % ("es (ECU, plant; not the logger; --bus udp_multicast or socketcan)"
+                                if default_clock is None else ""))
 
 
 class Interrupts:
@@ -168,6 +173,11 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
         period = setup.settings.control_period_s
     notice = stderr_notice(kind)
     clock_kind = config.clock or "realtime"
+    scheduling = {"policy": "SCHED_OTHER"}
+    if config.rt_priority:   # before the run folder: a refusal leaves nothing behind
+        from hil.run.rtsched import apply_rt_priority
+
+        scheduling = apply_rt_priority(config.rt_priority)
     out_dir = NodeOutDir(args, kind)
     out = out_dir.prepare()
     progress = None
@@ -218,7 +228,7 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
             progress.close()
         node.close()
         if out:
-            write_json(out / f"{kind}_stats.json", node.stats_dict(clock))
+            write_json(out / f"{kind}_stats.json", {**node.stats_dict(clock), "scheduling": scheduling})
             if interrupted:
                 _mark_interrupted(out, kind, node)
         bus.shutdown()

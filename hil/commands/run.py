@@ -45,11 +45,11 @@ def run(args: argparse.Namespace) -> int:
     bus = resolve_bus(args.bus)
     check_available(bus, fd=dbc_is_fd(setup.db))
     clock = config.clock or ("lockstep" if bus.interface == "virtual" else "realtime")
+    setup = type(setup)(config.replace(clock=clock), setup.vehicle, setup.controller, setup.settings, setup.db)
     out = OutDir(Path(args.out) if args.out else config.default_out_dir("run", setup.controller.controller_name), force=args.force)
     out.prepare()
     if bus.source == "default" and bus.interface == "virtual":
         print(f"hil: no vcan0 and no --bus: using python-can's virtual bus in this process, {clock}", file=sys.stderr)
-    setup = type(setup)(config.replace(clock=clock), setup.vehicle, setup.controller, setup.settings, setup.db)
     progress = progress_line(args.quiet)
     try:
         result = run_on_bus(setup, bus, clock, out.path, progress)

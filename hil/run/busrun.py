@@ -49,6 +49,10 @@ def run_on_bus(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress=No
     Ctrl-C / SIGTERM: every loop stops, every log is flushed, and :class:`RunInterrupted` carries
     the result of what was logged so far (``summary["interrupted"] = True``).
     """
+    if setup.config.rt_priority and not (bus.crosses_processes and clock == "realtime"):
+        raise HilError(f"--rt-priority {setup.config.rt_priority}: for the node processes of a realtime run "
+                       "(--bus udp_multicast or socketcan:vcan0 --clock realtime), not for the lockstep or for "
+                       "threads sharing one interpreter (--bus virtual)")
     out.mkdir(parents=True, exist_ok=True)
     if not bus.crosses_processes and clock == "lockstep":
         return run_single_thread(setup, bus, out, progress)
@@ -348,6 +352,11 @@ def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: 
                                   loop_wall_s=loop_wall_s, log_time_base="wall",
                                   stream=None if sink is None else sink.summary)
     summary["loop"] = loop
+    if "scheduling" in ecu_stats or "scheduling" in plant_stats:   # the node processes' (hil.run.rtsched)
+        summary["scheduling"] = {kind: stats.get("scheduling") for kind, stats in (("ecu", ecu_stats),
+                                                                                     ("plant", plant_stats))}
+        summary["scheduling"]["runner"] = {"policy": "SCHED_FIFO" if os.sched_getscheduler(0) == os.SCHED_FIFO
+                                           else "SCHED_OTHER"}   # this process and its logger thread
     summary["ecu_end"] = ecu_stats.get("end_reason")
     if setup.config.faults:
         summary["faults"] = fault_summary(setup.config, ecu_stats.get("faults") or {}, ecu_stats, plant_stats,

@@ -69,6 +69,7 @@ class RunConfig:
     mismatch: str = "none"               # the controller's model vs the plant's (plant.mismatch: mass=+20%,...)
     keep_node_traces: bool = False       # hil run, streamed: keep <kind>_trace.csv[.gz] once merged into the trace
     ecu_jit: bool = False                # the ECU's built-in law compiled with numba (hil.nodes.compiled_law)
+    rt_priority: int = 0                 # realtime node processes at SCHED_FIFO this priority; 0: not (hil.run.rtsched)
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2 ** 63:
@@ -111,6 +112,20 @@ class RunConfig:
         object.__setattr__(self, "mismatch", self.mismatch_spec.text)   # checked once, kept canonical
         if self.ecu_jit:
             self._check_ecu_jit()
+        if self.rt_priority:
+            self._check_rt_priority()
+
+    def _check_rt_priority(self) -> None:
+        """--rt-priority: an integer SCHED_FIFO priority of this system (1..99 on Linux), realtime only."""
+        from hil.run.rtsched import priority_range
+
+        low, high = priority_range()
+        if isinstance(self.rt_priority, bool) or not isinstance(self.rt_priority, int) or not (
+                low <= self.rt_priority <= high):
+            raise HilError(f"--rt-priority must be an integer in {low}..{high} (0: off), got {self.rt_priority!r}")
+        if self.clock == "lockstep":
+            raise HilError("--rt-priority is for --clock realtime: a lockstep node waits for its peer's frame, "
+                           "not for a deadline")
 
     def _check_ecu_jit(self) -> None:
         """--ecu-jit on covers the built-in laws in paper mode (hil.nodes.compiled_law); else one line."""
@@ -173,6 +188,8 @@ class RunConfig:
             values["keep_node_traces"] = True
         if getattr(args, "ecu_jit", None) is not None:
             values["ecu_jit"] = args.ecu_jit == "on"
+        if getattr(args, "rt_priority", None) is not None:
+            values["rt_priority"] = args.rt_priority
         for key in ("vehicle_file", "controller_file", "dbc_file", "key_file", "cycle_file"):
             if key in values:
                 values[key] = str(values[key])
@@ -218,6 +235,8 @@ class RunConfig:
             argv.append(f"--mismatch={self.mismatch}")
         if kind != "plant" and self.ecu_jit:
             argv.append("--ecu-jit=on")
+        if self.rt_priority:
+            argv.append(f"--rt-priority={self.rt_priority}")
         if self.streamed:   # the nodes' own traces honour the run's trace options (bounded disk)
             argv += [f"--trace-decimate={self.trace_every}", f"--trace-format={self.trace_format_name}"]
         return argv

@@ -132,6 +132,10 @@ OPTION_CASES = [
     ("ecu-jit-unknown", ["--ecu-jit", "fast"], ("sim",), ["--ecu-jit", "fast"]),
     ("ecu-jit-estimation", ["--ecu-jit", "on", "--estimation", "on"], ("sim", "run"), ["--ecu-jit on", "--estimation on"]),
     ("ecu-jit-plug-in", ["--ecu-jit", "on", "--controller", "abs"], ("sim",), ["--ecu-jit on", "--controller abs"]),
+    ("rt-priority-out-of-range", ["--rt-priority", "100"], ("run",), ["--rt-priority", "1..99", "100"]),
+    ("rt-priority-lockstep", ["--rt-priority", "50", "--clock", "lockstep"], ("run",), ["--rt-priority", "lockstep"]),
+    ("rt-priority-threads", ["--rt-priority", "50", "--clock", "realtime"], ("run",),
+     ["--rt-priority 50", "--bus virtual"]),
     ("robustness-bad-case", ["--robustness", "rw=+3%;bogus=+1%"], ("compare",), ["--mismatch bogus: unknown key"]),
 ]
 CASES = [pytest.param(command, extra, needles, id=f"{command}-{name}")
