@@ -3,6 +3,7 @@
 
     python3 scripts/results_table_fd.py              # physics, bit-for-bit check, bus load (~2 min)
     sudo python3 scripts/results_table_fd.py --realtime   # + realtime figures (root: a network namespace)
+    sudo python3 scripts/results_table_fd.py --realtime --rt-priority 80 [--ecu-jit on]   # nodes at SCHED_FIFO
 
 Per profile (``dbc/brake_hil.dbc``, ``dbc/brake_hil_fd.dbc``), through the CLI into temporary folders:
 
@@ -76,12 +77,14 @@ def physics(dbc: Path, work: Path, key_file: Path | None, verbose: bool) -> dict
     return figures
 
 
-def realtime(dbc: Path, work: Path, key_file: Path | None, scenario: str) -> dict:
-    """One realtime two-process run on udp_multicast in a fresh network namespace: its timing figures."""
+def realtime(dbc: Path, work: Path, key_file: Path | None, scenario: str, node_options: tuple[str, ...] = ()) -> dict:
+    """One realtime two-process run on udp_multicast in a fresh network namespace: its timing figures.
+    ``node_options``: more `hil run` options (--rt-priority N, --ecu-jit on)."""
     namespace = f"fdtable-{uuid.uuid4().hex[:8]}"
     out = work / f"rt-{scenario}-{'key' if key_file else 'nokey'}"
     command = ["ip", "netns", "exec", namespace, sys.executable, "-m", "hil", "run", scenario, "--bus",
-               "udp_multicast", "--clock", "realtime", "--dbc", str(dbc), "--out", str(out), "--no-report", "--quiet"]
+               "udp_multicast", "--clock", "realtime", "--dbc", str(dbc), "--out", str(out), "--no-report", "--quiet",
+               *node_options]
     if key_file:
         command += ["--key", str(key_file)]
     subprocess.run(["ip", "netns", "add", namespace], check=True)
@@ -139,8 +142,14 @@ def table(results: dict[str, dict]) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--realtime", action="store_true", help="also the realtime figures (root; network namespace)")
+    parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                        help="--realtime: the node processes at SCHED_FIFO N (hil run --rt-priority; default off)")
+    parser.add_argument("--ecu-jit", choices=("off", "on"), default="off",
+                        help="--realtime: the ECU's compiled control step (hil run --ecu-jit; default off)")
     parser.add_argument("--verbose", action="store_true", help="echo each run's CLI output to stderr")
     args = parser.parse_args(argv)
+    node_options = (("--rt-priority", str(args.rt_priority)) if args.rt_priority else ()) + \
+        (("--ecu-jit", "on") if args.ecu_jit == "on" else ())
     results = {}
     with tempfile.TemporaryDirectory(prefix="results-fd-") as folder:
         work = Path(folder)
@@ -154,9 +163,10 @@ def main(argv: list[str] | None = None) -> int:
                 results[name] = physics(dbc, where, key_file if fd else None, args.verbose)
                 if args.realtime:
                     for scenario in ("emergency", "us06"):
-                        results[name][f"rt_{scenario}"] = realtime(dbc, where, None, scenario)
+                        results[name][f"rt_{scenario}"] = realtime(dbc, where, None, scenario, node_options)
                         if fd:
-                            results[name][f"rt_{scenario}_secoc"] = realtime(dbc, where, key_file, scenario)
+                            results[name][f"rt_{scenario}_secoc"] = realtime(dbc, where, key_file, scenario,
+                                                                             node_options)
         except base.RunFailed as exc:
             print(f"results_table_fd: {exc}", file=sys.stderr)
             return 1

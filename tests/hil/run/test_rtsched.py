@@ -59,15 +59,18 @@ def test_both_nodes_get_the_priority_in_their_arguments():
 
 
 @pytest.mark.netns
-def test_a_realtime_run_on_udp_multicast_has_both_nodes_at_fifo_and_the_runner_not(tmp_path, namespace):
+def test_the_fd_profile_at_1_khz_in_realtime_with_both_nodes_at_fifo_and_the_runner_not(tmp_path, namespace):
+    # true 1 kHz (K = 1): without --rt-priority the udp_multicast FD test runs at K = 0.5, as two Python processes
+    # at SCHED_OTHER on a loaded 2-core machine miss enough ticks to move the stop (tests/hil/wire/test_netns_udp.py)
     out = tmp_path / "run"
     command = ["ip", "netns", "exec", namespace, sys.executable, "-m", "hil", "run", "emergency", "--bus",
-               "udp_multicast", "--clock", "realtime", "--rt-priority", "20", "--out", str(out), "--no-report",
-               "--quiet"]
+               "udp_multicast", "--clock", "realtime", "--dbc", "fd", "--rt-priority", "20", "--out", str(out),
+               "--no-report", "--quiet"]
     result = subprocess.run(command, capture_output=True, text=True, timeout=300, env=dict(os.environ))
     assert result.returncode == 0, result.stderr
     summary = json.loads((out / "summary.json").read_text())
     for kind in ("ecu", "plant"):
         assert summary["scheduling"][kind] == {"policy": "SCHED_FIFO", "priority": 20, "memory_locked": True}
-    assert summary["stopped"] is True and summary["distance_ratio"] <= 1.01
+    assert summary["control_period_s"] == 0.001 and summary["time_scale"] == 1.0
+    assert summary["stopped"] is True and 1.0 <= summary["distance_ratio"] <= 1.02   # test_netns_udp.py's bound
     assert summary["scheduling"]["runner"] == {"policy": "SCHED_OTHER"}   # the runner and its logger thread
