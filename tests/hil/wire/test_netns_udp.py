@@ -31,7 +31,8 @@ FD_DBC = str(default_dbc_path().with_name("brake_hil_fd.dbc"))
 # The FD profile's lockstep across processes: tests/hil/wire/test_netns_udp_fd.py (authenticated, bit for bit).
 # Its realtime case runs at time scale 0.5 (a 2 ms wall period, as the classical profile's): at 1 ms two Python
 # processes on this loaded 2-core machine miss enough ticks to move the stopping distance past the bound;
-# the 1 kHz figures are benchmarks/bench_realtime.py --dbc dbc/brake_hil_fd.dbc and scripts/results_table_fd.py.
+# the 1 kHz figures are benchmarks/bench_realtime.py --dbc dbc/brake_hil_fd.dbc and scripts/results_table_fd.py, and
+# the true 1 kHz run with the nodes at SCHED_FIFO (--rt-priority) is tests/hil/run/test_rtsched.py.
 @pytest.mark.parametrize("clock, dbc", [("realtime", None), ("lockstep", None), ("realtime", FD_DBC)],
                          ids=["realtime", "lockstep", "realtime-fd"])
 def test_two_processes_on_udp_multicast_stop_the_car(tmp_path, namespace, clock, dbc):
