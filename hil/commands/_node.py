@@ -174,10 +174,10 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
     notice = stderr_notice(kind)
     clock_kind = config.clock or "realtime"
     scheduling = {"policy": "SCHED_OTHER"}
-    if config.rt_priority:   # before the run folder: a refusal leaves nothing behind
-        from hil.run.rtsched import apply_rt_priority
+    if config.rt_priority:   # checked before the run folder (a refusal leaves nothing behind), raised at the loop
+        from hil.run.rtsched import apply_rt_priority, check_rt_priority
 
-        scheduling = apply_rt_priority(config.rt_priority)
+        check_rt_priority(config.rt_priority)
     out_dir = NodeOutDir(args, kind)
     out = out_dir.prepare()
     progress = None
@@ -206,7 +206,7 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
     except BaseException:
         out_dir.failed()
         raise
-    clock = node_clock(period, config.time_scale) if clock_kind == "realtime" else None
+    clock = None
     if kind == "plant":
         progress = Progress(sys.stderr, enabled=sys.stderr.isatty())
         side = node.core.side   # its state is a new object every step
@@ -218,6 +218,10 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
             if getattr(args, "external_ecu", False):
                 record["external_ecu"] = True   # hil report: the plant's files are the whole run
             write_json(out / f"{kind}_config.json", record)
+        if config.rt_priority:   # mlockall faults every page in: tens of ms, before the clock starts
+            scheduling = apply_rt_priority(config.rt_priority)
+        # the clock starts here, as the loop does: a tick is not late by the start-up's files (or the lock)
+        clock = node_clock(period, config.time_scale) if clock_kind == "realtime" else None
         node.run(clock, startup_timeout_s=config.startup_timeout_s)
     except KeyboardInterrupt:
         interrupted = True

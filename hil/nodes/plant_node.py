@@ -164,7 +164,8 @@ class PlantNode(Node):
         started = time.monotonic()
         core = self.core
         core.sense()
-        self._refresh_periodic(core.values)
+        self._refresh_periodic(core.values)   # the first BCM tasks start threads: ms, not a late tick
+        clock.align()
         hold_tick = 0
         self.say_once("wait", "holding the initial state until the ECU's commands arrive ...")
         while stop is None or not stop.is_set():

@@ -20,6 +20,9 @@ from typing import Callable
 from hil.nodes.streamstats import StreamStats
 
 
+MAX_SKIP_EVENTS = 20   # the skip events a node's stats keep (tick, ticks skipped, lateness)
+
+
 @dataclass
 class TickTiming:
     """Tick start lateness |wake-up - deadline| [us of wall time] as a fixed-size summary, and the misses."""
@@ -27,6 +30,7 @@ class TickTiming:
     lateness_abs_us: StreamStats = field(default_factory=StreamStats)
     misses: int = 0
     skipped: int = 0
+    skip_events: list = field(default_factory=list)   # [tick, ticks skipped, lateness ms], the first MAX_SKIP_EVENTS
 
 
 class RealtimeClock:
@@ -58,6 +62,7 @@ class RealtimeClock:
     def timing_stats(self) -> dict:
         """Deadline misses, skipped ticks and the summary of |lateness| [us] for a node's stats file."""
         return {"deadline_misses": self.timing.misses, "skipped_ticks": self.timing.skipped,
+                "skip_events": self.timing.skip_events,
                 "ticks_timed": self.timing.lateness_abs_us.count,
                 "lateness_abs_us": self.timing.lateness_abs_us.to_dict()}
 
@@ -84,6 +89,8 @@ class RealtimeClock:
             self.timing.misses += 1
             behind = int(lateness // self.wall_period_s)
             if behind >= 1:  # skip the deadlines already passed instead of bunching ticks
+                if len(self.timing.skip_events) < MAX_SKIP_EVENTS:   # where a stall was, for its diagnosis
+                    self.timing.skip_events.append([self.tick, behind, round(lateness * 1e3, 3)])
                 self.tick += behind
                 self.timing.skipped += behind
                 lateness = now - self.deadline_s(self.tick)

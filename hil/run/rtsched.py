@@ -31,7 +31,16 @@ def priority_range() -> tuple[int, int]:
     return os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
 
 
-def apply_rt_priority(priority: int) -> dict:
+def check_rt_priority(priority: int) -> None:
+    """Refuse at once, before a node builds anything or writes a file, where the system will not give
+    SCHED_FIFO ``priority`` (a one-line :class:`HilError`): set it, then back to SCHED_OTHER. The node builds
+    itself (imports, codecs, a compiled step) at SCHED_OTHER, so a CPU-bound start-up at a realtime priority
+    does not hold off the other node's ticks; :func:`apply_rt_priority` raises it as the loop begins."""
+    apply_rt_priority(priority, lock_memory=False)
+    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+
+
+def apply_rt_priority(priority: int, *, lock_memory: bool = True) -> dict:
     """Put the calling process (its main thread, and threads it starts later) at SCHED_FIFO ``priority`` and
     lock its memory; returns the node stats' record ``{"policy", "priority", "memory_locked"}``. A refusal by
     the system is a one-line :class:`HilError` naming what it needs."""
@@ -42,7 +51,7 @@ def apply_rt_priority(priority: int) -> dict:
                        "or an rtprio limit: ulimit -r)") from None
     except OSError as exc:
         raise HilError(f"--rt-priority {priority}: cannot set SCHED_FIFO ({exc.strerror or exc})") from None
-    return {"policy": "SCHED_FIFO", "priority": priority, "memory_locked": _lock_memory()}
+    return {"policy": "SCHED_FIFO", "priority": priority, "memory_locked": lock_memory and _lock_memory()}
 
 
 def _lock_memory() -> bool:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from hil.run.clock import RealtimeClock
+from hil.run.clock import MAX_SKIP_EVENTS, RealtimeClock
 
 
 class FakeTime:
@@ -57,6 +57,18 @@ def test_a_long_stall_skips_deadlines_instead_of_bunching():
     fake.now += 0.0105                         # 10.5 ms stall: five deadlines passed
     tick = clock.wait_next()
     assert tick == 5 and clock.timing.skipped == 4 and clock.timing.misses == 1
+    # where it was, for the diagnosis: at tick 1, 4 ticks skipped, 8.5 ms late (the stall less one period)
+    assert clock.timing_stats()["skip_events"] == [[1, 4, 8.5]]
+
+
+def test_the_skip_events_are_capped():
+    clock, fake = make()
+    clock.wait_next()
+    for _ in range(MAX_SKIP_EVENTS + 5):
+        fake.now += 0.0065                     # a stall of three periods, again and again
+        clock.wait_next()
+    assert len(clock.timing.skip_events) == MAX_SKIP_EVENTS
+    assert clock.timing.misses == MAX_SKIP_EVENTS + 5 and clock.timing.skipped > 2 * MAX_SKIP_EVENTS
     fake.now += 0.0001
     assert clock.wait_next() == 6              # the next one waits for its own deadline
     assert fake.slept[-1] == pytest.approx(0.002 - 0.0001 - 0.0005, abs=1e-9)
