@@ -58,6 +58,10 @@ def test_a_long_stall_skips_deadlines_instead_of_bunching():
     tick = clock.wait_next()
     assert tick == 5 and clock.timing.skipped == 4 and clock.timing.misses == 1
     # where it was, for the diagnosis: at tick 1, 4 ticks skipped, 8.5 ms late (the stall less one period)
+    fake.now += 0.0001
+    assert clock.wait_next() == 6              # the next one waits for its own deadline
+    assert fake.slept[-1] == pytest.approx(0.002 - 0.0001 - 0.0005, abs=1e-9)
+    # where it was, for the diagnosis: at tick 1, 4 ticks skipped, 8.5 ms late (the stall less one period)
     assert clock.timing_stats()["skip_events"] == [[1, 4, 8.5]]
 
 
@@ -69,9 +73,6 @@ def test_the_skip_events_are_capped():
         clock.wait_next()
     assert len(clock.timing.skip_events) == MAX_SKIP_EVENTS
     assert clock.timing.misses == MAX_SKIP_EVENTS + 5 and clock.timing.skipped > 2 * MAX_SKIP_EVENTS
-    fake.now += 0.0001
-    assert clock.wait_next() == 6              # the next one waits for its own deadline
-    assert fake.slept[-1] == pytest.approx(0.002 - 0.0001 - 0.0005, abs=1e-9)
 
 
 def test_align_after_a_start_up_wait_counts_no_miss():
