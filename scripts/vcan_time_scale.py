@@ -3,6 +3,7 @@
 
     scripts/vcan-vm --timeout 3000 -- python3 scripts/vcan_time_scale.py          # in the QEMU guest
     python3 scripts/vcan_time_scale.py --dbc fd --scales 0.2,0.1,0.05           # one profile, other scales
+    python3 scripts/vcan_time_scale.py --rt-priority 50                         # the nodes at SCHED_FIFO 50
 
 Per profile (classical ``dbc/brake_hil.dbc`` at 2 ms, FD ``dbc/brake_hil_fd.dbc`` at 1 ms), ``hil run SCENARIO
 --bus socketcan:vcan0 --clock realtime --time-scale K`` for K from the largest of ``--scales`` down; the first K
@@ -44,9 +45,12 @@ def run_figures(out: Path) -> dict:
     return figures
 
 
-def search(profile: str, scales: list[float], scenario: str, limit_pct: float, root: Path) -> float | None:
+def search(profile: str, scales: list[float], scenario: str, limit_pct: float, root: Path,
+           rt_priority: int = 0) -> float | None:
     dbc = str(PROFILES.get(profile, Path(profile)))
     common = [scenario, "--dbc", dbc, "--bus", "socketcan:vcan0", "--no-report", "--quiet", "--force"]
+    if rt_priority:
+        common += ["--rt-priority", str(rt_priority)]
     for scale in sorted(scales, reverse=True):
         out = root / f"{profile}-K{scale:g}"
         hil("run", *common, "--clock", "realtime", "--time-scale", repr(scale), "--startup-timeout", "600",
@@ -68,6 +72,8 @@ def main() -> int:
     parser.add_argument("--scales", default="0.5,0.2,0.1,0.05,0.02", help="the K to try, comma-separated")
     parser.add_argument("--scenario", default="emergency")
     parser.add_argument("--max-plant-misses", type=float, default=1.0, metavar="PCT")
+    parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                        help="the node processes at SCHED_FIFO N (hil run --rt-priority; default off)")
     args = parser.parse_args()
     sys.path.insert(0, str(REPO))
     from hil.wire.bus import CANFD_MTU, interface_mtu, vcan_state
@@ -87,7 +93,8 @@ def main() -> int:
             print(f"largest realtime time scale K on vcan0 with < {args.max_plant_misses:g} % plant deadline misses "
                   f"({args.scenario}):", flush=True)
             for profile in profiles:
-                found[profile] = search(profile, scales, args.scenario, args.max_plant_misses, Path(folder))
+                found[profile] = search(profile, scales, args.scenario, args.max_plant_misses, Path(folder),
+                                        args.rt_priority)
     finally:
         if mtu_before is not None and mtu_before != CANFD_MTU:
             for words in (("down",), ("mtu", str(mtu_before)), ("up",)):
