@@ -5,14 +5,22 @@ Records the calls the ECU's receive supervisor makes in one single-thread lockst
 replays them through a fresh ``InputPlausibility`` in a tight loop, so the figure is the check alone, without
 the codec or a timer per call. Prints ns per call (median over the runs) for the genuine stream and for the
 same stream with every 10th vehicle-speed frame replaced by an implausible step (the rejected path, which
-also tries requalification). Asserts nothing.
+also tries requalification), and with every 10th wheel-speed frame's front wheel 20 rad/s off (beyond its rate
+bound: the substitution from its motor speed). Asserts nothing.
+
+``--instructions``: the executed instructions per call instead of the time (valgrind callgrind, as
+bench_ecu_instructions.py: the script runs itself under valgrind replaying once and twice, and the difference is
+one replay; the recording and the checks' construction cancel), a figure the machine's load does not change.
+Needs valgrind on PATH; a few minutes.
 
 Run: python benchmarks/bench_plausibility.py [--dbc classical|fd|FILE] [--scenario emergency] [--runs 7]
+         [--instructions]
 """
 from __future__ import annotations
 
 import argparse
 import statistics
+import tempfile
 import time
 from types import MappingProxyType
 
@@ -39,16 +47,17 @@ def record(setup):
     return calls
 
 
-def with_steps(calls, every: int = 10):
-    """The calls with every ``every``-th vehicle-speed frame 5 m/s off (an implausible step)."""
+def with_steps(calls, every: int = 10, suffix: str = "VehicleSpeed", step: float = 5.0):
+    """The calls with every ``every``-th frame carrying a signal ending in ``suffix`` ``step`` off (5 m/s on the
+    vehicle speed: an implausible step; 20 rad/s on the front wheel: beyond its rate bound)."""
     out, seen = [], 0
     for frame, previous, latest in calls:
-        signal = next((s for s in frame.signals if s.endswith("VehicleSpeed")), None)
+        signal = next((s for s in frame.signals if s.endswith(suffix)), None)
         if signal is not None:
             seen += 1
             if seen % every == 0:
                 signals = dict(frame.signals)
-                signals[signal] += 5.0
+                signals[signal] += step
                 frame = DecodedFrame(frame.name, frame.arbitration_id, MappingProxyType(signals), frame.counter,
                                      frame.time_s, frame.lost_frames, frame.out_of_range)
         out.append((frame, previous, latest))
@@ -68,19 +77,51 @@ def replay_ns(setup, calls, runs: int) -> float:
     return statistics.median(per_call)
 
 
+STREAMS = {   # name: (label, the stream from the genuine calls)
+    "genuine": ("genuine stream:                        ", lambda calls: calls),
+    "speed": ("every 10th speed frame a 5 m/s step:   ", with_steps),
+    "wheel": ("every 10th front wheel 20 rad/s off:   ",
+              lambda calls: with_steps(calls, suffix="WheelSpeedFront", step=20.0)),
+}
+
+
+def replay_count(setup, calls, replays: int) -> None:
+    """The replay under valgrind: two fresh checks built in every run (they cancel), ``replays`` of them run."""
+    bounds = PlausibilityBounds.from_vehicle(setup.controller.model, setup.db)
+    prepared = [(frame, previous, latest.get) for frame, previous, latest in calls]
+    for check in [InputPlausibility(bounds, setup.db) for _ in range(2)][:replays]:
+        for frame, previous, latest_frame in prepared:
+            check(frame, previous, latest_frame)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dbc", default="classical")
     parser.add_argument("--scenario", default="emergency")
     parser.add_argument("--runs", type=int, default=7)
+    parser.add_argument("--instructions", action="store_true",
+                        help="executed instructions per call (valgrind callgrind) instead of the time")
+    parser.add_argument("--replays", type=int, default=None, help=argparse.SUPPRESS)   # the run under valgrind
+    parser.add_argument("--stream", choices=tuple(STREAMS), default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     setup = RunConfig(args.scenario, dbc_file=args.dbc).load()
     calls = record(setup)
-    genuine = replay_ns(setup, calls, args.runs)
-    stepped = replay_ns(setup, with_steps(calls), args.runs)
+    if args.replays is not None:
+        replay_count(setup, STREAMS[args.stream][1](calls), args.replays)
+        return 0
+    if args.instructions:
+        from callgrind import instructions
+
+        print(f"input plausibility, {args.scenario}, {args.dbc}: {len(calls)} calls, valgrind callgrind")
+        with tempfile.TemporaryDirectory(prefix="bench_plausibility-") as folder:
+            for name, (label, _stream) in STREAMS.items():
+                argv = ["--dbc", args.dbc, "--scenario", args.scenario, "--stream", name]
+                once, twice = instructions(__file__, argv, 1, folder), instructions(__file__, argv, 2, folder)
+                print(f"  {label}{(twice - once) / len(calls):7.0f} instructions per call", flush=True)
+        return 0
     print(f"input plausibility, {args.scenario}, {args.dbc}: {len(calls)} calls, median of {args.runs} replays")
-    print(f"  genuine stream:                       {genuine:7.0f} ns per call")
-    print(f"  every 10th speed frame a 5 m/s step:  {stepped:7.0f} ns per call")
+    for _name, (label, stream) in STREAMS.items():
+        print(f"  {label}{replay_ns(setup, stream(calls), args.runs):7.0f} ns per call", flush=True)
     return 0
 
 

@@ -356,6 +356,7 @@ class EcuCore:
                 "implausible": dict(sorted(self.plausibility.rejected.items())), "reaction": self.reaction.to_json(),
                 "requalified": dict(sorted(self.plausibility.requalified.items())),
                 "substituted": dict(sorted(self.plausibility.substitutions.items())),
+                "substituted_rate": dict(sorted(self.plausibility.rate_substitutions.items())),
                 "charge_voltage_corrections": self.charge_voltage_corrections,
                 "imu_stuck_at_s": self.imu_stuck.stuck_at_s, "imu_stuck_frames": self.imu_stuck.frames,
                 "stuck_at_s": {field: check.stuck_at_s for field, check in sorted(self.plausibility.stuck.items())

@@ -89,7 +89,9 @@ not estimators, and each comes from the controller's own copy of the vehicle par
   stuck vehicle speed, the signal's frames are refused while its value stays (not healed by
   requalification: the run of repeats is the fault), so the input goes stale and the safe state
   engages as for loss; the first frame with another value is checked as usual again.
-* **substitution** (a stuck wheel speed): one wheel-speed sensor found stuck does not refuse the
+* **substitution** (a stuck wheel speed, or one wheel beyond its rate bound): one wheel-speed sensor
+  found stuck, or one wheel alone beyond its one-cycle *wheel-speed rate* bound (an offset step, a
+  dropout to 0, a noise burst's draw, a scale jump), does not refuse the
   whole ``WSS_WheelSpeeds`` frame (both axles): that wheel alone is read from the redundant sensor of
   its axle the ECU already receives, the motor speed (the inverter's resolver, ``MCU_MotorSpeeds``;
   one wheel per axle and a rigid driveline, so omega = omega_motor / g, Eq. 3's axle; the plant's
@@ -108,6 +110,27 @@ not estimators, and each comes from the controller's own copy of the vehicle par
   slip-controlled wheel is no sign of its slip). Both sources of an axle gone (the motor frame stale,
   or the frame's own motor speed implausible) or a stuck vehicle speed: the frame is refused as
   without substitution. Counted per wheel in ``substitutions`` (the ECU's stats ``substituted``).
+
+  A wheel beyond its rate bound (*rate-caused*) is substituted only where the other wheel's own
+  reading is within its bound and not stuck, the frame passes the checks after the wheels' (its own
+  motor speeds' rate bounds, the stuck checks), and the motor corroborates the wheel: the substitute
+  is within the rate bound of the wheel's reference or of its new reading, over the two samples'
+  interval plus the motor frame's age (the bound grows with it: a 10 ms frame 8 ms old allows 45
+  rad/s; the FD fast frame's own motor speed, one cycle's 4.5 rad/s from the reference, the noise
+  term alone from the reading) plus the motor's LSB at the wheel. *Which is wrong, the new reading
+  or the reference?* One sensor cannot tell; the axle's motor speed decides, by becoming the
+  reference: the next reading is measured from the substitute, so a reading that agrees with the
+  motor is the sensor's own again one frame later, whichever was wrong (a faulty reading stays
+  substituted while it lasts; a faulty reference, a fault's value accepted within the bound, costs
+  one substituted frame). A motor speed that agrees with neither is implausible against its own
+  wheel: then, as with both wheels beyond their bounds or no fresh motor speed, the frame is refused
+  as without substitution and *Requalification* (below) decides with the vehicle speed. Substituted
+  frames are accepted, so they form no requalifying run: the redundant sensor outvotes a run of
+  self-consistent readings, and a persistent offset stays substituted for as long as it lasts.
+  Counted per wheel in ``rate_substitutions`` (the frames of a rate-caused substitution while the
+  wheel is not found stuck; the ECU's stats ``substituted_rate``; ``substitutions`` counts all). The
+  estimators read the motor speed while a wheel is substituted; its first own reading again counts as
+  a refusal for them (``wheel_refused_s``: a burst's later draws may lie within the bound).
 
 A bound is measured from the last *accepted* frame of the message (the reference) and grows with
 the time since it, so a rejected value never becomes the reference by itself, and the genuine sender
@@ -387,6 +410,10 @@ class InputPlausibility:
         self.substituted: dict[str, float] = {}
         self._substituted_frame = None
         self.substitutions: dict[str, int] = {}
+        # of those, the frames substituted because the wheel broke its rate bound (not found stuck), per wheel field;
+        # the fields of the current substitution so caused
+        self.rate_substitutions: dict[str, int] = {}
+        self._rate_fields: list[str] = []
         self._stuck_now: list[str] = []       # the fields the last stuck check found stuck
         self._degraded_over: list[str] = []   # substituted wheels' signals whose new reading broke the rate bound
 
@@ -408,12 +435,19 @@ class InputPlausibility:
         if reason is None and self._stuck_checks:
             reason = self._stuck(frame, fields, latest_frame)
         substitutes = None
-        if (reason is None and self._degraded_over) or reason == "wheel_speed_stuck":
+        if reason is None:
+            if self._degraded_over:
+                substitutes = self._substitutes(frame, fields, latest_frame)
+                if substitutes is None:   # a substituted wheel still implausible, its motor speed gone: refused
+                    reason = "wheel_speed_rate"
+        elif reason == "wheel_speed_stuck":
             substitutes = self._substitutes(frame, fields, latest_frame)
             if substitutes is not None:
                 reason = None
-            elif reason is None:   # a substituted wheel still implausible, its motor speed gone: refused as today
-                reason = "wheel_speed_rate"
+        elif reason == "wheel_speed_rate" and self._motor_source:
+            substitutes = self._rate_substitutes(frame, previous, fields, latest_frame)
+            if substitutes is not None:
+                reason = None
         if reason is None:
             if self._runs:                         # an accepted frame ends a requalifying run
                 self._runs.pop(frame.name, None)
@@ -454,13 +488,72 @@ class InputPlausibility:
             substitutes[field] = source.signals[signal] / gear
         return substitutes
 
+    def _rate_substitutes(self, frame, previous, fields, latest_frame) -> dict[str, float] | None:
+        """``frame`` (refused by ``wheel_speed_rate``) with one wheel beyond its rate bound: ``{field: omega_motor /
+        gear [rad/s]}`` where that wheel's motor speed may stand in for it, else None (refused as without
+        substitution). The conditions (*substitution*, module docstring): that wheel alone broke its bound (the
+        other's own reading within its bound, not stuck), the frame passes the checks after the wheels' (its own
+        motor speeds' rate bounds, the stuck checks), the motor speed is fresh, and the substitute is within the rate
+        bound of the wheel's reference or of its new reading (the motor corroborates one of them)."""
+        over = self._wheels_over(frame, previous, fields, latest_frame, False)
+        if len(over) != 1 or self._degraded_over:   # both wheels (a substituted one still beyond, and another)
+            return None
+        signal = over[0]
+        field = next((field for field in self._motor_source if fields.get(field) == signal), None)
+        if field is None or self._motors(frame, previous, fields) is not None:
+            return None
+        name, motor, gear = self._motor_source[field]
+        source = frame if name == frame.name else latest_frame(name)
+        if source is None or frame.time_s - source.time_s > self._timeout_s[name]:
+            return None
+        substitute = source.signals[motor] / gear
+        accel, radius = next((accel, radius) for checked, accel, radius in self._wheel_checks[frame.name]
+                             if checked == signal)
+        speed = self._speed(previous, fields, latest_frame)
+        age = abs(frame.time_s - source.time_s)
+        old, new = previous.signals[signal], frame.signals[signal]
+        quantum = self.bounds.motor_lsb_radps / gear      # the substitute's own quantisation at the wheel
+        # the reference, sampled dt before the frame, and the substitute, age before it: at most dt + age apart
+        if abs(substitute - old) <= self._wheel_step(old, accel, radius, self._interval_s(frame, previous) + age,
+                                                     speed) + quantum \
+                or abs(substitute - new) <= self._wheel_step(new, accel, radius, age, speed) + quantum:
+            # last, as on an accepted frame: the stuck checks (sampled only where the frame is otherwise accepted)
+            if self._stuck_checks and self._stuck(frame, fields, latest_frame) is not None:
+                return None     # the other wheel (or the frame's vehicle speed) stuck too
+            return {field: substitute}
+        return None
+
+    def _wheel_step(self, old: float, accel: float, radius: float, dt: float, speed: float | None) -> float:
+        """The largest change [rad/s] the rate bound allows a wheel speed from ``old`` in ``dt`` [s] (*wheel-speed
+        rate*, module docstring: the axle's bound, 6 sigma of the WSS's slip noise at ``old``'s slip against
+        ``speed``, two LSB); :meth:`_wheels_over` inlines it (the hot path)."""
+        old_surface = old * radius
+        reference = speed if speed is not None else old_surface
+        surface = max(abs(old_surface), abs(reference))
+        slip = abs(old_surface - reference) / max(surface, 1e-6)
+        noise = SENSOR_NOISE_SIGMAS * WSS_SLIP_NOISE_RELATIVE * slip * surface / radius
+        return accel * dt + noise + 2 * self.bounds.wheel_lsb_radps
+
     def _substitute(self, frame, substitutes: dict[str, float]) -> None:
         """``frame`` (the wheel-speed message's) is accepted with ``substitutes`` for its faulty wheels: they become
-        the rate bounds' reference of those wheels, and the ECU reads those wheels from their motors."""
+        the rate bounds' reference of those wheels, and the ECU reads those wheels from their motors. A wheel newly
+        substituted and not found stuck broke its rate bound (:meth:`_rate_substitutes`: the stuck path substitutes
+        only stuck wheels and those substituted before); it counts as rate-caused while it stays substituted and is
+        not found stuck (``rate_substitutions``). Its first own reading again counts as refused for the ECU's
+        estimators (``wheel_refused_s``: the readings after a noise burst's last breach may still carry it within
+        the bound; while substituted they read the motor speed, a measurement)."""
+        stuck, before, rate_before = self._stuck_now, self.substituted, self._rate_fields
+        self._rate_fields = [field for field in substitutes
+                             if field not in stuck and (field not in before or field in rate_before)]
         self.substituted = substitutes
         self._substituted_frame = frame if substitutes else None
         for field in substitutes:
             self.substitutions[field] = self.substitutions.get(field, 0) + 1
+        for field in self._rate_fields:
+            self.rate_substitutions[field] = self.rate_substitutions.get(field, 0) + 1
+        for field in rate_before:
+            if field not in substitutes:   # its own reading again, perhaps still faulty within the bound (a burst)
+                self.wheel_refused_s[field] = frame.time_s
 
     def _reason(self, frame, previous, fields, latest_frame) -> str | None:
         """The first check ``frame`` fails against ``previous`` (the rate bounds' reference), None if it passes."""
@@ -764,7 +857,7 @@ class InputPlausibility:
             surface = max(abs(old_surface), abs(reference))
             slip = abs(old_surface - reference) / max(surface, 1e-6)
             noise = SENSOR_NOISE_SIGMAS * WSS_SLIP_NOISE_RELATIVE * slip * surface / radius
-            if abs(new - old) > accel * dt + noise + lsb2:
+            if abs(new - old) > accel * dt + noise + lsb2:     # _wheel_step, inlined (the hot path)
                 over.append(signal)
                 if first:
                     break

@@ -350,3 +350,155 @@ def test_unit_a_substituted_wheel_is_its_own_reading_again_once_within_the_rate_
     assert plausibility(frame, previous, latest.get)
     assert plausibility.rejected == {}
     assert plausibility.substituted == ({} if healed else {"wheel_speed_front_radps": substitute})
+
+
+def _faulted_stop(plausibility, bounds, front=None, rear=None, frames=60, motor_age_s=0.0, motor_offset=0.0):
+    """A stop at 9 m/s^2 from 25 m/s, both wheels at 10 % braking slip: REF_VehicleMotion and WSS_WheelSpeeds every
+    2 ms, MCU_MotorSpeeds every 10 ms (its motors turning the true wheels, ``motor_offset`` [rad/s of wheel] off,
+    the frame ``motor_age_s`` older). ``front``/``rear``: ``fault(k, true_omega) -> reading`` of that wheel in frame
+    k (None: the genuine reading). Per frame (accepted, the substituted wheels then, the true front wheel)."""
+    radius_f, radius_r = bounds.radius_front_m, bounds.radius_rear_m
+    out, previous, latest = [], None, {}
+    for k in range(frames):
+        t = 1.0 + PERIOD * k
+        speed = 25.0 - 9.0 * PERIOD * k
+        true_f, true_r = 0.9 * speed / radius_f, 0.9 * speed / radius_r
+        latest["REF_VehicleMotion"] = _motion(t, speed, k % 16)
+        if k % 5 == 0:
+            t_m = t - motor_age_s
+            speed_m = 25.0 - 9.0 * (t_m - 1.0)
+            latest["MCU_MotorSpeeds"] = _motor_speeds(t_m, 0.9 * speed_m / radius_f + motor_offset,
+                                                      0.9 * speed_m / radius_r, (k // 5) % 16, bounds)
+        frame = _axle_speeds(t, true_f if front is None else front(k, true_f),
+                             true_r if rear is None else rear(k, true_r), k % 16)
+        ok = plausibility(frame, previous, latest.get)
+        previous = frame if ok else previous
+        out.append((ok, dict(plausibility.substituted), true_f))
+    return out
+
+
+FRONT = "wheel_speed_front_radps"
+
+
+@pytest.mark.parametrize("fault", [
+    lambda k, omega: omega + 20.0 if 20 <= k < 40 else omega,                   # an offset step, 20 rad/s
+    lambda k, omega: 0.0 if 20 <= k < 40 else omega,                            # a dropout to 0
+    lambda k, omega: omega + (15.0, -13.0, 18.0, -16.0)[k % 4] if 20 <= k < 40 else omega,   # a noise burst
+    lambda k, omega: 0.5 * omega if 20 <= k < 40 else omega,                    # a scale jump
+], ids=["offset", "dropout", "noise", "scale"])
+def test_unit_one_wheel_beyond_its_rate_bound_is_read_from_its_motor_and_its_own_again_after(check, fault):
+    """Substitution for a rate breach: frames 20-39 of the front wheel beyond its one-cycle bound (9.1 rad/s) from
+    its reference; the front motor speed (10 ms frames) is at hand and agrees with the reference, so each frame is
+    accepted with the front wheel read from its motor (what the ECU's FaultFlags InputOutOfRange reads) and the
+    rear's own reading; the rate bound of the front wheel measured from its substitute, the first genuine reading
+    (frame 40) is the sensor's own again. Nothing is refused or requalified; every substituted frame counts as
+    rate-caused, and the front wheel's first own reading again counts as refused for the ECU's estimators
+    (hil.nodes.ecu_side: while substituted they read the motor speed)."""
+    plausibility, bounds = check
+    out = _faulted_stop(plausibility, bounds, front=fault)
+    assert all(ok for ok, _substituted, _true in out)
+    for k, (_ok, substituted, true_front) in enumerate(out):
+        if 20 <= k < 40:     # every faulty reading is 13 rad/s or more off: beyond the bound (11 rad/s here)
+            assert list(substituted) == [FRONT]                        # the rear wheel's own reading in use
+            # the latest motor frame's speed (up to 8 ms older: the car slowed 0.2 rad/s of wheel since)
+            assert substituted[FRONT] == pytest.approx(true_front, abs=0.25)
+        else:
+            assert substituted == {}
+    assert plausibility.rejected == {} and plausibility.requalified == {}
+    assert plausibility.substitutions == {FRONT: 20}
+    assert plausibility.rate_substitutions == plausibility.substitutions
+    # the first own reading again: the estimators leave it out for a while (a burst's tail within the bound)
+    assert plausibility.wheel_refused_s == {FRONT: pytest.approx(1.0 + 40 * PERIOD)}
+
+
+def test_unit_a_dropout_held_is_found_stuck_and_counted_as_such(noisy):
+    """With the packaged sensor noise the held reading of 0 is also found stuck (controller.stuck_signal): the wheel
+    stays substituted, the frames from then on count as stuck-caused, the first ones as rate-caused."""
+    plausibility, bounds = noisy
+    out = _faulted_stop(plausibility, bounds, front=lambda k, omega: 0.0 if 20 <= k < 40 else omega)
+    assert all(ok for ok, _s, _t in out) and plausibility.rejected == {}
+    assert [bool(s) for _ok, s, _t in out] == [20 <= k < 40 for k in range(60)]
+    assert plausibility.substitutions == {FRONT: 20}
+    assert 1 <= plausibility.rate_substitutions[FRONT] < 20
+    assert plausibility.stuck[FRONT].stuck_at_s is not None
+
+
+def test_unit_a_persistent_offset_stays_substituted_and_never_requalifies(check):
+    """The motor speed at hand is the reference while substituted: a permanent 20 rad/s offset is beyond the bound
+    from it in every frame, so the wheel stays read from its motor for as long as it lasts (a run of consistent
+    offset readings is no requalification: those frames are accepted, not refused)."""
+    plausibility, bounds = check
+    out = _faulted_stop(plausibility, bounds, front=lambda k, omega: omega + 20.0 if k >= 10 else omega, frames=200)
+    assert all(ok for ok, _s, _t in out)
+    assert all(list(s) == [FRONT] for _ok, s, _t in out[10:])
+    assert plausibility.requalified == {} and plausibility.rate_substitutions == {FRONT: 190}
+    assert plausibility.wheel_refused_s == {}        # the estimators read the motor speed all along
+
+
+def test_unit_both_wheels_beyond_their_rate_bounds_are_refused_as_before(check):
+    plausibility, bounds = check
+    step = lambda k, omega: omega + 20.0 if k == 20 else omega   # noqa: E731
+    out = _faulted_stop(plausibility, bounds, front=step, rear=step, frames=22)
+    assert [ok for ok, _s, _t in out] == [k != 20 for k in range(22)]
+    assert plausibility.rejected == {"wheel_speed_rate": 1} and plausibility.substitutions == {}
+    assert set(plausibility.wheel_refused_s) == {FRONT, "wheel_speed_rear_radps"}
+
+
+@pytest.mark.parametrize("age_cycles, substituted", [(3.0 - 1e-6, True), (3.0 + 1e-6, False)])
+def test_unit_a_wheel_beyond_its_bound_without_a_fresh_motor_speed_is_refused_as_before(check, age_cycles,
+                                                                                       substituted):
+    """The motor frame older than the receiver's 3-cycle timeout of its 10 ms frame (swept at +-eps): no substitute,
+    the frame is refused (the input goes stale: the safe state), as without substitution."""
+    plausibility, bounds = check
+    age = age_cycles * 0.010 - 4 * PERIOD     # the motor frame (k = 20) at the offset's frame (k = 24): 8 ms more
+    out = _faulted_stop(plausibility, bounds, front=lambda k, omega: omega + 20.0 if k == 24 else omega, frames=26,
+                        motor_age_s=age)
+    assert out[24][0] is substituted and out[25][0]
+    assert plausibility.rejected == ({} if substituted else {"wheel_speed_rate": 1})
+    assert plausibility.substitutions == ({FRONT: 1} if substituted else {})
+
+
+@pytest.mark.parametrize("eps, substituted", [(-1e-6, True), (1e-6, False)])
+def test_unit_a_motor_speed_agreeing_with_neither_reading_is_no_substitute(check, eps, substituted):
+    """Which is wrong, the new reading or the reference? The motor speed stands in only where it agrees with the
+    wheel's reference or with its new reading, each within the rate bound over the two samples' interval (the
+    wheel's cycle plus the motor frame's age; here a fresh motor frame) and the motor's LSB at the wheel; one that
+    agrees with neither is implausible against its own wheel: refused as without substitution. Swept at +-eps: a
+    dropout (the new reading 0, far from both) and a motor speed off by the bound from the reference."""
+    plausibility, bounds = check
+    reference = 0.9 * (25.0 - 9.0 * PERIOD * 24) / bounds.radius_front_m      # the reference frame's (k = 24)
+    # the noise term at the reference's slip against the latest vehicle speed (k = 25's)
+    bound = plausibility._wheel_step(reference, bounds.wheel_accel_front_radps2, bounds.radius_front_m, PERIOD,
+                                     25.0 - 9.0 * PERIOD * 25) + bounds.motor_lsb_radps / bounds.gear_ratio_front
+    decel = 0.9 * 9.0 * PERIOD / bounds.radius_front_m     # the true wheel's fall from k = 24 to 25
+    out = _faulted_stop(plausibility, bounds, front=lambda k, omega: 0.0 if k == 25 else omega, frames=26,
+                        motor_offset=bound + decel + eps)
+    assert all(ok for ok, _s, _t in out[:25]) and out[25][0] is substituted
+    assert plausibility.rejected == ({} if substituted else {"wheel_speed_rate": 1})
+    assert bound > 10.0                                    # 4540 rad/s^2 x 2 ms + 6 sigma of the slip noise
+
+
+def test_unit_the_fast_frame_with_its_own_motor_speed_implausible_is_refused():
+    """The FD profile's fast frame carries the motor speeds (no age): the substitute is the frame's own, and only
+    while that itself passes the motor-speed rate bound."""
+    from hil.wire.codec import default_dbc_path
+
+    setup = RunConfig("emergency", dbc_file=str(default_dbc_path().with_name("brake_hil_fd.dbc"))).load()
+    bounds = PlausibilityBounds.from_vehicle(setup.controller.model, setup.db)
+
+    def fast(k, front_reading, motor_jump=0.0):
+        speed = 25.0 - 9.0 * 0.001 * k
+        front, rear = 0.9 * speed / bounds.radius_front_m, 0.9 * speed / bounds.radius_rear_m
+        signals = {"WheelSpeedFront": front_reading(front), "WheelSpeedRear": rear, "VehicleSpeed": speed,
+                   "VehicleAccel": -9.0, "MotorSpeedFront": front * bounds.gear_ratio_front + motor_jump,
+                   "MotorSpeedRear": rear * bounds.gear_ratio_rear}
+        return DecodedFrame("SNS_ChassisFast", 0, signals, k % 16, 1.0 + 0.001 * k, 0, ())
+
+    for jump, accepted in ((0.0, True), (200.0, False)):
+        plausibility = InputPlausibility(bounds, setup.db)
+        previous = fast(0, lambda omega: omega)
+        assert plausibility(previous, None, {}.get)
+        frame = fast(1, lambda omega: omega + 20.0, jump)
+        assert plausibility(frame, previous, {}.get) is accepted
+        assert plausibility.substituted == ({"wheel_speed_front_radps": frame.signals["MotorSpeedFront"]
+                                             / bounds.gear_ratio_front} if accepted else {})

@@ -31,19 +31,35 @@ SAFE_WITHIN_S = 3 * PERIOD + 1e-9            # 3 cycles of a 2 ms input
 RESYNC_S = 3 * 0.020 + PERIOD + 1e-9         # 3 frames of BMS_PackStatus + a cycle
 
 
-def test_wheel_speed_dropout_is_rejected_and_the_ecu_recovers():
+def test_a_wheel_speed_dropout_is_read_from_its_motor_without_a_safe_state():
+    """One wheel reading 0 breaks its rate bound: read from its motor (*Substitution*, rate-caused for its first
+    frames, then found stuck: the held 0), nothing refused, no safe state. Measured 1.0054 (1.0056 before: refused,
+    the safe state 1.000-1.008 s, then the 0 reachable and found stuck)."""
     run = faulted_run("sensor:wheel_speed_front:dropout@1.0-1.2")
+    field = "wheel_speed_front_radps"
+    assert run.ecu_stats["implausible"] == {} and not run.ecu_safe.any()
+    assert 95 <= run.ecu_stats["substituted"][field] <= 101 and list(run.ecu_stats["substituted"]) == [field]
+    assert 1 <= run.ecu_stats["substituted_rate"][field] < run.ecu_stats["substituted"][field]
+    assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.010
+
+
+def test_both_wheel_speeds_dropping_out_are_rejected_and_the_safe_state_engages():
+    """Both wheels beyond their rate bounds in one frame: no substitution, refused as before (safe state within 3
+    cycles; a reading of 0, slip -1, is not corroborated by the speed, so it never requalifies)."""
+    run = faulted_run("sensor:wheel_speed_front:dropout@1.0-1.2", "sensor:wheel_speed_rear:dropout@1.0-1.2")
     assert run.ecu_stats["implausible"]["wheel_speed_rate"] >= 3
-    assert run.ecu_stats["requalified"] == {}       # a reading of 0 (slip -1) is not corroborated by the speed
+    assert run.ecu_stats["requalified"] == {}
     assert run.first(run.ecu_safe, 1.0) - 1.0 <= SAFE_WITHIN_S
     assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.06
 
 
-def test_wheel_speed_noise_burst_is_rejected_frame_by_frame():
+def test_wheel_speed_noise_burst_is_substituted_frame_by_frame():
+    """Each draw beyond the rate bound is read from the front motor, the draws within it are the sensor's own:
+    nothing refused, no safe state. Measured 1.0063 (1.0227 before: 63 frames refused, safe state 1.007-1.09 s)."""
     run = faulted_run("sensor:wheel_speed_front:noise=20@1.0-1.1")
-    assert run.ecu_stats["implausible"]["wheel_speed_rate"] > 10
-    assert not run.ecu_safe[run.t > 1.1 + RESYNC_S].any()
-    assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.04
+    assert run.ecu_stats["substituted_rate"]["wheel_speed_front_radps"] > 10
+    assert run.ecu_stats["implausible"] == {} and not run.ecu_safe.any()
+    assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.012
 
 
 @pytest.mark.parametrize("spec, bound", [
@@ -174,7 +190,7 @@ def test_with_estimation_a_wheel_speed_noise_burst_costs_at_most_that_axle_for_t
     speed_at_start = float(run.trace["speed_mps"][run.t.searchsorted(start_s - 1e-9)])
     ideal = run.summary["ideal_stopping_distance_m"]
     assert 0.55 < share < 0.75 and 15.0 < speed_at_start < 19.0
-    assert run.ecu_stats["implausible"]["wheel_speed_rate"] > 10      # the burst was there and seen
+    assert run.ecu_stats["substituted_rate"]["wheel_speed_front_radps"] > 10      # the burst was there and seen
     assert run.summary["stopped"]
     assert run.summary["distance_ratio"] <= 1.03 + share * duration_s * speed_at_start / ideal
     assert run.summary["max_speed_estimate_error"] <= 0.02
@@ -337,3 +353,33 @@ def test_a_stuck_wheel_speed_without_its_motor_speed_is_refused_as_before():
     assert run.last(run.ecu_safe) <= 1.4 + 0.025     # measured 1.42: the motor frames' 10 ms cycle, then a WSS frame
     assert run.ecu_stats["substituted"]["wheel_speed_front_radps"] > 500   # before 1.2 s and after 1.4 s
     assert run.summary["stopped"] and run.summary["distance_ratio"] <= 1.02
+
+
+@pytest.mark.parametrize("spec, surface, estimation, bound, before", [
+    ("sensor:wheel_speed_front:offset=20@1.0-1.5", "dry", False, 1.010, 1.157),   # measured 1.0054
+    ("sensor:wheel_speed_front:scale=0.5@1.0-1.5", "dry", True, 1.026, 1.168),    # measured 1.0218
+    ("sensor:wheel_speed_rear:offset=-20@1.0", "dry", True, 1.026, 2.113),        # measured 1.0219
+    ("sensor:wheel_speed_rear:offset=-20@1.0", "ice", False, 1.005, 1.830),       # measured 1.0020
+])
+def test_one_wheel_beyond_its_rate_bound_is_read_from_its_motor_and_slip_control_keeps_running(
+        spec, surface, estimation, bound, before):
+    """A wheel-speed fault that breaks the one-cycle rate bound on one wheel (*Substitution*, rate-caused): that
+    wheel is read from its axle's motor speed for as long as the fault lasts (its readings beyond the bound from
+    the substitute), the other wheel's reading in use, InputOutOfRange in FaultFlags from the fault's first frame,
+    no frame refused, no safe state; after a window the sensor's own reading again. The stop is within a margin of
+    the fault-free one (1.0054 dry / 1.0020 ice told V, 1.0218 dry with --estimation on); ``before``: the frame
+    refused, the safe state, then the faulty value reachable and accepted as the reference."""
+    run = faulted_run(spec, surface=surface, estimation=estimation)
+    field = spec.split(":")[1] + "_radps"
+    start, end = 1.0, (1.5 if "-1.5" in spec else None)
+    frames = round(((end or run.t[-1]) - start) / PERIOD)
+    assert run.ecu_stats["implausible"] == {} and not run.ecu_safe.any() and run.ecu_stats["requalified"] == {}
+    assert list(run.ecu_stats["substituted"]) == [field]
+    assert run.ecu_stats["substituted_rate"][field] == run.ecu_stats["substituted"][field] >= frames - 10
+    points = run.ecu_stats["reaction"]["points"]
+    flagged = [t for t, _mode, flags, _safe in points if flags & 8]
+    assert flagged and start <= flagged[0] <= start + PERIOD + 1e-9
+    if end is not None:
+        assert run.ecu_stats["substituted"][field] <= frames + 1
+        assert not any(flags & 8 for t, _mode, flags, _safe in points if t > end + 2 * PERIOD + 1e-9)
+    assert run.summary["stopped"] and run.summary["distance_ratio"] <= bound < before
