@@ -71,8 +71,9 @@ def test_an_impossible_wheel_speed_step_is_rejected_counts_toward_staleness_and_
     sensors = _sensors(db)
     tick = _core_ticks(core, sensors, SENSORS, 30)
     assert not core.in_safe_state
-    # +90 rad/s: the axle bound (~4.5e3 rad/s^2) needs 20 ms for it, so it stays rejected past the 6 ms timeout
-    jumped = dict(SENSORS, wheel_speed_front_radps=62.0 + 90.0)
+    # +90 rad/s: the axle bound (~4.5e3 rad/s^2) needs 20 ms for it, so it stays rejected past the 6 ms timeout;
+    # both wheels (one alone is read from its motor speed: the next test)
+    jumped = dict(SENSORS, wheel_speed_front_radps=62.0 + 90.0, wheel_speed_rear_radps=61.0 + 90.0)
     entered = None
     for k in range(6):
         _core_ticks(core, sensors, jumped, 1, start=tick + k)
@@ -84,6 +85,28 @@ def test_an_impossible_wheel_speed_step_is_rejected_counts_toward_staleness_and_
     assert core.fault_flags & PROTOCOL.fault_input_out_of_range
     _core_ticks(core, sensors, SENSORS, 5, start=tick + 6)       # the genuine value again
     assert not core.in_safe_state and core.supervisor.latest(wheels)["WheelSpeedFront"] == 62.0
+
+
+@pytest.mark.parametrize("db", [DB, FD_DB], ids=["classical", "fd"])
+def test_an_impossible_step_of_one_wheel_speed_is_read_from_its_motor_without_a_safe_state(db):
+    """One wheel +90 rad/s (hil.nodes.plausibility, *Substitution*): the frame is accepted, the front wheel read
+    from the front motor's speed over the gear ratio, the rear wheel's own reading in use, InputOutOfRange raised
+    while it lasts, no safe state; the genuine value again is the sensor's own (within the bound of the substitute)."""
+    core = EcuCore(db, load_controller(control_period_from_dbc(db), "dry"), FrameCodec(db))
+    sensors = _sensors(db)
+    tick = _core_ticks(core, sensors, SENSORS, 30)
+    jumped = dict(SENSORS, wheel_speed_front_radps=62.0 + 90.0, wheel_speed_rear_radps=61.5)
+    for k in range(6):
+        _core_ticks(core, sensors, jumped, 1, start=tick + k)
+        assert not core.in_safe_state and core.fault_flags & PROTOCOL.fault_input_out_of_range
+    measured = core._measurements()
+    gear = core.params.model.front_motor.gear_ratio
+    assert measured.wheel_speed_front_radps == pytest.approx(682.0 / gear, abs=0.01)
+    assert measured.wheel_speed_rear_radps == pytest.approx(61.5, abs=0.01)
+    assert core.plausibility.rejected == {} and core.plausibility.rate_substitutions["wheel_speed_front_radps"] >= 6
+    _core_ticks(core, sensors, SENSORS, 5, start=tick + 6)       # the genuine value again
+    assert not core.plausibility.substituted and not core.fault_flags & PROTOCOL.fault_input_out_of_range
+    assert core._measurements().wheel_speed_front_radps == pytest.approx(62.0, abs=0.01)
 
 
 def test_a_value_outside_its_dbc_range_is_rejected_not_only_counted():
