@@ -10,7 +10,8 @@ bound: the substitution from its motor speed). Asserts nothing.
 
 ``--instructions``: the executed instructions per call instead of the time (valgrind callgrind, as
 bench_ecu_instructions.py: the script runs itself under valgrind replaying once and twice, and the difference is
-one replay; the recording and the checks' construction cancel), a figure the machine's load does not change.
+one replay; the recording and the checks' construction cancel), a figure the machine's load does not change
+(it still moves by 1.5-3 % from run to run of the same code: compare repeated runs).
 Needs valgrind on PATH; a few minutes.
 
 Run: python benchmarks/bench_plausibility.py [--dbc classical|fd|FILE] [--scenario emergency] [--runs 7]
