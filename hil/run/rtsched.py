@@ -41,8 +41,8 @@ def check_rt_priority(priority: int) -> None:
 
 
 def apply_rt_priority(priority: int, *, lock_memory: bool = True) -> dict:
-    """Put the calling process (its main thread, and threads it starts later) at SCHED_FIFO ``priority`` and
-    lock its memory; returns the node stats' record ``{"policy", "priority", "memory_locked"}``. A refusal by
+    """Put the calling thread (a node's loop; Linux scheduling is per thread) and the threads it starts from
+    then on (the broadcast manager's periodic senders) at SCHED_FIFO ``priority``, and lock the process's memory; returns the node stats' record ``{"policy", "priority", "memory_locked"}``. A refusal by
     the system is a one-line :class:`HilError` naming what it needs."""
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
