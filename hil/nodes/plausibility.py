@@ -478,15 +478,24 @@ class InputPlausibility:
             return None
         substitutes = {}
         for field in faulty:
-            name, signal, gear = self._motor_source[field]
-            if name == frame.name:
-                source = frame
-            else:
-                source = latest_frame(name)
-                if source is None or frame.time_s - source.time_s > self._timeout_s[name]:
-                    return None
+            source = self._motor_frame(field, frame, latest_frame)
+            if source is None:
+                return None
+            _, signal, gear = self._motor_source[field]
             substitutes[field] = source.signals[signal] / gear
         return substitutes
+
+    def _motor_frame(self, field, frame, latest_frame):
+        """The frame that carries wheel ``field``'s motor speed: ``frame`` itself (the FD fast frame), or that
+        message's latest frame where it is fresh (within its timeout of ``frame``); None where stale or never
+        received."""
+        name = self._motor_source[field][0]
+        if name == frame.name:
+            return frame
+        source = latest_frame(name)
+        if source is None or frame.time_s - source.time_s > self._timeout_s[name]:
+            return None
+        return source
 
     def _rate_substitutes(self, frame, previous, fields, latest_frame) -> dict[str, float] | None:
         """``frame`` (refused by ``wheel_speed_rate``) with one wheel beyond its rate bound: ``{field: omega_motor /
@@ -502,10 +511,10 @@ class InputPlausibility:
         field = next((field for field in self._motor_source if fields.get(field) == signal), None)
         if field is None or self._motors(frame, previous, fields) is not None:
             return None
-        name, motor, gear = self._motor_source[field]
-        source = frame if name == frame.name else latest_frame(name)
-        if source is None or frame.time_s - source.time_s > self._timeout_s[name]:
+        source = self._motor_frame(field, frame, latest_frame)
+        if source is None:
             return None
+        _, motor, gear = self._motor_source[field]
         substitute = source.signals[motor] / gear
         accel, radius = next((accel, radius) for checked, accel, radius in self._wheel_checks[frame.name]
                              if checked == signal)
