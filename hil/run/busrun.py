@@ -53,6 +53,10 @@ def run_on_bus(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress=No
         raise HilError(f"--rt-priority {setup.config.rt_priority}: for the node processes of a realtime run "
                        "(--bus udp_multicast or socketcan:vcan0 --clock realtime), not for the lockstep or for "
                        "threads sharing one interpreter (--bus virtual)")
+    if setup.config.rt_priority:   # refused here, in one line, before the folder and the nodes (who check again)
+        from hil.run.rtsched import check_rt_priority
+
+        check_rt_priority(setup.config.rt_priority)
     out.mkdir(parents=True, exist_ok=True)
     if not bus.crosses_processes and clock == "lockstep":
         return run_single_thread(setup, bus, out, progress)

@@ -46,6 +46,25 @@ def test_a_refusal_is_one_line_naming_what_it_needs(monkeypatch):
     assert "CAP_SYS_NICE" in message
 
 
+def test_hil_run_refused_the_priority_is_one_line_and_leaves_no_folder(tmp_path, monkeypatch, capsys):
+    from hil.cli import main
+
+    def refuse(*_):
+        raise PermissionError(1, "Operation not permitted")
+
+    def no_nodes(*_):   # never on udp_multicast outside a network namespace, even were the check gone
+        raise AssertionError("the nodes were started")
+
+    monkeypatch.setattr(rtsched.os, "sched_setscheduler", refuse)
+    monkeypatch.setattr("hil.run.busrun.run_processes", no_nodes)
+    out = tmp_path / "run"
+    assert main(["run", "emergency", "--bus", "udp_multicast", "--clock", "realtime", "--rt-priority", "5",
+                 "--out", str(out), "--no-report", "--quiet"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "--rt-priority 5: SCHED_FIFO is not permitted" in lines[0]
+    assert not out.exists()
+
+
 @pytest.mark.parametrize("priority", [-1, 100, True, 2.5])
 def test_config_refuses_a_priority_outside_1_to_99(priority):
     with pytest.raises(HilError, match="--rt-priority must be an integer in 1..99"):
