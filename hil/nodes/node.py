@@ -1,7 +1,8 @@
 """The template of a rig node on a bus (python-can's ``BusABC`` is the model).
 
 :class:`Node` owns what every node does the same way: the bus connection and the IDs it consumes,
-start-up, the stop event, ``gc.freeze`` before a realtime loop, the node's own trace, its stats,
+start-up, the stop event, the garbage collector of a realtime loop (:mod:`hil.nodes.collector`: start-up
+frozen, collections at the ticks' ends), the node's own trace, its stats,
 close and flush. The ECU and the plant fill in the hooks:
 
 - ``_lockstep(stop, startup_timeout_s)``: the whole lockstep exchange (the plant is the master);
@@ -15,7 +16,6 @@ its frames between the core and the bus.
 """
 from __future__ import annotations
 
-import gc
 import sys
 import threading
 import time
@@ -24,6 +24,7 @@ from typing import Callable
 
 import can
 
+from hil.nodes.collector import LoopCollector
 from hil.nodes.trace import NodeTrace
 from hil.wire.bus import FrameReader, accepted_frames, consume_only, fd_frame_ids, send_frame
 
@@ -45,6 +46,7 @@ class Node:
         self._notice = notice
         self._noticed: set[str] = set()
         self.startup_wait_s = 0.0
+        self.collector = LoopCollector()
 
     # -- the template ------------------------------------------------------------------------------
 
@@ -57,10 +59,15 @@ class Node:
             started = time.monotonic()
             self._startup(clock, stop, startup_timeout_s)
             self.startup_wait_s = time.monotonic() - started
-            gc.freeze()   # start-up objects leave the collector's view: shorter, rarer pauses in the loop
-            while stop is None or not stop.is_set():
-                if self._tick(clock.wait_next(), clock):
-                    return
+            collector = self.collector
+            collector.start()
+            try:
+                while stop is None or not stop.is_set():
+                    if self._tick(clock.wait_next(), clock):
+                        return
+                    collector.after_tick()   # the tick's frames are sent: its deadline does not see this
+            finally:
+                collector.stop()
         finally:
             self._finish()
 
@@ -69,6 +76,7 @@ class Node:
                  "undecodable_datagrams": self._reader.undecodable}   # udp_multicast datagrams that held no frame
         if clock is not None:
             stats.update(clock.timing_stats())
+            stats["gc"] = self.collector.stats()
         return stats
 
     def close(self) -> None:
