@@ -37,6 +37,11 @@ def add_bus_arguments(parser: argparse.ArgumentParser, *, default_clock: str | N
                              "locked, as on a HIL target's RT OS; needs root or CAP_SYS_NICE (default: off)"
                              % ("es (ECU, plant; not the logger; --bus udp_multicast or socketcan)"
                                 if default_clock is None else ""))
+    if default_clock is None:   # hil run: the runner owns the machine's CPUs for the run
+        parser.add_argument("--idle-poll", action="store_true",
+                            help="realtime over processes: no CPU halts while the run lasts (one SCHED_IDLE busy "
+                                 "loop per CPU, as the kernel's idle=poll; on a VM a sleeping node's core then stays "
+                                 "its own); every CPU reads 100 %% busy meanwhile (default: off)")
 
 
 class Interrupts:

@@ -53,6 +53,9 @@ def run_on_bus(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress=No
         raise HilError(f"--rt-priority {setup.config.rt_priority}: for the node processes of a realtime run "
                        "(--bus udp_multicast or socketcan:vcan0 --clock realtime), not for the lockstep or for "
                        "threads sharing one interpreter (--bus virtual)")
+    if setup.config.idle_poll and not (bus.crosses_processes and clock == "realtime"):
+        raise HilError("--idle-poll: for a realtime run over processes (--bus udp_multicast or socketcan:vcan0 "
+                       "--clock realtime), not for the lockstep or for threads sharing one interpreter (--bus virtual)")
     if setup.config.rt_priority:   # refused here, in one line, before the folder and the nodes (who check again)
         from hil.run.rtsched import check_rt_priority
 
@@ -230,8 +233,12 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
             progress.update((frame.timestamp - logger.first_timestamp) * config.time_scale, speed, None)
 
     started = time.perf_counter()
-    nodes = injector = None
+    nodes = injector = pollers = None
     try:
+        if config.idle_poll:
+            from hil.run.idlepoll import IdlePollers
+
+            pollers = IdlePollers()
         nodes = NodeProcesses({kind: config.to_argv(kind, out) for kind in ("ecu", "plant")}, out)
         if any(fault.kind == "node" for fault in config.faults):
             from hil.run.nodefaults import POLL_S, ProcessNodeFaults
@@ -251,6 +258,8 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
             injector.release()
         if nodes is not None:
             nodes.stop()
+        if pollers is not None:
+            pollers.stop()
         loop_wall_s = time.perf_counter() - started
         logger.close()
         log_bus.shutdown()
@@ -361,6 +370,8 @@ def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: 
                                                                                      ("plant", plant_stats))}
         summary["scheduling"]["runner"] = {"policy": "SCHED_FIFO" if os.sched_getscheduler(0) == os.SCHED_FIFO
                                            else "SCHED_OTHER"}   # this process and its logger thread
+    if setup.config.idle_poll:   # hil.run.idlepoll: this process's CPUs polled while the nodes ran
+        summary["idle_poll"] = {"cpus": sorted(os.sched_getaffinity(0)), "policy": "SCHED_IDLE"}
     summary["ecu_end"] = ecu_stats.get("end_reason")
     if setup.config.faults:
         summary["faults"] = fault_summary(setup.config, ecu_stats.get("faults") or {}, ecu_stats, plant_stats,

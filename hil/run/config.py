@@ -70,6 +70,7 @@ class RunConfig:
     keep_node_traces: bool = False       # hil run, streamed: keep <kind>_trace.csv[.gz] once merged into the trace
     ecu_jit: bool = False                # the ECU's built-in law compiled with numba (hil.nodes.compiled_law)
     rt_priority: int = 0                 # realtime node processes at SCHED_FIFO this priority; 0: not (hil.run.rtsched)
+    idle_poll: bool = False              # hil run, realtime over processes: no CPU halts (hil.run.idlepoll)
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2 ** 63:
@@ -114,6 +115,9 @@ class RunConfig:
             self._check_ecu_jit()
         if self.rt_priority:
             self._check_rt_priority()
+        if self.idle_poll and self.clock == "lockstep":
+            raise HilError("--idle-poll is for --clock realtime: a lockstep node waits for its peer's frame, not for "
+                           "a deadline")
 
     def _check_rt_priority(self) -> None:
         """--rt-priority: an integer SCHED_FIFO priority of this system (1..99 on Linux), realtime only."""
@@ -190,6 +194,8 @@ class RunConfig:
             values["ecu_jit"] = args.ecu_jit == "on"
         if getattr(args, "rt_priority", None) is not None:
             values["rt_priority"] = args.rt_priority
+        if getattr(args, "idle_poll", False) is True:
+            values["idle_poll"] = True
         for key in ("vehicle_file", "controller_file", "dbc_file", "key_file", "cycle_file"):
             if key in values:
                 values[key] = str(values[key])

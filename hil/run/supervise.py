@@ -21,7 +21,7 @@ from hil.errors import HilError
 PR_SET_PDEATHSIG = 1   # linux/prctl.h
 
 
-def _die_with_parent(parent_pid: int) -> Callable[[], None]:
+def die_with_parent(parent_pid: int) -> Callable[[], None]:
     def preexec() -> None:
         try:
             libc = ctypes.CDLL(None, use_errno=True)
@@ -51,7 +51,7 @@ class NodeProcesses:
 
     def _start(self, kind: str, argv: list[str], folder: Path) -> None:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
-        preexec = _die_with_parent(os.getpid()) if sys.platform.startswith("linux") else None
+        preexec = die_with_parent(os.getpid()) if sys.platform.startswith("linux") else None
         self._logs[kind] = open(folder / f"{kind}.stderr", "w")
         self.processes[kind] = subprocess.Popen([sys.executable, "-m", "hil", *argv], stdout=subprocess.DEVNULL,
                                                 stderr=self._logs[kind], env=env, preexec_fn=preexec)

@@ -1,0 +1,90 @@
+"""--idle-poll (hil.run.idlepoll): one SCHED_IDLE busy loop per CPU, pinned, for the run's length, gone after it
+and with a runner that dies; refused outside a realtime run over processes."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+from hil.errors import HilError
+from hil.run.config import RunConfig
+from hil.run.idlepoll import IdlePollers
+
+
+def _gone(pid: int, timeout_s: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            with open(f"/proc/{pid}/stat") as handle:
+                if handle.read().rsplit(")", 1)[1].split()[0] == "Z":   # exited, not yet reaped
+                    return True
+        except FileNotFoundError:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_one_poller_per_cpu_pinned_at_sched_idle_and_stopped():
+    pollers = IdlePollers()
+    try:
+        assert pollers.cpus == sorted(os.sched_getaffinity(0))
+        assert len(pollers.processes) == len(pollers.cpus)
+        time.sleep(0.2)   # past the preexec hook
+        for cpu, process in zip(pollers.cpus, pollers.processes):
+            assert process.poll() is None
+            assert os.sched_getscheduler(process.pid) == os.SCHED_IDLE
+            assert os.sched_getaffinity(process.pid) == {cpu}
+    finally:
+        pollers.stop()
+    assert all(process.poll() is not None for process in pollers.processes)
+    pollers.stop()   # idempotent
+
+
+def test_the_pollers_die_with_a_runner_killed_without_a_word():
+    code = ("import os, sys, time; from hil.run.idlepoll import IdlePollers; p = IdlePollers(); "
+            "print(' '.join(str(q.pid) for q in p.processes), flush=True); time.sleep(60)")
+    parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        pids = [int(pid) for pid in parent.stdout.readline().split()]
+        assert pids and all(not _gone(pid, 0.2) for pid in pids)
+    finally:
+        parent.kill()
+        parent.wait()
+    assert all(_gone(pid) for pid in pids)
+
+
+def test_config_refuses_idle_poll_for_the_lockstep():
+    with pytest.raises(HilError, match="--idle-poll is for --clock realtime"):
+        RunConfig("emergency", clock="lockstep", idle_poll=True)
+
+
+@pytest.mark.parametrize("clock", ["lockstep", "realtime"])
+def test_hil_run_idle_poll_on_the_virtual_bus_is_one_line_and_leaves_no_folder(tmp_path, capsys, clock):
+    from hil.cli import main
+
+    out = tmp_path / "run"
+    assert main(["run", "emergency", "--bus", "virtual", "--clock", clock, "--idle-poll", "--out", str(out),
+                 "--no-report", "--quiet"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "--idle-poll" in lines[0]
+    assert not out.exists()
+
+
+@pytest.mark.netns
+def test_a_realtime_run_over_processes_with_idle_poll_records_it_and_leaves_no_poller(tmp_path, namespace):
+    out = tmp_path / "run"
+    command = ["ip", "netns", "exec", namespace, sys.executable, "-m", "hil", "run", "emergency", "--bus",
+               "udp_multicast", "--clock", "realtime", "--idle-poll", "--out", str(out), "--no-report", "--quiet"]
+    runner = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    _, err = runner.communicate(timeout=300)
+    assert runner.returncode == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["idle_poll"] == {"cpus": sorted(os.sched_getaffinity(0)), "policy": "SCHED_IDLE"}
+    assert summary["stopped"] is True and 1.0 <= summary["distance_ratio"] <= 1.02
+    for name in ("ecu_stats.json", "plant_stats.json"):   # the loops' collector: nothing collected inside a tick
+        collected = json.loads((out / name).read_text())["gc"]
+        assert collected["policy"] == "between ticks" and collected["elsewhere"] == 0
