@@ -169,7 +169,11 @@ class EcuNode(Node):
     # -- realtime -------------------------------------------------------------------------------------
 
     def _startup(self, clock, stop, timeout_s: float) -> None:
-        """Wait until every input message is valid, then start the loop from the present instant."""
+        """Wait until every input message is valid, then start the loop from the present instant.
+
+        Before the loop starts, the frames queued behind the one that made the inputs valid are consumed too: a
+        plant that started first (an ECU that compiled its step, --ecu-jit on) has filled the socket meanwhile,
+        and the first tick would drain that backlog (~220 frames, 5 ms of compute, a deadline miss)."""
         deadline = time.monotonic() + timeout_s
         core = self.core
         self.say_once("wait", "waiting for valid sensor frames from the plant ...")
@@ -180,6 +184,10 @@ class EcuNode(Node):
                 for arbitration_id, data in self.frames_of([message]):
                     core.supervisor.receive(arbitration_id, data, now_s)
             if core.supervisor.all_valid(core.inputs, now_s):
+                now_s = clock.sim_time_s()
+                for arbitration_id, data in self.drain_frames():   # the backlog, at the instant it is read
+                    if arbitration_id != self._sync_id:
+                        core.supervisor.receive(arbitration_id, data, now_s)
                 clock.align()
                 self.say_once("running", "inputs valid, running")
                 return

@@ -132,3 +132,27 @@ def test_a_rejected_crc_raises_the_crc_fault_flag(ecu_and_peer):
     node.control_tick(2, 2 * PERIOD, [can.Message(arbitration_id=forged.arbitration_id, data=bytes(data),
                                                   is_extended_id=False)])
     assert node.core.fault_flags & FAULT_CRC_ERROR
+
+
+@pytest.mark.parametrize("backlog_ticks", [60, 1])
+def test_realtime_startup_consumes_the_queued_frames_before_the_first_tick(ecu_and_peer, backlog_ticks):
+    # a plant that started first (an ECU that compiled its step) has queued frames: the ECU's start-up ends once
+    # every input is valid, and takes the rest of the queue with it, so its first tick does not drain a backlog
+    from hil.run.clock import RealtimeClock
+
+    node, peer = ecu_and_peer
+    sensors = SensorSide()
+    for tick in range(backlog_ticks):
+        for message in sensors.frames(tick):
+            peer.send(message)
+    node._startup(RealtimeClock(PERIOD), None, timeout_s=5.0)
+    counts = node.core.supervisor.stats()["messages"]
+    queued = dict.fromkeys(node.core.inputs, 0)   # the frames of the ECU's inputs that were sent
+    for tick in range(backlog_ticks):
+        for message in sensors.frames(tick):
+            name = DB.get_message_by_frame_id(message.arbitration_id).name
+            if name in queued:
+                queued[name] += 1
+    assert all(queued.values())
+    assert {name: counts[name]["received"] for name in queued} == queued
+    assert node.drain_frames() == []   # the first tick starts on an empty queue
