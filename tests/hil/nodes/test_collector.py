@@ -3,6 +3,7 @@ off in the loop, the same collections at the ticks' ends, every collection obser
 from __future__ import annotations
 
 import gc
+from contextlib import contextmanager
 
 import pytest
 
@@ -24,12 +25,21 @@ def _cycles(n: int) -> None:
         a.append(a)   # a reference cycle: only the cyclic collector frees it
 
 
-def test_between_ticks_the_automatic_collector_is_off_and_after_tick_collects_by_cpython_rule():
+@contextmanager
+def _loop(between_ticks: bool, young_threshold: int):
+    """A started collector (the automatic collector on before it, its youngest threshold set), stopped after."""
     gc.enable()
-    gc.set_threshold(100, 10, 10)
-    collector = LoopCollector(between_ticks=True)
+    gc.set_threshold(young_threshold, 10, 10)
+    collector = LoopCollector(between_ticks=between_ticks)
     collector.start()
     try:
+        yield collector
+    finally:
+        collector.stop()
+
+
+def test_between_ticks_the_automatic_collector_is_off_and_after_tick_collects_by_cpython_rule():
+    with _loop(True, 100) as collector:
         assert not gc.isenabled() and gc.get_freeze_count() > 0
         collector.after_tick()            # nothing past a threshold yet: no collection
         assert collector.stats()["collections"] == [0, 0, 0]
@@ -39,31 +49,22 @@ def test_between_ticks_the_automatic_collector_is_off_and_after_tick_collects_by
         stats = collector.stats()
         assert stats["collections"] == [1, 0, 0] and stats["elsewhere"] == 0
         assert gc.get_count()[0] < 100 and stats["max_pause_us"] > 0.0
-        gc.set_threshold(100, 0, 0)       # generation 1 past its threshold after one more young collection
         gc.collect(0)                     # not the collector's own: counted elsewhere
         assert collector.stats()["elsewhere"] == 1
         gc.set_threshold(100, 1, 10)
-        collector.after_tick()            # generation 1's count (2) is past 1: the older generation first
+        collector.after_tick()            # generation 1's count (2 young collections) is past 1: it goes first
         assert collector.stats()["collections"][1] == 1
-    finally:
-        collector.stop()
     assert gc.isenabled()
 
 
 def test_the_automatic_policy_leaves_the_collector_on_and_counts_its_collections_inside_ticks():
-    gc.enable()
-    gc.set_threshold(50, 10, 10)
-    collector = LoopCollector(between_ticks=False)
-    collector.start()
-    try:
+    with _loop(False, 50) as collector:
         assert gc.isenabled()
         _cycles(200)
         collector.after_tick()            # no-op for this policy
         stats = collector.stats()
         assert stats["policy"] == "automatic"
         assert stats["collections"][0] >= 1 and stats["elsewhere"] == sum(stats["collections"])
-    finally:
-        collector.stop()
     assert collector._observe not in gc.callbacks
 
 
