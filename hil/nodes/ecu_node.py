@@ -89,8 +89,8 @@ class EcuNode(Node):
         """:meth:`control_tick` from the consumed frames ``(id, bytes)`` (:meth:`Node.drain_frames`)."""
         if self._faulty:
             self.bus.now_s = now_s   # the fault layer's windows are in simulated time
+        started_cpu = time.thread_time()   # a system call: outside the wall figure, which brackets compute alone
         started = time.perf_counter()
-        started_cpu = time.thread_time()
         frames = self.core.compute(tick, now_s, received)
         compute_us = (time.perf_counter() - started) * 1e6
         self.compute_cpu_us.add((time.thread_time() - started_cpu) * 1e6)
