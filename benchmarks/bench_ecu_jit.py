@@ -44,7 +44,7 @@ def replay(setups, recorded, staged: bool):
         for which in order:
             core = cores[which]
             spent[which]["controller"] = 0.0
-            started, started_cpu = time.perf_counter(), time.thread_time()
+            started_cpu, started = time.thread_time(), time.perf_counter()   # the CPU clock (a system call) first
             out[which] = core.compute(tick, now_s, frames)
             cpu_us = (time.thread_time() - started_cpu) * 1e6
             wall_us = (time.perf_counter() - started) * 1e6

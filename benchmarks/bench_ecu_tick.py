@@ -85,7 +85,7 @@ class TotalTimer:
         self.cpu_us: list[float] = []
 
     def compute(self, tick, now_s, frames):
-        started, started_cpu = time.perf_counter(), time.thread_time()
+        started_cpu, started = time.thread_time(), time.perf_counter()   # the CPU clock (a system call) first
         out = self.ecu.compute(tick, now_s, frames)
         self.cpu_us.append((time.thread_time() - started_cpu) * 1e6)
         self.wall_us.append((time.perf_counter() - started) * 1e6)

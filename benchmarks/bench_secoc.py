@@ -33,7 +33,7 @@ class TimedEcu:
         self.compute_cpu_us: list[float] = []   # this thread's CPU time [us]: what preemption does not inflate
 
     def compute(self, tick, now_s, frames):
-        started, started_cpu = time.perf_counter(), time.thread_time()
+        started_cpu, started = time.thread_time(), time.perf_counter()   # the CPU clock (a system call) first
         out = self.ecu.compute(tick, now_s, frames)
         self.compute_cpu_us.append((time.thread_time() - started_cpu) * 1e6)
         self.compute_us.append((time.perf_counter() - started) * 1e6)
@@ -80,7 +80,7 @@ def main() -> None:
     channel = secoc._by_name["SNS_ChassisFast"]
     authentic = bytes(14)
     count = 20000
-    started, started_cpu = time.perf_counter(), time.thread_time()
+    started_cpu, started = time.thread_time(), time.perf_counter()   # the CPU clock (a system call) first
     for freshness in range(count):
         channel.mac(authentic, freshness)
     per_mac = (time.perf_counter() - started) / count * 1e6
