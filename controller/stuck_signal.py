@@ -71,9 +71,13 @@ class StuckSignal:
         # sigma at or above _sigma_for[n] needs at most n frames (P_n <= false_rate), n = 2..MAX_FRAMES
         self._sigma_for = (tuple(lsb / math.sqrt(2.0 * math.pi) * (false_rate * math.sqrt(n)) ** (-1.0 / (n - 1))
                                  for n in range(2, MAX_FRAMES + 1)) if frames is None and lsb > 0.0 else ())
+        self._least_sigma = 2.0 * lsb   # below it a frame says nothing (_needed)
+        # the frames the present run needs, _needed(_sigma), kept with _sigma (at a run's start: for sigma = inf)
+        self._needed_inf = self._needed(math.inf)
+        self._run_needed = self._needed_inf
 
     def _needed(self, sigma: float) -> int | None:
-        if not sigma >= 2.0 * self.lsb:
+        if not sigma >= self._least_sigma:
             return None
         for index, bound in enumerate(self._sigma_for):
             if sigma >= bound:
@@ -86,18 +90,20 @@ class StuckSignal:
         if self.stuck and self.latch:
             return False
         if value != self._value:
-            self._value, self._repeats, self._sigma = value, 0, math.inf
+            self._value, self._repeats, self._sigma, self._run_needed = value, 0, math.inf, self._needed_inf
             self.stuck = False
         if self.frames is not None:
             needed = self.frames
         elif self._sigma_for:
-            if noise_sigma is None or self._needed(noise_sigma) is None:
+            needed = None if noise_sigma is None else self._needed(noise_sigma)
+            if needed is None:
                 # a frame whose noise does not reach 2 LSB says nothing: it neither counts nor breaks the run (the
                 # frames that do count are still independent draws with one raw value), and a value found stuck
                 # stays stuck through it (a held wheel speed passing the car's speed)
                 return self.stuck
-            self._sigma = min(self._sigma, noise_sigma)
-            needed = self._needed(self._sigma)
+            if noise_sigma < self._sigma:   # the run's least sigma, min(_sigma, noise_sigma), and what it needs
+                self._sigma, self._run_needed = noise_sigma, needed
+            needed = self._run_needed
         else:
             return False
         self._repeats += 1

@@ -309,6 +309,34 @@ def _cycle_s(db, rig, field: str) -> float:
     return 0.002
 
 
+class _MessagePlan:
+    """What the checks read of one sensor message, fixed by the DBC and the bounds and so computed once (the hot
+    path: one call per received sensor frame): its signals by measurement field, the signals of the speeds the
+    checks need (None where the message lacks one), each check's per-wheel constants, its cycle time."""
+
+    __slots__ = ("fields", "speed", "accel", "front", "rear", "wheel_checks", "motor_checks", "axles",
+                 "stuck_checks", "cycle_s")
+
+    def __init__(self, fields, bounds, wheel_checks, motor_checks, stuck_checks, cycle_s: float):
+        b = bounds
+        self.fields = fields
+        self.speed = fields.get("vehicle_speed_mps")        # the signal names, None where not in the message
+        self.accel = fields.get("vehicle_accel_mps2")
+        self.front = fields.get("wheel_speed_front_radps")
+        self.rear = fields.get("wheel_speed_rear_radps")
+        self.wheel_checks = wheel_checks       # wheel-speed rate: (signal, bound [rad/s^2], radius [m]) per wheel
+        self.motor_checks = motor_checks       # motor-speed rate: (signal, bound [rad/s^2]) per motor
+        # vehicle speed vs wheel speeds and vs slip, on a frame with both wheels: per axle (front, rear), (signal,
+        # field, radius [m], its quantisation at the road r*LSB_omega [m/s])
+        self.axles = tuple((fields[field], field, radius, radius * b.wheel_lsb_radps) for field, radius in (
+            ("wheel_speed_front_radps", b.radius_front_m), ("wheel_speed_rear_radps", b.radius_rear_m))
+            if field in fields)
+        # stuck signals: (signal, field, check, radius [m] or None for the vehicle speed, the wheel sigma's fixed
+        # margin r LSB_omega + LSB_V + a_max T [m/s] or None)
+        self.stuck_checks = stuck_checks
+        self.cycle_s = cycle_s
+
+
 class InputPlausibility:
     """``plausible(frame, previous, latest_frame) -> bool`` for :class:`hil.wire.codec.ReceiveSupervisor`.
 
@@ -383,7 +411,8 @@ class InputPlausibility:
         self._slip_noise = slip_noise
         self._radius_tolerance = noise.wheel_radius_tolerance if noise is not None else 0.0
         self._slip_radius_tolerance = max(self._radius_tolerance, SLIP_RADIUS_TOLERANCE)
-        self._run_start: dict[str, tuple[float, float]] = {}   # per wheel field: (its held value, V when it began)
+        # per checked wheel field: (its held value, V when it began), None before its first frame
+        self._run_start: dict[str, tuple[float, float] | None] = {}
         self._speed_noise = noise.vehicle_speed_noise_mps if speed_frames is not None else 0.0
         self.stuck: dict[str, StuckSignal] = {}   # per measurement field
         self._stuck_checks: dict[str, tuple] = {}
@@ -391,10 +420,14 @@ class InputPlausibility:
             checks = []
             for field, signal in fields.items():
                 if field in ("wheel_speed_front_radps", "wheel_speed_rear_radps") and slip_noise > 0.0:
-                    checks.append((signal, field, StuckSignal(None, lsb=b.wheel_lsb_radps, latch=False)))
+                    radius = b.radius_front_m if field == "wheel_speed_front_radps" else b.radius_rear_m
+                    margin = radius * b.wheel_lsb_radps + b.speed_lsb_mps + b.vehicle_accel_mps2 * b.sample_period_s
+                    checks.append((signal, field, StuckSignal(None, lsb=b.wheel_lsb_radps, latch=False), radius,
+                                   margin))
+                    self._run_start[field] = None
                 elif field == "vehicle_speed_mps" and speed_frames is not None:
-                    checks.append((signal, field, StuckSignal(None, lsb=b.speed_lsb_mps, latch=False)))
-            for _, field, check in checks:
+                    checks.append((signal, field, StuckSignal(None, lsb=b.speed_lsb_mps, latch=False), None, None))
+            for _, field, check, _, _ in checks:
                 self.stuck[field] = check
             if checks:
                 self._stuck_checks[name] = tuple(checks)
@@ -416,36 +449,51 @@ class InputPlausibility:
         self._rate_fields: list[str] = []
         self._stuck_now: list[str] = []       # the fields the last stuck check found stuck
         self._degraded_over: list[str] = []   # substituted wheels' signals whose new reading broke the rate bound
+        # the hot path's constants: per checked message its plan, and the bounds' per-frame-constant terms
+        self._plans = {name: _MessagePlan(fields, b, self._wheel_checks[name], self._motor_checks[name],
+                                          self._stuck_checks.get(name, ()), self._cycle_s[name])
+                       for name, fields in self._checked.items()}
+        self._speed_signal = self._fields[self._speed_message]["vehicle_speed_mps"] if self._speed_message else None
+        self._wheel_lsb2 = 2 * b.wheel_lsb_radps
+        self._motor_lsb2 = 2 * b.motor_lsb_radps
+        self._speed_lsb2 = 2 * b.speed_lsb_mps
+        self._wheel_clamp = b.wheel_limit_radps - 2 * b.wheel_lsb_radps   # a reading at or beyond it is clamped
+        self._speed_low, self._speed_high = 2 * b.speed_lsb_mps, b.top_speed_mps - 2 * b.speed_lsb_mps
+        self._stale_s = 1.5 * b.sample_period_s      # no wheel sample within it before a frame: a stale run
+        self._slope_braking = GRADE_MARGIN_G * _G0   # _slope's two values
+        self._slope_driving = -(b.drag_per_mass_per_v2 * b.top_speed_mps ** 2 * b.traction_drag_factor
+                                + GRADE_MARGIN_G * _G0)
+        # the slacks of vehicle speed vs wheel speeds and vs slip (see _speed_vs_signs, _speed_vs_slip)
+        self._signs_slack = 2 * b.speed_lsb_mps + b.vehicle_accel_mps2 * b.sample_period_s
+        self._slip_slack = 2 * b.speed_lsb_mps + b.braking_decel_mps2[-1] * 1.5 * b.sample_period_s \
+            if b.braking_decel_mps2 else None
+        self._slip_scale = 1.0 - self._slip_radius_tolerance
+        self._noise_relative = SENSOR_NOISE_SIGMAS * WSS_SLIP_NOISE_RELATIVE   # 6 sigma of the WSS's relative error
+        self._slip_noise_divisor = 1.0 + SENSOR_NOISE_SIGMAS * slip_noise
+        self._slip_bound_divisor = 1.0 + SENSOR_NOISE_SIGMAS * WSS_SLIP_NOISE_RELATIVE
 
     def __call__(self, frame, previous, latest_frame) -> bool:
-        fields = self._checked.get(frame.name)
-        if fields is None:
-            check = self._pack_checks.get(frame.name)
-            if check is None:
-                return True
-            reason = self.pack.reason(check, frame.signals)
-            if reason is None:
-                return True
-            self.rejected[reason] = self.rejected.get(reason, 0) + 1
-            return False
-        # the chain of _reason, inlined: this is the hot path (one call per received sensor frame)
-        self._degraded_over, self._stuck_now = [], []
-        reason = (self._motion(frame, previous, fields) or self._speed_vs_wheels(frame, fields)
-                  or self._wheels(frame, previous, fields, latest_frame) or self._motors(frame, previous, fields))
+        try:
+            plan = self._plans[frame.name]   # the hot path: one call per received sensor frame
+        except KeyError:
+            return self._unchecked(frame)
+        self._degraded_over = self._stuck_now = ()
+        dt = None if previous is None else self._interval_s(frame, previous)   # once for every rate bound
+        reason = self._reason(frame, previous, plan, latest_frame, dt)
         if reason is None and self._stuck_checks:
-            reason = self._stuck(frame, fields, latest_frame)
+            reason = self._stuck(frame, plan, latest_frame)
         substitutes = None
         if reason is None:
             if self._degraded_over:
-                substitutes = self._substitutes(frame, fields, latest_frame)
+                substitutes = self._substitutes(frame, plan.fields, latest_frame)
                 if substitutes is None:   # a substituted wheel still implausible, its motor speed gone: refused
                     reason = "wheel_speed_rate"
         elif reason == "wheel_speed_stuck":
-            substitutes = self._substitutes(frame, fields, latest_frame)
+            substitutes = self._substitutes(frame, plan.fields, latest_frame)
             if substitutes is not None:
                 reason = None
         elif reason == "wheel_speed_rate" and self._motor_source:
-            substitutes = self._rate_substitutes(frame, previous, fields, latest_frame)
+            substitutes = self._rate_substitutes(frame, previous, plan, latest_frame, dt)
             if substitutes is not None:
                 reason = None
         if reason is None:
@@ -453,17 +501,28 @@ class InputPlausibility:
                 self._runs.pop(frame.name, None)
             if substitutes is not None or self._substituted_frame is not None and frame.name == self._wheel_message:
                 self._substitute(frame, substitutes or {})
-            self._accepted(frame, fields, latest_frame)
+            self._accepted(frame, plan, latest_frame)
             return True
-        if reason in _RELATIVE and self._requalifies(frame, previous, fields, latest_frame):
+        if reason in _RELATIVE and self._requalifies(frame, previous, plan, latest_frame):
             self.requalified[frame.name] = self.requalified.get(frame.name, 0) + 1
             if frame.name == self._wheel_message:
                 self._substitute(frame, {})
-            self._accepted(frame, fields, latest_frame)
+            self._accepted(frame, plan, latest_frame)
             return True
         self.rejected[reason] = self.rejected.get(reason, 0) + 1
         if reason == "wheel_speed_rate":
-            self._refused_wheels(frame, previous, fields, latest_frame)
+            self._refused_wheels(frame, previous, plan, latest_frame, dt)
+        return False
+
+    def _unchecked(self, frame) -> bool:
+        """A frame no speed check reads: a BMS frame's check (hil.nodes.pack_plausibility), or none (it passes)."""
+        check = self._pack_checks.get(frame.name)
+        if check is None:
+            return True
+        reason = self.pack.reason(check, frame.signals)
+        if reason is None:
+            return True
+        self.rejected[reason] = self.rejected.get(reason, 0) + 1
         return False
 
     def _substitutes(self, frame, fields, latest_frame) -> dict[str, float] | None:
@@ -497,37 +556,37 @@ class InputPlausibility:
             return None
         return source
 
-    def _rate_substitutes(self, frame, previous, fields, latest_frame) -> dict[str, float] | None:
+    def _rate_substitutes(self, frame, previous, plan, latest_frame, dt: float) -> dict[str, float] | None:
         """``frame`` (refused by ``wheel_speed_rate``) with one wheel beyond its rate bound: ``{field: omega_motor /
         gear [rad/s]}`` where that wheel's motor speed may stand in for it, else None (refused as without
         substitution). The conditions (*substitution*, module docstring): that wheel alone broke its bound (the
         other's own reading within its bound, not stuck), the frame passes the checks after the wheels' (its own
         motor speeds' rate bounds, the stuck checks), the motor speed is fresh, and the substitute is within the rate
-        bound of the wheel's reference or of its new reading (the motor corroborates one of them)."""
-        over = self._wheels_over(frame, previous, fields, latest_frame, False)
+        bound of the wheel's reference or of its new reading (the motor corroborates one of them). ``dt``: the
+        interval from ``previous`` (:meth:`_interval_s`)."""
+        fields = plan.fields
+        over = self._wheels_over(frame, previous, plan, latest_frame, dt, False)
         if len(over) != 1 or self._degraded_over:   # both wheels (a substituted one still beyond, and another)
             return None
         signal = over[0]
         field = next((field for field in self._motor_source if fields.get(field) == signal), None)
-        if field is None or self._motors(frame, previous, fields) is not None:
+        if field is None or self._motors(frame, previous, plan, dt) is not None:
             return None
         source = self._motor_frame(field, frame, latest_frame)
         if source is None:
             return None
         _, motor, gear = self._motor_source[field]
         substitute = source.signals[motor] / gear
-        accel, radius = next((accel, radius) for checked, accel, radius in self._wheel_checks[frame.name]
-                             if checked == signal)
-        speed = self._speed(previous, fields, latest_frame)
+        accel, radius = next((accel, radius) for checked, accel, radius in plan.wheel_checks if checked == signal)
+        speed = self._speed(previous, plan, latest_frame)
         age = abs(frame.time_s - source.time_s)
         old, new = previous.signals[signal], frame.signals[signal]
         quantum = self.bounds.motor_lsb_radps / gear      # the substitute's own quantisation at the wheel
         # the reference, sampled dt before the frame, and the substitute, age before it: at most dt + age apart
-        if abs(substitute - old) <= self._wheel_step(old, accel, radius, self._interval_s(frame, previous) + age,
-                                                     speed) + quantum \
+        if abs(substitute - old) <= self._wheel_step(old, accel, radius, dt + age, speed) + quantum \
                 or abs(substitute - new) <= self._wheel_step(new, accel, radius, age, speed) + quantum:
             # last, as on an accepted frame: the stuck checks (sampled only where the frame is otherwise accepted)
-            if self._stuck_checks and self._stuck(frame, fields, latest_frame) is not None:
+            if self._stuck_checks and self._stuck(frame, plan, latest_frame) is not None:
                 return None     # the other wheel (or the frame's vehicle speed) stuck too
             return {field: substitute}
         return None
@@ -564,85 +623,90 @@ class InputPlausibility:
             if field not in substitutes:   # its own reading again, perhaps still faulty within the bound (a burst)
                 self.wheel_refused_s[field] = frame.time_s
 
-    def _reason(self, frame, previous, fields, latest_frame) -> str | None:
-        """The first check ``frame`` fails against ``previous`` (the rate bounds' reference), None if it passes."""
-        return (self._motion(frame, previous, fields) or self._speed_vs_wheels(frame, fields)
-                or self._wheels(frame, previous, fields, latest_frame) or self._motors(frame, previous, fields))
+    def _reason(self, frame, previous, plan, latest_frame, dt: float | None) -> str | None:
+        """The first check ``frame`` fails against ``previous`` (the rate bounds' reference, ``dt`` before it:
+        :meth:`_interval_s`; both None for the checks that need no reference), None if it passes."""
+        speed = None if plan.speed is None else frame.signals[plan.speed]
+        return (self._motion(frame, previous, plan, dt, speed) or self._speed_vs_wheels(frame, plan, speed)
+                or self._wheels(frame, previous, plan, latest_frame, dt) or self._motors(frame, previous, plan, dt))
 
-    def _stuck(self, frame, fields, latest_frame) -> str | None:
+    def _stuck(self, frame, plan, latest_frame) -> str | None:
         """A wheel or vehicle speed whose raw value repeats beyond what its noise allows (*Stuck signals* in the
         module docstring); every frame of the message passing the other checks is one sample."""
-        checks = self._stuck_checks.get(frame.name)
-        if checks is None:
+        checks = plan.stuck_checks
+        if not checks:
             return None
         reason = None
         stuck_now = self._stuck_now = []
-        for signal, field, check in checks:
-            value = frame.signals[signal]
-            if field == "vehicle_speed_mps":   # a reading at its DBC range's ends (standstill: 0) is clamped
-                b = self.bounds
-                sigma = self._speed_noise if 2 * b.speed_lsb_mps < value < b.top_speed_mps - 2 * b.speed_lsb_mps \
-                    else None
+        signals, now_s = frame.signals, frame.time_s
+        reference = self._wheel_reference(frame, plan, latest_frame) if self._run_start else None
+        for signal, field, check, radius, margin in checks:
+            value = signals[signal]
+            if radius is None:   # the vehicle speed: a reading at its DBC range's ends (standstill: 0) is clamped
+                sigma = self._speed_noise if self._speed_low < value < self._speed_high else None
             else:
-                sigma = self._wheel_sigma(frame, fields, field, value, latest_frame)
-            if check.sample(value, frame.time_s, sigma):
+                sigma = self._wheel_sigma(field, value, radius, margin, reference)
+            if check.sample(value, now_s, sigma):
                 stuck_now.append(field)
                 if reason is None:
                     reason = "vehicle_speed_stuck" if field == "vehicle_speed_mps" else "wheel_speed_stuck"
         return reason
 
-    def _wheel_sigma(self, frame, fields, field, omega, latest_frame) -> float | None:
-        """A lower bound of the wheel-speed sensor's noise in this frame [rad/s]: s |omega r - V| / r (plant.sensors:
-        the error is relative to the slip), the difference less the speeds' quantisation and skew, the radius's
-        tolerance times the larger speed (and the
-        estimate's 6 sigma without a reference speed) and divided by 1 + 6 s (the reading's own noise); None when
-        the ECU has no speed to compare with."""
-        b = self.bounds
-        if abs(omega) >= b.wheel_limit_radps - 2 * b.wheel_lsb_radps:   # clamped at its DBC range: says nothing
-            return None
-        radius = b.radius_front_m if field == "wheel_speed_front_radps" else b.radius_rear_m
-        if "vehicle_speed_mps" in fields:
-            speed, margin = frame.signals[fields["vehicle_speed_mps"]], 0.0
-        elif self._speed_message is not None:
+    def _wheel_reference(self, frame, plan, latest_frame) -> tuple[float, float] | None:
+        """The speed a wheel frame's sigma is measured against and its margin [m/s] (:meth:`_wheel_sigma`): the
+        frame's own vehicle speed; the latest one, less the skew at the largest acceleration; without a reference
+        speed the ECU's estimate, less its 6 sigma; None when the ECU has no speed to compare with."""
+        if plan.speed is not None:
+            return frame.signals[plan.speed], 0.0
+        if self._speed_message is not None:
             motion = latest_frame(self._speed_message)
             if motion is None:
                 return None
-            speed = motion.signals[self._fields[self._speed_message]["vehicle_speed_mps"]]
-            margin = b.vehicle_accel_mps2 * abs(frame.time_s - motion.time_s)
-        elif self.speed_estimate is not None:
+            return motion.signals[self._speed_signal], self.bounds.vehicle_accel_mps2 * abs(frame.time_s - motion.time_s)
+        if self.speed_estimate is not None:
             speed, sigma_v = self.speed_estimate
-            margin = SENSOR_NOISE_SIGMAS * sigma_v
-        else:
+            return speed, SENSOR_NOISE_SIGMAS * sigma_v
+        return None
+
+    def _wheel_sigma(self, field, omega, radius, lsb_margin, reference) -> float | None:
+        """A lower bound of the wheel-speed sensor's noise in this frame [rad/s]: s |omega r - V| / r (plant.sensors:
+        the error is relative to the slip), the difference less the speeds' quantisation and skew (``lsb_margin`` =
+        r LSB_omega + LSB_V + a_max T, and the reference's own margin), the radius's tolerance times the larger speed
+        (and the estimate's 6 sigma without a reference speed: ``reference``, :meth:`_wheel_reference`) and divided
+        by 1 + 6 s (the reading's own noise); None when the ECU has no speed to compare with."""
+        if abs(omega) >= self._wheel_clamp:   # clamped at its DBC range: says nothing
             return None
+        if reference is None:
+            return None
+        speed, margin = reference
         surface = omega * radius
-        start = self._run_start.get(field)
+        start = self._run_start[field]
         if start is None or start[0] != omega:     # a new value: its run begins at this speed
             self._run_start[field] = (omega, speed)
-        elif abs(speed - start[1]) <= 2 * b.speed_lsb_mps:
+        elif abs(speed - start[1]) <= self._speed_lsb2:
             # the speed has not moved since the run began: a frozen scene (a held stimulus, a stale speed) says
             # nothing about the wheel's slip, so its repeats say nothing either
             return None
-        margin += radius * b.wheel_lsb_radps + b.speed_lsb_mps + b.vehicle_accel_mps2 * b.sample_period_s \
-            + self._radius_tolerance * max(abs(surface), abs(speed))
+        speed_abs, surface_abs = abs(speed), abs(surface)
+        margin += lsb_margin + self._radius_tolerance * (speed_abs if speed_abs > surface_abs else surface_abs)
         difference = abs(surface - speed) - margin
         if not difference > 0.0:
             return 0.0
-        s = self._slip_noise
-        return s * difference / (1.0 + SENSOR_NOISE_SIGMAS * s) / radius
+        return self._slip_noise * difference / self._slip_noise_divisor / radius
 
-    def _requalifies(self, frame, previous, fields, latest_frame) -> bool:
+    def _requalifies(self, frame, previous, plan, latest_frame) -> bool:
         """Signal requalification (module docstring): ``frame``, refused by a rate bound against the last
         accepted frame ``previous``, extends the message's run of frames consistent with each other; the
         REQUALIFY_FRAMES-th of a run, with the input stale, is accepted and becomes the new reference."""
         name = frame.name
         run = self._runs.get(name)
-        if not self._corroborated(frame, fields, latest_frame):
+        if not self._corroborated(frame, plan.fields, latest_frame):
             length = 0
         elif run is not None and frame.time_s - run[0].time_s <= self._timeout_s[name] \
-                and self._reason(frame, run[0], fields, latest_frame) is None:
+                and self._reason(frame, run[0], plan, latest_frame, self._interval_s(frame, run[0])) is None:
             length = run[1] + 1
         else:   # a new run starts here if the frame passes the checks that need no reference
-            length = 1 if self._reason(frame, None, fields, latest_frame) is None else 0
+            length = 1 if self._reason(frame, None, plan, latest_frame, None) is None else 0
         if length == 0:
             self._runs.pop(name, None)
             return False
@@ -693,110 +757,103 @@ class InputPlausibility:
         the interval to at most 15 cycles, and only while its counters pass the E2E sequence check."""
         dt = frame.time_s - previous.time_s
         if frame.counter is not None and previous.counter is not None:
-            dt = max(dt, ((frame.counter - previous.counter) % COUNTER_MODULUS) * self._cycle_s[frame.name])
-        return max(dt, 0.0)
+            cycles_s = ((frame.counter - previous.counter) % COUNTER_MODULUS) * self._cycle_s[frame.name]
+            dt = cycles_s if cycles_s > dt else dt     # max(dt, cycles_s)
+        return 0.0 if 0.0 > dt else dt                 # max(dt, 0.0)
 
-    def _speed_vs_wheels(self, frame, fields) -> str | None:
+    def _speed_vs_wheels(self, frame, plan, speed) -> str | None:
         """The vehicle speed's change against what the wheel slips' signs allow (module docstring), then against the
-        deceleration their magnitude imposes (*vehicle speed vs slip*)."""
-        signal = fields.get("vehicle_speed_mps")
-        if signal is None:
+        deceleration their magnitude imposes (*vehicle speed vs slip*); ``speed``: the frame's vehicle speed."""
+        if speed is None:
             return None
         if self._held_speed is not None:     # a value refused by the slip check is refused while it stays
-            if frame.signals[signal] == self._held_speed:
+            if speed == self._held_speed:
                 return "vehicle_speed_vs_slip"
             self._held_speed = None
-        return self._speed_vs_signs(frame, signal) or self._speed_vs_slip(frame, signal)
+        stale = self._stale_run(frame, plan)
+        return self._speed_vs_signs(frame, speed, stale) or self._speed_vs_slip(speed, stale)
 
-    def _speed_vs_slip(self, frame, signal) -> str | None:
+    def _speed_vs_slip(self, speed: float, stale: bool) -> str | None:
         """Both axles braking at a known least slip: the vehicle speed must fall by the integral of the least
         deceleration that slip imposes on any road (*vehicle speed vs slip*, module docstring)."""
-        speed = frame.signals[signal]
-        if self._slip_extreme is None or self._stale_run(frame):
+        if self._slip_extreme is None or stale:
             return None
-        b = self.bounds
         self.checked["slip"] += 1
-        # slack: the two speeds' quantisation, and the integral's start at the wheel sample before the extreme's speed
-        # frame (at most 1.5 cycles before it, _stale_run) at the largest deceleration of the table
-        slack = 2 * b.speed_lsb_mps + b.braking_decel_mps2[-1] * 1.5 * b.sample_period_s
-        if speed + self._slip_integral > self._slip_extreme + slack:
+        # slack (_slip_slack): the two speeds' quantisation, and the integral's start at the wheel sample before the
+        # extreme's speed frame (at most 1.5 cycles before it, _stale_run) at the largest deceleration of the table
+        if speed + self._slip_integral > self._slip_extreme + self._slip_slack:
             self._held_speed = speed
             return "vehicle_speed_vs_slip"
         return None
 
-    def _slip_sample(self, frame, fields, speed: float, margin_v: float, signal) -> None:
-        """A wheel-speed sample moves the run of *vehicle speed vs slip*: the least true braking slip of both axles
-        (from the readings less their quantisation, the radius tolerance, the speed's margin and the WSS noise)
-        gives the least deceleration over the interval since the last sample (the smaller of its two ends')."""
-        b = self.bounds
-        table = b.braking_decel_mps2
-        least = 1.0
-        if not table or speed - margin_v < SLIP_CHECK_MIN_SPEED_MPS:
-            least = 0.0
+    def _slip_sample(self, now_s: float, least: float, speed: float, signal) -> None:
+        """A wheel-speed sample at ``now_s`` moves the run of *vehicle speed vs slip*: ``least``, the least true
+        braking slip of both axles (from the readings less their quantisation, the radius tolerance, the speed's
+        margin and the WSS noise: :meth:`_accepted`), gives the least deceleration over the interval since the last
+        sample (the smaller of its two ends')."""
+        table = self.bounds.braking_decel_mps2
+        if least > 0.0:
+            index, last = int(least / SLIP_GRID), len(table) - 1
+            decel = table[last if last < index else index]
         else:
-            for field, radius in (("wheel_speed_front_radps", b.radius_front_m),
-                                  ("wheel_speed_rear_radps", b.radius_rear_m)):
-                omega = frame.signals[fields[field]]
-                if field in self.substituted or abs(omega) >= b.wheel_limit_radps - 2 * b.wheel_lsb_radps:
-                    least = 0.0
-                    break
-                surface = max(omega * radius, 0.0) + radius * b.wheel_lsb_radps
-                slip = 1.0 - surface / ((1.0 - self._slip_radius_tolerance) * (speed - margin_v))
-                least = min(least, max(slip, 0.0) / (1.0 + SENSOR_NOISE_SIGMAS * WSS_SLIP_NOISE_RELATIVE))
-        decel = table[min(int(least / SLIP_GRID), len(table) - 1)] if least > 0.0 else 0.0
-        now, gap = frame.time_s, frame.time_s - self._slip_last_s
-        if decel <= 0.0 or self._slip_decel <= 0.0 or gap > 1.5 * b.sample_period_s:   # a new run (or none)
+            decel = 0.0
+        gap = now_s - self._slip_last_s
+        if decel <= 0.0 or self._slip_decel <= 0.0 or gap > self._stale_s:   # a new run (or none)
             self._slip_integral, self._slip_extreme = 0.0, None
         else:
-            self._slip_integral += min(decel, self._slip_decel) * gap
-        self._slip_decel, self._slip_last_s = decel, now
+            previous = self._slip_decel
+            self._slip_integral += (previous if previous < decel else decel) * gap   # min(decel, previous)
+        self._slip_decel, self._slip_last_s = decel, now_s
         if decel > 0.0 and signal is not None:   # the frame's own speed (a fast frame carrying it)
             value = speed + self._slip_integral
-            self._slip_extreme = value if self._slip_extreme is None else min(self._slip_extreme, value)
+            extreme = self._slip_extreme
+            self._slip_extreme = value if extreme is None or value < extreme else extreme
 
-    def _speed_vs_signs(self, frame, signal) -> str | None:
-        b = self.bounds
-        if self._class == 0 or self._extreme is None or self._stale_run(frame):
+    def _speed_vs_signs(self, frame, speed: float, stale: bool) -> str | None:
+        cls = self._class
+        if cls == 0 or self._extreme is None or stale:
             return None
-        slack = 2 * b.speed_lsb_mps + b.vehicle_accel_mps2 * b.sample_period_s
-        value = frame.signals[signal] - self._slope() * frame.time_s
-        self.checked["braking" if self._class < 0 else "driving"] += 1
-        if (value > self._extreme + slack) if self._class < 0 else (value < self._extreme - slack):
+        value = speed - (self._slope_braking if cls < 0 else self._slope_driving) * frame.time_s   # _slope()
+        self.checked["braking" if cls < 0 else "driving"] += 1
+        if (value > self._extreme + self._signs_slack) if cls < 0 else (value < self._extreme - self._signs_slack):
             return "vehicle_speed_vs_wheels"
         return None
 
-    def _stale_run(self, frame) -> bool:
+    def _stale_run(self, frame, plan) -> bool:
         """No wheel-speed sample within 1.5 cycles before this frame: the run says nothing about now."""
-        return "wheel_speed_front_radps" not in self._fields.get(frame.name, {}) and \
-            frame.time_s - self._last_wheel_s > 1.5 * self.bounds.sample_period_s
+        return plan.front is None and frame.time_s - self._last_wheel_s > self._stale_s
 
     def _slope(self) -> float:
         """The fastest V' the run's class allows [m/s^2]: 0.05 g braking, -(drag at the DBC's top speed + 0.05 g)
-        driving (the drag bound must hold at every speed the run may reach)."""
-        b = self.bounds
-        if self._class < 0:
-            return GRADE_MARGIN_G * _G0
-        return -(b.drag_per_mass_per_v2 * b.top_speed_mps ** 2 * b.traction_drag_factor + GRADE_MARGIN_G * _G0)
+        driving (the drag bound must hold at every speed the run may reach); computed once (``_slope_braking``,
+        ``_slope_driving``)."""
+        return self._slope_braking if self._class < 0 else self._slope_driving
 
-    def _accepted(self, frame, fields, latest_frame) -> None:
+    def _accepted(self, frame, plan, latest_frame) -> None:
         """Move the run of wheel-speed samples on with an accepted frame; a speed frame in a run moves the run's
         extreme of V - slope*t (its minimum while braking, its maximum while driving)."""
-        signal = fields.get("vehicle_speed_mps")
-        if signal is not None and self._class != 0 and not self._stale_run(frame):
-            value = frame.signals[signal] - self._slope() * frame.time_s
-            if self._extreme is None:
-                self._extreme = value
-            else:
-                self._extreme = min(self._extreme, value) if self._class < 0 else max(self._extreme, value)
-        if signal is not None and self._slip_decel > 0.0 and not self._stale_run(frame) \
-                and "wheel_speed_front_radps" not in fields:
-            value = frame.signals[signal] + self._slip_integral
-            self._slip_extreme = value if self._slip_extreme is None else min(self._slip_extreme, value)
-        if "wheel_speed_front_radps" not in fields or "wheel_speed_rear_radps" not in fields:
+        signal, now_s = plan.speed, frame.time_s
+        if signal is not None and not self._stale_run(frame, plan):
+            speed = frame.signals[signal]
+            cls = self._class
+            if cls != 0:
+                value = speed - (self._slope_braking if cls < 0 else self._slope_driving) * now_s   # _slope()
+                extreme = self._extreme
+                if extreme is None:
+                    self._extreme = value
+                elif cls < 0:
+                    self._extreme = value if value < extreme else extreme   # min(extreme, value)
+                else:
+                    self._extreme = value if value > extreme else extreme   # max(extreme, value)
+            if self._slip_decel > 0.0 and plan.front is None:
+                value = speed + self._slip_integral
+                extreme = self._slip_extreme
+                self._slip_extreme = value if extreme is None or value < extreme else extreme
+        if plan.front is None or plan.rear is None:
             return
         b = self.bounds
-        gap = frame.time_s - self._last_wheel_s
-        self._last_wheel_s = frame.time_s
+        gap = now_s - self._last_wheel_s
+        self._last_wheel_s = now_s
         if signal is not None:
             speed, skew = frame.signals[signal], 0.0
         else:
@@ -805,99 +862,112 @@ class InputPlausibility:
                 self._class, self._extreme = 0, None
                 self._slip_decel, self._slip_extreme = 0.0, None
                 return
-            speed = motion.signals[self._fields[self._speed_message]["vehicle_speed_mps"]]
-            skew = abs(frame.time_s - motion.time_s)
+            speed = motion.signals[self._speed_signal]
+            skew = abs(now_s - motion.time_s)
         margin_v = b.speed_lsb_mps + b.vehicle_accel_mps2 * (skew + b.sample_period_s)
+        # per axle: the sign of its slip for *vehicle speed vs wheel speeds* and the least true braking slip of both
+        # for *vehicle speed vs slip* (1 - (omega r + r LSB) / ((1 - tol) (V - margin)), less the WSS noise; 0 below
+        # SLIP_CHECK_MIN_SPEED_MPS, for a clamped or a substituted reading)
+        slip_on = bool(b.braking_decel_mps2) and not speed - margin_v < SLIP_CHECK_MIN_SPEED_MPS
+        least = 1.0 if slip_on else 0.0
+        scale = self._slip_scale * (speed - margin_v) if slip_on else None
+        signals, clamp, substituted = frame.signals, self._wheel_clamp, self.substituted
         signs = []
-        for field, radius in (("wheel_speed_front_radps", b.radius_front_m), ("wheel_speed_rear_radps", b.radius_rear_m)):
-            omega = frame.signals[fields[field]]
-            if abs(omega) >= b.wheel_limit_radps - 2 * b.wheel_lsb_radps or field in self.substituted:
+        for wheel, field, radius, quantum in plan.axles:
+            omega = signals[wheel]
+            if abs(omega) >= clamp or field in substituted:
                 signs.append(0)   # clamped at the DBC range, or a faulty reading read from the motor: unknown
+                least, slip_on = 0.0, False
                 continue
             difference = omega * radius - speed
-            eps = radius * b.wheel_lsb_radps + margin_v
+            eps = quantum + margin_v
             signs.append(-1 if difference < -eps else (1 if difference > eps else 0))
+            if slip_on:
+                surface = omega * radius
+                surface = (0.0 if 0.0 > surface else surface) + quantum                    # max(omega r, 0) + r LSB
+                slip = 1.0 - surface / scale
+                slip = (0.0 if 0.0 > slip else slip) / self._slip_bound_divisor            # max(slip, 0) / (1 + 6 s)
+                least = slip if slip < least else least                                    # min(least, slip)
         now = signs[0] if signs[0] == signs[1] else 0
-        self._slip_sample(frame, fields, speed, margin_v, signal)
-        if now != self._class or gap > 1.5 * b.sample_period_s:   # a lost sample: the class may have changed
+        self._slip_sample(now_s, least, speed, signal)
+        if now != self._class or gap > self._stale_s:   # a lost sample: the class may have changed
             self._class = now
-            self._extreme = None if now == 0 or signal is None else speed - self._slope() * frame.time_s
+            self._extreme = None if now == 0 or signal is None else speed - self._slope() * now_s
 
-    def _speed(self, frame, fields, latest_frame) -> float | None:
-        if "vehicle_speed_mps" in fields:
-            return frame.signals[fields["vehicle_speed_mps"]]
+    def _speed(self, frame, plan, latest_frame) -> float | None:
+        if plan.speed is not None:
+            return frame.signals[plan.speed]
         motion = latest_frame(self._speed_message) if self._speed_message else None
-        return None if motion is None else motion.signals[self._fields[self._speed_message]["vehicle_speed_mps"]]
+        return None if motion is None else motion.signals[self._speed_signal]
 
-    def _wheels(self, frame, previous, fields, latest_frame) -> str | None:
-        if previous is not None and previous is self._substituted_frame:
+    def _wheels(self, frame, previous, plan, latest_frame, dt: float | None) -> str | None:
+        if previous is None or not plan.wheel_checks:
+            return None
+        if previous is self._substituted_frame:
             # a substituted wheel beyond the rate bound from its substitute stays substituted (_substitutes)
-            over = self._wheels_over(frame, previous, fields, latest_frame, False)
-            degraded = [fields[field] for field in self.substituted]
+            over = self._wheels_over(frame, previous, plan, latest_frame, dt, False)
+            degraded = [plan.fields[field] for field in self.substituted]
             self._degraded_over = [signal for signal in over if signal in degraded]
             return "wheel_speed_rate" if len(over) > len(self._degraded_over) else None
-        return "wheel_speed_rate" if self._wheels_over(frame, previous, fields, latest_frame, True) else None
+        return "wheel_speed_rate" if self._wheels_over(frame, previous, plan, latest_frame, dt, True) else None
 
-    def _refused_wheels(self, frame, previous, fields, latest_frame) -> None:
+    def _refused_wheels(self, frame, previous, plan, latest_frame, dt: float) -> None:
         """Note the time of ``frame`` for each wheel whose change from ``previous`` broke the rate bound."""
-        for signal in self._wheels_over(frame, previous, fields, latest_frame, False):
+        fields = plan.fields
+        for signal in self._wheels_over(frame, previous, plan, latest_frame, dt, False):
             for field in ("wheel_speed_front_radps", "wheel_speed_rear_radps"):
                 if fields.get(field) == signal:
                     self.wheel_refused_s[field] = frame.time_s
 
-    def _wheels_over(self, frame, previous, fields, latest_frame, first: bool) -> list[str]:
-        """The wheel-speed signals of ``frame`` whose change from ``previous`` breaks the rate bound (the first
-        one only if ``first``)."""
-        checks = self._wheel_checks[frame.name]
+    def _wheels_over(self, frame, previous, plan, latest_frame, dt: float, first: bool) -> list[str]:
+        """The wheel-speed signals of ``frame`` whose change from ``previous`` (``dt`` before it) breaks the rate
+        bound (the first one only if ``first``)."""
+        checks = plan.wheel_checks
         if previous is None or not checks:
             return []
-        speed = self._speed(previous, fields, latest_frame)
-        dt = self._interval_s(frame, previous)
-        lsb2 = 2 * self.bounds.wheel_lsb_radps
+        speed = previous.signals[plan.speed] if plan.speed is not None else self._speed(previous, plan, latest_frame)
+        lsb2, noise_relative = self._wheel_lsb2, self._noise_relative
         old_signals, new_signals = previous.signals, frame.signals
         # a wheel read from its motor in ``previous``: its substitute is the reference
-        substitutes = {fields[field]: value for field, value in self.substituted.items()} \
-            if previous is self._substituted_frame else {}
+        substitutes = {plan.fields[field]: value for field, value in self.substituted.items()} \
+            if previous is self._substituted_frame else None
         over = []
         for signal, accel, radius in checks:
-            old, new = substitutes.get(signal, old_signals[signal]), new_signals[signal]
+            old = old_signals[signal] if substitutes is None else substitutes.get(signal, old_signals[signal])
+            new = new_signals[signal]
+            # _wheel_step, inlined (the hot path)
             old_surface = old * radius
             reference = speed if speed is not None else old_surface
-            surface = max(abs(old_surface), abs(reference))
-            slip = abs(old_surface - reference) / max(surface, 1e-6)
-            noise = SENSOR_NOISE_SIGMAS * WSS_SLIP_NOISE_RELATIVE * slip * surface / radius
-            if abs(new - old) > accel * dt + noise + lsb2:     # _wheel_step, inlined (the hot path)
+            surface, reference_abs = abs(old_surface), abs(reference)
+            surface = reference_abs if reference_abs > surface else surface              # max(|old r|, |reference|)
+            slip = abs(old_surface - reference) / (1e-6 if 1e-6 > surface else surface)  # / max(surface, 1e-6)
+            noise = noise_relative * slip * surface / radius
+            if abs(new - old) > accel * dt + noise + lsb2:
                 over.append(signal)
                 if first:
                     break
         return over
 
-    def _motors(self, frame, previous, fields) -> str | None:
-        if previous is None:
+    def _motors(self, frame, previous, plan, dt: float | None) -> str | None:
+        checks = plan.motor_checks
+        if previous is None or not checks:
             return None
-        checks = self._motor_checks[frame.name]
-        if not checks:
-            return None
-        dt = self._interval_s(frame, previous)
-        lsb2 = 2 * self.bounds.motor_lsb_radps
+        lsb2 = self._motor_lsb2
         old_signals, new_signals = previous.signals, frame.signals
         for signal, bound in checks:
             if abs(new_signals[signal] - old_signals[signal]) > bound * dt + lsb2:
                 return "motor_speed_rate"
         return None
 
-    def _motion(self, frame, previous, fields) -> str | None:
-        signal = fields.get("vehicle_speed_mps")
-        if signal is None:
+    def _motion(self, frame, previous, plan, dt: float | None, speed) -> str | None:
+        if speed is None:
             return None
         b = self.bounds
-        speed = frame.signals[signal]
         accel_bound = b.vehicle_accel_mps2 + b.drag_per_mass_per_v2 * speed * speed
-        accel_signal = fields.get("vehicle_accel_mps2")
+        accel_signal = plan.accel
         if not math.isfinite(speed) or (accel_signal is not None and abs(frame.signals[accel_signal]) > accel_bound):
             return "vehicle_accel_range"
         if previous is not None:
-            dt = self._interval_s(frame, previous)
-            if abs(speed - previous.signals[signal]) > accel_bound * dt + 2 * b.speed_lsb_mps:
+            if abs(speed - previous.signals[plan.speed]) > accel_bound * dt + self._speed_lsb2:
                 return "vehicle_speed_rate"
         return None
