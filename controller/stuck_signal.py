@@ -27,6 +27,7 @@ for the wheel speeds and the reference vehicle speed (hil.nodes.plausibility).
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
 
 FALSE_RATE = 1e-8    # the stuck check's false detections per frame it accepts
 MAX_FRAMES = 64      # the longest debounce the state-dependent check asks for (at sigma = 2 LSB: 12 frames)
@@ -72,6 +73,10 @@ class StuckSignal:
         self._sigma_for = (tuple(lsb / math.sqrt(2.0 * math.pi) * (false_rate * math.sqrt(n)) ** (-1.0 / (n - 1))
                                  for n in range(2, MAX_FRAMES + 1)) if frames is None and lsb > 0.0 else ())
         self._least_sigma = 2.0 * lsb   # below it a frame says nothing (_needed)
+        # the bounds fall with n (checked here: so they do for a small false rate such as FALSE_RATE): then the first
+        # one at or below sigma is found by bisecting their negatives (rising); otherwise (None) by a scan
+        self._rising = tuple(-bound for bound in self._sigma_for) \
+            if all(a >= b for a, b in zip(self._sigma_for, self._sigma_for[1:])) else None
         # the frames the present run needs, _needed(_sigma), kept with _sigma (at a run's start: for sigma = inf)
         self._needed_inf = self._needed(math.inf)
         self._run_needed = self._needed_inf
@@ -79,6 +84,9 @@ class StuckSignal:
     def _needed(self, sigma: float) -> int | None:
         if not sigma >= self._least_sigma:
             return None
+        if self._rising is not None:   # the first n whose bound sigma reaches: -sigma <= -bound
+            index = bisect_left(self._rising, -sigma)
+            return index + 2 if index < len(self._rising) else None
         for index, bound in enumerate(self._sigma_for):
             if sigma >= bound:
                 return index + 2

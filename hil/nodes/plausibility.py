@@ -471,6 +471,9 @@ class InputPlausibility:
         self._noise_relative = SENSOR_NOISE_SIGMAS * WSS_SLIP_NOISE_RELATIVE   # 6 sigma of the WSS's relative error
         self._slip_noise_divisor = 1.0 + SENSOR_NOISE_SIGMAS * slip_noise
         self._slip_bound_divisor = 1.0 + SENSOR_NOISE_SIGMAS * WSS_SLIP_NOISE_RELATIVE
+        self._slip_table, self._slip_last = bool(b.braking_decel_mps2), len(b.braking_decel_mps2) - 1
+        # the classification's margin LSB_V + a_max (skew + T) of a frame carrying its own vehicle speed (skew 0)
+        self._margin_v_own = b.speed_lsb_mps + b.vehicle_accel_mps2 * (0.0 + b.sample_period_s)
 
     def __call__(self, frame, previous, latest_frame) -> bool:
         try:
@@ -479,7 +482,10 @@ class InputPlausibility:
             return self._unchecked(frame)
         self._degraded_over = self._stuck_now = ()
         dt = None if previous is None else self._interval_s(frame, previous)   # once for every rate bound
-        reason = self._reason(frame, previous, plan, latest_frame, dt)
+        speed = None if plan.speed is None else frame.signals[plan.speed]
+        # the chain of _reason, inlined (the hot path)
+        reason = (self._motion(frame, previous, plan, dt, speed) or self._speed_vs_wheels(frame, plan, speed)
+                  or self._wheels(frame, previous, plan, latest_frame, dt) or self._motors(frame, previous, plan, dt))
         if reason is None and self._stuck_checks:
             reason = self._stuck(frame, plan, latest_frame)
         substitutes = None
@@ -639,7 +645,7 @@ class InputPlausibility:
         reason = None
         stuck_now = self._stuck_now = []
         signals, now_s = frame.signals, frame.time_s
-        reference = self._wheel_reference(frame, plan, latest_frame) if self._run_start else None
+        reference = self._wheel_reference(frame, plan, latest_frame) if self._run_start else None   # for the wheels
         for signal, field, check, radius, margin in checks:
             value = signals[signal]
             if radius is None:   # the vehicle speed: a reading at its DBC range's ends (standstill: 0) is clamped
@@ -662,7 +668,8 @@ class InputPlausibility:
             motion = latest_frame(self._speed_message)
             if motion is None:
                 return None
-            return motion.signals[self._speed_signal], self.bounds.vehicle_accel_mps2 * abs(frame.time_s - motion.time_s)
+            skew_margin = self.bounds.vehicle_accel_mps2 * abs(frame.time_s - motion.time_s)
+            return motion.signals[self._speed_signal], skew_margin
         if self.speed_estimate is not None:
             speed, sigma_v = self.speed_estimate
             return speed, SENSOR_NOISE_SIGMAS * sigma_v
@@ -770,7 +777,7 @@ class InputPlausibility:
             if speed == self._held_speed:
                 return "vehicle_speed_vs_slip"
             self._held_speed = None
-        stale = self._stale_run(frame, plan)
+        stale = plan.front is None and frame.time_s - self._last_wheel_s > self._stale_s   # _stale_run, inlined
         return self._speed_vs_signs(frame, speed, stale) or self._speed_vs_slip(speed, stale)
 
     def _speed_vs_slip(self, speed: float, stale: bool) -> str | None:
@@ -791,10 +798,9 @@ class InputPlausibility:
         braking slip of both axles (from the readings less their quantisation, the radius tolerance, the speed's
         margin and the WSS noise: :meth:`_accepted`), gives the least deceleration over the interval since the last
         sample (the smaller of its two ends')."""
-        table = self.bounds.braking_decel_mps2
         if least > 0.0:
-            index, last = int(least / SLIP_GRID), len(table) - 1
-            decel = table[last if last < index else index]
+            index, last = int(least / SLIP_GRID), self._slip_last
+            decel = self.bounds.braking_decel_mps2[last if last < index else index]   # table[min(index, last)]
         else:
             decel = 0.0
         gap = now_s - self._slip_last_s
@@ -820,7 +826,8 @@ class InputPlausibility:
         return None
 
     def _stale_run(self, frame, plan) -> bool:
-        """No wheel-speed sample within 1.5 cycles before this frame: the run says nothing about now."""
+        """No wheel-speed sample within 1.5 cycles before this frame: the run says nothing about now (inlined in
+        _speed_vs_wheels and _accepted, the hot path)."""
         return plan.front is None and frame.time_s - self._last_wheel_s > self._stale_s
 
     def _slope(self) -> float:
@@ -833,7 +840,7 @@ class InputPlausibility:
         """Move the run of wheel-speed samples on with an accepted frame; a speed frame in a run moves the run's
         extreme of V - slope*t (its minimum while braking, its maximum while driving)."""
         signal, now_s = plan.speed, frame.time_s
-        if signal is not None and not self._stale_run(frame, plan):
+        if signal is not None and not (plan.front is None and now_s - self._last_wheel_s > self._stale_s):  # _stale_run
             speed = frame.signals[signal]
             cls = self._class
             if cls != 0:
@@ -851,11 +858,10 @@ class InputPlausibility:
                 self._slip_extreme = value if extreme is None or value < extreme else extreme
         if plan.front is None or plan.rear is None:
             return
-        b = self.bounds
         gap = now_s - self._last_wheel_s
         self._last_wheel_s = now_s
         if signal is not None:
-            speed, skew = frame.signals[signal], 0.0
+            speed, margin_v = frame.signals[signal], self._margin_v_own
         else:
             motion = latest_frame(self._speed_message) if self._speed_message else None
             if motion is None:
@@ -863,32 +869,33 @@ class InputPlausibility:
                 self._slip_decel, self._slip_extreme = 0.0, None
                 return
             speed = motion.signals[self._speed_signal]
-            skew = abs(now_s - motion.time_s)
-        margin_v = b.speed_lsb_mps + b.vehicle_accel_mps2 * (skew + b.sample_period_s)
+            b = self.bounds
+            margin_v = b.speed_lsb_mps + b.vehicle_accel_mps2 * (abs(now_s - motion.time_s) + b.sample_period_s)
         # per axle: the sign of its slip for *vehicle speed vs wheel speeds* and the least true braking slip of both
         # for *vehicle speed vs slip* (1 - (omega r + r LSB) / ((1 - tol) (V - margin)), less the WSS noise; 0 below
         # SLIP_CHECK_MIN_SPEED_MPS, for a clamped or a substituted reading)
-        slip_on = bool(b.braking_decel_mps2) and not speed - margin_v < SLIP_CHECK_MIN_SPEED_MPS
+        slip_on = self._slip_table and not speed - margin_v < SLIP_CHECK_MIN_SPEED_MPS
         least = 1.0 if slip_on else 0.0
         scale = self._slip_scale * (speed - margin_v) if slip_on else None
         signals, clamp, substituted = frame.signals, self._wheel_clamp, self.substituted
-        signs = []
+        divisor = self._slip_bound_divisor
+        now = None   # the sample's class: the axles' common sign, 0 where they differ
         for wheel, field, radius, quantum in plan.axles:
             omega = signals[wheel]
             if abs(omega) >= clamp or field in substituted:
-                signs.append(0)   # clamped at the DBC range, or a faulty reading read from the motor: unknown
+                sign = 0   # clamped at the DBC range, or a faulty reading read from the motor: unknown
                 least, slip_on = 0.0, False
-                continue
-            difference = omega * radius - speed
-            eps = quantum + margin_v
-            signs.append(-1 if difference < -eps else (1 if difference > eps else 0))
-            if slip_on:
-                surface = omega * radius
-                surface = (0.0 if 0.0 > surface else surface) + quantum                    # max(omega r, 0) + r LSB
-                slip = 1.0 - surface / scale
-                slip = (0.0 if 0.0 > slip else slip) / self._slip_bound_divisor            # max(slip, 0) / (1 + 6 s)
-                least = slip if slip < least else least                                    # min(least, slip)
-        now = signs[0] if signs[0] == signs[1] else 0
+            else:
+                road = omega * radius
+                difference = road - speed
+                eps = quantum + margin_v
+                sign = -1 if difference < -eps else (1 if difference > eps else 0)
+                if slip_on:
+                    surface = (0.0 if 0.0 > road else road) + quantum        # max(omega r, 0) + r LSB
+                    slip = 1.0 - surface / scale
+                    slip = (0.0 if 0.0 > slip else slip) / divisor          # max(slip, 0) / (1 + 6 s)
+                    least = slip if slip < least else least                 # min(least, slip)
+            now = sign if now is None or sign == now else 0
         self._slip_sample(now_s, least, speed, signal)
         if now != self._class or gap > self._stale_s:   # a lost sample: the class may have changed
             self._class = now
