@@ -15,11 +15,14 @@ ticks: the compute then starts with colder caches, nearer the realtime nodes' fi
 loop. "CPU, best run": the run with the lowest CPU p50 (on a shared machine, the least disturbed one).
 Prints figures; asserts nothing.
 
+``--idle-poll``: with ``--sleep-us``, the machine's CPUs polled meanwhile (hil.run.idlepoll, as `hil run --idle-poll`):
+what a sleep costs the next tick when the CPU halts, against when it does not.
+
 ``--ecu-jit on``: the built-in law's step compiled with numba (hil.nodes.compiled_law); the compile (or numba
 cache load) happens when the cores are built, outside the timed ticks, and its time is printed.
 
 Run: python benchmarks/bench_ecu_tick.py [--dbc fd|classical|FILE] [--key FILE] [--scenario emergency] [--runs N]
-         [--sleep-us N] [--ecu-jit off|on]
+         [--sleep-us N [--idle-poll]] [--ecu-jit off|on]
 """
 from __future__ import annotations
 
@@ -119,6 +122,8 @@ def main() -> None:
     parser.add_argument("--scenario", default="emergency")
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--sleep-us", type=float, default=0.0, help="idle after every timed tick [us] (default 0)")
+    parser.add_argument("--idle-poll", action="store_true",
+                        help="a SCHED_IDLE busy loop on every CPU during the runs (hil run --idle-poll)")
     parser.add_argument("--ecu-jit", choices=("off", "on"), default="off",
                         help="the ECU's built-in law compiled with numba (default off: the scalar step)")
     args = parser.parse_args()
@@ -126,8 +131,17 @@ def main() -> None:
     dbc = resolve_dbc(args.dbc)
     config = RunConfig(args.scenario, dbc_file=str(dbc), quantize=True, key_file=args.key,
                        ecu_jit=args.ecu_jit == "on")
-    totals = [run(config, TotalTimer) for _ in range(args.runs)]
-    staged = [run(config, StageTimer) for _ in range(args.runs)]
+    pollers = None
+    if args.idle_poll:
+        from hil.run.idlepoll import IdlePollers
+
+        pollers = IdlePollers()
+    try:
+        totals = [run(config, TotalTimer) for _ in range(args.runs)]
+        staged = [run(config, StageTimer) for _ in range(args.runs)]
+    finally:
+        if pollers is not None:
+            pollers.stop()
 
     def median_of(values_per_run, q):
         return statistics.median(float(np.percentile(values, q)) for values in values_per_run)
@@ -136,6 +150,7 @@ def main() -> None:
     print(f"ECU compute per tick: {dbc.name}, SecOC {'on' if args.key else 'off'}, hil sim --quantize "
           f"{args.scenario} loop ({ticks} ticks), median over {args.runs} runs [us]"
           + (f", total after {args.sleep_us:g} us idle per tick" if args.sleep_us else "")
+          + (", CPUs polled when idle" if args.idle_poll else "")
           + (", control step compiled (--ecu-jit on)" if config.ecu_jit else ""))
     if config.ecu_jit:
         first, *later = run.compile_s
