@@ -123,9 +123,9 @@ def step(meas: Measurements, state: ControllerState, params: ControllerParams, *
     """One control tick. ``release_rear``: in slip control, hold the rear axle's net torque at zero
     (the speed estimator's free-rolling wheel, :mod:`controller.estimation`). With ``params.lag_fill``
     the motors fill the friction brakes' predicted lag (:func:`controller.torque_split.fill_friction_lag`)."""
-    output, new_state = _step(meas, state, params, release_rear)
     if not params.lag_fill:
-        return output, new_state
+        return _step(meas, state, params, release_rear)
+    output, new_state = _step(meas, state, params, release_rear)
     split = (output.mode in (_SMC_BRAKING, _LOW_SPEED_HOLD)
              and meas.vehicle_speed_mps > params.low_speed.standstill_speed_mps)   # a net torque was split
     output, predicted = fill_friction_lag(output, meas, state.friction_lag, params, fill=split)
@@ -156,17 +156,19 @@ def _step(meas: Measurements, state: ControllerState, params: ControllerParams,
                                 net_torque_front_nm=torque * model.front_motor.gear_ratio,
                                 net_torque_rear_nm=torque * model.rear_motor.gear_ratio), new_state
 
-    slip_ref = reference_terms(meas.brake_pedal, meas.vehicle_speed_mps, model.body, params.surface)[2]  # Eq. 13-15
-    rate = reaching_rate_per_s(params.law, meas.vehicle_speed_mps, params.smc.eta_mps2,
-                               params.eta_traditional_per_s, params.gain_speed_floor_mps)
-    front, rear = axle_terms(speed_mps=meas.vehicle_speed_mps, omega_front_radps=meas.wheel_speed_front_radps,
+    speed, surface, smc = meas.vehicle_speed_mps, params.surface, params.smc
+    slip_ref = reference_terms(meas.brake_pedal, speed, model.body, surface)[2]                      # Eq. 13-15
+    rate = reaching_rate_per_s(params.law, speed, smc.eta_mps2, params.eta_traditional_per_s,
+                               params.gain_speed_floor_mps)
+    front, rear = axle_terms(speed_mps=speed, omega_front_radps=meas.wheel_speed_front_radps,
                              omega_rear_radps=meas.wheel_speed_rear_radps, slip_ref=slip_ref,
-                             reaching_rate=rate, boundary_layer=params.smc.boundary_layer, model=model,
-                             surface=params.surface, slip_speed_floor_mps=params.model_settings.slip_speed_floor_mps,
+                             reaching_rate=rate, boundary_layer=smc.boundary_layer, model=model,
+                             surface=surface, slip_speed_floor_mps=params.model_settings.slip_speed_floor_mps,
                              inertias_kgm2=params.axle_inertias_kgm2)
     net_front, net_rear = front.net_torque_nm, 0.0 if release_rear else rear.net_torque_nm
-    # ControllerOutput's fields in their order (positional: the step builds one every tick)
-    output = ControllerOutput(mode, *_split_commands(meas, params, net_front, net_rear), slip_ref, slip_ref,
+    motor_f, motor_r, friction_f, friction_r = _split_commands(meas, params, net_front, net_rear)   # Eq. 23-24
+    # ControllerOutput's fields in their order (positional, not unpacked: the step builds one every tick)
+    output = ControllerOutput(mode, motor_f, motor_r, friction_f, friction_r, slip_ref, slip_ref,
                               front.slip, rear.slip, front.sliding, rear.sliding, front.u_state_nm, rear.u_state_nm,
                               front.u_sliding_nm, rear.u_sliding_nm, net_front, net_rear)
     return output, new_state

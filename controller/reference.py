@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from controller.records import fast_init
 from plant.params import BodyParams, SurfaceParams
-from plant.tire import optimal_slip, peak_friction, slip_for_friction
+from plant.tire import slip_for_friction
 
 
 @fast_init
@@ -34,11 +34,15 @@ def slip_reference(brake_pedal: float, speed_mps: float, body: BodyParams, surfa
 def reference_terms(brake_pedal: float, speed_mps: float, body: BodyParams, surface: SurfaceParams,
                     margin: float = 0.9) -> tuple[float, float, float]:
     """:func:`slip_reference` as a plain ``(decel_ref_mps2, mu_ref, slip_ref)`` (the control step's form)."""
-    mu_max = peak_friction(surface)
+    mu_max = surface.peak_friction   # peak_friction(surface): computed once per surface, read without the call
     drag_n = body.drag_force_n(speed_mps)
     drag_per_mass = drag_n / body.mass_kg
     decel_ref = -brake_pedal * (body.gravity_mps2 * mu_max + drag_per_mass)                # Eq. 13 (sign fixed)
     mu_ref = (body.mass_kg * decel_ref + drag_n) / (body.mass_kg * body.gravity_mps2)  # Eq. 14
-    slip = min(slip_for_friction(mu_ref, surface), 0.0)
-    slip = max(-margin * optimal_slip(surface), slip)                                       # Eq. 15
+    # min(slip, 0.0) and max(floor, slip) written out (the operand the builtins return, without their ~0.12 us
+    # call on Python 3.11: the control step's form)
+    slip = slip_for_friction(mu_ref, surface)
+    slip = 0.0 if 0.0 < slip else slip                                                      # min(., 0)
+    floor = -margin * surface.optimal_slip   # optimal_slip(surface), read as mu_max above
+    slip = slip if slip > floor else floor                                                  # Eq. 15: max(floor, .)
     return decel_ref, mu_ref, slip

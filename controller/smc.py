@@ -67,8 +67,8 @@ def saturation(value: float) -> float:
 def reaching_rate_per_s(law: str, speed_mps: float, eta_mps2: float, eta_traditional_per_s: float,
                         gain_speed_floor_mps: float) -> float:
     """k in S' = -k*sat(S/phi): eta/max(V, V_floor) (proposed, Eq. 17) or eta_trad (Eq. 18) [1/s]."""
-    if law == "proposed":
-        return eta_mps2 / max(speed_mps, gain_speed_floor_mps)
+    if law == "proposed":   # max(V, V_floor) written out: the operand max() returns, without its call
+        return eta_mps2 / (gain_speed_floor_mps if gain_speed_floor_mps > speed_mps else speed_mps)
     return eta_traditional_per_s
 
 
@@ -81,20 +81,22 @@ def axle_terms(*, speed_mps: float, omega_front_radps: float, omega_rear_radps: 
     ``inertias_kgm2``: the model's (front, rear) J_w if already known (ControllerParams.axle_inertias_kgm2)."""
     if inertias_kgm2 is None:
         inertias_kgm2 = model.axle_inertia_kgm2("front"), model.axle_inertia_kgm2("rear")
-    body = model.body
-    radius_f = model.front_wheel.loaded_radius_m
-    radius_r = model.rear_wheel.loaded_radius_m
+    body, front_wheel, rear_wheel = model.body, model.front_wheel, model.rear_wheel
+    radius_f = front_wheel.loaded_radius_m
+    radius_r = rear_wheel.loaded_radius_m
     slip_f = slip_ratio(omega_front_radps, speed_mps, radius_f, slip_speed_floor_mps)   # Eq. 7
     slip_r = slip_ratio(omega_rear_radps, speed_mps, radius_r, slip_speed_floor_mps)
     mu_f = friction_coefficient(slip_f, surface)                                        # Eq. 6
     mu_r = friction_coefficient(slip_r, surface)
     accel = explicit_acceleration_mps2(speed_mps, mu_f, mu_r, body)                    # f_1, Eq. 12
     load_f, load_r = axle_loads_n(accel, body)                                          # Eq. 3-4
-    speed = max(speed_mps, slip_speed_floor_mps)
-    return (_axle(slip_f, mu_f, load_f, omega_front_radps, radius_f, model.front_wheel, inertias_kgm2[0],
-                  speed_mps, speed, accel, slip_ref, reaching_rate, boundary_layer, model.rolling_resistance),
-            _axle(slip_r, mu_r, load_r, omega_rear_radps, radius_r, model.rear_wheel, inertias_kgm2[1],
-                  speed_mps, speed, accel, slip_ref, reaching_rate, boundary_layer, model.rolling_resistance))
+    speed = slip_speed_floor_mps if slip_speed_floor_mps > speed_mps else speed_mps     # max(V, floor), written out
+    rolling = model.rolling_resistance
+    front_inertia, rear_inertia = inertias_kgm2
+    return (_axle(slip_f, mu_f, load_f, omega_front_radps, radius_f, front_wheel, front_inertia,
+                  speed_mps, speed, accel, slip_ref, reaching_rate, boundary_layer, rolling),
+            _axle(slip_r, mu_r, load_r, omega_rear_radps, radius_r, rear_wheel, rear_inertia,
+                  speed_mps, speed, accel, slip_ref, reaching_rate, boundary_layer, rolling))
 
 
 def _axle(slip, mu, load, omega, radius, wheel, inertia, speed_mps, speed, accel, slip_ref, reaching_rate,

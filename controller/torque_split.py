@@ -38,13 +38,19 @@ def split_axle_torque(net_torque_nm: float, motor_speed_radps: float, motor: Mot
 def axle_split(net_torque_nm: float, motor_speed_radps: float, motor: MotorParams, charge_power_share_w: float,
                discharge_power_share_w: float, friction_capacity_nm: float) -> tuple[float, float]:
     """:func:`split_axle_torque` as a plain ``(motor_torque_nm, friction_torque_nm)`` (the control step's form)."""
+    # max(a, b) and min(a, b) written out as ``b if b > a else a`` and ``b if b < a else a``: the operand the
+    # builtins return (the first of equals; a NaN where they keep it), without their call (~0.12 us each on
+    # Python 3.11, six a control tick here)
     gear = motor.gear_ratio
     regen_limit = regen_torque_limit_nm(motor_speed_radps, motor, charge_power_share_w)     # tau_min(g*omega, zeta)
-    motor_torque = max(net_torque_nm / gear, regen_limit)                                   # Eq. 23
+    wanted = net_torque_nm / gear
+    motor_torque = regen_limit if regen_limit > wanted else wanted                          # Eq. 23: max(., tau_min)
     if net_torque_nm > 0.0:
-        motor_torque = min(motor_torque, drive_torque_limit_nm(motor_speed_radps, motor, discharge_power_share_w))
-    friction = max(0.0, gear * motor_torque - net_torque_nm)                                 # Eq. 24
-    return motor_torque, min(friction, friction_capacity_nm)
+        drive_limit = drive_torque_limit_nm(motor_speed_radps, motor, discharge_power_share_w)
+        motor_torque = drive_limit if drive_limit < motor_torque else motor_torque          # min(., tau_max)
+    friction = gear * motor_torque - net_torque_nm
+    friction = friction if friction > 0.0 else 0.0                                          # Eq. 24: max(0, .)
+    return motor_torque, friction_capacity_nm if friction_capacity_nm < friction else friction   # min(., capacity)
 
 
 def fill_friction_lag(output, meas, lag_states: tuple, params, *, fill: bool):

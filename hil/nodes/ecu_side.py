@@ -35,7 +35,6 @@ from hil.wire.protocol import ProtocolConstants
 from hil.wire.signals import PEDAL_SIGNAL, rig_messages
 from plant.equations import slip_ratio
 from plant.road import parse_road
-from plant.tire import optimal_slip, peak_friction
 
 Frame = tuple[int, bytes]
 
@@ -160,18 +159,21 @@ class EcuCore:
             if measurements.battery_current_a + measurements.charge_current_limit_a < 0.0:   # past the limit
                 measurements = self._at_charge_limit(measurements)
             params = self._params_now = self._surface_params()
-            # the built-in laws take the ECU's road knowledge (paper mode) and its speed probes
-            context = ({"params": params, "release_rear": self.estimate.releases_rear}
-                       if self._takes_context else None)
-            output, self.state = self.guard.step(self.controller, measurements, self.state, tick, params, context)
+            # the built-in laws take the ECU's road knowledge (paper mode) and its speed probes (an ECU told the
+            # speed never probes: its estimate stays the initial one, so its property is not read every tick)
+            output, self.state = self.guard.step(self.controller, measurements, self.state, tick, params,
+                                                 self._takes_context,
+                                                 self.estimating and self.estimate.releases_rear)
             self.speed_used_mps = measurements.vehicle_speed_mps
         self.output = output
         self.ticks += 1
         encode = self.codec.encode
-        out = [encode(name, dict(zip(signals, values(output))), clamp=True) for name, signals, values in self._commands]
-        self.fault_flags = self._fault_flags(stale)
-        self.reaction.record(now_s, int(output.mode), self.fault_flags, self.in_safe_state)
-        status = self._status_frame(tick, output, self.fault_flags)
+        out = []   # a loop, not a list comprehension (on Python 3.11 that is a function built and called per tick)
+        for name, signals, values in self._commands:
+            out.append(encode(name, dict(zip(signals, values(output))), clamp=True))
+        flags = self.fault_flags = self._fault_flags(stale)
+        self.reaction.record(now_s, int(output.mode), flags, self.in_safe_state)
+        status = self._status_frame(tick, output, flags)
         if status is not None:
             out.append(status)
         return out
@@ -342,9 +344,10 @@ class EcuCore:
         row = controller_trace_columns(self.output)
         row["speed_est_mps"] = self.speed_used_mps
         row["accel_bias_est_mps2"] = self.estimate.bias_mps2 if self.estimating else math.nan
-        row["speed_probe"] = float(self.estimate.releases_rear)
+        row["speed_probe"] = float(self.estimating and self.estimate.releases_rear)   # told the speed: never
         surface = self._params_now.surface     # the surface the controller assumed (estimated, or told)
-        row["mu_max_est"], row["slip_opt_est"] = peak_friction(surface), optimal_slip(surface)
+        # peak_friction(surface), optimal_slip(surface): computed once per surface, read without the two calls
+        row["mu_max_est"], row["slip_opt_est"] = surface.peak_friction, surface.optimal_slip
         return row
 
     def stats(self) -> dict:
@@ -386,5 +389,5 @@ def controller_trace_columns(command: ControllerOutput) -> dict[str, float]:
         "u_smc_s_rear_nm": command.u_sliding_rear_nm,
         "torque_net_front_nm": command.net_torque_front_nm,
         "torque_net_rear_nm": command.net_torque_rear_nm,
-        "mode": float(int(command.mode)),
+        "mode": float(command.mode),   # an IntEnum (or int) member: float() of it is float(int()) of it
     }
