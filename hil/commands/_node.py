@@ -6,6 +6,7 @@ another) writes each node's trace, stats and config into D; `hil report D` assem
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 from dataclasses import asdict
@@ -237,7 +238,8 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
             progress.close()
         node.close()
         if out:
-            write_json(out / f"{kind}_stats.json", {**node.stats_dict(clock), "scheduling": scheduling})
+            write_json(out / f"{kind}_stats.json", {**node.stats_dict(clock), "scheduling": scheduling,
+                                                     "cpus": sorted(os.sched_getaffinity(0))})
             if interrupted:
                 _mark_interrupted(out, kind, node)
         bus.shutdown()

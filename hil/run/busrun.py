@@ -235,11 +235,13 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
     started = time.perf_counter()
     nodes = injector = pollers = None
     try:
-        if config.idle_poll:
-            from hil.run.idlepoll import IdlePollers
+        pin = {}
+        if config.idle_poll:   # the ECU on a CPU that never halts (hil.run.idlepoll)
+            from hil.run.idlepoll import IdlePollers, ecu_cpu
 
-            pollers = IdlePollers()
-        nodes = NodeProcesses({kind: config.to_argv(kind, out) for kind in ("ecu", "plant")}, out)
+            pin["ecu"] = ecu_cpu()
+            pollers = IdlePollers([pin["ecu"]])
+        nodes = NodeProcesses({kind: config.to_argv(kind, out) for kind in ("ecu", "plant")}, out, pin)
         if any(fault.kind == "node" for fault in config.faults):
             from hil.run.nodefaults import POLL_S, ProcessNodeFaults
 
@@ -370,8 +372,10 @@ def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: 
                                                                                      ("plant", plant_stats))}
         summary["scheduling"]["runner"] = {"policy": "SCHED_FIFO" if os.sched_getscheduler(0) == os.SCHED_FIFO
                                            else "SCHED_OTHER"}   # this process and its logger thread
-    if setup.config.idle_poll:   # hil.run.idlepoll: this process's CPUs polled while the nodes ran
-        summary["idle_poll"] = {"cpus": sorted(os.sched_getaffinity(0)), "policy": "SCHED_IDLE"}
+    if setup.config.idle_poll:   # hil.run.idlepoll: the ECU pinned to a CPU that a SCHED_IDLE loop kept from halting
+        from hil.run.idlepoll import ecu_cpu
+
+        summary["idle_poll"] = {"ecu_cpu": ecu_cpu(), "polled_cpus": [ecu_cpu()], "policy": "SCHED_IDLE"}
     summary["ecu_end"] = ecu_stats.get("end_reason")
     if setup.config.faults:
         summary["faults"] = fault_summary(setup.config, ecu_stats.get("faults") or {}, ecu_stats, plant_stats,

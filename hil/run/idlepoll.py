@@ -1,19 +1,22 @@
-"""`hil run --idle-poll`: no CPU halts while a realtime run lasts (what the kernel's ``idle=poll`` does).
+"""`hil run --idle-poll`: the ECU's CPU never halts while a realtime run lasts (the kernel's ``idle=poll``, on one core).
 
 A node sleeps between its ticks. When nothing else is runnable, the kernel's idle loop halts the CPU (HLT).
 On bare metal that costs a wake-up from a C-state; on a virtual machine it hands the physical core back to the
-hypervisor, which runs other guests' work there until the node's timer fires, and the node's tick then starts
-on a core whose caches and branch predictors hold someone else's state. Measured here (a cloud VM, FD ECU tick
-in one process, `benchmarks/bench_ecu_tick.py` style): back to back p50 / p99 73 / 103 µs; sleeping 0.9 ms
-before each tick 85–99 / 145–170 µs; the same sleep with a poller on the core 79 / 115–119 µs.
+hypervisor, which runs other work there until the node's timer fires, and the node's tick then starts on a core
+whose caches and branch predictors hold someone else's state. Measured here (a cloud VM, the FD ECU tick in one
+process, ``benchmarks/bench_ecu_tick.py --sleep-us 900 [--idle-poll]``): a sleep before each tick makes the tick
+slower than back to back, and a poller on the core takes most of that back (README, *No CPU halts*).
 
-An RT target never halts its cores (dSPACE's and Speedgoat's real-time kernels poll; on Linux ``idle=poll``, or
-a ``cpuidle`` driver held in its polling state through ``/dev/cpu_dma_latency``, which this VM's kernel lacks:
-``cpuidle`` driver ``none``, so the PM-QoS request of cyclictest changes nothing here). Without access to the
-kernel's command line, the rig does it from user space: :class:`IdlePollers` starts one busy loop per CPU of
-the runner's affinity, pinned to that CPU, at ``SCHED_IDLE`` (the lowest class: any SCHED_OTHER or SCHED_FIFO
-task that becomes runnable preempts it at once, so it takes CPU from nobody), dying with the runner
-(``PR_SET_PDEATHSIG``). The cost: every CPU reads 100 % busy for the run's length. It needs no privilege.
+An RT target never halts the core of its model (dSPACE's and Speedgoat's real-time kernels poll; on Linux
+``idle=poll`` with the task on an isolated core, or a ``cpuidle`` driver held in its polling state through
+``/dev/cpu_dma_latency``, which this VM's kernel lacks: ``cpuidle`` driver ``none``, so cyclictest's PM-QoS
+request changes nothing here). Without the kernel's command line the rig does it from user space, for the
+device under test: the runner pins the ECU process to one CPU (:func:`ecu_cpu`, the last of its own affinity)
+and :class:`IdlePollers` runs a busy loop on that CPU at ``SCHED_IDLE`` (the lowest class: any SCHED_OTHER or
+SCHED_FIFO task that becomes runnable preempts it at once, so it takes CPU from nobody), dying with the runner
+(``PR_SET_PDEATHSIG``). Only that CPU: with every CPU polled the VM reads 100 % busy and the host took CPU time
+back from it (steal 90 ms in a 40 s US06 leg, against 0 ms), and the nodes missed more deadlines than with none
+polled. The plant, the runner and its logger stay free to use every CPU. It needs no privilege.
 """
 from __future__ import annotations
 
@@ -28,20 +31,24 @@ POLL_LOOP = "while True:\n    pass\n"   # the poller's whole program: a tight lo
 
 
 def _poller_setup(cpu: int, parent_pid: int):
-    on_parent_death = die_with_parent(parent_pid)
+    on_parent_death = die_with_parent(parent_pid, cpu)
 
     def preexec() -> None:
-        os.sched_setaffinity(0, {cpu})
         os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
         on_parent_death()
     return preexec
 
 
-class IdlePollers:
-    """One SCHED_IDLE busy loop per CPU of this process's affinity, from construction to :meth:`stop`."""
+def ecu_cpu() -> int:
+    """The CPU a polled run pins its ECU to: the last of this process's affinity."""
+    return max(os.sched_getaffinity(0))
 
-    def __init__(self) -> None:
-        self.cpus = sorted(os.sched_getaffinity(0))
+
+class IdlePollers:
+    """One SCHED_IDLE busy loop on each of ``cpus``, from construction to :meth:`stop`."""
+
+    def __init__(self, cpus) -> None:
+        self.cpus = sorted(cpus)
         self.processes: list[subprocess.Popen] = []
         try:
             for cpu in self.cpus:

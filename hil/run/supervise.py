@@ -21,8 +21,11 @@ from hil.errors import HilError
 PR_SET_PDEATHSIG = 1   # linux/prctl.h
 
 
-def die_with_parent(parent_pid: int) -> Callable[[], None]:
+def die_with_parent(parent_pid: int, cpu: int | None = None) -> Callable[[], None]:
+    """The child's preexec hook: SIGTERM when ``parent_pid`` dies; pinned to ``cpu`` first where given."""
     def preexec() -> None:
+        if cpu is not None:
+            os.sched_setaffinity(0, {cpu})
         try:
             libc = ctypes.CDLL(None, use_errno=True)
             libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
@@ -36,8 +39,10 @@ def die_with_parent(parent_pid: int) -> Callable[[], None]:
 class NodeProcesses:
     """The two node processes of a run, their stderr files in the run folder, and their supervision."""
 
-    def __init__(self, commands: dict[str, list[str]], out: Path):
+    def __init__(self, commands: dict[str, list[str]], out: Path, pin: dict[str, int] | None = None):
+        """``pin``: the CPU each named node runs on (set before its program starts; a restart keeps it)."""
         self.out = out
+        self.pin = dict(pin or {})
         self.processes: dict[str, subprocess.Popen] = {}
         self._logs = {}
         self._expected_exit: set[str] = set()   # nodes a node fault killed: their exit is no failure
@@ -51,7 +56,7 @@ class NodeProcesses:
 
     def _start(self, kind: str, argv: list[str], folder: Path) -> None:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
-        preexec = die_with_parent(os.getpid()) if sys.platform.startswith("linux") else None
+        preexec = die_with_parent(os.getpid(), self.pin.get(kind)) if sys.platform.startswith("linux") else None
         self._logs[kind] = open(folder / f"{kind}.stderr", "w")
         self.processes[kind] = subprocess.Popen([sys.executable, "-m", "hil", *argv], stdout=subprocess.DEVNULL,
                                                 stderr=self._logs[kind], env=env, preexec_fn=preexec)

@@ -1,5 +1,5 @@
-"""--idle-poll (hil.run.idlepoll): one SCHED_IDLE busy loop per CPU, pinned, for the run's length, gone after it
-and with a runner that dies; refused outside a realtime run over processes."""
+"""--idle-poll (hil.run.idlepoll): the ECU pinned to a CPU that a SCHED_IDLE busy loop keeps from halting, for the
+run's length; the loop gone after it and with a runner that dies; refused outside a realtime run over processes."""
 from __future__ import annotations
 
 import json
@@ -12,7 +12,7 @@ import pytest
 
 from hil.errors import HilError
 from hil.run.config import RunConfig
-from hil.run.idlepoll import IdlePollers
+from hil.run.idlepoll import IdlePollers, ecu_cpu
 
 
 def _gone(pid: int, timeout_s: float = 10.0) -> bool:
@@ -28,11 +28,15 @@ def _gone(pid: int, timeout_s: float = 10.0) -> bool:
     return False
 
 
-def test_one_poller_per_cpu_pinned_at_sched_idle_and_stopped():
-    pollers = IdlePollers()
+def test_the_ecu_cpu_is_the_last_of_the_runners_affinity():
+    assert ecu_cpu() == max(os.sched_getaffinity(0))
+
+
+def test_one_poller_per_cpu_asked_pinned_at_sched_idle_and_stopped():
+    cpus = sorted(os.sched_getaffinity(0))
+    pollers = IdlePollers(cpus)
     try:
-        assert pollers.cpus == sorted(os.sched_getaffinity(0))
-        assert len(pollers.processes) == len(pollers.cpus)
+        assert pollers.cpus == cpus and len(pollers.processes) == len(cpus)
         time.sleep(0.2)   # past the preexec hook
         for cpu, process in zip(pollers.cpus, pollers.processes):
             assert process.poll() is None
@@ -45,7 +49,7 @@ def test_one_poller_per_cpu_pinned_at_sched_idle_and_stopped():
 
 
 def test_the_pollers_die_with_a_runner_killed_without_a_word():
-    code = ("import os, sys, time; from hil.run.idlepoll import IdlePollers; p = IdlePollers(); "
+    code = ("import os, sys, time; from hil.run.idlepoll import IdlePollers; p = IdlePollers(os.sched_getaffinity(0)); "
             "print(' '.join(str(q.pid) for q in p.processes), flush=True); time.sleep(60)")
     parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     try:
@@ -83,7 +87,10 @@ def test_a_realtime_run_over_processes_with_idle_poll_records_it_and_leaves_no_p
     _, err = runner.communicate(timeout=300)
     assert runner.returncode == 0, err
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["idle_poll"] == {"cpus": sorted(os.sched_getaffinity(0)), "policy": "SCHED_IDLE"}
+    cpu = max(os.sched_getaffinity(0))
+    assert summary["idle_poll"] == {"ecu_cpu": cpu, "polled_cpus": [cpu], "policy": "SCHED_IDLE"}
+    assert json.loads((out / "ecu_stats.json").read_text())["cpus"] == [cpu]          # pinned
+    assert json.loads((out / "plant_stats.json").read_text())["cpus"] == sorted(os.sched_getaffinity(0))
     assert summary["stopped"] is True and 1.0 <= summary["distance_ratio"] <= 1.02
     for name in ("ecu_stats.json", "plant_stats.json"):   # the loops' collector: nothing collected inside a tick
         collected = json.loads((out / name).read_text())["gc"]
