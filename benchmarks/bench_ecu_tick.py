@@ -133,9 +133,11 @@ def main() -> None:
                        ecu_jit=args.ecu_jit == "on")
     pollers = None
     if args.idle_poll:
+        import os
+
         from hil.run.idlepoll import IdlePollers
 
-        pollers = IdlePollers()
+        pollers = IdlePollers(os.sched_getaffinity(0))
     try:
         totals = [run(config, TotalTimer) for _ in range(args.runs)]
         staged = [run(config, StageTimer) for _ in range(args.runs)]

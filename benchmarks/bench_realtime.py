@@ -4,7 +4,7 @@ Targets: cycle jitter p99 <= 20 % of the period, < 0.1 % deadline misses, ECU co
 (decode + control + encode) p99 <= 100 us. Uses vcan0 when it is up, else udp_multicast inside a
 throw-away network namespace (root; lo only, hop limit 0). Prints figures; asserts nothing.
 Run: python benchmarks/bench_realtime.py [--scenario emergency] [--time-scale K] [--dbc FILE] [--key FILE]
-         [--ecu-jit on] [--rt-priority N] [--idle-poll]
+         [--ecu-jit on] [--rt-priority N] [--idle-poll [ecu|all]]
 (the FD profile at 1 ms: --dbc dbc/brake_hil_fd.dbc; with --key its frames are authenticated; --ecu-jit on: the
 ECU's control step compiled with numba, compiled or loaded from numba's cache before the ECU's loop starts)
 """
@@ -30,8 +30,8 @@ def main() -> None:
     parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
                         help="hil run --rt-priority N: the two node processes at SCHED_FIFO N, memory locked (the "
                              "runner and its logger stay SCHED_OTHER; root)")
-    parser.add_argument("--idle-poll", action="store_true",
-                        help="hil run --idle-poll: no CPU halts during the run (a SCHED_IDLE busy loop per CPU)")
+    parser.add_argument("--idle-poll", nargs="?", const="ecu", choices=("ecu", "all"), default=None,
+                        help="hil run --idle-poll [ecu|all]: the ECU's CPU (pinned) or every CPU never halts")
     parser.add_argument("--dbc", default=None, metavar="FILE", help="the DBC (profile) to run (default: classical)")
     parser.add_argument("--key", default=None, metavar="FILE", help="SecOC key file (an authenticated profile)")
     parser.add_argument("--ecu-jit", choices=("off", "on"), default=None,
@@ -48,7 +48,7 @@ def main() -> None:
     if args.rt_priority:
         command += ["--rt-priority", str(args.rt_priority)]
     if args.idle_poll:
-        command.append("--idle-poll")
+        command += ["--idle-poll", args.idle_poll]
     namespace = None
     if vcan_state("vcan0") == "up":
         command += ["--bus", "socketcan:vcan0"]
@@ -70,7 +70,7 @@ def main() -> None:
     compute = StreamStats.from_dict(ecu["compute_us"])    # fixed-size summaries (hil/nodes/streamstats.py)
     scheduling = (f"nodes at SCHED_FIFO {args.rt_priority}, memory locked "
                   f"{'yes' if summary['scheduling']['ecu'].get('memory_locked') else 'no'}"
-                  if args.rt_priority else "SCHED_OTHER") + (", CPUs polled when idle" if args.idle_poll else "")
+                  if args.rt_priority else "SCHED_OTHER") + (f", idle poll {args.idle_poll}" if args.idle_poll else "")
     print(f"realtime hil run {args.scenario} on {summary['bus']}, period {period_us:.0f} us wall "
           f"(time scale {summary['time_scale']:g}, {scheduling}), {compute.count} ECU ticks, DBC {summary['dbc']}, "
           f"SecOC {summary.get('secoc') or 'none'} (percentiles within {compute.relative_error * 100:g} %)")

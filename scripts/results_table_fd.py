@@ -3,7 +3,7 @@
 
     python3 scripts/results_table_fd.py              # physics, bit-for-bit check, bus load (~2 min)
     sudo python3 scripts/results_table_fd.py --realtime   # + realtime figures (root: a network namespace)
-    sudo python3 scripts/results_table_fd.py --realtime --rt-priority 80 [--ecu-jit on] [--idle-poll]   # SCHED_FIFO
+    sudo python3 scripts/results_table_fd.py --realtime --rt-priority 80 [--ecu-jit on] [--idle-poll [ecu|all]]
 
 Per profile (``dbc/brake_hil.dbc``, ``dbc/brake_hil_fd.dbc``), through the CLI into temporary folders:
 
@@ -146,12 +146,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="--realtime: the node processes at SCHED_FIFO N (hil run --rt-priority; default off)")
     parser.add_argument("--ecu-jit", choices=("off", "on"), default="off",
                         help="--realtime: the ECU's compiled control step (hil run --ecu-jit; default off)")
-    parser.add_argument("--idle-poll", action="store_true",
-                        help="--realtime: no CPU halts during the runs (hil run --idle-poll; default off)")
+    parser.add_argument("--idle-poll", nargs="?", const="ecu", choices=("ecu", "all"), default=None,
+                        help="--realtime: hil run --idle-poll [ecu|all] (default off)")
     parser.add_argument("--verbose", action="store_true", help="echo each run's CLI output to stderr")
     args = parser.parse_args(argv)
     node_options = (("--rt-priority", str(args.rt_priority)) if args.rt_priority else ()) + \
-        (("--ecu-jit", "on") if args.ecu_jit == "on" else ()) + (("--idle-poll",) if args.idle_poll else ())
+        (("--ecu-jit", "on") if args.ecu_jit == "on" else ()) + (("--idle-poll", args.idle_poll) if args.idle_poll else ())
     results = {}
     with tempfile.TemporaryDirectory(prefix="results-fd-") as folder:
         work = Path(folder)

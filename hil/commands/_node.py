@@ -39,10 +39,11 @@ def add_bus_arguments(parser: argparse.ArgumentParser, *, default_clock: str | N
                              % ("es (ECU, plant; not the logger; --bus udp_multicast or socketcan)"
                                 if default_clock is None else ""))
     if default_clock is None:   # hil run: the runner owns the machine's CPUs for the run
-        parser.add_argument("--idle-poll", action="store_true",
-                            help="realtime over processes: no CPU halts while the run lasts (one SCHED_IDLE busy "
-                                 "loop per CPU, as the kernel's idle=poll; on a VM a sleeping node's core then stays "
-                                 "its own); every CPU reads 100 %% busy meanwhile (default: off)")
+        parser.add_argument("--idle-poll", nargs="?", const="ecu", choices=("off", "ecu", "all"), default=None,
+                            help="realtime over processes: CPUs that never halt while the run lasts (a SCHED_IDLE busy "
+                                 "loop, as the kernel's idle=poll; on a VM a sleeping node's core then stays its own): "
+                                 "ecu (the default of the bare option) pins the ECU to one CPU and polls that one; all "
+                                 "polls every CPU (the VM then reads 100 %% busy); default: off")
 
 
 class Interrupts:

@@ -53,8 +53,8 @@ def run_on_bus(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress=No
         raise HilError(f"--rt-priority {setup.config.rt_priority}: for the node processes of a realtime run "
                        "(--bus udp_multicast or socketcan:vcan0 --clock realtime), not for the lockstep or for "
                        "threads sharing one interpreter (--bus virtual)")
-    if setup.config.idle_poll and not (bus.crosses_processes and clock == "realtime"):
-        raise HilError("--idle-poll: for a realtime run over processes (--bus udp_multicast or socketcan:vcan0 "
+    if setup.config.idle_poll != "off" and not (bus.crosses_processes and clock == "realtime"):
+        raise HilError(f"--idle-poll {setup.config.idle_poll}: for a realtime run over processes (--bus udp_multicast or socketcan:vcan0 "
                        "--clock realtime), not for the lockstep or for threads sharing one interpreter (--bus virtual)")
     if setup.config.rt_priority:   # refused here, in one line, before the folder and the nodes (who check again)
         from hil.run.rtsched import check_rt_priority
@@ -236,11 +236,11 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
     nodes = injector = pollers = None
     try:
         pin = {}
-        if config.idle_poll:   # the ECU on a CPU that never halts (hil.run.idlepoll)
-            from hil.run.idlepoll import IdlePollers, ecu_cpu
+        if config.idle_poll != "off":   # CPUs that never halt (hil.run.idlepoll): the ECU's, or every one
+            from hil.run.idlepoll import IdlePollers, polled_cpus
 
-            pin["ecu"] = ecu_cpu()
-            pollers = IdlePollers([pin["ecu"]])
+            pin, cpus = polled_cpus(config.idle_poll)
+            pollers = IdlePollers(cpus)
         nodes = NodeProcesses({kind: config.to_argv(kind, out) for kind in ("ecu", "plant")}, out, pin)
         if any(fault.kind == "node" for fault in config.faults):
             from hil.run.nodefaults import POLL_S, ProcessNodeFaults
@@ -372,10 +372,12 @@ def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: 
                                                                                      ("plant", plant_stats))}
         summary["scheduling"]["runner"] = {"policy": "SCHED_FIFO" if os.sched_getscheduler(0) == os.SCHED_FIFO
                                            else "SCHED_OTHER"}   # this process and its logger thread
-    if setup.config.idle_poll:   # hil.run.idlepoll: the ECU pinned to a CPU that a SCHED_IDLE loop kept from halting
-        from hil.run.idlepoll import ecu_cpu
+    if setup.config.idle_poll != "off":   # hil.run.idlepoll: the CPUs a SCHED_IDLE loop kept from halting
+        from hil.run.idlepoll import polled_cpus
 
-        summary["idle_poll"] = {"ecu_cpu": ecu_cpu(), "polled_cpus": [ecu_cpu()], "policy": "SCHED_IDLE"}
+        pin, cpus = polled_cpus(setup.config.idle_poll)
+        summary["idle_poll"] = {"mode": setup.config.idle_poll, "polled_cpus": cpus, "ecu_cpu": pin.get("ecu"),
+                                "policy": "SCHED_IDLE"}
     summary["ecu_end"] = ecu_stats.get("end_reason")
     if setup.config.faults:
         summary["faults"] = fault_summary(setup.config, ecu_stats.get("faults") or {}, ecu_stats, plant_stats,

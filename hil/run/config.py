@@ -31,6 +31,7 @@ TIME_SCALE_RANGE = (1e-4, 100.0)   # simulated per wall time; K < 1 is slow moti
 MAX_TRACE_DECIMATE = 100_000
 STREAMED_SCENARIOS = ("us06-full", "cycle")
 ACTUATORS = ("ideal", "lagged")
+IDLE_POLLS = ("off", "ecu", "all")   # --idle-poll: no CPU polled; the ECU's (pinned to it); every CPU (hil.run.idlepoll)
 BUS_LOGS = {"log": "bus.log", "gz": "bus.log.gz", "none": None}   # --bus-log -> the file in the run folder   # long by nature: their trace is always streamed
 
 
@@ -70,7 +71,7 @@ class RunConfig:
     keep_node_traces: bool = False       # hil run, streamed: keep <kind>_trace.csv[.gz] once merged into the trace
     ecu_jit: bool = False                # the ECU's built-in law compiled with numba (hil.nodes.compiled_law)
     rt_priority: int = 0                 # realtime node processes at SCHED_FIFO this priority; 0: not (hil.run.rtsched)
-    idle_poll: bool = False              # hil run, realtime over processes: no CPU halts (hil.run.idlepoll)
+    idle_poll: str = "off"               # hil run, realtime over processes: "ecu" or "all" CPUs never halt (idlepoll)
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2 ** 63:
@@ -115,7 +116,9 @@ class RunConfig:
             self._check_ecu_jit()
         if self.rt_priority:
             self._check_rt_priority()
-        if self.idle_poll and self.clock == "lockstep":
+        if self.idle_poll not in IDLE_POLLS:
+            raise HilError(f"--idle-poll must be one of {', '.join(IDLE_POLLS)}, got {self.idle_poll!r}")
+        if self.idle_poll != "off" and self.clock == "lockstep":
             raise HilError("--idle-poll is for --clock realtime: a lockstep node waits for its peer's frame, not for "
                            "a deadline")
 
@@ -194,8 +197,8 @@ class RunConfig:
             values["ecu_jit"] = args.ecu_jit == "on"
         if getattr(args, "rt_priority", None) is not None:
             values["rt_priority"] = args.rt_priority
-        if getattr(args, "idle_poll", False) is True:
-            values["idle_poll"] = True
+        if getattr(args, "idle_poll", None) is not None:
+            values["idle_poll"] = args.idle_poll
         for key in ("vehicle_file", "controller_file", "dbc_file", "key_file", "cycle_file"):
             if key in values:
                 values[key] = str(values[key])

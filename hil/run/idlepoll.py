@@ -7,16 +7,17 @@ whose caches and branch predictors hold someone else's state. Measured here (a c
 process, ``benchmarks/bench_ecu_tick.py --sleep-us 900 [--idle-poll]``): a sleep before each tick makes the tick
 slower than back to back, and a poller on the core takes most of that back (README, *No CPU halts*).
 
-An RT target never halts the core of its model (dSPACE's and Speedgoat's real-time kernels poll; on Linux
-``idle=poll`` with the task on an isolated core, or a ``cpuidle`` driver held in its polling state through
+A realtime target keeps the core of its model from idling (on Linux: ``idle=poll`` with the task on an isolated
+core, or a ``cpuidle`` driver held in its polling state through
 ``/dev/cpu_dma_latency``, which this VM's kernel lacks: ``cpuidle`` driver ``none``, so cyclictest's PM-QoS
 request changes nothing here). Without the kernel's command line the rig does it from user space, for the
-device under test: the runner pins the ECU process to one CPU (:func:`ecu_cpu`, the last of its own affinity)
-and :class:`IdlePollers` runs a busy loop on that CPU at ``SCHED_IDLE`` (the lowest class: any SCHED_OTHER or
-SCHED_FIFO task that becomes runnable preempts it at once, so it takes CPU from nobody), dying with the runner
-(``PR_SET_PDEATHSIG``). Only that CPU: with every CPU polled the VM reads 100 % busy and the host took CPU time
-back from it (steal 90 ms in a 40 s US06 leg, against 0 ms), and the nodes missed more deadlines than with none
-polled. The plant, the runner and its logger stay free to use every CPU. It needs no privilege.
+device under test (``--idle-poll`` or ``--idle-poll ecu``): the runner pins the ECU process to one CPU (the
+last of its own affinity) and :class:`IdlePollers` runs a busy loop on that CPU at ``SCHED_IDLE`` (the lowest
+class: any SCHED_OTHER or SCHED_FIFO task that becomes runnable preempts it at once, so it takes CPU from
+nobody), dying with the runner (``PR_SET_PDEATHSIG``); the plant, the runner and its logger stay free to use
+every CPU. ``--idle-poll all`` polls every CPU instead, no node pinned: the ECU's compute is faster still, but the
+VM then reads 100 % busy and this host took CPU time back from it (steal: 10-90 ms a run, against 0), so the
+nodes missed more deadlines (README, *No CPU halts*). It needs no privilege.
 """
 from __future__ import annotations
 
@@ -39,9 +40,14 @@ def _poller_setup(cpu: int, parent_pid: int):
     return preexec
 
 
-def ecu_cpu() -> int:
-    """The CPU a polled run pins its ECU to: the last of this process's affinity."""
-    return max(os.sched_getaffinity(0))
+def polled_cpus(mode: str) -> tuple[dict[str, int], list[int]]:
+    """``(pin, cpus)`` of ``--idle-poll mode``: the nodes to pin (``{"ecu": cpu}``) and the CPUs to poll. ``ecu``:
+    the ECU on the last CPU of this process's affinity, and only that one polled; ``all``: every CPU of it polled,
+    no node pinned."""
+    cpus = sorted(os.sched_getaffinity(0))
+    if mode == "all":
+        return {}, cpus
+    return {"ecu": cpus[-1]}, cpus[-1:]
 
 
 class IdlePollers:

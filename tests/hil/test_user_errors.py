@@ -137,7 +137,8 @@ OPTION_CASES = [
     ("rt-priority-threads", ["--rt-priority", "50", "--clock", "realtime"], ("run",),
      ["--rt-priority 50", "--bus virtual"]),
     ("idle-poll-lockstep", ["--idle-poll", "--clock", "lockstep"], ("run",), ["--idle-poll", "lockstep"]),
-    ("idle-poll-threads", ["--idle-poll", "--clock", "realtime"], ("run",), ["--idle-poll", "--bus virtual"]),
+    ("idle-poll-threads", ["--idle-poll", "--clock", "realtime"], ("run",), ["--idle-poll ecu", "--bus virtual"]),
+    ("idle-poll-unknown", ["--idle-poll", "some"], ("run",), ["--idle-poll", "some"]),
     ("robustness-bad-case", ["--robustness", "rw=+3%;bogus=+1%"], ("compare",), ["--mismatch bogus: unknown key"]),
 ]
 CASES = [pytest.param(command, extra, needles, id=f"{command}-{name}")

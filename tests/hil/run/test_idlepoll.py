@@ -12,7 +12,7 @@ import pytest
 
 from hil.errors import HilError
 from hil.run.config import RunConfig
-from hil.run.idlepoll import IdlePollers, ecu_cpu
+from hil.run.idlepoll import IdlePollers, polled_cpus
 
 
 def _gone(pid: int, timeout_s: float = 10.0) -> bool:
@@ -28,8 +28,10 @@ def _gone(pid: int, timeout_s: float = 10.0) -> bool:
     return False
 
 
-def test_the_ecu_cpu_is_the_last_of_the_runners_affinity():
-    assert ecu_cpu() == max(os.sched_getaffinity(0))
+def test_ecu_mode_pins_the_ecu_to_the_last_cpu_and_polls_it_alone_all_mode_polls_every_cpu():
+    cpus = sorted(os.sched_getaffinity(0))
+    assert polled_cpus("ecu") == ({"ecu": cpus[-1]}, [cpus[-1]])
+    assert polled_cpus("all") == ({}, cpus)
 
 
 def test_one_poller_per_cpu_asked_pinned_at_sched_idle_and_stopped():
@@ -63,7 +65,9 @@ def test_the_pollers_die_with_a_runner_killed_without_a_word():
 
 def test_config_refuses_idle_poll_for_the_lockstep():
     with pytest.raises(HilError, match="--idle-poll is for --clock realtime"):
-        RunConfig("emergency", clock="lockstep", idle_poll=True)
+        RunConfig("emergency", clock="lockstep", idle_poll="ecu")
+    with pytest.raises(HilError, match="--idle-poll must be one of off, ecu, all"):
+        RunConfig("emergency", clock="realtime", idle_poll="some")
 
 
 @pytest.mark.parametrize("clock", ["lockstep", "realtime"])
@@ -88,7 +92,7 @@ def test_a_realtime_run_over_processes_with_idle_poll_records_it_and_leaves_no_p
     assert runner.returncode == 0, err
     summary = json.loads((out / "summary.json").read_text())
     cpu = max(os.sched_getaffinity(0))
-    assert summary["idle_poll"] == {"ecu_cpu": cpu, "polled_cpus": [cpu], "policy": "SCHED_IDLE"}
+    assert summary["idle_poll"] == {"mode": "ecu", "polled_cpus": [cpu], "ecu_cpu": cpu, "policy": "SCHED_IDLE"}
     assert json.loads((out / "ecu_stats.json").read_text())["cpus"] == [cpu]          # pinned
     assert json.loads((out / "plant_stats.json").read_text())["cpus"] == sorted(os.sched_getaffinity(0))
     assert summary["stopped"] is True and 1.0 <= summary["distance_ratio"] <= 1.02
