@@ -54,8 +54,9 @@ def run_on_bus(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress=No
                        "(--bus udp_multicast or socketcan:vcan0 --clock realtime), not for the lockstep or for "
                        "threads sharing one interpreter (--bus virtual)")
     if setup.config.idle_poll != "off" and not (bus.crosses_processes and clock == "realtime"):
-        raise HilError(f"--idle-poll {setup.config.idle_poll}: for a realtime run over processes (--bus udp_multicast or socketcan:vcan0 "
-                       "--clock realtime), not for the lockstep or for threads sharing one interpreter (--bus virtual)")
+        raise HilError(f"--idle-poll {setup.config.idle_poll}: for a realtime run over processes (--bus udp_multicast "
+                       "or socketcan:vcan0 --clock realtime), not for the lockstep or for threads sharing one "
+                       "interpreter (--bus virtual)")
     if setup.config.rt_priority:   # refused here, in one line, before the folder and the nodes (who check again)
         from hil.run.rtsched import check_rt_priority
 
