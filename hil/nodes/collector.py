@@ -24,6 +24,7 @@ Collections never change a result: the loop's values are the same with either po
 from __future__ import annotations
 
 import gc
+import threading
 import time
 
 from hil.nodes.streamstats import StreamStats
@@ -31,25 +32,37 @@ from hil.nodes.streamstats import StreamStats
 
 class LoopCollector:
     """The collector policy of one node loop (``start`` before the loop, ``after_tick`` at each tick's end,
-    ``stop`` on every way out; ``stats`` for the node's stats file)."""
+    ``stop`` on every way out; ``stats`` for the node's stats file).
+
+    The collector is the interpreter's, and nodes that are threads of one interpreter (``--bus virtual``) share it:
+    it stays off while any of their loops runs (it is turned back on when the last one stops, where it was on
+    before the first), and a collection that one loop starts at its tick's end is no collection "elsewhere" for
+    the others."""
+
+    _lock = threading.Lock()
+    _loops = 0              # the loops of this interpreter between start and stop, between ticks
+    _enabled_before = True  # the collector's state when the first of them started
+    _collecting = False     # a loop's after_tick is collecting now
 
     def __init__(self, between_ticks: bool = True):
         self.between_ticks = between_ticks
         self.pause_us = [StreamStats() for _ in range(3)]   # per generation: each collection's duration [us]
-        self.elsewhere = 0          # collections not started by after_tick (the automatic collector's)
-        self._in_after_tick = False
+        self.elsewhere = 0          # collections no loop started at its tick's end (the automatic collector's)
         self._started_s = 0.0
-        self._was_enabled = True
         self._running = False
 
     def start(self) -> None:
         gc.freeze()   # start-up objects leave the collector's view: shorter, rarer pauses in the loop
-        if not self._running:
-            gc.callbacks.append(self._observe)
-            self._running = True
-        self._was_enabled = gc.isenabled()
+        if self._running:
+            return
+        gc.callbacks.append(self._observe)
+        self._running = True
         if self.between_ticks:
-            gc.disable()
+            with LoopCollector._lock:
+                if LoopCollector._loops == 0:
+                    LoopCollector._enabled_before = gc.isenabled()
+                LoopCollector._loops += 1
+                gc.disable()
 
     def after_tick(self) -> None:
         """Collect now what the automatic collector would have at this count (CPython's rule, the oldest
@@ -59,26 +72,30 @@ class LoopCollector:
         counts, thresholds = gc.get_count(), gc.get_threshold()
         for generation in (2, 1, 0):
             if thresholds[generation] and counts[generation] > thresholds[generation]:
-                self._in_after_tick = True
+                LoopCollector._collecting = True
                 try:
                     gc.collect(generation)
                 finally:
-                    self._in_after_tick = False
+                    LoopCollector._collecting = False
                 return
 
     def stop(self) -> None:
-        if self._running:
-            gc.callbacks.remove(self._observe)
-            self._running = False
-        if self.between_ticks and self._was_enabled:
-            gc.enable()
+        if not self._running:
+            return
+        gc.callbacks.remove(self._observe)
+        self._running = False
+        if self.between_ticks:
+            with LoopCollector._lock:
+                LoopCollector._loops -= 1
+                if LoopCollector._loops == 0 and LoopCollector._enabled_before:
+                    gc.enable()
 
     def _observe(self, phase: str, info: dict) -> None:
         if phase == "start":
             self._started_s = time.perf_counter()
             return
         self.pause_us[info["generation"]].add((time.perf_counter() - self._started_s) * 1e6)
-        if not self._in_after_tick:
+        if not LoopCollector._collecting:
             self.elsewhere += 1
 
     def stats(self) -> dict:

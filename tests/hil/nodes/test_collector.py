@@ -74,3 +74,30 @@ def test_stop_leaves_a_collector_that_was_off_off():
     collector.start()
     collector.stop()
     assert not gc.isenabled()
+
+
+def test_two_loops_of_one_interpreter_keep_the_collector_off_until_the_last_stops_and_share_its_collections():
+    # nodes that are threads of one interpreter (--bus virtual): the first to stop must not turn it back on
+    gc.enable()
+    gc.set_threshold(100, 10, 10)
+    first, second = LoopCollector(), LoopCollector()
+    first.start()
+    second.start()
+    first.stop()                  # the loop that started first stops first
+    assert not gc.isenabled()
+    _cycles(300)
+    second.after_tick()           # the other loop's collection at its tick's end
+    assert second.stats()["collections"] == [1, 0, 0] and second.stats()["elsewhere"] == 0
+    second.stop()
+    assert gc.isenabled()
+    third = LoopCollector()       # and a collection one loop starts is no collection elsewhere for another
+    fourth = LoopCollector()
+    third.start()
+    fourth.start()
+    try:
+        _cycles(300)
+        third.after_tick()
+        assert fourth.stats()["collections"][0] == 1 and fourth.stats()["elsewhere"] == 0
+    finally:
+        third.stop()
+        fourth.stop()
