@@ -15,9 +15,10 @@ device under test (``--idle-poll`` or ``--idle-poll ecu``): the runner pins the 
 last of its own affinity) and :class:`IdlePollers` runs a busy loop on that CPU at ``SCHED_IDLE`` (the lowest
 class: any SCHED_OTHER or SCHED_FIFO task that becomes runnable preempts it at once, so it takes CPU from
 nobody), dying with the runner (``PR_SET_PDEATHSIG``); the plant, the runner and its logger stay free to use
-every CPU. ``--idle-poll all`` polls every CPU instead, no node pinned: the ECU's compute is faster still, but the
-VM then reads 100 % busy and this host took CPU time back from it (steal: 10-90 ms a run, against 0), so the
-nodes missed more deadlines (README, *No CPU halts*). It needs no privilege.
+every CPU. ``--idle-poll all`` polls every CPU instead, no node pinned: it gave the lowest compute figures of a
+quiet half hour, not of later ones, and the nodes missed more deadlines; the VM then reads 100 % busy, and the host
+may take CPU time back from it (90 ms of steal on one US06 leg, not seen in later runs: README, *No CPU halts*).
+It needs no privilege.
 """
 from __future__ import annotations
 
