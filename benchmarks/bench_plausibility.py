@@ -3,9 +3,11 @@
 Records the calls the ECU's receive supervisor makes in one single-thread lockstep run of the scenario
 (frame, its message's last accepted frame, the latest accepted frames of the other sensor messages), then
 replays them through a fresh ``InputPlausibility`` in a tight loop, so the figure is the check alone, without
-the codec or a timer per call. Prints ns per call (median over the runs) for the genuine stream and for the
-same stream with every 10th vehicle-speed frame replaced by an implausible step (the rejected path, which
-also tries requalification), and with every 10th wheel-speed frame's front wheel 20 rad/s off (beyond its rate
+the codec or a timer per call. The check is built as the ECU builds it (its sensors' noise included, so the
+stuck checks run), and the script says whether a replay of the genuine stream gives the ECU's verdicts. Prints
+ns per call (median over the runs) for the genuine stream and for the same stream with every 10th vehicle-speed
+frame replaced by an implausible step (the rejected path, which also tries requalification), and with every 10th
+wheel-speed frame's front wheel 20 rad/s off (beyond its rate
 bound: the substitution from its motor speed). Asserts nothing.
 
 ``--instructions``: the executed instructions per call instead of the time (valgrind callgrind, as
@@ -25,7 +27,7 @@ import tempfile
 import time
 from types import MappingProxyType
 
-from hil.nodes.plausibility import InputPlausibility, PlausibilityBounds
+from hil.nodes.plausibility import InputPlausibility
 from hil.nodes.tick import run_ticks
 from hil.run.config import RunConfig
 from hil.run.sim import build_cores
@@ -33,19 +35,27 @@ from hil.wire.codec import DecodedFrame
 
 
 def record(setup):
-    """The (frame, previous, latest frames by name) of every plausibility call of one genuine run."""
+    """The (frame, previous, latest frames by name) of every plausibility call of one genuine run, and the ECU's
+    verdict on each."""
     plant, ecu = build_cores(setup, exact=False)
-    calls = []
+    calls, verdicts = [], []
     check = ecu.supervisor.plausible
     names = tuple(check._fields)
 
     def recording(frame, previous, latest_frame):
         calls.append((frame, previous, {name: latest_frame(name) for name in names}))
-        return check(frame, previous, latest_frame)
+        verdicts.append(check(frame, previous, latest_frame))
+        return verdicts[-1]
 
     ecu.supervisor.plausible = recording
     run_ticks(plant, ecu)
-    return calls
+    return calls, verdicts
+
+
+def replayed_verdicts(setup, calls) -> list[bool]:
+    """The verdicts of a fresh check on the recorded calls: the ECU's own if the replay reproduces the run."""
+    check = fresh_check(setup)
+    return [check(frame, previous, latest.get) for frame, previous, latest in calls]
 
 
 def with_steps(calls, every: int = 10, suffix: str = "VehicleSpeed", step: float = 5.0):
@@ -65,11 +75,15 @@ def with_steps(calls, every: int = 10, suffix: str = "VehicleSpeed", step: float
     return out
 
 
+def fresh_check(setup) -> InputPlausibility:
+    """The check the ECU of ``setup`` builds (its sensors' noise included, so the stuck checks run as in the ECU)."""
+    return InputPlausibility.for_controller(setup.controller, setup.db)
+
+
 def replay_ns(setup, calls, runs: int) -> float:
-    bounds = PlausibilityBounds.from_vehicle(setup.controller.model, setup.db)
     per_call = []
     for _ in range(runs):
-        check = InputPlausibility(bounds, setup.db)
+        check = fresh_check(setup)
         prepared = [(frame, previous, latest.get) for frame, previous, latest in calls]
         started = time.perf_counter_ns()
         for frame, previous, latest_frame in prepared:
@@ -88,9 +102,8 @@ STREAMS = {   # name: (label, the stream from the genuine calls)
 
 def replay_count(setup, calls, replays: int) -> None:
     """The replay under valgrind: two fresh checks built in every run (they cancel), ``replays`` of them run."""
-    bounds = PlausibilityBounds.from_vehicle(setup.controller.model, setup.db)
     prepared = [(frame, previous, latest.get) for frame, previous, latest in calls]
-    for check in [InputPlausibility(bounds, setup.db) for _ in range(2)][:replays]:
+    for check in [fresh_check(setup) for _ in range(2)][:replays]:
         for frame, previous, latest_frame in prepared:
             check(frame, previous, latest_frame)
 
@@ -106,7 +119,7 @@ def main(argv=None) -> int:
     parser.add_argument("--stream", choices=tuple(STREAMS), default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     setup = RunConfig(args.scenario, dbc_file=args.dbc).load()
-    calls = record(setup)
+    calls, verdicts = record(setup)
     if args.replays is not None:
         replay_count(setup, STREAMS[args.stream][1](calls), args.replays)
         return 0
@@ -120,7 +133,10 @@ def main(argv=None) -> int:
                 once, twice = instructions(__file__, argv, 1, folder), instructions(__file__, argv, 2, folder)
                 print(f"  {label}{(twice - once) / len(calls):7.0f} instructions per call", flush=True)
         return 0
-    print(f"input plausibility, {args.scenario}, {args.dbc}: {len(calls)} calls, median of {args.runs} replays")
+    same = replayed_verdicts(setup, calls) == verdicts
+    print(f"input plausibility, {args.scenario}, {args.dbc}: {len(calls)} calls ({verdicts.count(False)} refused), "
+          f"median of {args.runs} replays; the replay {'reproduces' if same else 'does NOT reproduce'} the ECU's "
+          "verdicts")
     for _name, (label, stream) in STREAMS.items():
         print(f"  {label}{replay_ns(setup, stream(calls), args.runs):7.0f} ns per call", flush=True)
     return 0

@@ -28,7 +28,7 @@ from controller.protocol import takes_ecu_context
 from hil.errors import HilError
 from hil.nodes.controller_guard import ControllerGuard
 from hil.nodes.controllers import build_controller
-from hil.nodes.plausibility import MOTOR_OF_WHEEL, InputPlausibility, PlausibilityBounds
+from hil.nodes.plausibility import MOTOR_OF_WHEEL, InputPlausibility
 from hil.nodes.reaction import ReactionTimeline
 from hil.wire.codec import ReceiveSupervisor, cycle_time_s, dbc_label, get_message
 from hil.wire.protocol import ProtocolConstants
@@ -51,9 +51,7 @@ class EcuCore:
         self.params = params
         self.codec = codec
         self.protocol = ProtocolConstants.from_dbc(db)
-        self.plausibility = InputPlausibility(PlausibilityBounds.from_vehicle(params.model, db), db,
-                                              rig_messages(db).sensors(params.estimation), timeout_cycles,
-                                              noise=params.sensor_noise, pack=params.model)
+        self.plausibility = InputPlausibility.for_controller(params, db, timeout_cycles)
         self.supervisor = ReceiveSupervisor(codec, timeout_cycles, plausible=self.plausibility)
         self.controller, self.state = build_controller(params.controller_name, params)   # hil.nodes.controllers
         self.guard = ControllerGuard(db, params.controller_name)

@@ -475,6 +475,16 @@ class InputPlausibility:
         # the classification's margin LSB_V + a_max (skew + T) of a frame carrying its own vehicle speed (skew 0)
         self._margin_v_own = b.speed_lsb_mps + b.vehicle_accel_mps2 * (0.0 + b.sample_period_s)
 
+    @classmethod
+    def for_controller(cls, params, db, timeout_cycles: float = 3.0) -> "InputPlausibility":
+        """The check an ECU of ``params`` (controller.params.ControllerParams) runs on ``db``'s frames: its model's
+        bounds, the sensor messages it reads (without the reference speed when it estimates), its sensors' noise
+        (the stuck checks) and its vehicle model (the BMS frames' checks)."""
+        from hil.wire.signals import rig_messages
+
+        return cls(PlausibilityBounds.from_vehicle(params.model, db), db, rig_messages(db).sensors(params.estimation),
+                   timeout_cycles, noise=params.sensor_noise, pack=params.model)
+
     def __call__(self, frame, previous, latest_frame) -> bool:
         try:
             plan = self._plans[frame.name]   # the hot path: one call per received sensor frame

@@ -27,17 +27,17 @@ import signal
 import subprocess
 import sys
 
-from hil.run.supervise import die_with_parent
+from hil.run.supervise import die_with_parent, pinned
 
 POLL_LOOP = "while True:\n    pass\n"   # the poller's whole program: a tight loop with a tiny working set
 
 
 def _poller_setup(cpu: int, parent_pid: int):
-    on_parent_death = die_with_parent(parent_pid, cpu)
+    pin_and_tie = pinned(cpu, die_with_parent(parent_pid))
 
     def preexec() -> None:
         os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-        on_parent_death()
+        pin_and_tie()
     return preexec
 
 

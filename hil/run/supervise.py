@@ -21,11 +21,9 @@ from hil.errors import HilError
 PR_SET_PDEATHSIG = 1   # linux/prctl.h
 
 
-def die_with_parent(parent_pid: int, cpu: int | None = None) -> Callable[[], None]:
-    """The child's preexec hook: SIGTERM when ``parent_pid`` dies; pinned to ``cpu`` first where given."""
+def die_with_parent(parent_pid: int) -> Callable[[], None]:
+    """The child's preexec hook: SIGTERM when ``parent_pid`` dies."""
     def preexec() -> None:
-        if cpu is not None:
-            os.sched_setaffinity(0, {cpu})
         try:
             libc = ctypes.CDLL(None, use_errno=True)
             libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
@@ -33,6 +31,17 @@ def die_with_parent(parent_pid: int, cpu: int | None = None) -> Callable[[], Non
             return
         if os.getppid() != parent_pid:   # the parent died before prctl took effect
             os.kill(os.getpid(), signal.SIGTERM)
+    return preexec
+
+
+def pinned(cpu: int | None, then: Callable[[], None]) -> Callable[[], None]:
+    """A preexec hook that pins the child to ``cpu`` (None: leaves its affinity) and then runs ``then``."""
+    if cpu is None:
+        return then
+
+    def preexec() -> None:
+        os.sched_setaffinity(0, {cpu})
+        then()
     return preexec
 
 
@@ -56,7 +65,8 @@ class NodeProcesses:
 
     def _start(self, kind: str, argv: list[str], folder: Path) -> None:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
-        preexec = die_with_parent(os.getpid(), self.pin.get(kind)) if sys.platform.startswith("linux") else None
+        preexec = (pinned(self.pin.get(kind), die_with_parent(os.getpid())) if sys.platform.startswith("linux")
+                   else None)
         self._logs[kind] = open(folder / f"{kind}.stderr", "w")
         self.processes[kind] = subprocess.Popen([sys.executable, "-m", "hil", *argv], stdout=subprocess.DEVNULL,
                                                 stderr=self._logs[kind], env=env, preexec_fn=preexec)

@@ -502,3 +502,25 @@ def test_unit_the_fast_frame_with_its_own_motor_speed_implausible_is_refused():
         assert plausibility(frame, previous, {}.get) is accepted
         assert plausibility.substituted == ({"wheel_speed_front_radps": frame.signals["MotorSpeedFront"]
                                              / bounds.gear_ratio_front} if accepted else {})
+
+
+@pytest.mark.parametrize("dbc", ["classical", "fd"])
+def test_unit_the_check_built_for_a_controller_is_the_ecus(dbc):
+    """``InputPlausibility.for_controller`` is how the ECU builds its check (and a benchmark replays it): its
+    sensors' noise arms the stuck checks, its vehicle model the BMS checks, and an estimating ECU reads no
+    reference speed."""
+    from pathlib import Path
+
+    from hil.wire.codec import default_dbc_path
+
+    path = Path(default_dbc_path())
+    setup = RunConfig("emergency", dbc_file=str(path if dbc == "classical" else path.with_name("brake_hil_fd.dbc"))
+                      ).load()
+    _plant, ecu = build_cores(setup, exact=False)
+    built = InputPlausibility.for_controller(setup.controller, setup.db)
+    assert sorted(built.stuck) == sorted(ecu.plausibility.stuck) and built.stuck
+    assert built.pack is not None and sorted(built._pack_checks) == sorted(ecu.plausibility._pack_checks)
+    assert built._fields == ecu.plausibility._fields
+    assert built._speed_message is not None
+    estimating = RunConfig("emergency", estimation=True).load()
+    assert InputPlausibility.for_controller(estimating.controller, estimating.db)._speed_message is None
