@@ -18,6 +18,7 @@ from operator import attrgetter
 
 import numpy as np
 
+from hil.errors import HilError
 from hil.wire.codec import ReceiveSupervisor, cycle_time_s, get_message
 from hil.wire.signals import rig_messages
 from plant.driver import PedalCommand
@@ -93,20 +94,29 @@ def sensor_frames(tick: int, values: dict[str, float], schedule: dict[str, int],
 
 class SensorFramer:
     """:func:`sensor_frames` for one schedule and codec, laid out once for the hot path: each message
-    with its period in ticks and its (signal, measurement field) pairs, in schedule order."""
+    with its period in ticks, its phase and its (signal, measurement field) pairs, in schedule order.
 
-    def __init__(self, schedule: dict[str, int], codec):
+    ``offsets``: per message, the tick of its period it is sent on (message m is due at tick k when
+    k % period_m == offset_m % period_m); default 0 for every message, the rig's schedule. Only
+    ``benchmarks/bench_frame_phases.py`` sets it (what staggering the slow frames would save the ECU's tick)."""
+
+    def __init__(self, schedule: dict[str, int], codec, offsets: dict[str, int] | None = None):
         rig = rig_messages(codec.db)
         sensor = {**rig.sensor, **rig.imu}
+        offsets = offsets or {}
+        unknown = sorted(set(offsets) - set(schedule))
+        if unknown:
+            raise HilError(f"frame offsets: {unknown[0]} is no scheduled sensor message ({', '.join(schedule)})")
         self.codec = codec
-        self.plan = tuple((name, ticks, tuple(sensor[name].items())) for name, ticks in schedule.items())
+        self.plan = tuple((name, ticks, offsets.get(name, 0) % ticks, tuple(sensor[name].items()))
+                          for name, ticks in schedule.items())
 
     def frames(self, tick: int, values: dict[str, float], skip: tuple[str, ...] = ()) -> list[Frame]:
         """The frames due on ``tick``, encoded from ``values`` (each message's signals as
         :func:`hil.wire.signals.signals_from_fields` maps them)."""
         encode = self.codec.encode
         return [encode(name, {signal: float(values[field]) for signal, field in pairs}, clamp=True)
-                for name, ticks, pairs in self.plan if tick % ticks == 0 and name not in skip]
+                for name, ticks, phase, pairs in self.plan if tick % ticks == phase and name not in skip]
 
 
 def command_fields(db) -> tuple[tuple[str, tuple[tuple[str, str], ...]], ...]:
