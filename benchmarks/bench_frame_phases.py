@@ -19,12 +19,11 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import time
 from collections import defaultdict
 
 import numpy as np
 
-from bench_ecu_tick import resolve_dbc
+from bench_ecu_tick import TotalTimer, resolve_dbc
 from hil.nodes.plant_side import SensorFramer
 from hil.nodes.tick import run_ticks
 from hil.run.config import RunConfig
@@ -33,24 +32,24 @@ from hil.run.sim import build_cores
 SKIP_TICKS = 50   # the start (every input arriving for the first time) is no steady tick
 
 
-class KindTimer:
-    """The ECU's compute timed per tick, with the IDs it received and sent (the tick's kind)."""
+class KindTimer(TotalTimer):
+    """bench_ecu_tick's timer of the ECU's compute (wall and thread CPU, the idle after each tick), with the IDs
+    each tick received and sent (the tick's kind)."""
 
     def __init__(self, ecu, sleep_s: float):
-        self.ecu, self.sleep_s = ecu, sleep_s
-        self.ticks: list[tuple[tuple[int, ...], tuple[int, ...], float]] = []
+        super().__init__(ecu)
+        self.sleep_s = sleep_s
+        self.kinds: list[tuple[tuple[int, ...], tuple[int, ...]]] = []
 
     def compute(self, tick, now_s, frames):
-        started = time.perf_counter()
-        out = self.ecu.compute(tick, now_s, frames)
-        spent_us = (time.perf_counter() - started) * 1e6
-        self.ticks.append((tuple(sorted(f[0] for f in frames)), tuple(sorted(f[0] for f in out)), spent_us))
-        if self.sleep_s:
-            time.sleep(self.sleep_s)
+        out = super().compute(tick, now_s, frames)
+        self.kinds.append((tuple(sorted(f[0] for f in frames)), tuple(sorted(f[0] for f in out))))
         return out
 
-    def row(self):
-        return self.ecu.row()
+    @property
+    def ticks(self) -> list[tuple[tuple[int, ...], tuple[int, ...], float]]:
+        """Per tick: the IDs received, the IDs sent, the compute's wall time [us]."""
+        return [(received, sent, wall_us) for (received, sent), wall_us in zip(self.kinds, self.wall_us)]
 
 
 def one_run(setup, offsets: dict[str, int], sleep_s: float) -> list:
