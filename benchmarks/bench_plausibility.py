@@ -16,8 +16,12 @@ one replay; the recording and the checks' construction cancel), a figure the mac
 (it still moves by 1.5-3 % from run to run of the same code: compare repeated runs).
 Needs valgrind on PATH; a few minutes.
 
+``--ecu-jit on``: the check as an ECU with ``--ecu-jit on`` runs it (hil.nodes.compiled_plausibility: the FD fast
+frame's accepting path compiled with numba, the scalar check for the rest); on the classical profile the same as
+off. Under valgrind numba compiles for a generic x86-64 CPU, as in bench_ecu_instructions.py.
+
 Run: python benchmarks/bench_plausibility.py [--dbc classical|fd|FILE] [--scenario emergency] [--runs 7]
-         [--instructions]
+         [--instructions] [--ecu-jit off|on]
 """
 from __future__ import annotations
 
@@ -52,9 +56,9 @@ def record(setup):
     return calls, verdicts
 
 
-def replayed_verdicts(setup, calls) -> list[bool]:
+def replayed_verdicts(setup, calls, compiled: bool) -> list[bool]:
     """The verdicts of a fresh check on the recorded calls: the ECU's own if the replay reproduces the run."""
-    check = fresh_check(setup)
+    check = fresh_check(setup, compiled)
     return [check(frame, previous, latest.get) for frame, previous, latest in calls]
 
 
@@ -75,15 +79,21 @@ def with_steps(calls, every: int = 10, suffix: str = "VehicleSpeed", step: float
     return out
 
 
-def fresh_check(setup) -> InputPlausibility:
-    """The check the ECU of ``setup`` builds (its sensors' noise included, so the stuck checks run as in the ECU)."""
-    return InputPlausibility.for_controller(setup.controller, setup.db)
+def fresh_check(setup, compiled: bool):
+    """The check the ECU of ``setup`` builds (its sensors' noise included, so the stuck checks run as in the ECU);
+    ``compiled``: as an ECU with ``--ecu-jit on`` builds it (its fast frame's accepting path compiled)."""
+    check = InputPlausibility.for_controller(setup.controller, setup.db)
+    if not compiled:
+        return check
+    from hil.nodes.compiled_plausibility import compiled_plausibility
+
+    return compiled_plausibility(check)
 
 
-def replay_ns(setup, calls, runs: int) -> float:
+def replay_ns(setup, calls, runs: int, compiled: bool) -> float:
     per_call = []
     for _ in range(runs):
-        check = fresh_check(setup)
+        check = fresh_check(setup, compiled)
         prepared = [(frame, previous, latest.get) for frame, previous, latest in calls]
         started = time.perf_counter_ns()
         for frame, previous, latest_frame in prepared:
@@ -100,10 +110,10 @@ STREAMS = {   # name: (label, the stream from the genuine calls)
 }
 
 
-def replay_count(setup, calls, replays: int) -> None:
+def replay_count(setup, calls, replays: int, compiled: bool) -> None:
     """The replay under valgrind: two fresh checks built in every run (they cancel), ``replays`` of them run."""
     prepared = [(frame, previous, latest.get) for frame, previous, latest in calls]
-    for check in [fresh_check(setup) for _ in range(2)][:replays]:
+    for check in [fresh_check(setup, compiled) for _ in range(2)][:replays]:
         for frame, previous, latest_frame in prepared:
             check(frame, previous, latest_frame)
 
@@ -115,30 +125,41 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", type=int, default=7)
     parser.add_argument("--instructions", action="store_true",
                         help="executed instructions per call (valgrind callgrind) instead of the time")
+    parser.add_argument("--ecu-jit", choices=("off", "on"), default="off",
+                        help="the check as an ECU with --ecu-jit on runs it (default off: the scalar check)")
     parser.add_argument("--replays", type=int, default=None, help=argparse.SUPPRESS)   # the run under valgrind
     parser.add_argument("--stream", choices=tuple(STREAMS), default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    compiled = args.ecu_jit == "on"
+    if compiled:
+        if args.instructions or args.replays is not None:
+            import os
+
+            os.environ["NUMBA_CPU_NAME"] = "generic"   # valgrind's CPU is not the host's (bench_ecu_instructions.py)
+        fresh_check(RunConfig(args.scenario, dbc_file=args.dbc).load(), True)   # compile (or load) before any count
     setup = RunConfig(args.scenario, dbc_file=args.dbc).load()
     calls, verdicts = record(setup)
     if args.replays is not None:
-        replay_count(setup, STREAMS[args.stream][1](calls), args.replays)
+        replay_count(setup, STREAMS[args.stream][1](calls), args.replays, compiled)
         return 0
     if args.instructions:
         from callgrind import instructions
 
-        print(f"input plausibility, {args.scenario}, {args.dbc}: {len(calls)} calls, valgrind callgrind")
+        print(f"input plausibility, {args.scenario}, {args.dbc}, --ecu-jit {args.ecu_jit}: {len(calls)} calls, "
+              "valgrind callgrind")
         with tempfile.TemporaryDirectory(prefix="bench_plausibility-") as folder:
             for name, (label, _stream) in STREAMS.items():
-                argv = ["--dbc", args.dbc, "--scenario", args.scenario, "--stream", name]
+                argv = ["--dbc", args.dbc, "--scenario", args.scenario, "--stream", name, "--ecu-jit", args.ecu_jit]
                 once, twice = instructions(__file__, argv, 1, folder), instructions(__file__, argv, 2, folder)
                 print(f"  {label}{(twice - once) / len(calls):7.0f} instructions per call", flush=True)
         return 0
-    same = replayed_verdicts(setup, calls) == verdicts
-    print(f"input plausibility, {args.scenario}, {args.dbc}: {len(calls)} calls ({verdicts.count(False)} refused), "
+    same = replayed_verdicts(setup, calls, compiled) == verdicts
+    print(f"input plausibility, {args.scenario}, {args.dbc}, --ecu-jit {args.ecu_jit}: {len(calls)} calls "
+          f"({verdicts.count(False)} refused), "
           f"median of {args.runs} replays; the replay {'reproduces' if same else 'does NOT reproduce'} the ECU's "
           "verdicts")
     for _name, (label, stream) in STREAMS.items():
-        print(f"  {label}{replay_ns(setup, stream(calls), args.runs):7.0f} ns per call", flush=True)
+        print(f"  {label}{replay_ns(setup, stream(calls), args.runs, compiled):7.0f} ns per call", flush=True)
     return 0
 
 

@@ -102,9 +102,10 @@ def add_estimation_argument(parser: argparse.ArgumentParser) -> None:
 
 def add_ecu_jit_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ecu-jit", choices=("off", "on"), default=None,
-                        help="'on': the ECU's built-in law (paper mode) runs compiled with numba, the same commands "
-                             "bit for bit in less time; compiled or loaded from numba's cache before the ECU starts "
-                             "(needs the 'fast' extra); 'off' (default): the scalar Python step")
+                        help="'on': the ECU's built-in law (paper mode) and the FD fast frame's plausibility run "
+                             "compiled with numba, the same commands and verdicts bit for bit in less time; compiled "
+                             "or loaded from numba's cache before the ECU starts (needs the 'fast' extra); 'off' "
+                             "(default): the scalar Python step")
 
 
 def add_surface_argument(parser: argparse.ArgumentParser, help_text: str = "road surface") -> None:

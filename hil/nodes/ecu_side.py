@@ -46,8 +46,9 @@ class EcuCore:
 
     def __init__(self, db, params: ControllerParams, codec, timeout_cycles: float = 3.0,
                  reaction_path: Path | None = None, *, compiled: bool = False):
-        """``compiled``: the built-in law's step compiled with numba (``--ecu-jit on``, hil.nodes.compiled_law),
-        compiled or loaded here, before any tick; the same commands bit for bit."""
+        """``compiled``: the built-in law's step compiled with numba (``--ecu-jit on``, hil.nodes.compiled_law), and
+        the FD fast frame's plausibility (hil.nodes.compiled_plausibility), compiled or loaded here, before any tick;
+        the same commands, verdicts and stats bit for bit."""
         self.params = params
         self.codec = codec
         self.protocol = ProtocolConstants.from_dbc(db)
@@ -57,9 +58,14 @@ class EcuCore:
         self.guard = ControllerGuard(db, params.controller_name)
         if compiled:
             from hil.nodes.compiled_law import compiled_law
+            from hil.nodes.compiled_plausibility import compiled_plausibility
 
             self.controller = compiled_law(self.controller, params)
             self.compile_s = self.controller.compile_s
+            # the FD fast frame's accepting checks compiled too: the same verdicts and state (compiled_plausibility)
+            plausible = self.supervisor.plausible = compiled_plausibility(self.plausibility)
+            if plausible is not self.plausibility:
+                self.compile_s += plausible.compile_s
         self._takes_context = takes_ecu_context(self.controller)
         rig = self.rig = rig_messages(db)
         self.estimating = params.estimation      # V from wheels, motors and accelerometer (no reference speed)

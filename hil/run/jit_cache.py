@@ -15,7 +15,8 @@ from pathlib import Path
 
 # every module with numba-compiled functions, relative to the folder holding the packages
 COMPILED_SOURCES = ("plant/jit_equations.py", "plant/jit_vehicle.py", "controller/jit_step.py",
-                    "hil/run/batch_jit.py", "hil/nodes/compiled_law.py")
+                    "hil/run/batch_jit.py", "hil/nodes/compiled_law.py",
+                    "hil/nodes/plausibility_jit.py")
 
 
 def sources_digest() -> str:
