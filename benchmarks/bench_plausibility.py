@@ -7,8 +7,8 @@ the codec or a timer per call. The check is built as the ECU builds it (its sens
 stuck checks run), and the script says whether a replay of the genuine stream gives the ECU's verdicts. Prints
 ns per call (median over the runs) for the genuine stream and for the same stream with every 10th vehicle-speed
 frame replaced by an implausible step (the rejected path, which also tries requalification), and with every 10th
-wheel-speed frame's front wheel 20 rad/s off (beyond its rate
-bound: the substitution from its motor speed). Asserts nothing.
+wheel-speed frame's front wheel 20 rad/s off (beyond its rate bound: the substitution from its motor speed); and the
+genuine stream's wheel-speed frames alone (on the FD profile the fast frame, one per tick). Asserts nothing.
 
 ``--instructions``: the executed instructions per call instead of the time (valgrind callgrind, as
 bench_ecu_instructions.py: the script runs itself under valgrind replaying once and twice, and the difference is
@@ -102,8 +102,17 @@ def replay_ns(setup, calls, runs: int, compiled: bool) -> float:
     return statistics.median(per_call)
 
 
+def wheel_frames(calls):
+    """The calls of the wheel-speed message alone (the FD fast frame: the compiled path's frames). On the classical
+    profile the vehicle speed's own frames are left out too, so its speed-vs-wheels runs differ: a timing only."""
+    name = next((frame.name for frame, _, _ in calls if any(s.endswith("WheelSpeedFront") for s in frame.signals)),
+                None)
+    return [call for call in calls if call[0].name == name]
+
+
 STREAMS = {   # name: (label, the stream from the genuine calls)
     "genuine": ("genuine stream:                        ", lambda calls: calls),
+    "wheels": ("the wheel-speed message's frames alone: ", wheel_frames),
     "speed": ("every 10th speed frame a 5 m/s step:   ", with_steps),
     "wheel": ("every 10th front wheel 20 rad/s off:   ",
               lambda calls: with_steps(calls, suffix="WheelSpeedFront", step=20.0)),
@@ -148,10 +157,10 @@ def main(argv=None) -> int:
         print(f"input plausibility, {args.scenario}, {args.dbc}, --ecu-jit {args.ecu_jit}: {len(calls)} calls, "
               "valgrind callgrind")
         with tempfile.TemporaryDirectory(prefix="bench_plausibility-") as folder:
-            for name, (label, _stream) in STREAMS.items():
+            for name, (label, stream) in STREAMS.items():
                 argv = ["--dbc", args.dbc, "--scenario", args.scenario, "--stream", name, "--ecu-jit", args.ecu_jit]
                 once, twice = instructions(__file__, argv, 1, folder), instructions(__file__, argv, 2, folder)
-                print(f"  {label}{(twice - once) / len(calls):7.0f} instructions per call", flush=True)
+                print(f"  {label}{(twice - once) / len(stream(calls)):7.0f} instructions per call", flush=True)
         return 0
     same = replayed_verdicts(setup, calls, compiled) == verdicts
     print(f"input plausibility, {args.scenario}, {args.dbc}, --ecu-jit {args.ecu_jit}: {len(calls)} calls "

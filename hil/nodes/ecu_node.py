@@ -63,8 +63,8 @@ class EcuNode(Node):
         self.core = EcuCore(db, controller, codec if codec is not None else FrameCodec(db), timeout_cycles,
                             reaction_path, compiled=compiled)   # compiled (--ecu-jit on): here, before any loop
         if self.core.compile_s is not None:
-            self.say_once("compiled", f"compiled control step ready in {self.core.compile_s:.2f} s "
-                                      "(numba: compiled, or loaded from its cache)")
+            self.say_once("compiled", f"compiled control step (and FD fast-frame plausibility) ready in "
+                                      f"{self.core.compile_s:.2f} s (numba: compiled, or loaded from its cache)")
         self.codec = self.core.codec
         self.protocol = self.core.protocol
         self.period_s = controller.control_period_s
