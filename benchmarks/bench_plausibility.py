@@ -21,7 +21,7 @@ frame's accepting path compiled with numba, the scalar check for the rest); on t
 off. Under valgrind numba compiles for a generic x86-64 CPU, as in bench_ecu_instructions.py.
 
 Run: python benchmarks/bench_plausibility.py [--dbc classical|fd|FILE] [--scenario emergency] [--runs 7]
-         [--instructions] [--ecu-jit off|on]
+         [--instructions] [--ecu-jit off|on] [--stream genuine|wheels|speed|wheel]
 """
 from __future__ import annotations
 
@@ -137,7 +137,8 @@ def main(argv=None) -> int:
     parser.add_argument("--ecu-jit", choices=("off", "on"), default="off",
                         help="the check as an ECU with --ecu-jit on runs it (default off: the scalar check)")
     parser.add_argument("--replays", type=int, default=None, help=argparse.SUPPRESS)   # the run under valgrind
-    parser.add_argument("--stream", choices=tuple(STREAMS), default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--stream", choices=tuple(STREAMS), default=None,
+                        help="only this stream (default: every one)")
     args = parser.parse_args(argv)
     compiled = args.ecu_jit == "on"
     if compiled:
@@ -158,6 +159,8 @@ def main(argv=None) -> int:
               "valgrind callgrind")
         with tempfile.TemporaryDirectory(prefix="bench_plausibility-") as folder:
             for name, (label, stream) in STREAMS.items():
+                if args.stream is not None and name != args.stream:
+                    continue
                 argv = ["--dbc", args.dbc, "--scenario", args.scenario, "--stream", name, "--ecu-jit", args.ecu_jit]
                 once, twice = instructions(__file__, argv, 1, folder), instructions(__file__, argv, 2, folder)
                 print(f"  {label}{(twice - once) / len(stream(calls)):7.0f} instructions per call", flush=True)
@@ -167,7 +170,9 @@ def main(argv=None) -> int:
           f"({verdicts.count(False)} refused), "
           f"median of {args.runs} replays; the replay {'reproduces' if same else 'does NOT reproduce'} the ECU's "
           "verdicts")
-    for _name, (label, stream) in STREAMS.items():
+    for name, (label, stream) in STREAMS.items():
+        if args.stream is not None and name != args.stream:
+            continue
         print(f"  {label}{replay_ns(setup, stream(calls), args.runs, compiled):7.0f} ns per call", flush=True)
     return 0
 

@@ -36,7 +36,11 @@ class CompiledPlausibility:
 
         self.check = check
         self.name = name
-        self._kernel = kernel.fast_frame
+        # the one compiled overload's entry point (its explicit signature): the same machine code as calling the
+        # dispatcher, without the dispatcher's per-call choice of an overload by the arguments' types (about half the
+        # call's cost); the arguments are always of those types (two float64 arrays built here, floats, ints)
+        dispatcher = kernel.fast_frame
+        self._kernel = dispatcher.overloads[dispatcher.signatures[0]].entry_point
         plan = check._plans[name]
         fields = plan.fields
         self._values = itemgetter(*(fields.get(field, fields["vehicle_speed_mps"]) for field in _FIELDS))
