@@ -107,6 +107,31 @@ def _wheel_over(c, old, new, accel, radius, speed, dt):
     return abs(new - old) > accel * dt + noise + c[WHEEL_LSB2]
 
 
+@_jit
+def _wheel_stuck(c, s, k, omega, speed, rising, needed_inf):
+    """Wheel ``k``'s (0 front, 1 rear) stuck check on a reading ``omega``: _wheel_sigma, then StuckSignal.sample, from
+    the state in ``s`` (not written): (found stuck, repeats, the run's sigma, its frames needed, stuck flag, run
+    start set anew)."""
+    at, start = 9 + 6 * k, 27 + 3 * k
+    radius, margin = (c[RADIUS_F], c[MARGIN_F]) if k == 0 else (c[RADIUS_R], c[MARGIN_R])
+    has_sigma, sigma, restart = _wheel_sigma(c, omega, radius, margin, speed, s[start] > 0.0, s[start + 1],
+                                             s[start + 2])
+    found, repeats, run_sigma, needed, stuck = _sample(omega, sigma, has_sigma, c[LEAST_W], rising, s[at] > 0.0,
+                                                       s[at + 1], int(s[at + 2]), s[at + 3], int(s[at + 4]),
+                                                       s[at + 5] > 0.0, needed_inf)
+    return found, repeats, run_sigma, needed, stuck, restart
+
+
+@_jit
+def _wheel_stuck_moved(s, k, omega, speed, result):
+    """Write wheel ``k``'s stuck check on, by a :func:`_wheel_stuck` ``result`` of an accepted frame."""
+    at, start = 9 + 6 * k, 27 + 3 * k
+    _, repeats, run_sigma, needed, stuck, restart = result
+    s[at], s[at + 1], s[at + 2], s[at + 3], s[at + 4], s[at + 5] = 1.0, omega, repeats, run_sigma, needed, stuck
+    if restart:
+        s[start], s[start + 1], s[start + 2] = 1.0, omega, speed
+
+
 # the state array's layout (hil.nodes.compiled_plausibility moves it to and from the scalar check's attributes): the
 # run of speed-vs-wheels and speed-vs-slip, then per stuck check (front wheel, rear wheel, vehicle speed) its
 # StuckSignal's state, then per wheel the start of its run of one value (InputPlausibility._run_start)
@@ -132,10 +157,7 @@ def fast_frame(c, s,
     cls = int(s[0])
     has_ext, ext, last_wheel_s, slip_int, slip_decel, slip_last_s = s[1] > 0.0, s[2], s[3], s[4], s[5], s[6]
     has_sext, sext = s[7] > 0.0, s[8]
-    sf_has, sf_val, sf_rep, sf_sig, sf_need, sf_stuck = s[9] > 0.0, s[10], int(s[11]), s[12], int(s[13]), s[14] > 0.0
-    sr_has, sr_val, sr_rep, sr_sig, sr_need, sr_stuck = s[15] > 0.0, s[16], int(s[17]), s[18], int(s[19]), s[20] > 0.0
     sv_has, sv_val, sv_rep, sv_sig, sv_need, sv_stuck = s[21] > 0.0, s[22], int(s[23]), s[24], int(s[25]), s[26] > 0.0
-    rf_has, rf_omega, rf_speed, rr_has, rr_omega, rr_speed = s[27] > 0.0, s[28], s[29], s[30] > 0.0, s[31], s[32]
     needed_inf_wheel, needed_inf_speed = int(c[NEEDED_INF_W]), int(c[NEEDED_INF_V])
     decel = c[int(c[DECEL_AT]):int(c[DECEL_AT]) + int(c[DECEL_LEN])]
     rising_wheel = c[int(c[RISING_W_AT]):int(c[RISING_W_AT]) + int(c[RISING_W_LEN])]
@@ -177,21 +199,16 @@ def fast_frame(c, s,
     if abs(mf - mfp) > c[MOTOR_F] * dt + c[MOTOR_LSB2] or abs(mr - mrp) > c[MOTOR_R] * dt + c[MOTOR_LSB2]:
         return 0
     # _stuck: the wheels' sigma against the frame's own speed, then each check's sample
-    rf_set = rr_set = False
+    wheel_stuck = c[STUCK] > 0.0 and c[WHEEL_STUCK] > 0.0
+    front = rear = (False, 0, 0.0, 0, False, False)
+    if wheel_stuck:
+        front = _wheel_stuck(c, s, 0, wf, v, rising_wheel, needed_inf_wheel)
+        if front[0]:
+            return 0
+        rear = _wheel_stuck(c, s, 1, wr, v, rising_wheel, needed_inf_wheel)
+        if rear[0]:
+            return 0
     if c[STUCK] > 0.0:
-        if c[WHEEL_STUCK] > 0.0:
-            has_sigma, sigma, rf_set = _wheel_sigma(c, wf, c[RADIUS_F], c[MARGIN_F], v, rf_has, rf_omega, rf_speed)
-            found, sf_rep, sf_sig, sf_need, sf_stuck = _sample(wf, sigma, has_sigma, c[LEAST_W], rising_wheel,
-                                                               sf_has, sf_val, sf_rep, sf_sig, sf_need, sf_stuck,
-                                                               needed_inf_wheel)
-            if found:
-                return 0
-            has_sigma, sigma, rr_set = _wheel_sigma(c, wr, c[RADIUS_R], c[MARGIN_R], v, rr_has, rr_omega, rr_speed)
-            found, sr_rep, sr_sig, sr_need, sr_stuck = _sample(wr, sigma, has_sigma, c[LEAST_W], rising_wheel,
-                                                               sr_has, sr_val, sr_rep, sr_sig, sr_need, sr_stuck,
-                                                               needed_inf_wheel)
-            if found:
-                return 0
         if c[SPEED_STUCK] > 0.0:
             in_range = c[SPEED_LOW] < v < c[SPEED_HIGH]
             found, sv_rep, sv_sig, sv_need, sv_stuck = _sample(v, c[SPEED_NOISE], in_range, c[LEAST_V], rising_speed,
@@ -260,14 +277,10 @@ def fast_frame(c, s,
             ext, has_ext = v - (c[SLOPE_B] if now < 0 else c[SLOPE_D]) * t, True
     s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8] = (cls, has_ext, ext, last_wheel_s, slip_int, slip_decel,
                                                           slip_last_s, has_sext, sext)
+    if wheel_stuck:
+        _wheel_stuck_moved(s, 0, wf, v, front)
+        _wheel_stuck_moved(s, 1, wr, v, rear)
     if c[STUCK] > 0.0:
-        if c[WHEEL_STUCK] > 0.0:
-            s[9], s[10], s[11], s[12], s[13], s[14] = True, wf, sf_rep, sf_sig, sf_need, sf_stuck
-            s[15], s[16], s[17], s[18], s[19], s[20] = True, wr, sr_rep, sr_sig, sr_need, sr_stuck
-            if rf_set:
-                s[27], s[28], s[29] = True, wf, v
-            if rr_set:
-                s[30], s[31], s[32] = True, wr, v
         if c[SPEED_STUCK] > 0.0:
             s[21], s[22], s[23], s[24], s[25], s[26] = True, v, sv_rep, sv_sig, sv_need, sv_stuck
     return OK + BRAKING * braking + DRIVING * driving + SLIP * slip_checked
