@@ -45,12 +45,13 @@ class CompiledPlausibility:
         fields = plan.fields
         self._values = itemgetter(*(fields.get(field, fields["vehicle_speed_mps"]) for field in _FIELDS))
         b = check.bounds
-        stuck = {field: entry for entry in plan.stuck_checks for field in (entry[1],)}
-        self._stuck = tuple(stuck.get(field, (None, field, None, None, None))[2] for field in
-                            _WHEELS + ("vehicle_speed_mps",))
+        # the stuck checks (signal, field, StuckSignal, radius or None, margin) by field: the wheels', the speed's
+        stuck = {entry[1]: entry for entry in plan.stuck_checks}
+        self._stuck = tuple(stuck[field][2] if field in stuck else None for field in _WHEELS + ("vehicle_speed_mps",))
         wheel_stuck = all(self._stuck[:2])
         speed_stuck = self._stuck[2] is not None
         margins = {field: entry[4] for field, entry in stuck.items() if entry[3] is not None}
+        quanta = {field: quantum for _, field, _, quantum in plan.axles}   # r LSB_omega per wheel [m/s]
         wheel_checks = {signal: (accel, radius) for signal, accel, radius in plan.wheel_checks}
         motor_checks = dict(plan.motor_checks)
         values = dict(
@@ -65,8 +66,7 @@ class CompiledPlausibility:
             slip_slack=check._slip_slack if check._slip_slack is not None else 0.0, margin_v_own=check._margin_v_own,
             slip_table=float(check._slip_table), slip_scale=check._slip_scale,
             slip_bound_divisor=check._slip_bound_divisor, wheel_clamp=check._wheel_clamp,
-            quantum_front=dict((axle[1], axle[3]) for axle in plan.axles)[_WHEELS[0]],
-            quantum_rear=dict((axle[1], axle[3]) for axle in plan.axles)[_WHEELS[1]],
+            quantum_front=quanta[_WHEELS[0]], quantum_rear=quanta[_WHEELS[1]],
             stale_s=check._stale_s, slip_grid=SLIP_GRID, slip_last=float(check._slip_last),
             counter_modulus=float(COUNTER_MODULUS), stuck_checks=float(bool(check._stuck_checks and plan.stuck_checks)),
             wheel_stuck=float(wheel_stuck), speed_stuck=float(speed_stuck),
@@ -79,12 +79,12 @@ class CompiledPlausibility:
             has_accel=float(plan.accel is not None), check_slip_min_speed=SLIP_CHECK_MIN_SPEED_MPS,
             needed_inf_wheel=self._stuck[0]._needed_inf if wheel_stuck else 0.0,
             needed_inf_speed=self._stuck[2]._needed_inf if speed_stuck else 0.0)
-        # the tables after the constants, in one array (each array argument costs the kernel's dispatch ~0.1 us)
+        # the tables after the constants, in one array (each array argument adds to the kernel's call)
         tables = (b.braking_decel_mps2 or (0.0,), self._stuck[0]._rising if wheel_stuck else (0.0,),
                   self._stuck[2]._rising if speed_stuck else (0.0,))
         at = len(kernel.CONSTANTS)
-        for name, table in zip(("decel", "rising_wheel", "rising_speed"), tables):
-            values[f"{name}_at"], values[f"{name}_len"] = at, len(table)
+        for table_name, table in zip(("decel", "rising_wheel", "rising_speed"), tables):
+            values[f"{table_name}_at"], values[f"{table_name}_len"] = at, len(table)
             at += len(table)
         if set(values) != set(kernel.CONSTANTS):   # one list of names, checked
             raise HilError(f"compiled plausibility: constants differ: {sorted(set(values) ^ set(kernel.CONSTANTS))}")
