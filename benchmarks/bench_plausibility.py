@@ -141,13 +141,14 @@ def main(argv=None) -> int:
                         help="only this stream (default: every one)")
     args = parser.parse_args(argv)
     compiled = args.ecu_jit == "on"
-    if compiled:
-        if args.instructions or args.replays is not None:
-            import os
+    if compiled and (args.instructions or args.replays is not None):
+        import os
 
-            os.environ["NUMBA_CPU_NAME"] = "generic"   # valgrind's CPU is not the host's (bench_ecu_instructions.py)
-        fresh_check(RunConfig(args.scenario, dbc_file=args.dbc).load(), True)   # compile (or load) before any count
+        os.environ["NUMBA_CPU_NAME"] = "generic"   # valgrind's CPU is not the host's (bench_ecu_instructions.py)
     setup = RunConfig(args.scenario, dbc_file=args.dbc).load()
+    if compiled:
+        fresh_check(setup, True)    # compile (or load from numba's cache) before any count
+    streams = {name: entry for name, entry in STREAMS.items() if args.stream in (None, name)}
     calls, verdicts = record(setup)
     if args.replays is not None:
         replay_count(setup, STREAMS[args.stream][1](calls), args.replays, compiled)
@@ -158,9 +159,7 @@ def main(argv=None) -> int:
         print(f"input plausibility, {args.scenario}, {args.dbc}, --ecu-jit {args.ecu_jit}: {len(calls)} calls, "
               "valgrind callgrind")
         with tempfile.TemporaryDirectory(prefix="bench_plausibility-") as folder:
-            for name, (label, stream) in STREAMS.items():
-                if args.stream is not None and name != args.stream:
-                    continue
+            for name, (label, stream) in streams.items():
                 argv = ["--dbc", args.dbc, "--scenario", args.scenario, "--stream", name, "--ecu-jit", args.ecu_jit]
                 once, twice = instructions(__file__, argv, 1, folder), instructions(__file__, argv, 2, folder)
                 print(f"  {label}{(twice - once) / len(stream(calls)):7.0f} instructions per call", flush=True)
@@ -170,9 +169,7 @@ def main(argv=None) -> int:
           f"({verdicts.count(False)} refused), "
           f"median of {args.runs} replays; the replay {'reproduces' if same else 'does NOT reproduce'} the ECU's "
           "verdicts")
-    for name, (label, stream) in STREAMS.items():
-        if args.stream is not None and name != args.stream:
-            continue
+    for label, stream in streams.values():
         print(f"  {label}{replay_ns(setup, stream(calls), args.runs, compiled):7.0f} ns per call", flush=True)
     return 0
 

@@ -40,6 +40,7 @@ class CompiledPlausibility:
         # dispatcher, without the dispatcher's per-call choice of an overload by the arguments' types (about half the
         # call's cost); the arguments are always of those types (two float64 arrays built here, floats, ints)
         dispatcher = kernel.fast_frame
+        self._layout = kernel    # the state array's offsets (STUCK_*, START_*)
         self._kernel = dispatcher.overloads[dispatcher.signatures[0]].entry_point
         plan = check._plans[name]
         fields = plan.fields
@@ -149,22 +150,24 @@ class CompiledPlausibility:
         whoever reads the check's state see what the scalar check would have)."""
         if not self._ahead:
             return
-        check, state = self.check, self._state.tolist()
+        check, state = self.check, self._state.tolist()   # STATE's order (hil.nodes.plausibility_jit)
         check._class = int(state[0])
         check._extreme = state[2] if state[1] else None
         check._last_wheel_s, check._slip_integral, check._slip_decel, check._slip_last_s = state[3:7]
         check._slip_extreme = state[8] if state[7] else None
         check._degraded_over = ()
         check._stuck_now = [] if self._samples_stuck else ()
-        for at, signal, used in ((9, self._stuck_front, self._wheel_stuck), (15, self._stuck_rear, self._wheel_stuck),
-                                 (21, self._stuck_speed, self._speed_stuck)):
+        kernel = self._layout
+        for at, signal, used in ((kernel.STUCK_FRONT, self._stuck_front, self._wheel_stuck),
+                                 (kernel.STUCK_REAR, self._stuck_rear, self._wheel_stuck),
+                                 (kernel.STUCK_SPEED, self._stuck_speed, self._speed_stuck)):
             if used:
                 has, value, repeats, sigma, needed, stuck = state[at:at + 6]
                 signal._value = value if has else None
                 signal._repeats, signal._sigma, signal._run_needed, signal.stuck = int(repeats), sigma, int(needed), \
                     bool(stuck)
         if self._wheel_stuck:
-            for at, field in ((27, _WHEELS[0]), (30, _WHEELS[1])):
+            for at, field in ((kernel.START_FRONT, _WHEELS[0]), (kernel.START_REAR, _WHEELS[1])):
                 has, omega, speed = state[at:at + 3]
                 check._run_start[field] = (omega, speed) if has else None
         self._ahead = False

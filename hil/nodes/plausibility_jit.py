@@ -107,12 +107,25 @@ def _wheel_over(c, old, new, accel, radius, speed, dt):
     return abs(new - old) > accel * dt + noise + c[WHEEL_LSB2]
 
 
+# the state array's layout (hil.nodes.compiled_plausibility moves it to and from the scalar check's attributes): the
+# run of speed-vs-wheels and speed-vs-slip, then per stuck check (front wheel, rear wheel, vehicle speed) its
+# StuckSignal's state, then per wheel the start of its run of one value (InputPlausibility._run_start)
+STATE = ("class", "has_extreme", "extreme", "last_wheel_s", "slip_integral", "slip_decel", "slip_last_s",
+         "has_slip_extreme", "slip_extreme") + tuple(
+    f"{check}_{name}" for check in ("front", "rear", "speed")
+    for name in ("has_value", "value", "repeats", "sigma", "run_needed", "stuck")) + tuple(
+    f"start_{wheel}_{name}" for wheel in ("front", "rear") for name in ("has", "omega", "speed"))
+# where each stuck check's six values and each wheel's run start (has, omega, speed) begin in it
+STUCK_FRONT, STUCK_REAR, STUCK_SPEED = (STATE.index(f"{check}_has_value") for check in ("front", "rear", "speed"))
+START_FRONT, START_REAR = (STATE.index(f"start_{wheel}_has") for wheel in ("front", "rear"))
+
+
 @_jit
 def _wheel_stuck(c, s, k, omega, speed, rising, needed_inf):
     """Wheel ``k``'s (0 front, 1 rear) stuck check on a reading ``omega``: _wheel_sigma, then StuckSignal.sample, from
     the state in ``s`` (not written): (found stuck, repeats, the run's sigma, its frames needed, stuck flag, run
     start set anew)."""
-    at, start = 9 + 6 * k, 27 + 3 * k
+    at, start = (STUCK_FRONT, START_FRONT) if k == 0 else (STUCK_REAR, START_REAR)
     radius, margin = (c[RADIUS_F], c[MARGIN_F]) if k == 0 else (c[RADIUS_R], c[MARGIN_R])
     has_sigma, sigma, restart = _wheel_sigma(c, omega, radius, margin, speed, s[start] > 0.0, s[start + 1],
                                              s[start + 2])
@@ -125,25 +138,17 @@ def _wheel_stuck(c, s, k, omega, speed, rising, needed_inf):
 @_jit
 def _wheel_stuck_moved(s, k, omega, speed, result):
     """Write wheel ``k``'s stuck check on, by a :func:`_wheel_stuck` ``result`` of an accepted frame."""
-    at, start = 9 + 6 * k, 27 + 3 * k
+    at, start = (STUCK_FRONT, START_FRONT) if k == 0 else (STUCK_REAR, START_REAR)
     _, repeats, run_sigma, needed, stuck, restart = result
     s[at], s[at + 1], s[at + 2], s[at + 3], s[at + 4], s[at + 5] = 1.0, omega, repeats, run_sigma, needed, stuck
     if restart:
         s[start], s[start + 1], s[start + 2] = 1.0, omega, speed
 
 
-# the state array's layout (hil.nodes.compiled_plausibility moves it to and from the scalar check's attributes): the
-# run of speed-vs-wheels and speed-vs-slip, then per stuck check (front wheel, rear wheel, vehicle speed) its
-# StuckSignal's state, then per wheel the start of its run of one value (InputPlausibility._run_start)
-STATE = ("class", "has_extreme", "extreme", "last_wheel_s", "slip_integral", "slip_decel", "slip_last_s",
-         "has_slip_extreme", "slip_extreme") + tuple(
-    f"{check}_{name}" for check in ("front", "rear", "speed")
-    for name in ("has_value", "value", "repeats", "sigma", "run_needed", "stuck")) + tuple(
-    f"start_{wheel}_{name}" for wheel in ("front", "rear") for name in ("has", "omega", "speed"))
 OK, BRAKING, DRIVING, SLIP = 1, 2, 4, 8     # fast_frame's result: bits
 
 _F, _I, _A = types.float64, types.int64, types.float64[::1]
-SIGNATURE = (_A, _A) + (_F, _I) + (_F,) * 6 + (_F, _I) + (_F,) * 5   # two arrays: ~0.1 us of dispatch each
+SIGNATURE = (_A, _A) + (_F, _I) + (_F,) * 6 + (_F, _I) + (_F,) * 5   # two arrays: each one adds to the call
 
 
 @njit(types.int64(*SIGNATURE), cache=CACHE, fastmath=False, error_model="numpy", nogil=True)
@@ -157,7 +162,9 @@ def fast_frame(c, s,
     cls = int(s[0])
     has_ext, ext, last_wheel_s, slip_int, slip_decel, slip_last_s = s[1] > 0.0, s[2], s[3], s[4], s[5], s[6]
     has_sext, sext = s[7] > 0.0, s[8]
-    sv_has, sv_val, sv_rep, sv_sig, sv_need, sv_stuck = s[21] > 0.0, s[22], int(s[23]), s[24], int(s[25]), s[26] > 0.0
+    sp = STUCK_SPEED
+    sv_has, sv_val, sv_rep, sv_sig, sv_need = s[sp] > 0.0, s[sp + 1], int(s[sp + 2]), s[sp + 3], int(s[sp + 4])
+    sv_stuck = s[sp + 5] > 0.0
     needed_inf_wheel, needed_inf_speed = int(c[NEEDED_INF_W]), int(c[NEEDED_INF_V])
     decel = c[int(c[DECEL_AT]):int(c[DECEL_AT]) + int(c[DECEL_LEN])]
     rising_wheel = c[int(c[RISING_W_AT]):int(c[RISING_W_AT]) + int(c[RISING_W_LEN])]
@@ -282,5 +289,5 @@ def fast_frame(c, s,
         _wheel_stuck_moved(s, 1, wr, v, rear)
     if c[STUCK] > 0.0:
         if c[SPEED_STUCK] > 0.0:
-            s[21], s[22], s[23], s[24], s[25], s[26] = True, v, sv_rep, sv_sig, sv_need, sv_stuck
+            s[sp], s[sp + 1], s[sp + 2], s[sp + 3], s[sp + 4], s[sp + 5] = True, v, sv_rep, sv_sig, sv_need, sv_stuck
     return OK + BRAKING * braking + DRIVING * driving + SLIP * slip_checked
