@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import pytest
 
@@ -162,6 +163,24 @@ def test_whole_faulted_fd_run_with_ecu_jit_equals_the_scalar_ecu(numba_ready, na
         assert traces[0][name].tobytes() == traces[1][name].tobytes(), name
     assert json.dumps(stats[0], sort_keys=True, default=str) == json.dumps(stats[1], sort_keys=True, default=str)
     assert stats[0]["implausible"] or stats[0]["substituted"]    # the faults took the scalar paths
+
+
+@pytest.mark.parametrize("faults", [(), ("sensor:vehicle_speed:stuck@1.0-1.3",)])
+def test_shadow_with_the_speed_stuck_check_on(numba_ready, tmp_path, faults):
+    """A controller file that gives the reference speed a noise (the packaged one says 0: its stuck check off): the
+    kernel samples the speed's stuck check on every fast frame, and a stuck speed is found by the scalar check."""
+    import controller
+
+    packaged = (Path(controller.__file__).parent / "brake_ecu.toml").read_text()
+    assert "vehicle_speed_noise_mps = 0.0" in packaged
+    config_file = tmp_path / "speed_noise.toml"
+    config_file.write_text(packaged.replace("vehicle_speed_noise_mps = 0.0", "vehicle_speed_noise_mps = 0.02"))
+    shadow = _shadowed(RunConfig("emergency", dbc_file=FD, quantize=True, controller_file=str(config_file),
+                                 faults=tuple(parse_fault(spec) for spec in faults)))
+    assert shadow.compiled._speed_stuck and shadow.compiled.compiled_frames > 0.5 * shadow.frames
+    assert shadow.scalar.stuck["vehicle_speed_mps"]._value is not None     # the speed's check sampled
+    if faults:
+        assert shadow.scalar.rejected.get("vehicle_speed_stuck", 0) > 0 and shadow.fallbacks > 10
 
 
 def test_the_classical_profile_keeps_the_scalar_check(numba_ready):
