@@ -52,6 +52,16 @@ def _longest_stall_s(out) -> float:
     return max(plant, ecu, 0.0)
 
 
+def _running_s(wall_s: np.ndarray, start_s: float, end_s: float) -> float:
+    """A node's running time within the wall-time window [start_s, end_s] [s]: the window's length less the parts
+    of it that fall in a gap between two of its trace rows longer than 2 periods (a stall of the node)."""
+    rows = np.sort(wall_s)
+    before, after = rows[:-1], rows[1:]
+    stalls = after - before > 2 * PERIOD
+    overlap = np.minimum(after[stalls], end_s) - np.maximum(before[stalls], start_s)
+    return max(end_s - start_s - float(np.clip(overlap, 0.0, None).sum()), 0.0)
+
+
 def test_ecu_process_killed_the_plant_holds_its_safe_state(tmp_path, module_namespace):
     summary, plant = _run(module_namespace, tmp_path / "kill", "node:ecu:kill@1.0")
     faults = summary["faults"]
@@ -118,7 +128,13 @@ def test_plant_process_frozen_its_physics_stops_the_ecu_holds_its_safe_state_and
     after = ecu["wall_s"] > stopped_wall
     first_tick = ecu["tick"][after][0]
     frozen = after & (ecu["tick"] >= first_tick + 3 + 2) & (ecu["wall_s"] < resumed_wall - 5 * PERIOD)
-    assert frozen.sum() >= 10 and (ecu["mode"][frozen] == int(Mode.SAFE_STATE)).all()
+    assert (ecu["mode"][frozen] == int(Mode.SAFE_STATE)).all()
+    # and the window held ticks: half of those the ECU had the time for, 10 at least when it had 20. A stall of
+    # the ECU itself (a loaded 2-core host once stalled it for most of the 100 ms) leaves no rows to judge, so the
+    # count is held to the ECU's own running time in the window, measured from its trace
+    window = (ecu["wall_s"][after & (ecu["tick"] >= first_tick + 5)][0], resumed_wall - 5 * PERIOD)
+    ticks_with_time = _running_s(ecu["wall_s"], *window) / PERIOD
+    assert frozen.sum() >= min(10, 0.5 * ticks_with_time), (frozen.sum(), ticks_with_time)
     assert (ecu["mode"][ecu["wall_s"] > resumed_wall] != int(Mode.SAFE_STATE)).any()
     # its inputs came back with the next alive counters: nothing refused, nothing to requalify
     assert summary["faults"]["ecu_implausible"] == {} and summary["faults"].get("ecu_requalified", {}) == {}
