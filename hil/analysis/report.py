@@ -31,6 +31,7 @@ import numpy as np
 
 from hil.errors import HilError
 from hil.analysis import metrics
+from hil.run.interpreter import label as interpreter_label
 from hil.analysis.figures import (COMPARISON_FIGURE_NAMES, FIGURE_NAMES, MAX_PLOT_ROWS, figure_caption, make_comparison_figures,
                                   make_figures, run_title)
 from hil.run.runlog import TRACE_COLUMNS, read_summary, read_trace, trace_file
@@ -351,9 +352,21 @@ def condition_rows(summary: dict) -> list[tuple[str, str]]:
     ]
     if summary.get("secoc") is not None:
         rows.insert(-1, ("SecOC", _text(summary["secoc"])))
+    if isinstance(summary.get("interpreter"), dict):   # two processes: each node's interpreter (hil.run.interpreter)
+        rows.append(("interpreter", _interpreter_text(summary["interpreter"])))
     if isinstance(summary.get("quantized"), bool):
         rows.append(("signals quantised to the DBC", "yes" if summary["quantized"] else "no"))
     return rows
+
+
+def _interpreter_text(nodes: dict) -> str:
+    """``CPython 3.11.2 (libpython static)`` when every node ran on one interpreter, else each node's."""
+    labels = {kind: interpreter_label(interpreter) for kind, interpreter in nodes.items() if isinstance(interpreter, dict)}
+    if not labels:
+        return _MISSING
+    if len(set(labels.values())) == 1:
+        return next(iter(labels.values()))
+    return "; ".join(f"{kind} {text}" for kind, text in labels.items())
 
 
 def with_trace_metrics(summary: dict, trace: dict[str, np.ndarray]) -> dict:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from hil.commands._options import refuse_file_in_path
 from hil.errors import HilError
+from hil.run.interpreter import describe as describe_interpreter
 
 VIRTUAL_ALONE = ("a node alone on python-can's in-process 'virtual' bus cannot reach its peer in another process; "
                  "use --bus socketcan:vcan0 or --bus udp_multicast (in a network namespace), or `hil run` for both "
@@ -240,7 +241,8 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
         node.close()
         if out:
             write_json(out / f"{kind}_stats.json", {**node.stats_dict(clock), "scheduling": scheduling,
-                                                     "cpus": sorted(os.sched_getaffinity(0))})
+                                                     "cpus": sorted(os.sched_getaffinity(0)),
+                                                     "interpreter": describe_interpreter()})
             if interrupted:
                 _mark_interrupted(out, kind, node)
         bus.shutdown()

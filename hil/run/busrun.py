@@ -373,6 +373,9 @@ def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: 
                                                                                      ("plant", plant_stats))}
         summary["scheduling"]["runner"] = {"policy": "SCHED_FIFO" if os.sched_getscheduler(0) == os.SCHED_FIFO
                                            else "SCHED_OTHER"}   # this process and its logger thread
+    if "interpreter" in ecu_stats or "interpreter" in plant_stats:   # the node processes' (hil.run.interpreter)
+        summary["interpreter"] = {kind: stats.get("interpreter") for kind, stats in (("ecu", ecu_stats),
+                                                                                      ("plant", plant_stats))}
     if setup.config.idle_poll != "off":   # hil.run.idlepoll: the CPUs a SCHED_IDLE loop kept from halting
         from hil.run.idlepoll import polled_cpus
 

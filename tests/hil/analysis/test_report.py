@@ -181,6 +181,21 @@ def test_report_header_for_a_bus_run_names_bus_clock_dbc_codec_versions(tmp_path
     assert _table_value(text, "disturbance") == "-300 N·m per axle" and _table_value(text, "noise") == "off"
 
 
+def test_report_header_names_the_nodes_interpreter_once_when_they_share_it_else_each(tmp_path):
+    static = {"implementation": "CPython", "version": "3.11.2", "libpython": "static", "executable": "/v/bin/python"}
+    shared = {"implementation": "CPython", "version": "3.11.7", "libpython": "shared", "executable": "/p/bin/python"}
+    rows = dict(condition_rows({"interpreter": {"ecu": static, "plant": static}}))
+    assert rows["interpreter"] == "CPython 3.11.2 (libpython static)"
+    rows = dict(condition_rows({"interpreter": {"ecu": static, "plant": shared}}))
+    assert rows["interpreter"] == "ecu CPython 3.11.2 (libpython static); plant CPython 3.11.7 (libpython shared)"
+    assert dict(condition_rows({"interpreter": {"ecu": None, "plant": static}}))["interpreter"] == \
+        "CPython 3.11.2 (libpython static)"
+    assert "interpreter" not in dict(condition_rows({}))      # in process (hil sim): no node processes
+    summary = run_summary(bus="udp_multicast", clock="realtime", interpreter={"ecu": static, "plant": static})
+    text = build_report(_run_folder(tmp_path / "run", summary=summary)).read_text()
+    assert _table_value(text, "interpreter") == "CPython 3.11.2 (libpython static)"
+
+
 def test_condition_rows_cover_every_header_item():
     labels = [label for label, _ in condition_rows({})]
     assert labels[:12] == ["scenario", "law", "surface", "seed", "bus", "clock", "time scale", "noise",

@@ -12,6 +12,7 @@ import pytest
 from hil.errors import HilError
 from hil.run import rtsched
 from hil.run.config import RunConfig
+from hil.run.interpreter import describe as describe_interpreter
 
 
 def _in_child(code: str) -> str:
@@ -93,3 +94,6 @@ def test_the_fd_profile_at_1_khz_in_realtime_with_both_nodes_at_fifo_and_the_run
     assert summary["control_period_s"] == 0.001 and summary["time_scale"] == 1.0
     assert summary["stopped"] is True and 1.0 <= summary["distance_ratio"] <= 1.02   # test_netns_udp.py's bound
     assert summary["scheduling"]["runner"] == {"policy": "SCHED_OTHER"}   # the runner and its logger thread
+    # each node names the interpreter it ran on (hil.run.interpreter): the runner's own
+    for kind in ("ecu", "plant"):
+        assert summary["interpreter"][kind] == describe_interpreter()
