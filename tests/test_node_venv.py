@@ -22,6 +22,13 @@ def _script(*args, script=SCRIPT):
                           timeout=900)
 
 
+def _copy_checkout(source: Path) -> Path:
+    """A copy of the checkout's source at ``source``: pip builds in the tree it installs from."""
+    shutil.copytree(REPO, source, ignore=lambda _dir, names: [
+        name for name in names if name in NOT_SOURCE or name.endswith(".egg-info")])
+    return source
+
+
 def test_a_folder_that_exists_is_refused_and_kept(tmp_path):
     folder = tmp_path / "venv"
     folder.mkdir()
@@ -45,9 +52,7 @@ def test_a_missing_or_old_interpreter_is_refused_in_one_line_and_makes_nothing(t
 
 
 def test_a_failed_install_removes_the_half_made_folder(tmp_path):
-    source = tmp_path / "source"
-    shutil.copytree(REPO, source, ignore=lambda _dir, names: [
-        name for name in names if name in NOT_SOURCE or name.endswith(".egg-info")])
+    source = _copy_checkout(tmp_path / "source")
     (source / "pyproject.toml").write_text("[project\n")   # not TOML: pip cannot build it
     result = _script(tmp_path / "venv", "--python", sys.executable, script=source / "scripts" / "node-venv")
     assert result.returncode == 2 and result.stderr.count("\n") == 1
@@ -56,9 +61,7 @@ def test_a_failed_install_removes_the_half_made_folder(tmp_path):
 
 
 def test_the_venv_runs_the_rig_on_its_interpreter(tmp_path):
-    source = tmp_path / "source"
-    shutil.copytree(REPO, source, ignore=lambda _dir, names: [
-        name for name in names if name in NOT_SOURCE or name.endswith(".egg-info")])
+    source = _copy_checkout(tmp_path / "source")
     venv = tmp_path / "venv"
     result = _script(venv, "--python", sys.executable, script=source / "scripts" / "node-venv")
     assert result.returncode == 0, result.stderr
