@@ -109,7 +109,7 @@ class CompiledPlausibility:
         check = self.check
         if frame.name != self.name:
             if frame.name not in check._plans:    # a message no speed check reads (pedals, the pack): no shared state
-                return check(frame, previous, latest_frame)
+                return check._unchecked(frame)
             return self._scalar(frame, previous, latest_frame)
         if previous is None or check._substituted_frame is not None or check._held_speed is not None:
             return self._scalar(frame, previous, latest_frame)

@@ -486,9 +486,8 @@ class InputPlausibility:
                    timeout_cycles, noise=params.sensor_noise, pack=params.model)
 
     def __call__(self, frame, previous, latest_frame) -> bool:
-        try:
-            plan = self._plans[frame.name]   # the hot path: one call per received sensor frame
-        except KeyError:
+        plan = self._plans.get(frame.name)   # the hot path: one call per received sensor frame
+        if plan is None:                     # (a get, not a KeyError raised for every pedal and BMS frame)
             return self._unchecked(frame)
         self._degraded_over = self._stuck_now = ()
         dt = None if previous is None else self._interval_s(frame, previous)   # once for every rate bound
