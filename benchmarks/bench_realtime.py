@@ -20,12 +20,14 @@ import uuid
 from pathlib import Path
 
 from hil.nodes.streamstats import StreamStats
+from hil.run.interpreter import label as interpreter_label
 
 from hil.wire.bus import vcan_state
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def options(description: str = __doc__.splitlines()[0]) -> argparse.ArgumentParser:
+    """The run's options (also bench_interpreter's)."""
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--scenario", default="emergency")
     parser.add_argument("--time-scale", default="1.0")
     parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
@@ -37,9 +39,20 @@ def main() -> None:
     parser.add_argument("--key", default=None, metavar="FILE", help="SecOC key file (an authenticated profile)")
     parser.add_argument("--ecu-jit", choices=("off", "on"), default=None,
                         help="the ECU's built-in law compiled with numba (hil run --ecu-jit; default off)")
-    args = parser.parse_args()
+    return parser
+
+
+def main() -> None:
+    args = options().parse_args()
+    summary, ecu, plant, steal_ms, out = run_once(args)
+    report(args, summary, ecu, plant, steal_ms, out)
+
+
+def run_once(args, python: str = sys.executable):
+    """One realtime run of ``args`` with both nodes on ``python`` (the runner starts them on its own interpreter):
+    (summary, ECU stats, plant stats, host steal [ms], run folder)."""
     out = Path(tempfile.mkdtemp(prefix="bench-rt-"))
-    command = [sys.executable, "-m", "hil", "run", args.scenario, "--clock", "realtime", "--time-scale",
+    command = [python, "-m", "hil", "run", args.scenario, "--clock", "realtime", "--time-scale",
                args.time_scale, "--out", str(out), "--no-report", "--quiet"]
     for option, value in (("--dbc", args.dbc), ("--key", args.key)):
         if value is not None:
@@ -61,7 +74,7 @@ def main() -> None:
         command = ["ip", "netns", "exec", namespace] + command + ["--bus", "udp_multicast"]
     steal_before = _steal_s()
     try:
-        subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
+        subprocess.run(command, check=True, stdout=subprocess.DEVNULL, cwd=tempfile.gettempdir())
     finally:
         if namespace:
             subprocess.run(["ip", "netns", "delete", namespace], check=False)
@@ -69,6 +82,11 @@ def main() -> None:
     summary = json.loads((out / "summary.json").read_text())
     ecu = json.loads((out / "ecu_stats.json").read_text())
     plant = json.loads((out / "plant_stats.json").read_text())
+    return summary, ecu, plant, steal_ms, out
+
+
+def report(args, summary, ecu, plant, steal_ms, out) -> None:
+    """Print one run's figures."""
     period_us = summary["control_period_s"] * 1e6 / summary["time_scale"]
     compute = StreamStats.from_dict(ecu["compute_us"])    # fixed-size summaries (hil/nodes/streamstats.py)
     scheduling = (f"nodes at SCHED_FIFO {args.rt_priority}, memory locked "
@@ -97,6 +115,7 @@ def main() -> None:
     if ecu.get("compiled_step_ready_s") is not None:
         print(f"  ECU control step compiled (--ecu-jit on): ready {ecu['compiled_step_ready_s']:.2f} s after the "
               "ECU started building (compile, or numba cache load; before its loop)")
+    print(f"  ECU interpreter: {interpreter_label(ecu['interpreter'])} ({ecu['interpreter']['executable']})")
     print(f"  host steal during the run: {steal_ms:.0f} ms over all CPUs (/proc/stat, in steps of "
           f"{1e3 / os.sysconf('SC_CLK_TCK'):.0f} ms: the time the hypervisor ran something else on this VM's CPUs)")
     print(f"  stopping distance {summary['stopping_distance_m']:.3f} m (ratio {summary['distance_ratio']:.4f}), "
