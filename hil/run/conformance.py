@@ -148,6 +148,9 @@ class Record:
     events: dict = field(default_factory=dict)     # phase -> (wall start, wall end) [s]
     stopped_input: str = ""
     time_scale: float = 1.0
+    # the rig's own stalls: (last tick before, first tick after) [s] where it sent nothing for longer than its
+    # fastest input's timeout, so the ECU rightly found an input stale (the checks do not blame it for those)
+    stalls: list = field(default_factory=list)
 
 
 class SensorDriver:
@@ -220,6 +223,11 @@ class SensorDriver:
             frames.append((arbitration_id, data))
         return frames
 
+    def stall_s(self) -> float:
+        """The longest the rig may send nothing [s of wall time] before its fastest input goes stale at the ECU
+        (``TIMEOUT_CYCLES`` of its cycle, slowed by the time scale)."""
+        return TIMEOUT_CYCLES * self.period_s / self.time_scale
+
     def events_s(self, tick_time_s) -> dict[str, tuple[float, float]]:
         """phase -> (start, end) in the record's time base, ``tick_time_s(tick)`` being a tick's instant."""
         return {name: (tick_time_s(a), tick_time_s(b)) for name, (a, b) in self.phase_ticks.items()}
@@ -239,11 +247,16 @@ class SensorDriver:
         fd_ids = fd_frame_ids(self.db)    # the DBC's FD frames go out with is_fd and bit-rate switching
         # unauthenticated a handful of distinct frames (steady values, 16 counters); with SecOC one per frame
         sent: set[tuple[int, bytes]] = set()
+        stall_s = self.stall_s()
+        last = None
         while True:
             tick = clock.wait_next()
             if tick >= self.ticks or (stop is not None and stop.is_set()):
                 break
             now = time.time() - start
+            if last is not None and now - last > stall_s:   # this process stalled (a loaded host): recorded
+                record.stalls.append((last, now))
+            last = now
             for mark in marks:
                 if tick >= mark and mark not in started:
                     started[mark] = now
@@ -435,10 +448,26 @@ def _reaction_checks(record: Record, db, node: str, decoded) -> list[Check]:
         return int(signals[mode]) == safe
 
     nominal = [(t, s) for t, s in status if STARTUP_S / scale <= t < record.events["timeout"][0]]
-    bad = [t for t, s in nominal if in_safe(s)]
-    checks.append(Check("no safe state with valid inputs", bool(nominal) and not bad,
-                        f"{len(bad)} of {len(nominal)} {message.name} frames in SAFE_STATE before any fault"
-                        if nominal else f"no {message.name} frame before the first fault"))
+    # a stall of the rig itself starves the ECU's inputs: its safe state from the stall until one bound after it
+    # is the right reaction, so those frames are not judged (the detail says how many and how long)
+    after_stall = [(t, s) for t, s in nominal if any(a <= t <= b + bound_s for a, b in record.stalls)]
+    judged = [(t, s) for t, s in nominal if not any(a <= t <= b + bound_s for a, b in record.stalls)]
+    bad = [t for t, s in judged if in_safe(s)]
+    excluded = ""
+    if after_stall:
+        longest = max(b - a for a, b in record.stalls)
+        excluded = (f"; {len(after_stall)} after the rig's own stalls not judged ({len(record.stalls)} stall(s), "
+                    f"the longest {longest * 1e3:.0f} ms)")
+    if judged:
+        checks.append(Check("no safe state with valid inputs", not bad,
+                            f"{len(bad)} of {len(judged)} {message.name} frames in SAFE_STATE before any fault"
+                            + excluded))
+    elif after_stall:
+        checks.append(Check("no safe state with valid inputs", True, "not applicable: every frame before the first "
+                            f"fault came after a stall of the rig{excluded}", skipped=True))
+    else:
+        checks.append(Check("no safe state with valid inputs", False,
+                            f"no {message.name} frame before the first fault"))
     phases = [("timeout", f"{record.stopped_input} stopped"), ("bad_crc", f"{record.stopped_input} with a bad CRC")]
     if "bad_mac" in record.events:
         phases.append(("bad_mac", f"{record.stopped_input} with a wrong MAC"))

@@ -169,9 +169,12 @@ def self_test(db, *, node: str = DEFAULT_NODE, time_scale: float = 1.0, key=None
 
 
 def simulate_builtin(db, variant: str | None = None, *, node: str = DEFAULT_NODE, controller_file: str | None = None,
-                     timeout_cycles: float = 3.0, key=None):
+                     timeout_cycles: float = 3.0, key=None, rig_silences: tuple = ()):
     """The same drive in simulated time, no bus and no threads (deterministic): the ECU core's frames stamped
-    with the instant of the ECU tick that computed them. For tests of the checks and the variants."""
+    with the instant of the ECU tick that computed them. For tests of the checks and the variants.
+
+    ``rig_silences``: ``(start, end, recorded)`` [s] intervals in which the rig sends nothing, as a stall of its
+    process would; a recorded one goes into the record's ``stalls`` as the realtime driver records its own."""
     from hil.nodes.ecu_side import EcuCore
     from hil.run.config import RunConfig
     from hil.run.conformance import Record
@@ -185,9 +188,17 @@ def simulate_builtin(db, variant: str | None = None, *, node: str = DEFAULT_NODE
     pending: list = []
     ecu_tick = 0
     started = False
+    last_sent, silent = None, None
     for tick in range(driver.ticks):
         now = tick * driver.period_s
-        pending += driver.frames_for(tick)
+        silence = next((entry for entry in rig_silences if entry[0] <= now < entry[1]), None)
+        if silence is not None:   # the rig sends nothing; the ECU goes on ticking
+            silent = silence
+        else:
+            if silent is not None and silent[2] and now - last_sent > driver.stall_s():
+                record.stalls.append((last_sent, now))
+            last_sent, silent = now, None
+            pending += driver.frames_for(tick)
         while ecu_tick * ecu_period <= now + 1e-12:
             ecu_now = ecu_tick * ecu_period
             if not started:    # like the ECU node: start once every input is valid

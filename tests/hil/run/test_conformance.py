@@ -162,6 +162,23 @@ def test_a_late_reaction_fails_on_the_fd_profile_too():
 
 
 @PROFILES
+def test_a_stall_of_the_rig_itself_is_not_blamed_on_the_ecu_and_only_its_own_frames_are_excused(db):
+    """The realtime rig records where its own process sent nothing for longer than its fastest input's timeout
+    (a loaded host; once in CI): the ECU's safe state from there to one bound after is the right reaction."""
+    name = "no safe state with valid inputs"
+    stalled = {c.name: c for c in simulate_builtin(db, rig_silences=((0.40, 0.45, True),))}
+    assert stalled[name].passed and not stalled[name].skipped
+    assert "after the rig's own stalls not judged (1 stall(s), the longest" in stalled[name].detail
+    assert [c.name for c in stalled.values() if not c.passed] == []
+    # the same silence, not recorded (an ECU that drops its inputs looks like this): the check fails
+    unrecorded = {c.name: c for c in simulate_builtin(db, rig_silences=((0.40, 0.45, False),))}
+    assert not unrecorded[name].passed and "frames in SAFE_STATE before any fault" in unrecorded[name].detail
+    # a recorded stall excuses its own interval, not another one
+    both = {c.name: c for c in simulate_builtin(db, rig_silences=((0.30, 0.35, True), (0.50, 0.55, False)))}
+    assert not both[name].passed and "1 stall(s)" in both[name].detail
+
+
+@PROFILES
 def test_junit_xml_has_a_testcase_per_check_and_the_failures(db):
     checks = simulate_builtin(db, "frozen-counter")
     root = ElementTree.fromstring(junit_xml({"frozen": checks}))
