@@ -450,8 +450,9 @@ def _reaction_checks(record: Record, db, node: str, decoded) -> list[Check]:
     nominal = [(t, s) for t, s in status if STARTUP_S / scale <= t < record.events["timeout"][0]]
     # a stall of the rig itself starves the ECU's inputs: its safe state from the stall until one bound after it
     # is the right reaction, so those frames are not judged (the detail says how many and how long)
-    after_stall = [(t, s) for t, s in nominal if any(a <= t <= b + bound_s for a, b in record.stalls)]
-    judged = [(t, s) for t, s in nominal if not any(a <= t <= b + bound_s for a, b in record.stalls)]
+    judged, after_stall = [], []
+    for t, s in nominal:
+        (after_stall if any(a <= t <= b + bound_s for a, b in record.stalls) else judged).append((t, s))
     bad = [t for t, s in judged if in_safe(s)]
     excluded = ""
     if after_stall:

@@ -1,11 +1,10 @@
 """The Python interpreter a node runs on, recorded with its figures: an interpreter's build moves the tick.
 
 The ECU's tick is interpreted Python around a few compiled calls, so the build of CPython matters as much as
-the code. Measured here (README, *The interpreter's build*): pyenv's default build of CPython 3.11.7, which
+the code. Measured here (README, *The interpreter's build*): on pyenv's default build of CPython 3.11.7, which
 links the interpreter against ``libpython3.11.so`` (``--enable-shared``) without profile-guided or link-time
-optimisation, ran the FD tick's realtime compute p99 20-25 % slower than Debian's ``/usr/bin/python3.11``, a
-statically linked interpreter built with PGO and LTO (Debian's packaging). A shared libpython is compiled as
-position-independent code and calls its own functions through the PLT, which the static build does not.
+optimisation, the FD tick took 12 % more instructions and its median realtime compute p99 was 1.35-1.6x that on
+Debian's ``/usr/bin/python3.11``, a statically linked interpreter built with PGO and LTO (Debian's packaging).
 
 :func:`describe` reads what can be read at run time: the implementation, the version, the executable, and
 whether ``libpython`` is a shared library mapped into the process (``/proc/self/maps``; the configure flags
