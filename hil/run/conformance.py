@@ -228,6 +228,12 @@ class SensorDriver:
         (``TIMEOUT_CYCLES`` of its cycle, slowed by the time scale)."""
         return TIMEOUT_CYCLES * self.period_s / self.time_scale
 
+    def note_gap(self, record: Record, last_s: float | None, now_s: float) -> None:
+        """Record a gap in the rig's sending from ``last_s`` to ``now_s`` [s] as its own stall when it is longer than
+        :meth:`stall_s` (the realtime loop's ticks; the simulated silences of ``simulate_builtin``)."""
+        if last_s is not None and now_s - last_s > self.stall_s():
+            record.stalls.append((last_s, now_s))
+
     def events_s(self, tick_time_s) -> dict[str, tuple[float, float]]:
         """phase -> (start, end) in the record's time base, ``tick_time_s(tick)`` being a tick's instant."""
         return {name: (tick_time_s(a), tick_time_s(b)) for name, (a, b) in self.phase_ticks.items()}
@@ -247,15 +253,13 @@ class SensorDriver:
         fd_ids = fd_frame_ids(self.db)    # the DBC's FD frames go out with is_fd and bit-rate switching
         # unauthenticated a handful of distinct frames (steady values, 16 counters); with SecOC one per frame
         sent: set[tuple[int, bytes]] = set()
-        stall_s = self.stall_s()
         last = None
         while True:
             tick = clock.wait_next()
             if tick >= self.ticks or (stop is not None and stop.is_set()):
                 break
             now = time.time() - start
-            if last is not None and now - last > stall_s:   # this process stalled (a loaded host): recorded
-                record.stalls.append((last, now))
+            self.note_gap(record, last, now)   # this process stalled (a loaded host)
             last = now
             for mark in marks:
                 if tick >= mark and mark not in started:

@@ -195,8 +195,8 @@ def simulate_builtin(db, variant: str | None = None, *, node: str = DEFAULT_NODE
         if silence is not None:   # the rig sends nothing; the ECU goes on ticking
             silent = silence
         else:
-            if silent is not None and silent[2] and now - last_sent > driver.stall_s():
-                record.stalls.append((last_sent, now))
+            if silent is not None and silent[2]:
+                driver.note_gap(record, last_sent, now)
             last_sent, silent = now, None
             pending += driver.frames_for(tick)
         while ecu_tick * ecu_period <= now + 1e-12:

@@ -127,12 +127,13 @@ def test_plant_process_frozen_its_physics_stops_the_ecu_holds_its_safe_state_and
     stopped_wall, resumed_wall = trace["wall_s"][gap], trace["wall_s"][gap + 1]
     after = ecu["wall_s"] > stopped_wall
     first_tick = ecu["tick"][after][0]
-    frozen = after & (ecu["tick"] >= first_tick + 3 + 2) & (ecu["wall_s"] < resumed_wall - 5 * PERIOD)
+    settled = after & (ecu["tick"] >= first_tick + 3 + 2)
+    frozen = settled & (ecu["wall_s"] < resumed_wall - 5 * PERIOD)
     assert (ecu["mode"][frozen] == int(Mode.SAFE_STATE)).all()
     # and the window held ticks: half of those the ECU had the time for, 10 at least when it had 20. A stall of
     # the ECU itself (a loaded 2-core host once stalled it for most of the 100 ms) leaves no rows to judge, so the
     # count is held to the ECU's own running time in the window, measured from its trace
-    window = (ecu["wall_s"][after & (ecu["tick"] >= first_tick + 5)][0], resumed_wall - 5 * PERIOD)
+    window = (ecu["wall_s"][settled][0], resumed_wall - 5 * PERIOD)
     ticks_with_time = _running_s(ecu["wall_s"], *window) / PERIOD
     assert frozen.sum() >= min(10, 0.5 * ticks_with_time), (frozen.sum(), ticks_with_time)
     assert (ecu["mode"][ecu["wall_s"] > resumed_wall] != int(Mode.SAFE_STATE)).any()
