@@ -500,13 +500,29 @@ def _reaction_checks(record: Record, db, node: str, decoded) -> list[Check]:
             continue
         left = next((t for t, s in status if t >= max(end, entered) and not in_safe(s)
                      and not int(s[faults]) & stale_bit), None)
-        latency = None if left is None else left - end
+        returned = _returned_s(end, record.stalls, bound_s)
+        # left before a stall of the rig starved its inputs again: from the phase's end; else from the stall's end
+        since = end if left is None or left <= returned else returned
+        latency = None if left is None else left - since
         ok = latency is not None and latency <= bound_s
+        stalled = (f"; the rig itself stalled until {(returned - end) * 1e3:.0f} ms after the phase, measured from "
+                   "there" if since > end else "")
         checks.append(Check(f"{what}: recovery", ok,
-                            f"{label}, then valid again: still in SAFE_STATE after {bound_s * 1e3:.0f} ms"
+                            f"{label}, then valid again: still in SAFE_STATE after {bound_s * 1e3:.0f} ms" + stalled
                             if latency is None else f"left SAFE_STATE {latency * 1e3:.1f} ms after the input returned "
-                            f"(bound {bound_s * 1e3:.0f} ms)"))
+                            f"(bound {bound_s * 1e3:.0f} ms{stalled})"))
     return checks
+
+
+def _returned_s(end_s: float, stalls, bound_s: float) -> float:
+    """When the rig's inputs came back after a fault phase that ended at ``end_s`` [s]: then, or the end of the last
+    of the rig's own stalls (``Record.stalls``) that began before the ECU had a bound to recover from the one before
+    (each starves the inputs again, and the ECU's safe state through it is the right reaction)."""
+    returned = end_s
+    for start, stop in sorted(stalls):
+        if start <= returned + bound_s and stop > returned:
+            returned = stop
+    return returned
 
 
 # -- output ------------------------------------------------------------------------------------------

@@ -179,6 +179,25 @@ def test_a_stall_of_the_rig_itself_is_not_blamed_on_the_ecu_and_only_its_own_fra
 
 
 @PROFILES
+def test_a_stall_of_the_rig_as_its_input_returns_delays_the_recovery_it_is_measured_from(db):
+    """The stopped input returns at 0.8 s and the rig then sends nothing for 50 ms, more than one reaction bound:
+    the ECU rightly stays in its safe state. Recorded, its recovery is measured from the stall's end; unrecorded,
+    the same frames are a late recovery; a stall that ends before the phase does changes nothing."""
+    name = "sensor timeout: recovery"
+    clean = {c.name: c for c in simulate_builtin(db)}[name]
+    stalled = {c.name: c for c in simulate_builtin(db, rig_silences=((0.80, 0.85, True),))}
+    assert stalled[name].passed, stalled[name].detail
+    assert "the rig itself stalled until 50 ms after the phase, measured from there" in stalled[name].detail
+    assert [c.name for c in stalled.values() if not c.passed] == []
+    unrecorded = {c.name: c for c in simulate_builtin(db, rig_silences=((0.80, 0.85, False),))}[name]
+    assert not unrecorded.passed and "stalled" not in unrecorded.detail
+    late_ms = float(unrecorded.detail.split("left SAFE_STATE ")[1].split(" ms")[0])
+    assert late_ms > 50.0   # the silence, then the ECU's own recovery
+    inside = {c.name: c for c in simulate_builtin(db, rig_silences=((0.70, 0.75, True),))}[name]
+    assert inside.passed and inside.detail == clean.detail
+
+
+@PROFILES
 def test_junit_xml_has_a_testcase_per_check_and_the_failures(db):
     checks = simulate_builtin(db, "frozen-counter")
     root = ElementTree.fromstring(junit_xml({"frozen": checks}))
