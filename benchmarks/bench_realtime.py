@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import subprocess
 import sys
@@ -21,6 +22,7 @@ from pathlib import Path
 
 from hil.nodes.streamstats import StreamStats
 from hil.run.interpreter import label as interpreter_label
+from hil.run.steal import label as steal_label
 
 from hil.wire.bus import vcan_state
 
@@ -72,14 +74,13 @@ def run_once(args, python: str = sys.executable):
         subprocess.run(["ip", "netns", "exec", namespace, "ip", "link", "set", "lo", "up"], check=True)
         subprocess.run(["ip", "netns", "exec", namespace, "ip", "route", "add", "224.0.0.0/4", "dev", "lo"], check=True)
         command = ["ip", "netns", "exec", namespace] + command + ["--bus", "udp_multicast"]
-    steal_before = _steal_s()
     try:
         subprocess.run(command, check=True, stdout=subprocess.DEVNULL, cwd=tempfile.gettempdir())
     finally:
         if namespace:
             subprocess.run(["ip", "netns", "delete", namespace], check=False)
-    steal_ms = (_steal_s() - steal_before) * 1e3
     summary = json.loads((out / "summary.json").read_text())
+    steal_ms = summary["host_steal"]["steal_ms"] if summary.get("host_steal") else math.nan   # hil.run.steal
     ecu = json.loads((out / "ecu_stats.json").read_text())
     plant = json.loads((out / "plant_stats.json").read_text())
     return summary, ecu, plant, steal_ms, out
@@ -116,17 +117,11 @@ def report(args, summary, ecu, plant, steal_ms, out) -> None:
         print(f"  ECU control step compiled (--ecu-jit on): ready {ecu['compiled_step_ready_s']:.2f} s after the "
               "ECU started building (compile, or numba cache load; before its loop)")
     print(f"  ECU interpreter: {interpreter_label(ecu['interpreter'])} ({ecu['interpreter']['executable']})")
-    print(f"  host steal during the run: {steal_ms:.0f} ms over all CPUs (/proc/stat, in steps of "
+    steal = summary.get("host_steal")
+    print(f"  host steal during the loop: {steal_label(steal) if steal else 'unknown'} (/proc/stat, in steps of "
           f"{1e3 / os.sysconf('SC_CLK_TCK'):.0f} ms: the time the hypervisor ran something else on this VM's CPUs)")
     print(f"  stopping distance {summary['stopping_distance_m']:.3f} m (ratio {summary['distance_ratio']:.4f}), "
           f"run folder {out}")
-
-
-def _steal_s() -> float:
-    """The machine's steal time so far [s] (the eighth value of /proc/stat's ``cpu`` line; 0 off a VM)."""
-    with open("/proc/stat") as handle:
-        fields = handle.readline().split()
-    return int(fields[8]) / os.sysconf("SC_CLK_TCK") if len(fields) > 8 else 0.0
 
 
 if __name__ == "__main__":

@@ -109,13 +109,17 @@ def realtime(dbc: Path, work: Path, key_file: Path | None, scenario: str, node_o
         if node == "ecu":
             compute = float(StreamStats.from_dict(stats["compute_us"]).percentile(99))
             compute_cpu = float(StreamStats.from_dict(stats["compute_cpu_us"]).percentile(99))
+    steal = summary.get("host_steal")   # the hypervisor's steal time over the loop (hil.run.steal)
     return {"misses_pct": 100.0 * misses / max(ticks, 1), "jitter_pct": 100.0 * jitter / period_us,
-            "compute_p99_us": compute, "compute_cpu_p99_us": compute_cpu}
+            "compute_p99_us": compute, "compute_cpu_p99_us": compute_cpu,
+            "steal_ms": steal["steal_ms"] if steal else None}
 
 
 def _rt_cell(figures: dict) -> str:
+    steal = figures.get("steal_ms")
     return (f"misses {figures['misses_pct']:.3f} %, jitter p99 {figures['jitter_pct']:.1f} % of T, ECU compute p99 "
-            f"{figures['compute_p99_us']:.0f} µs wall / {figures['compute_cpu_p99_us']:.0f} µs CPU")
+            f"{figures['compute_p99_us']:.0f} µs wall / {figures['compute_cpu_p99_us']:.0f} µs CPU, host steal "
+            + ("unknown" if steal is None else f"{steal:.0f} ms"))
 
 
 def table(results: dict[str, dict]) -> str:

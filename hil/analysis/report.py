@@ -32,6 +32,7 @@ import numpy as np
 from hil.errors import HilError
 from hil.analysis import metrics
 from hil.run.interpreter import label as interpreter_label
+from hil.run.steal import label as steal_label
 from hil.analysis.figures import (COMPARISON_FIGURE_NAMES, FIGURE_NAMES, MAX_PLOT_ROWS, figure_caption, make_comparison_figures,
                                   make_figures, run_title)
 from hil.run.runlog import TRACE_COLUMNS, read_summary, read_trace, trace_file
@@ -354,6 +355,8 @@ def condition_rows(summary: dict) -> list[tuple[str, str]]:
         rows.insert(-1, ("SecOC", _text(summary["secoc"])))
     if isinstance(summary.get("interpreter"), dict):   # two processes: each node's interpreter (hil.run.interpreter)
         rows.append(("interpreter", _interpreter_text(summary["interpreter"])))
+    if "host_steal" in summary:   # a run over the wall clock: the hypervisor's steal time in it (hil.run.steal)
+        rows.append(("host steal", _steal_text(summary["host_steal"])))
     if isinstance(summary.get("quantized"), bool):
         rows.append(("signals quantised to the DBC", "yes" if summary["quantized"] else "no"))
     return rows
@@ -367,6 +370,13 @@ def _interpreter_text(nodes: dict) -> str:
     if len(set(labels.values())) == 1:
         return next(iter(labels.values()))
     return "; ".join(f"{kind} {text}" for kind, text in labels.items())
+
+
+def _steal_text(record) -> str:
+    """``310 ms over 8.4 s (1.9 % of the machine's CPU time)``; the missing mark for a record that is not one."""
+    if not isinstance(record, dict) or not all(_is_number(record.get(key)) for key in ("steal_ms", "wall_s", "share")):
+        return _MISSING
+    return steal_label(record)
 
 
 def with_trace_metrics(summary: dict, trace: dict[str, np.ndarray]) -> dict:

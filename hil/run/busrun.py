@@ -29,6 +29,7 @@ from hil.run.config import RunSetup
 from hil.run.logger import BusLogger
 from hil.run.result import RunInterrupted, RunResult
 from hil.run.runlog import read_json_object, read_node_trace, write_json
+from hil.run.steal import StealMeter
 # imported before any loop starts: the end-of-run merge then allocates only its one chunk, and the
 # summary table `hil run` prints after it costs no import (+1.6 MB of RSS after the loop otherwise)
 from hil.analysis.report import format_summary_table  # noqa: F401
@@ -189,14 +190,14 @@ def run_threads(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -> RunR
     # both nodes share one interpreter (and its GIL): on one CPU their hand-overs need no cross-CPU
     # wake-ups, which on a virtual machine cost more than the work itself
     affinity = _pin_to_one_cpu()
-    started = time.perf_counter()
+    started, steal = time.perf_counter(), StealMeter()
     thread = threading.Thread(target=ecu_main, name="EBCM", daemon=True)
     thread.start()
     try:
         plant.run(plant_clock, stop, config.startup_timeout_s)
         thread.join(timeout=10.0)
     finally:
-        loop_wall_s = time.perf_counter() - started
+        loop_wall_s, host_steal = time.perf_counter() - started, steal.stop()
         stop.set()
         thread.join(timeout=5.0)
         if affinity is not None:
@@ -212,7 +213,7 @@ def run_threads(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -> RunR
     if errors:
         raise errors[0]
     return _merged_result(setup, str(bus), "realtime", out, logger, loop_wall_s, plant_stats, ecu_stats, "threads",
-                          finished=True)
+                          finished=True, host_steal=host_steal)
 
 
 def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress=None) -> RunResult:
@@ -233,7 +234,7 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
                 return
             progress.update((frame.timestamp - logger.first_timestamp) * config.time_scale, speed, None)
 
-    started = time.perf_counter()
+    started, steal = time.perf_counter(), StealMeter()
     nodes = injector = pollers = None
     try:
         pin = {}
@@ -263,7 +264,7 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
             nodes.stop()
         if pollers is not None:
             pollers.stop()
-        loop_wall_s = time.perf_counter() - started
+        loop_wall_s, host_steal = time.perf_counter() - started, steal.stop()
         logger.close()
         log_bus.shutdown()
     plant_stats = _read_json(out / "plant_stats.json")
@@ -278,7 +279,7 @@ def run_processes(setup: RunSetup, bus: BusSpec, clock: str, out: Path, progress
         raise HilError(f"ecu process left its loop early (after tick {ecu_stats.get('last_tick')}) without the "
                        "plant's end of run")
     return _merged_result(setup, str(bus), clock, out, logger, loop_wall_s, plant_stats, ecu_stats, "processes",
-                          finished=True)
+                          finished=True, host_steal=host_steal)
 
 
 def _node_faulted_ecu(out: Path, injector, trace_name: str) -> dict:
@@ -342,10 +343,12 @@ def _log_summary(summary: dict, logger: BusLogger) -> None:
 
 
 def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: float, plant_stats: dict,
-                   ecu_stats: dict, loop: str, notes: list[str] | None = None, *, finished: bool = False) -> RunResult:
+                   ecu_stats: dict, loop: str, notes: list[str] | None = None, *, finished: bool = False,
+                   host_steal: dict | None = None) -> RunResult:
     """The run's result from the node traces and stats. ``finished``: the run ended as it should (not a
     salvage); then, in a streamed run, the run folder is written and the node traces whose every row and
-    column the merged trace holds are removed (unless --keep-node-traces): see :func:`_remove_node_traces`."""
+    column the merged trace holds are removed (unless --keep-node-traces): see :func:`_remove_node_traces`.
+    ``host_steal``: the hypervisor's steal time over the loop (:class:`hil.run.steal.StealMeter`), None: unknown."""
     sink = None
     config = setup.config
     if not config.faults:   # the ECU's reaction record (its points: ecu_reaction.csv) is for the fault summary only
@@ -382,6 +385,8 @@ def _merged_result(setup, bus: str, clock: str, out: Path, logger, loop_wall_s: 
         pin, cpus = polled_cpus(setup.config.idle_poll)
         summary["idle_poll"] = {"mode": setup.config.idle_poll, "polled_cpus": cpus, "ecu_cpu": pin.get("ecu"),
                                 "policy": "SCHED_IDLE"}
+    if host_steal is not None:   # the host's share of the run's CPU time (hil.run.steal)
+        summary["host_steal"] = host_steal
     summary["ecu_end"] = ecu_stats.get("end_reason")
     if setup.config.faults:
         summary["faults"] = fault_summary(setup.config, ecu_stats.get("faults") or {}, ecu_stats, plant_stats,

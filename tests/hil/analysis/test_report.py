@@ -196,6 +196,17 @@ def test_report_header_names_the_nodes_interpreter_once_when_they_share_it_else_
     assert _table_value(text, "interpreter") == "CPython 3.11.2 (libpython static)"
 
 
+def test_report_header_shows_the_host_steal_of_a_wall_clock_run_and_nothing_without_one(tmp_path):
+    record = {"steal_ms": 690.0, "wall_s": 8.21, "cpu_s": 16.4, "share": 0.04207}
+    assert dict(condition_rows({"host_steal": record}))["host steal"] == \
+        "690 ms over 8.2 s (4.2 % of the machine's CPU time)"
+    assert "host steal" not in dict(condition_rows({}))             # hil sim, an old run folder
+    assert dict(condition_rows({"host_steal": {"steal_ms": "x"}}))["host steal"] == "—"
+    summary = run_summary(bus="udp_multicast", clock="realtime", host_steal=record)
+    text = build_report(_run_folder(tmp_path / "run", summary=summary)).read_text()
+    assert _table_value(text, "host steal") == "690 ms over 8.2 s (4.2 % of the machine's CPU time)"
+
+
 def test_condition_rows_cover_every_header_item():
     labels = [label for label, _ in condition_rows({})]
     assert labels[:12] == ["scenario", "law", "surface", "seed", "bus", "clock", "time scale", "noise",

@@ -55,6 +55,11 @@ def test_realtime_on_the_virtual_bus_stops_the_car(tmp_path, dbc):
     # one tick of transport delay and wall-clock jitter: close to, not equal to, the reference
     assert summary["stopping_distance_m"] == pytest.approx(sim_summary["stopping_distance_m"], rel=0.03)
     assert summary["tick_latency_p99_us"] is not None and summary["deadline_misses"] >= 0
+    # the host's steal time over the loop, beside the timing figures it moves (hil.run.steal): the loop's own wall
+    # time, within its run's (this machine's /proc/stat has the column)
+    steal = summary["host_steal"]
+    assert 0.0 <= steal["steal_ms"] <= 1e3 * steal["cpu_s"] and 0.0 <= steal["share"] <= 1.0
+    assert summary["stop_time_s"] <= steal["wall_s"]   # K = 1: the loop lasts at least the simulated stop
 
 
 def test_sigterm_mid_run_keeps_every_logged_frame(tmp_path):

@@ -97,3 +97,4 @@ def test_the_fd_profile_at_1_khz_in_realtime_with_both_nodes_at_fifo_and_the_run
     # each node names the interpreter it ran on (hil.run.interpreter): the runner's own
     for kind in ("ecu", "plant"):
         assert summary["interpreter"][kind] == describe_interpreter()
+    assert summary["host_steal"]["wall_s"] > 0.0 and summary["host_steal"]["steal_ms"] >= 0.0   # hil.run.steal
