@@ -4,6 +4,7 @@
     python3 scripts/results_table_fd.py              # physics, bit-for-bit check, bus load (~2 min)
     sudo python3 scripts/results_table_fd.py --realtime   # + realtime figures (root: a network namespace)
     sudo python3 scripts/results_table_fd.py --realtime --rt-priority 80 [--ecu-jit on] [--idle-poll [ecu|all]]
+        [--repeat N]
 
 Per profile (``dbc/brake_hil.dbc``, ``dbc/brake_hil_fd.dbc``), through the CLI into temporary folders:
 
@@ -15,8 +16,12 @@ Per profile (``dbc/brake_hil.dbc``, ``dbc/brake_hil_fd.dbc``), through the CLI i
 * with ``--realtime``: ``hil run emergency`` and ``hil run us06`` as two processes on udp_multicast in a
   network namespace this script creates and deletes (lo only, hop limit 0), realtime at K = 1: deadline
   misses (ECU + plant ticks), cycle jitter p99 as a share of the period (the worse node), ECU compute p99
-  (wall, and thread CPU time); the FD profile without and with SecOC. These depend on the machine's load:
-  say so when quoting them.
+  (wall, and thread CPU time), the host's steal time over the loop (hil.run.steal); the FD profile without and
+  with SecOC. These depend on the machine's load: say so when quoting them. ``--repeat N`` runs every realtime
+  row N times, in rounds (each round every profile and scenario once, so the rows share the same minutes); a
+  cell then gives the median run and the range, and a line per profile after the table says in how many rounds
+  every realtime row without SecOC met the FD targets (misses < 0.1 %, jitter p99 <= 15 % of T, compute p99 <=
+  100 us), each round's figures beside it.
 
 Exit status 1 if a run fails.
 """
@@ -77,11 +82,19 @@ def physics(dbc: Path, work: Path, key_file: Path | None, verbose: bool) -> dict
     return figures
 
 
-def realtime(dbc: Path, work: Path, key_file: Path | None, scenario: str, node_options: tuple[str, ...] = ()) -> dict:
+FD_TARGETS = {"misses_pct": 0.1, "jitter_pct": 15.0, "compute_p99_us": 100.0}   # the issue's 1 kHz row
+RT_ROWS = (("rt_emergency", "realtime, udp_multicast netns, emergency"),
+           ("rt_us06", "realtime, udp_multicast netns, US06 leg"),
+           ("rt_emergency_secoc", "realtime, emergency, with SecOC"),
+           ("rt_us06_secoc", "realtime, US06 leg, with SecOC"))
+
+
+def realtime(dbc: Path, work: Path, key_file: Path | None, scenario: str, node_options: tuple[str, ...] = (),
+             round_: int = 0) -> dict:
     """One realtime two-process run on udp_multicast in a fresh network namespace: its timing figures.
     ``node_options``: more `hil run` options (--rt-priority N, --ecu-jit on, --idle-poll)."""
     namespace = f"fdtable-{uuid.uuid4().hex[:8]}"
-    out = work / f"rt-{scenario}-{'key' if key_file else 'nokey'}"
+    out = work / f"rt-{scenario}-{'key' if key_file else 'nokey'}-{round_}"
     command = ["ip", "netns", "exec", namespace, sys.executable, "-m", "hil", "run", scenario, "--bus",
                "udp_multicast", "--clock", "realtime", "--dbc", str(dbc), "--out", str(out), "--no-report", "--quiet",
                *node_options]
@@ -115,11 +128,51 @@ def realtime(dbc: Path, work: Path, key_file: Path | None, scenario: str, node_o
             "steal_ms": steal["steal_ms"] if steal else None}
 
 
-def _rt_cell(figures: dict) -> str:
+def _rt_cell(runs: list[dict]) -> str:
+    """One run's figures; of several, the run of median compute p99 with the range of each figure."""
+    if len(runs) == 1:
+        return _rt_figures(runs[0])
+    ordered = sorted(runs, key=lambda figures: figures["compute_p99_us"])
+    median = ordered[(len(ordered) - 1) // 2]
+    compute = [figures["compute_p99_us"] for figures in runs]
+    misses = [figures["misses_pct"] for figures in runs]
+    jitter = [figures["jitter_pct"] for figures in runs]
+    met = sum(figures["compute_p99_us"] <= FD_TARGETS["compute_p99_us"] for figures in runs)
+    return (f"median of {len(runs)}: {_rt_figures(median)}; over the runs compute p99 {min(compute):.0f}–"
+            f"{max(compute):.0f} µs (≤ 100 µs in {met} of {len(runs)}), misses {min(misses):.3f}–{max(misses):.3f} %, "
+            f"jitter p99 {min(jitter):.1f}–{max(jitter):.1f} % of T")
+
+
+def _rt_figures(figures: dict) -> str:
     steal = figures.get("steal_ms")
     return (f"misses {figures['misses_pct']:.3f} %, jitter p99 {figures['jitter_pct']:.1f} % of T, ECU compute p99 "
             f"{figures['compute_p99_us']:.0f} µs wall / {figures['compute_cpu_p99_us']:.0f} µs CPU, host steal "
             + ("unknown" if steal is None else f"{steal:.0f} ms"))
+
+
+def meets_targets(figures: dict) -> bool:
+    """The FD 1 kHz row's targets (:data:`FD_TARGETS`): misses below, jitter and compute at most."""
+    return (figures["misses_pct"] < FD_TARGETS["misses_pct"] and figures["jitter_pct"] <= FD_TARGETS["jitter_pct"]
+            and figures["compute_p99_us"] <= FD_TARGETS["compute_p99_us"])
+
+
+def rounds_summary(results: dict[str, dict]) -> list[str]:
+    """Per profile with repeated realtime rows: in how many rounds every row without SecOC met the FD targets,
+    and each round's compute p99 per row."""
+    lines = []
+    for name, result in results.items():
+        rows = [key for key, _ in RT_ROWS if key in result and not key.endswith("_secoc")]
+        if not rows or len(result[rows[0]]) < 2:
+            continue
+        rounds = list(zip(*(result[key] for key in rows)))
+        met = sum(all(meets_targets(figures) for figures in one) for one in rounds)
+        each = "; ".join(" / ".join(f"{figures['compute_p99_us']:.0f}" for figures in one) + " (steal "
+                         + " / ".join("?" if figures.get("steal_ms") is None else f"{figures['steal_ms']:.0f}"
+                                      for figures in one) + " ms)" for one in rounds)
+        lines.append(f"{name}: every realtime row without SecOC ({', '.join(key[3:] for key in rows)}) met misses "
+                     f"< 0.1 %, jitter p99 ≤ 15 % of T and compute p99 ≤ 100 µs in {met} of {len(rounds)} rounds "
+                     f"(compute p99 per round [µs], with the host's steal: {each})")
+    return lines
 
 
 def table(results: dict[str, dict]) -> str:
@@ -133,10 +186,7 @@ def table(results: dict[str, dict]) -> str:
     rows.append(["lockstep on virtual vs `hil sim --quantize`",
                  *(("bit for bit" if r["bit_for_bit"] else "DIFFERS") + f" ({r['ticks']} ticks)"
                    for r in results.values())])
-    for key, label in (("rt_emergency", "realtime, udp_multicast netns, emergency"),
-                       ("rt_us06", "realtime, udp_multicast netns, US06 leg"),
-                       ("rt_emergency_secoc", "realtime, emergency, with SecOC"),
-                       ("rt_us06_secoc", "realtime, US06 leg, with SecOC")):
+    for key, label in RT_ROWS:
         if any(key in r for r in results.values()):
             rows.append([label, *(_rt_cell(r[key]) if key in r else base.MISSING for r in results.values())])
     rows.append(["worst-case bus load", *(f"{r['bus_load_pct']:.1f} %" for r in results.values())])
@@ -152,8 +202,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="--realtime: the ECU's compiled control step (hil run --ecu-jit; default off)")
     parser.add_argument("--idle-poll", nargs="?", const="ecu", choices=("ecu", "all"), default=None,
                         help="--realtime: hil run --idle-poll [ecu|all] (default off)")
+    parser.add_argument("--repeat", type=int, default=1, metavar="N",
+                        help="--realtime: every realtime row N times, in rounds (default 1)")
     parser.add_argument("--verbose", action="store_true", help="echo each run's CLI output to stderr")
     args = parser.parse_args(argv)
+    if args.repeat < 1 or (args.repeat > 1 and not args.realtime):
+        parser.error("--repeat N: N >= 1, and more than one only with --realtime")
     node_options = (("--rt-priority", str(args.rt_priority)) if args.rt_priority else ()) + \
         (("--ecu-jit", "on") if args.ecu_jit == "on" else ()) + (("--idle-poll", args.idle_poll) if args.idle_poll else ())
     results = {}
@@ -161,22 +215,25 @@ def main(argv: list[str] | None = None) -> int:
         work = Path(folder)
         key_file = work / "throwaway.key"
         key_file.write_text(THROWAWAY_KEY + "\n")
+        places = {}
         try:
             for name, dbc in profiles().items():
-                fd = "FD" in name
-                where = work / name.split()[0]
+                where = places[name] = work / name.split()[0]
                 where.mkdir()
-                results[name] = physics(dbc, where, key_file if fd else None, args.verbose)
-                if args.realtime:
+                results[name] = physics(dbc, where, key_file if "FD" in name else None, args.verbose)
+            for round_ in range(args.repeat if args.realtime else 0):   # each round: every profile and scenario
+                for name, dbc in profiles().items():
                     for scenario in ("emergency", "us06"):
-                        results[name][f"rt_{scenario}"] = realtime(dbc, where, None, scenario, node_options)
-                        if fd:
-                            results[name][f"rt_{scenario}_secoc"] = realtime(dbc, where, key_file, scenario,
-                                                                             node_options)
+                        for key_of_run in ((None, key_file) if "FD" in name else (None,)):
+                            key = f"rt_{scenario}" + ("_secoc" if key_of_run else "")
+                            results[name].setdefault(key, []).append(
+                                realtime(dbc, places[name], key_of_run, scenario, node_options, round_))
         except base.RunFailed as exc:
             print(f"results_table_fd: {exc}", file=sys.stderr)
             return 1
     print(table(results))
+    for line in rounds_summary(results):
+        print(line)
     return 0
 
 
