@@ -14,7 +14,9 @@ import platform
 import statistics
 import time
 
-from hil.wire.codec import COUNTER_MODULUS, FrameCodec, load_dbc
+from hil.wire.codec import FrameCodec
+from hil.wire.dbc import load_dbc
+from hil.wire.e2e import COUNTER_MODULUS
 from hil.wire.fastcodec import compile_message
 
 

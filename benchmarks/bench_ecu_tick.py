@@ -36,7 +36,7 @@ import numpy as np
 from hil.nodes.tick import run_ticks
 from hil.run.config import RunConfig
 from hil.run.sim import build_cores
-from hil.wire.codec import default_dbc_path
+from hil.wire.dbc import default_dbc_path
 from stage_timing import timed
 
 PROFILES = {"classical": Path(default_dbc_path()), "fd": Path(default_dbc_path()).with_name("brake_hil_fd.dbc")}

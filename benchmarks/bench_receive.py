@@ -99,7 +99,7 @@ def _udp_bus(source: _Datagrams, fd: bool):
 
 def _frames(db, rng, node_ids, kind, count, genuine):
     """``count`` frames ``(id, data, fd)`` of one class for a node that consumes ``node_ids``."""
-    from hil.wire.codec import e2e_layout
+    from hil.wire.e2e import e2e_layout
     from hil.wire.fastcodec import profile2_crc
 
     rig = {message.frame_id: message for message in db.messages}

@@ -17,7 +17,7 @@ import numpy as np
 from hil.nodes.tick import run_ticks
 from hil.run.config import RunConfig
 from hil.run.sim import build_cores
-from hil.wire.codec import default_dbc_path, load_dbc
+from hil.wire.dbc import default_dbc_path, load_dbc
 from hil.wire.secoc import KEY_ENV, SecOC, SecocKey, secoc_profile
 
 FD_DBC = Path(default_dbc_path()).with_name("brake_hil_fd.dbc")

@@ -14,7 +14,7 @@ import time
 import can
 
 from hil.wire.bus import open_bus, parse_bus_spec
-from hil.wire.codec import load_dbc
+from hil.wire.dbc import load_dbc
 
 
 def main() -> int:

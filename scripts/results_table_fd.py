@@ -45,7 +45,7 @@ THROWAWAY_KEY = "0f0e0d0c0b0a09080706050403020100"
 
 
 def profiles() -> dict[str, Path]:
-    from hil.wire.codec import default_dbc_path
+    from hil.wire.dbc import default_dbc_path
 
     classical = Path(default_dbc_path())
     return {"classical 2 ms": classical, "FD 1 ms": classical.with_name("brake_hil_fd.dbc")}
@@ -54,7 +54,7 @@ def profiles() -> dict[str, Path]:
 def physics(dbc: Path, work: Path, key_file: Path | None, verbose: bool) -> dict:
     from hil.run.runlog import read_summary, read_trace
     from hil.wire.busload import compute_bus_load
-    from hil.wire.codec import load_dbc
+    from hil.wire.dbc import load_dbc
 
     wire = ["--dbc", str(dbc)] + (["--key", str(key_file)] if key_file else [])
     figures: dict = {}

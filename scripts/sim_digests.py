@@ -26,7 +26,7 @@ from hil.wire.faultspec import parse_fault
 
 
 def _cases() -> dict[str, RunConfig]:
-    from hil.wire.codec import default_dbc_path
+    from hil.wire.dbc import default_dbc_path
 
     fd = str(default_dbc_path().with_name("brake_hil_fd.dbc"))
     faults = (parse_fault("sensor:wheel_speed_front:stuck@0.5-1.0"),
@@ -59,7 +59,7 @@ def digests(config: RunConfig) -> tuple[int, str, str]:
     trace = hashlib.sha256()
     for name in TRACE_COLUMNS:
         trace.update(result.trace[name].tobytes())
-    from hil.wire.codec import default_dbc_path
+    from hil.wire.dbc import default_dbc_path
 
     summary = {key: value for key, value in result.summary.items() if key != "loop_wall_s"}
     checkout = str(default_dbc_path().parent.parent)   # paths into the checkout (DBC, cycle file) name it

@@ -44,7 +44,7 @@ for top in ("controller", "hil", "plant"):
         if not info.name.endswith(".__main__"):
             found[info.name] = getattr(importlib.import_module(info.name), "__file__", None)
 from controller.params import DEFAULT_CONTROLLER_FILE
-from hil.wire.codec import default_dbc_path
+from hil.wire.dbc import default_dbc_path
 from plant.params import DEFAULT_VEHICLE_FILE
 from plant.scenarios import US06_CSV
 print(json.dumps({

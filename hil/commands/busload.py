@@ -5,7 +5,7 @@ import argparse
 from pathlib import Path
 
 from hil.wire.busload import compute_bus_load, format_bus_load, unsent_sensor_messages
-from hil.wire.codec import load_dbc
+from hil.wire.dbc import load_dbc
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
 
     from hil.run.conformance import format_checks, format_frame_table, frame_table, junit_xml
     from hil.run.config import TIME_SCALE_RANGE, RunConfig
-    from hil.wire.codec import load_dbc
+    from hil.wire.dbc import load_dbc
 
     db = load_dbc(args.dbc)
     frame_table(db, args.node)   # the node exists and transmits: checked before anything runs

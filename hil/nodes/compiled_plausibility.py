@@ -22,7 +22,7 @@ from operator import itemgetter
 from hil.errors import HilError
 from hil.nodes.plausibility import (SLIP_CHECK_MIN_SPEED_MPS, SLIP_GRID, InputPlausibility)
 from hil.run.jit_cache import use_default_cache_dir
-from hil.wire.codec import COUNTER_MODULUS
+from hil.wire.e2e import COUNTER_MODULUS
 
 _WHEELS = ("wheel_speed_front_radps", "wheel_speed_rear_radps")
 _FIELDS = ("vehicle_speed_mps", "vehicle_accel_mps2") + _WHEELS + ("motor_speed_front_radps", "motor_speed_rear_radps")

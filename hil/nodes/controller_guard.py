@@ -18,7 +18,7 @@ import math
 from operator import attrgetter
 
 from controller.brake_controller import ControllerOutput, Mode, safe_state_output
-from hil.wire.codec import get_message
+from hil.wire.dbc import get_message
 from hil.wire.signals import rig_messages
 
 FAULT_KINDS = ("raised", "bad_output", "non_finite", "out_of_range")

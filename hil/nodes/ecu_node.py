@@ -37,7 +37,8 @@ from hil.errors import HilError
 from hil.nodes.ecu_side import EcuCore
 from hil.nodes.node import Node
 from hil.nodes.streamstats import StreamStats
-from hil.wire.codec import FrameCodec, cycle_time_s, get_message
+from hil.wire.codec import FrameCodec
+from hil.wire.dbc import cycle_time_s, get_message
 from hil.wire.signals import rig_messages
 
 ECU_TRACE_FIELDS = ("tick", "wall_s", "sim_time_s", "compute_us", "fault_flags") + (

@@ -30,7 +30,8 @@ from hil.nodes.controller_guard import ControllerGuard
 from hil.nodes.controllers import build_controller
 from hil.nodes.plausibility import MOTOR_OF_WHEEL, InputPlausibility
 from hil.nodes.reaction import ReactionTimeline
-from hil.wire.codec import ReceiveSupervisor, cycle_time_s, dbc_label, get_message
+from hil.wire.codec import ReceiveSupervisor
+from hil.wire.dbc import cycle_time_s, dbc_label, get_message
 from hil.wire.protocol import ProtocolConstants
 from hil.wire.signals import PEDAL_SIGNAL, rig_messages
 from plant.equations import slip_ratio

@@ -26,7 +26,9 @@ from hil.errors import HilError
 from hil.nodes.node import Node
 from hil.nodes.plant_side import PlantCore, RunSettings, sensor_frames
 from hil.nodes.trace import TRACE_COLUMNS
-from hil.wire.codec import COUNTER_MODULUS, SYNC_FRAMES, FrameCodec, cycle_time_s, get_message
+from hil.wire.codec import FrameCodec
+from hil.wire.dbc import cycle_time_s, get_message
+from hil.wire.e2e import COUNTER_MODULUS, SYNC_FRAMES
 from hil.wire.protocol import ProtocolConstants
 from hil.wire.signals import rig_messages, signals_from_fields
 from plant.params import VehicleParams

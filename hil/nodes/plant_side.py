@@ -19,7 +19,8 @@ from operator import attrgetter
 import numpy as np
 
 from hil.errors import HilError
-from hil.wire.codec import ReceiveSupervisor, cycle_time_s, get_message
+from hil.wire.codec import ReceiveSupervisor
+from hil.wire.dbc import cycle_time_s, get_message
 from hil.wire.signals import rig_messages
 from plant.driver import PedalCommand
 from plant.actuators import ActuatorSet, ActuatorStates, actuate

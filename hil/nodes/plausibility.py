@@ -186,7 +186,7 @@ import math
 from dataclasses import dataclass
 
 from controller.stuck_signal import StuckSignal, stuck_frames
-from hil.wire.codec import COUNTER_MODULUS
+from hil.wire.e2e import COUNTER_MODULUS
 
 SENSOR_NOISE_SIGMAS = 6.0        # how many sigma of the WSS slip noise a reading may differ by
 WSS_SLIP_NOISE_RELATIVE = 0.05   # the WSS's relative slip error (its data sheet: plant.sensors)

@@ -6,7 +6,7 @@ import numpy as np
 from hil.nodes.streamstats import StreamStats, is_stream_stats
 from hil.nodes.trace import TRACE_COLUMNS
 from hil.run.metadata import run_summary, streamed_run_summary
-from hil.wire.codec import cycle_time_s
+from hil.wire.dbc import cycle_time_s
 from hil.wire.signals import rig_messages
 
 

@@ -203,7 +203,7 @@ class RunConfig:
             if key in values:
                 values[key] = str(values[key])
         if values.get("dbc_file") is not None:   # a profile name (--dbc fd) becomes the packaged file's path
-            from hil.wire.codec import resolve_dbc
+            from hil.wire.dbc import resolve_dbc
 
             values["dbc_file"] = str(resolve_dbc(values["dbc_file"]))
         return cls(**values)
@@ -303,7 +303,7 @@ class RunConfig:
 
     def load_dbc(self):
         """The DBC, checked for everything the rig needs before any run starts (one-line errors naming it)."""
-        from hil.wire.codec import load_dbc
+        from hil.wire.dbc import load_dbc
 
         from hil.wire.faultspec import check_against_dbc
 
@@ -318,7 +318,7 @@ class RunConfig:
 
         A key for a DBC without authenticated messages is refused (one line), as is a malformed key.
         """
-        from hil.wire.codec import dbc_label
+        from hil.wire.dbc import dbc_label
         from hil.wire.secoc import KEY_ENV, load_key, secoc_profile
 
         key = load_key(self.key_file)
@@ -430,7 +430,7 @@ def check_rig_dbc(db) -> None:
     """Every message and signal the rig sends or reads is in ``db``, the periodic ones with a cycle time,
     and the protocol's value tables are there: a DBC lacking any of them is refused at start-up with
     one line naming the file, not half-way through a run."""
-    from hil.wire.codec import dbc_label
+    from hil.wire.dbc import dbc_label
     from hil.wire.protocol import ProtocolConstants
     from hil.wire.signals import rig_messages
 

@@ -48,7 +48,8 @@ from statistics import median
 from xml.etree import ElementTree
 
 from hil.errors import HilError
-from hil.wire.codec import dbc_label, e2e_layout
+from hil.wire.dbc import dbc_label
+from hil.wire.e2e import e2e_layout
 from hil.wire.fastcodec import profile2_crc
 from hil.wire.secoc import secoc_trailer
 

@@ -24,7 +24,7 @@ import itertools
 import threading
 
 from hil.run.conformance import DEFAULT_NODE, SensorDriver, check_record, frame_table
-from hil.wire.codec import e2e_layout
+from hil.wire.e2e import e2e_layout
 from hil.wire.fastcodec import profile2_crc
 from hil.wire.secoc import secoc_trailer
 

@@ -1,4 +1,4 @@
-"""Wire codec for the rig bus: DBC loading, AUTOSAR E2E Profile 2, receive supervision.
+"""Wire codec for the rig bus: frames to and from signals with AUTOSAR E2E Profile 2, and receive supervision.
 
 The DBC (``dbc/brake_hil.dbc``) is the single source of truth for layouts, ranges,
 cycle times (``GenMsgCycleTime`` [ms]) and the E2E data IDs (``E2E_DataID``); nothing
@@ -16,23 +16,13 @@ Two codecs with one behaviour:
   ``cantools.autosar.end_to_end.apply_profile2_crc`` / ``check_profile2_crc``. Also used
   for any message the generator does not cover (multiplexed, float-typed signals).
 
-E2E Profile 2 (as laid out in the DBC): byte 0 = ``<Msg>_CRC``, byte 1 bits 0..3 =
-``<Msg>_Counter``. The CRC is CRC8H2F (poly 0x2F, init 0xFF, xor-out 0xFF) over bytes
-1..DLC-1 followed by the data ID. The data ID is a plain ``int`` read from the message's
-``E2E_DataID`` attribute: cantools only attaches ``Message.autosar.e2e`` for ARXML, so a
-DBC ``Message`` cannot carry it. One data ID per message is used for every counter value
-(i.e. a Profile 2 DataIDList whose 16 entries are all equal).
-
-:func:`load_dbc` records the file it read on the returned database (attribute
-:data:`DBC_PATH_ATTRIBUTE`, read back with :func:`dbc_path`), so DBC errors raised later
-(unknown message, missing cycle time, bad E2E layout) read ``DBC file <path>: ...``.
+The DBC's loading and lookups are :mod:`hil.wire.dbc`; the E2E layout it declares, :mod:`hil.wire.e2e`.
 
 Nothing here reads a clock: every time-dependent call takes ``now_s`` [s].
 """
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from pathlib import Path
 from types import MappingProxyType
 from typing import Iterable, Mapping
 
@@ -41,159 +31,10 @@ from cantools.autosar.end_to_end import apply_profile2_crc, check_profile2_crc
 from cantools.database.can import Database, Message
 
 from hil.errors import HilError
+from hil.wire.dbc import cycle_time_s, dbc_label, get_message
+from hil.wire.e2e import COUNTER_MODULUS, MAX_DELTA_COUNTER, SYNC_FRAMES, E2eLayout, e2e_layout
 from hil.wire.fastcodec import CompiledMessage, check_number, compile_message, signal_set_error
 from hil.wire.secoc import secoc_trailer
-
-COUNTER_MODULUS = 16  # Profile 2 alive counter is 4 bit (AUTOSAR E2E spec, not a tunable)
-# AUTOSAR E2E Profile 2 receiver configuration (the rig's contract, documented in the README):
-# MaxDeltaCounter: a counter step of 2..3 (one or two frames lost, the most the 3-cycle freshness
-# timeout tolerates) is OK-SOME-LOST and accepted; a larger step is WRONG-SEQUENCE: rejected, and
-# the receiver resynchronises: it accepts again with the SYNC_FRAMES-th consecutive in-sequence
-# frame (E2E_P02 SyncCounter). Every CRC-valid frame moves the reference counter, so a burst of
-# forged frames with the right CRC cannot lock the genuine sender out: SYNC_FRAMES of its frames
-# after the burst and it is back.
-MAX_DELTA_COUNTER = 3
-SYNC_FRAMES = 2
-
-# Name of the attribute load_dbc sets on the cantools Database: the Path it was read from.
-DBC_PATH_ATTRIBUTE = "hil_dbc_path"
-
-
-def default_dbc_path() -> Path:
-    """The rig's ``brake_hil.dbc``, shipped inside the package as ``hil.dbc`` (importlib.resources).
-
-    The build maps the package ``hil.dbc`` to the repository's top-level ``dbc/`` folder
-    (pyproject ``package-dir``). setuptools' editable finder cannot import a sub-package that
-    lies outside its parent and has no ``__init__.py``, so an editable install (and a bare
-    checkout) reads the same file from ``dbc/`` beside the ``hil`` package.
-    """
-    from importlib import resources
-
-    try:
-        shipped = resources.files("hil.dbc") / "brake_hil.dbc"
-    except ModuleNotFoundError:
-        return Path(__file__).resolve().parents[2] / "dbc" / "brake_hil.dbc"
-    if isinstance(shipped, Path):
-        return shipped
-    import atexit
-    import contextlib
-
-    extracted = contextlib.ExitStack()  # a zipped install: a temporary copy, removed at exit
-    atexit.register(extracted.close)
-    return extracted.enter_context(resources.as_file(shipped))
-
-
-# short names of the packaged profiles for --dbc (a file of that name in the working folder wins)
-DBC_PROFILES = {"classical": "brake_hil.dbc", "fd": "brake_hil_fd.dbc"}
-
-
-def resolve_dbc(path: Path | str | None) -> Path | str | None:
-    """``path`` as given, or the packaged DBC of a profile name (``classical``, ``fd``) that is no file here."""
-    if path is not None and str(path) in DBC_PROFILES and not Path(path).exists():
-        return default_dbc_path().with_name(DBC_PROFILES[str(path)])
-    return path
-
-
-def load_dbc(path: Path | str | None = None) -> Database:
-    """Load the rig DBC with ``strict=True``; any problem is one-line :class:`HilError`.
-
-    ``path``: a DBC file, or a profile name of :data:`DBC_PROFILES`. The returned database remembers its
-    file (:func:`dbc_path`) for later error messages.
-    """
-    path = resolve_dbc(path)
-    dbc_path_ = Path(path) if path is not None else default_dbc_path()
-    if dbc_path_.is_dir():
-        raise HilError(f"DBC file {dbc_path_}: is a directory")
-    if not dbc_path_.is_file():
-        raise HilError(f"DBC file {dbc_path_}: not found")
-    try:
-        db = cantools.database.load_file(dbc_path_, database_format="dbc", strict=True)
-    except (cantools.database.Error, ValueError, OSError, UnicodeDecodeError) as exc:
-        detail = " ".join(str(exc).split()) or type(exc).__name__
-        raise HilError(f"DBC file {dbc_path_}: {detail}") from exc
-    if not isinstance(db, Database) or not db.messages:
-        raise HilError(f"DBC file {dbc_path_}: defines no messages")
-    setattr(db, DBC_PATH_ATTRIBUTE, dbc_path_)
-    return db
-
-
-def dbc_path(db: Database) -> Path | None:
-    """The file ``db`` was loaded from by :func:`load_dbc` (``None`` for other databases)."""
-    return getattr(db, DBC_PATH_ATTRIBUTE, None)
-
-
-def dbc_label(db: Database) -> str:
-    """``DBC file <path>`` (or just ``DBC``): the prefix of every error about ``db``."""
-    path = dbc_path(db)
-    return "DBC" if path is None else f"DBC file {path}"
-
-
-def get_message(db: Database, message_name: str) -> Message:
-    try:
-        return db.get_message_by_name(message_name)
-    except KeyError:
-        raise HilError(f"{dbc_label(db)}: unknown CAN message {message_name!r}") from None
-
-
-def cycle_time_s(db: Database, message_name: str) -> float:
-    """Cycle time [s] from the message's ``GenMsgCycleTime`` [ms]."""
-    message = get_message(db, message_name)
-    if not message.cycle_time:
-        raise HilError(f"{dbc_label(db)}: CAN message {message_name} has no GenMsgCycleTime "
-                       "(event-driven)")
-    return message.cycle_time / 1000.0
-
-
-@dataclass(frozen=True)
-class E2eLayout:
-    """Profile 2 protection of one message, as declared in the DBC."""
-
-    data_id: int
-    crc_signal: str
-    counter_signal: str
-    length: int | None = None   # bytes of the authentic PDU the CRC covers (1..length-1); None: the frame
-
-
-# (start, length) of CRC and Counter per byte order: byte 0, and byte 1 bits 0..3. A
-# Motorola (big-endian) signal's start is its most significant bit.
-_PROFILE2_POSITIONS = {"little_endian": (0, 8, 8, 4), "big_endian": (7, 8, 11, 4)}
-
-
-def e2e_layout(message: Message) -> E2eLayout | None:
-    """The message's E2E layout, or ``None`` for unprotected (rig-only) messages.
-
-    A message is protected iff it has ``<Msg>_CRC`` and ``<Msg>_Counter``; it must then
-    also set ``E2E_DataID`` explicitly (0..255, else :class:`HilError`), and both signals
-    must be plain unsigned raw fields (scale 1, offset 0) at the Profile 2 positions.
-    """
-    crc_name, counter_name = f"{message.name}_CRC", f"{message.name}_Counter"
-    names = {signal.name for signal in message.signals}
-    attribute = message.dbc.attributes.get("E2E_DataID") if message.dbc else None
-    if crc_name not in names and counter_name not in names:
-        if attribute is not None:
-            raise HilError(f"CAN message {message.name} has E2E_DataID but no CRC/Counter signals")
-        return None
-    if crc_name not in names or counter_name not in names:
-        raise HilError(f"CAN message {message.name} needs both {crc_name} and {counter_name}")
-    if attribute is None:
-        raise HilError(f"CAN message {message.name} is E2E protected but sets no E2E_DataID")
-    data_id = int(attribute.value)
-    if not 0 <= data_id <= 0xFF:
-        raise HilError(f"CAN message {message.name}: E2E_DataID {data_id} is not a byte (0..255)")
-    crc = message.get_signal_by_name(crc_name)
-    counter = message.get_signal_by_name(counter_name)
-    if (crc.byte_order != counter.byte_order
-            or (crc.start, crc.length, counter.start, counter.length)
-            != _PROFILE2_POSITIONS[crc.byte_order]):
-        raise HilError(f"CAN message {message.name}: CRC/Counter not at Profile 2 positions")
-    for signal in (crc, counter):
-        if signal.is_signed or signal.conversion.is_float or signal.scale != 1 or signal.offset != 0:
-            raise HilError(f"CAN message {message.name}: {signal.name} must be an unsigned raw "
-                           "field (scale 1, offset 0)")
-    trailer = secoc_trailer(message)     # SecOC: the CRC covers the authentic PDU before the trailer
-    if trailer is not None:
-        return E2eLayout(data_id, crc_name, counter_name, trailer[0])
-    return E2eLayout(data_id, crc_name, counter_name)
 
 
 def trailer_signals(message: Message) -> tuple[str, ...]:

@@ -15,7 +15,9 @@ from dataclasses import asdict
 from typing import Mapping
 
 from hil.errors import HilError
-from hil.wire.codec import DecodedFrame, RxCounters, e2e_layout, get_message, trailer_signals
+from hil.wire.codec import DecodedFrame, RxCounters, trailer_signals
+from hil.wire.dbc import get_message
+from hil.wire.e2e import e2e_layout
 
 
 class ExactCodec:

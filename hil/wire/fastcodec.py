@@ -52,7 +52,7 @@ except ImportError:     # a cantools without conversion classes: every message s
 from hil.errors import HilError
 
 if TYPE_CHECKING:
-    from hil.wire.codec import E2eLayout
+    from hil.wire.e2e import E2eLayout
 
 # Encoder: (signals, alive counter, clamp, clamped counts) -> frame bytes.
 Encoder = Callable[[Mapping[str, float], int, bool, dict], bytes]

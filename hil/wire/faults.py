@@ -28,7 +28,8 @@ from collections import deque
 import can
 import numpy as np
 
-from hil.wire.codec import COUNTER_MODULUS, FrameCodec, e2e_layout
+from hil.wire.codec import FrameCodec
+from hil.wire.e2e import COUNTER_MODULUS, e2e_layout
 from hil.wire.faultspec import FaultSpec
 from hil.wire.fastcodec import profile2_crc
 

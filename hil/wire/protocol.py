@@ -24,7 +24,7 @@ from typing import Mapping
 from cantools.database.can import Database
 
 from hil.errors import HilError
-from hil.wire.codec import dbc_label, get_message
+from hil.wire.dbc import dbc_label, get_message
 
 
 @dataclass(frozen=True)

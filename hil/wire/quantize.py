@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from cantools.database.conversion import IdentityConversion, LinearIntegerConversion
 
-from hil.wire.codec import get_message
+from hil.wire.dbc import get_message
 
 
 class SignalQuantizer:

@@ -37,7 +37,7 @@ def period_ms(control_period_s: float) -> int:
 
 def retimed_dbc_text(text: str, db, control_period_s: float) -> str:
     """``text`` (the DBC ``db`` was loaded from) with its cycle times for control period ``control_period_s``."""
-    from hil.wire.codec import get_message
+    from hil.wire.dbc import get_message
     from hil.wire.signals import control_period_from_dbc, rig_messages
 
     new_ms = period_ms(control_period_s)
@@ -63,7 +63,7 @@ _FILES: dict = {}
 def retimed_dbc_file(control_period_s: float, dbc_file: str | None = None, folder: Path | None = None) -> Path:
     """The rig's DBC (``dbc_file``, default the packaged one) retimed, written once per process into
     ``folder`` (default: a temporary folder of this process); its path."""
-    from hil.wire.codec import default_dbc_path, load_dbc
+    from hil.wire.dbc import default_dbc_path, load_dbc
 
     source = Path(dbc_file) if dbc_file else default_dbc_path()
     key = (str(source), period_ms(control_period_s), str(folder))

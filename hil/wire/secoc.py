@@ -3,7 +3,7 @@
 Layout (declared in the DBC, as the E2E layout is): a message is authenticated iff it has the
 signals ``<Msg>_Freshness`` and ``<Msg>_MAC``, in this order, byte-aligned, Intel, unsigned raw
 fields, the MAC ending the frame. Everything before the freshness field is the *authentic PDU*
-(the E2E CRC covers it alone; see :func:`hil.wire.codec.e2e_layout`). Message attribute
+(the E2E CRC covers it alone; see :func:`hil.wire.e2e.e2e_layout`). Message attribute
 ``SecOC_DataID`` (16 bit) names the PDU in the MAC; the database attributes
 ``SecOC_FreshnessValueLength`` (bits of the full freshness value, 64) and
 ``SecOC_AcceptanceWindow`` (W, frames) complete it.
@@ -44,6 +44,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hil.errors import HilError
+from hil.wire.dbc import dbc_label
 
 KEY_ENV = "HIL_SECOC_KEY"
 FRESHNESS_SUFFIX = "_Freshness"
@@ -168,8 +169,6 @@ class SecocProfile:
 
 def secoc_profile(db) -> SecocProfile | None:
     """The DBC's SecOC profile, or None when no message is authenticated."""
-    from hil.wire.codec import dbc_label
-
     layouts = {}
     for message in db.messages:
         try:

@@ -120,7 +120,7 @@ def rig_messages(db) -> RigMessages:
     if cached is not None:
         return cached
     from hil.errors import HilError
-    from hil.wire.codec import dbc_label
+    from hil.wire.dbc import dbc_label
 
     label = dbc_label(db)
     carriers: dict[str, str] = {}
@@ -176,7 +176,7 @@ def rig_messages(db) -> RigMessages:
 
 def control_period_from_dbc(db) -> float:
     """The ECU's control period T: the GenMsgCycleTime of the command frames [s]."""
-    from hil.wire.codec import cycle_time_s
+    from hil.wire.dbc import cycle_time_s
 
     return cycle_time_s(db, rig_messages(db).control_period_message)
 

@@ -14,7 +14,7 @@ from scipy.optimize import brentq, minimize_scalar
 
 from controller.brake_controller import Measurements, Mode
 from controller.params import ControllerParams, load_controller
-from hil.wire.codec import load_dbc
+from hil.wire.dbc import load_dbc
 from hil.run.config import RunConfig
 from hil.run.result import RunResult
 from hil.run.sim import simulate

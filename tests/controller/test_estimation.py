@@ -382,7 +382,7 @@ def test_release_holds_the_rear_net_torque_at_zero():
 def test_the_guards_motor_speed_resolution_is_the_dbcs(profile):
     """The accelerometer guard's bound counts one MotorSpeedRear LSB: the factor both DBCs give that signal."""
     from controller.estimation import MOTOR_SPEED_LSB_RADPS
-    from hil.wire.codec import default_dbc_path, load_dbc
+    from hil.wire.dbc import default_dbc_path, load_dbc
 
     db = load_dbc(default_dbc_path().with_name(profile))
     (signal,) = [s for m in db.messages for s in m.signals if s.name == "MotorSpeedRear"]

@@ -58,7 +58,7 @@ def assert_two_processes_equal_single_thread(args: list[str], namespace: str, tm
 
 def authenticated(dbc: Path) -> bool:
     """Whether ``dbc`` declares SecOC-authenticated messages (then a run of it takes the tests' key)."""
-    from hil.wire.codec import load_dbc
+    from hil.wire.dbc import load_dbc
     from hil.wire.secoc import secoc_profile
 
     return secoc_profile(load_dbc(dbc)) is not None

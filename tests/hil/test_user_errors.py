@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from hil.wire.bus import python_can_config, vcan_state
-from hil.wire.codec import default_dbc_path
+from hil.wire.dbc import default_dbc_path
 
 TIMEOUT_S = 120
 FD_DBC = default_dbc_path().with_name("brake_hil_fd.dbc")

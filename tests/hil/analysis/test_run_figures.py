@@ -15,7 +15,7 @@ import pytest
 from matplotlib import image as mpimg
 
 from hil.cli import main
-from hil.wire.codec import load_dbc
+from hil.wire.dbc import load_dbc
 from hil.wire.signals import rig_messages
 
 _RIG = rig_messages(load_dbc())

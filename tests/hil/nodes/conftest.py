@@ -9,7 +9,7 @@ import pytest
 
 from controller.params import load_controller
 from hil.nodes.ecu_node import EcuNode
-from hil.wire.codec import load_dbc
+from hil.wire.dbc import load_dbc
 from rig_testkit import authenticated, run_hil
 
 

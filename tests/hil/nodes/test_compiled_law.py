@@ -30,7 +30,7 @@ from hil.nodes.trace import TRACE_COLUMNS
 from hil.run.batch import Overrides, case_setup
 from hil.run.config import RunConfig
 from hil.run.sim import build_cores, simulate
-from hil.wire.codec import resolve_dbc
+from hil.wire.dbc import resolve_dbc
 
 FD = str(resolve_dbc("fd"))
 SPEED_BY_SURFACE_MPS = {"dry": 12.0, "wet": 12.0, "snow": 8.0, "ice": 5.0}   # every stop ~1-4 s

@@ -26,7 +26,7 @@ from hil.nodes.trace import TRACE_COLUMNS
 from hil.run.config import RunConfig
 from hil.run.faultrun import FaultPlan, build_faulty_cores
 from hil.run.sim import build_cores
-from hil.wire.codec import resolve_dbc
+from hil.wire.dbc import resolve_dbc
 from hil.wire.faultspec import parse_fault
 
 FD = str(resolve_dbc("fd"))

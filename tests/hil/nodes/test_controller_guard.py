@@ -15,7 +15,7 @@ import pytest
 from controller.brake_controller import ControllerOutput, Mode
 from controller.params import load_controller
 from hil.nodes.controller_guard import ControllerGuard
-from hil.wire.codec import load_dbc
+from hil.wire.dbc import load_dbc
 
 BASE = ControllerOutput(Mode.SMC_BRAKING, -120.0, -80.0, 1500.0, 900.0)
 

@@ -13,7 +13,8 @@ from controller.params import load_controller
 from hil.nodes.ecu_side import EcuCore
 from hil.nodes.plant_side import sensor_frames, sensor_schedule
 from hil.nodes.plausibility import PlausibilityBounds
-from hil.wire.codec import FrameCodec, default_dbc_path, get_message, load_dbc
+from hil.wire.codec import FrameCodec
+from hil.wire.dbc import default_dbc_path, get_message, load_dbc
 from hil.wire.protocol import ProtocolConstants
 from hil.wire.signals import control_period_from_dbc, rig_messages
 from plant.params import load_vehicle
@@ -167,7 +168,7 @@ def test_lockstep_ends_only_on_an_e2e_valid_stop_for_the_last_acknowledged_tick(
     rig.encode(SYNC_MESSAGE, {"SyncTick": 0, "RunState": 0}, counter=4)   # the plant's sequence goes on from 5
     thread.join(timeout=0.5)
     assert thread.is_alive() and node.end_reason is None
-    from hil.wire.codec import SYNC_FRAMES
+    from hil.wire.e2e import SYNC_FRAMES
 
     for _ in range(SYNC_FRAMES + 1):   # the plant's Stop, as it sends it (E2E resync after the forged frames)
         plant_bus.send(_messages([rig.encode(SYNC_MESSAGE, {"SyncTick": 2, "RunState": PROTOCOL.run_state_stop})])[0])

@@ -8,7 +8,8 @@ from controller.brake_controller import Mode
 from controller.params import load_controller
 from hil.nodes.ecu_node import EcuNode
 from hil.nodes.plant_side import sensor_frames, sensor_schedule
-from hil.wire.codec import FrameCodec, load_dbc
+from hil.wire.codec import FrameCodec
+from hil.wire.dbc import load_dbc
 from hil.wire.protocol import ProtocolConstants
 from hil.wire.signals import rig_messages
 from plant.params import load_vehicle

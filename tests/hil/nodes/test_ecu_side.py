@@ -6,7 +6,7 @@ import pytest
 from controller.brake_controller import Measurements
 from hil.run.config import RunConfig
 from hil.run.sim import build_cores
-from hil.wire.codec import resolve_dbc
+from hil.wire.dbc import resolve_dbc
 from hil.wire.signals import rig_messages
 
 TICKS = 60   # past the first frame of every input (BMS_Limits: 100 ms on FD, 100 ms classical)

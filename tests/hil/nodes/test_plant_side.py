@@ -10,7 +10,7 @@ from hil.errors import HilError
 from hil.nodes.plant_side import SensorFramer, sensor_schedule
 from hil.run.config import RunConfig
 from hil.run.sim import build_cores
-from hil.wire.codec import default_dbc_path
+from hil.wire.dbc import default_dbc_path
 
 FD = str(Path(default_dbc_path()).with_name("brake_hil_fd.dbc"))
 

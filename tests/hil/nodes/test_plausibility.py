@@ -481,7 +481,7 @@ def test_unit_a_motor_speed_agreeing_with_neither_reading_is_no_substitute(check
 def test_unit_the_fast_frame_with_its_own_motor_speed_implausible_is_refused():
     """The FD profile's fast frame carries the motor speeds (no age): the substitute is the frame's own, and only
     while that itself passes the motor-speed rate bound."""
-    from hil.wire.codec import default_dbc_path
+    from hil.wire.dbc import default_dbc_path
 
     setup = RunConfig("emergency", dbc_file=str(default_dbc_path().with_name("brake_hil_fd.dbc"))).load()
     bounds = PlausibilityBounds.from_vehicle(setup.controller.model, setup.db)
@@ -511,7 +511,7 @@ def test_unit_the_check_built_for_a_controller_is_the_ecus(dbc):
     reference speed."""
     from pathlib import Path
 
-    from hil.wire.codec import default_dbc_path
+    from hil.wire.dbc import default_dbc_path
 
     path = Path(default_dbc_path())
     setup = RunConfig("emergency", dbc_file=str(path if dbc == "classical" else path.with_name("brake_hil_fd.dbc"))

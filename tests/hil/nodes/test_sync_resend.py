@@ -17,7 +17,8 @@ from hil.nodes.tick import run_ticks
 from hil.run.config import RunConfig
 from hil.run.sim import build_cores
 from hil.wire.bus import BusSpec, open_bus
-from hil.wire.codec import FrameCodec, get_message
+from hil.wire.codec import FrameCodec
+from hil.wire.dbc import get_message
 from hil.wire.protocol import ProtocolConstants
 from hil.wire.signals import rig_messages
 

@@ -17,7 +17,7 @@ import pytest
 
 from hil.run.runlog import read_summary, read_trace
 from hil.wire.bus import vcan_state
-from hil.wire.codec import load_dbc
+from hil.wire.dbc import load_dbc
 from rig_testkit import REPO, run_hil
 
 pytestmark = [pytest.mark.vcan,

@@ -28,7 +28,8 @@ import numpy as np
 import pytest
 
 from hil.wire.bus import vcan_state
-from hil.wire.codec import COUNTER_MODULUS, e2e_layout, load_dbc
+from hil.wire.dbc import load_dbc
+from hil.wire.e2e import COUNTER_MODULUS, e2e_layout
 from hil.run.runlog import read_summary, read_trace
 from hil.wire.signals import rig_messages
 from rig_testkit import REPO, authenticated, run_hil

@@ -14,7 +14,7 @@ import cantools
 import numpy as np
 import pytest
 
-from hil.wire.codec import default_dbc_path
+from hil.wire.dbc import default_dbc_path
 from rig_testkit import fresh_virtual_channel, run_cli
 
 

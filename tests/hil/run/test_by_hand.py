@@ -21,7 +21,7 @@ import can
 import pytest
 
 from hil.run.runlog import read_trace
-from hil.wire.codec import default_dbc_path, load_dbc
+from hil.wire.dbc import default_dbc_path, load_dbc
 from hil.wire.signals import rig_messages
 
 UDP_GROUP = "239.74.163.2"

@@ -21,7 +21,7 @@ from hil.errors import HilError
 from hil.run.conformance import format_frame_table, frame_table, junit_xml
 from hil.run.conformance_selftest import EXPECTED_FAILURE, KEY_VARIANTS, VARIANTS, _fastest_tx, simulate_builtin, \
     variants
-from hil.wire.codec import load_dbc
+from hil.wire.dbc import load_dbc
 from hil.wire.secoc import KEY_ENV, parse_key, secoc_profile
 from rig_testkit import stop_process
 

@@ -9,7 +9,7 @@ import pytest
 
 from hil.run.config import RunConfig
 from hil.run.sim import run_cores, simulate
-from hil.wire.codec import load_dbc
+from hil.wire.dbc import load_dbc
 from hil.wire.signals import rig_messages
 from plant.sensors import Accelerometer
 from plant.tire import peak_friction

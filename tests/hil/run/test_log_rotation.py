@@ -12,7 +12,7 @@ import pytest
 
 from hil.cli import main
 from hil.run.logger import log_pieces
-from hil.wire.codec import default_dbc_path
+from hil.wire.dbc import default_dbc_path
 
 
 def _run(tmp_path, name, *options):

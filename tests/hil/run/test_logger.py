@@ -8,7 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hil.run.logger import BusLogger, candump_line
-from hil.wire.codec import FrameCodec, load_dbc
+from hil.wire.codec import FrameCodec
+from hil.wire.dbc import load_dbc
 
 
 @settings(max_examples=300, deadline=None)

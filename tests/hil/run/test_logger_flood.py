@@ -16,7 +16,7 @@ import json, sys, time
 import can
 from hil.run.logger import BusLogger
 from hil.wire.bus import open_bus, parse_bus_spec
-from hil.wire.codec import load_dbc
+from hil.wire.dbc import load_dbc
 
 db = load_dbc()
 spec = parse_bus_spec("udp_multicast")
@@ -68,7 +68,7 @@ import can
 import hil.run.logger as logging_
 from hil.run.logger import BusLogger
 from hil.wire.bus import open_bus, parse_bus_spec
-from hil.wire.codec import load_dbc
+from hil.wire.dbc import load_dbc
 
 db = load_dbc(sys.argv[2])
 spec = parse_bus_spec("udp_multicast")

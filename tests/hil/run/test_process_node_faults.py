@@ -19,7 +19,7 @@ import pytest
 from controller.brake_controller import Mode
 from hil.cli import main
 from hil.run.runlog import read_node_trace
-from hil.wire.codec import default_dbc_path
+from hil.wire.dbc import default_dbc_path
 
 pytestmark = pytest.mark.netns
 PERIOD = 0.002

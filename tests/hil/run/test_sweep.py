@@ -203,7 +203,7 @@ def test_the_control_period_is_a_sweep_parameter_and_each_case_equals_hil_sim_on
 def test_a_retimed_dbc_keeps_the_slower_frames_on_whole_ticks():
     from hil.errors import HilError
     from hil.nodes.plant_side import sensor_schedule
-    from hil.wire.codec import load_dbc
+    from hil.wire.dbc import load_dbc
     from hil.wire.retime import retimed_dbc_file
     from hil.wire.signals import control_period_from_dbc
 

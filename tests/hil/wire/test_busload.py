@@ -5,7 +5,7 @@ import pytest
 
 from hil.wire.busload import compute_bus_load, worst_case_frame_bits
 from hil.cli import main
-from hil.wire.codec import load_dbc
+from hil.wire.dbc import load_dbc
 from hil.errors import HilError
 
 
@@ -60,7 +60,7 @@ def test_fd_frame_bits_counted_by_hand():
 
 
 def test_fd_profile_at_1_khz_at_most_40_percent(capsys):
-    from hil.wire.codec import default_dbc_path
+    from hil.wire.dbc import default_dbc_path
 
     fd_dbc = default_dbc_path().with_name("brake_hil_fd.dbc")
     load = compute_bus_load(load_dbc(fd_dbc))

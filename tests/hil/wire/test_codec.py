@@ -5,7 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil.wire.codec import FrameCodec, ReceiveSupervisor, cycle_time_s, load_dbc
+from hil.wire.codec import FrameCodec, ReceiveSupervisor
+from hil.wire.dbc import cycle_time_s, load_dbc
 from hil.errors import HilError
 
 DB = load_dbc()
@@ -132,7 +133,7 @@ def test_counter_jump_counted_frame_accepted():
 
 
 def test_wrong_sequence_rejected_then_resynchronised_after_sync_frames():
-    from hil.wire.codec import MAX_DELTA_COUNTER, SYNC_FRAMES
+    from hil.wire.e2e import MAX_DELTA_COUNTER, SYNC_FRAMES
 
     codec = FrameCodec(DB)
     supervisor = ReceiveSupervisor(codec)
@@ -151,7 +152,7 @@ def test_wrong_sequence_rejected_then_resynchronised_after_sync_frames():
 def test_burst_of_forged_right_crc_frames_does_not_lock_out_the_genuine_sender(reference):
     import numpy as np
 
-    from hil.wire.codec import SYNC_FRAMES
+    from hil.wire.e2e import SYNC_FRAMES
 
     genuine, forger = FrameCodec(DB), FrameCodec(DB)
     receiver = FrameCodec(DB, reference=reference)

@@ -32,7 +32,8 @@ from cantools.autosar.end_to_end import apply_profile2_crc, check_profile2_crc
 from cantools.database import EncodeError
 
 from hil.errors import HilError
-from hil.wire.codec import FrameCodec, load_dbc
+from hil.wire.codec import FrameCodec
+from hil.wire.dbc import load_dbc
 from hil.wire.fastcodec import CRC8H2F_TABLE, compile_message, profile2_crc
 from hil.wire.codec import trailer_signals
 from hil.wire.secoc import secoc_trailer

@@ -6,8 +6,8 @@ import re
 import cantools
 import pytest
 
-from hil.wire.codec import (FrameCodec, ReceiveSupervisor, cycle_time_s, dbc_path, default_dbc_path,
-                            get_message, load_dbc)
+from hil.wire.codec import FrameCodec, ReceiveSupervisor
+from hil.wire.dbc import cycle_time_s, dbc_path, default_dbc_path, get_message, load_dbc
 from hil.errors import HilError
 
 DB = load_dbc()

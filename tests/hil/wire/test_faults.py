@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from hil.errors import HilError
-from hil.wire.codec import FrameCodec, ReceiveSupervisor, default_dbc_path, load_dbc
+from hil.wire.codec import FrameCodec, ReceiveSupervisor
+from hil.wire.dbc import default_dbc_path, load_dbc
 from hil.wire.faults import FaultLayer
 from hil.wire.faultspec import check_against_dbc, load_schedule, parse_fault
 from hil.wire.signals import rig_messages

@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import can
 
-from hil.wire.codec import FrameCodec, load_dbc
+from hil.wire.codec import FrameCodec
+from hil.wire.dbc import load_dbc
 from hil.wire.faults import FaultLayer, FaultyBus
 from hil.wire.faultspec import parse_fault
 

@@ -14,7 +14,9 @@ from controller.params import load_controller
 from hil.cli import main
 from hil.run.runlog import read_trace
 from hil.wire.busload import FD_LENGTHS
-from hil.wire.codec import FrameCodec, default_dbc_path, e2e_layout, load_dbc
+from hil.wire.codec import FrameCodec
+from hil.wire.dbc import default_dbc_path, load_dbc
+from hil.wire.e2e import e2e_layout
 from hil.wire.secoc import SecOC, SecocKey, secoc_profile
 from hil.wire.signals import control_period_from_dbc, rig_messages
 
@@ -168,7 +170,7 @@ def test_fd_lockstep_on_virtual_equals_sim_quantize_bit_for_bit(tmp_path):
 
 def test_dbc_takes_the_profile_names(tmp_path, monkeypatch, capsys):
     from hil.run.config import RunConfig
-    from hil.wire.codec import dbc_path, resolve_dbc
+    from hil.wire.dbc import dbc_path, resolve_dbc
 
     monkeypatch.chdir(tmp_path)
     assert dbc_path(load_dbc("fd")) == FD_DBC and dbc_path(load_dbc("classical")) == default_dbc_path()

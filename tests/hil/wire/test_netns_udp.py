@@ -17,7 +17,7 @@ import pytest
 
 from hil.cli import main
 from hil.run.runlog import read_trace
-from hil.wire.codec import cycle_time_s, default_dbc_path, load_dbc
+from hil.wire.dbc import cycle_time_s, default_dbc_path, load_dbc
 from hil.wire.signals import rig_messages
 
 pytestmark = pytest.mark.netns

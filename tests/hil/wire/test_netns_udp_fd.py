@@ -16,7 +16,7 @@ import pytest
 
 from hil.cli import main
 from hil.run.runlog import read_trace
-from hil.wire.codec import default_dbc_path
+from hil.wire.dbc import default_dbc_path
 
 pytestmark = pytest.mark.netns
 

@@ -7,7 +7,7 @@ import pytest
 
 from controller.brake_controller import Mode
 from hil.errors import HilError
-from hil.wire.codec import default_dbc_path, load_dbc
+from hil.wire.dbc import default_dbc_path, load_dbc
 from hil.wire.protocol import ProtocolConstants
 
 DB = load_dbc()

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from hil.run.config import RunConfig
-from hil.wire.codec import FrameCodec, get_message
+from hil.wire.codec import FrameCodec
+from hil.wire.dbc import get_message
 from hil.wire.quantize import message_quantizers
 from hil.wire.signals import rig_messages
 

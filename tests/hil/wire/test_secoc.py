@@ -13,7 +13,8 @@ from cryptography.hazmat.primitives import cmac
 from cryptography.hazmat.primitives.ciphers import algorithms
 
 from hil.errors import HilError
-from hil.wire.codec import FrameCodec, default_dbc_path, load_dbc
+from hil.wire.codec import FrameCodec
+from hil.wire.dbc import default_dbc_path, load_dbc
 from hil.wire.fastcodec import profile2_crc
 from hil.wire.secoc import KEY_ENV, SecOC, SecocKey, load_key, parse_key, secoc_profile
 
