@@ -67,13 +67,14 @@ def numba_breakdown(vehicles: int) -> dict:
     from numba import njit
 
     import hil.run.batch as batch
+    import hil.run.batch_jit as batch_jit
     from plant import jit_vehicle
     from plant.vehicle import VehicleModel
 
     setups = _setups(vehicles)
     batch.simulate_batch(setups[:1], quantize=False, kernel="numba")
     spent = {"summary": 0.0}
-    original = batch.vehicle_summary
+    original = batch_jit.vehicle_summary
 
     def timed(*args):
         started = time.process_time()
@@ -82,13 +83,13 @@ def numba_breakdown(vehicles: int) -> dict:
         finally:
             spent["summary"] += time.process_time() - started
 
-    batch.vehicle_summary = timed
+    batch_jit.vehicle_summary = timed
     try:
         cpu = time.process_time()
         results = batch.simulate_batch(setups, quantize=False, kernel="numba")
         cpu = time.process_time() - cpu
     finally:
-        batch.vehicle_summary = original
+        batch_jit.vehicle_summary = original
     ticks = sum(round(r["simulated_s"] / setups[0].settings.control_period_s) for r in results)
     # substeps per tick of one stop (the kernel's are the scalar model's: counted on the scalar model)
     counts = []

@@ -22,6 +22,8 @@ from importlib import resources
 from pathlib import Path, PurePosixPath
 from typing import Any, Mapping
 
+from plant.tire import friction_coefficient, solve_optimal_slip
+
 _EXTRACTED = ExitStack()  # temporary copies of resources from a zipped install, removed at exit
 atexit.register(_EXTRACTED.close)
 
@@ -192,15 +194,11 @@ class SurfaceParams:
     @cached_property
     def optimal_slip(self) -> float:
         """lambda_opt > 0, the slip of the curve's peak (:func:`plant.tire.solve_optimal_slip`) [-]."""
-        from plant.tire import solve_optimal_slip   # plant.tire imports this module
-
         return solve_optimal_slip(self)
 
     @cached_property
     def peak_friction(self) -> float:
         """mu_max = mu(lambda_opt) (:func:`plant.tire.friction_coefficient` at :attr:`optimal_slip`) [-]."""
-        from plant.tire import friction_coefficient
-
         return friction_coefficient(self.optimal_slip, self)
 
 
@@ -417,8 +415,6 @@ def vehicle_from_dict(data: dict, *, source: str = "<dict>", data_dir: Path | st
 
 def _check_tyre_curve(surface: SurfaceParams, where: str) -> None:
     """The magic formula must give traction (mu > 0) for every slip in (0, 1] and peak inside it."""
-    from plant.tire import friction_coefficient
-
     samples = [friction_coefficient(k / 200.0, surface) for k in range(1, 201)]
     if min(samples) <= 0:
         raise ParameterError(f"{where}: coefficients give mu <= 0 for some slip in (0, 1]")

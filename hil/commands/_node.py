@@ -259,7 +259,7 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
 
 def wrap_in_faults(bus, bus_spec, config, db):
     """The ECU's bus behind the fault layer of ``config``'s frame faults (the bus itself without any)."""
-    from hil.run.faultrun import FaultPlan
+    from hil.wire.faultspec import FaultPlan
 
     plan = FaultPlan.of(config.faults, config.faults_seed)
     if plan.node:

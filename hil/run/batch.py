@@ -30,6 +30,7 @@ import numpy as np
 
 from controller import batch as controller_batch
 from hil.errors import HilError
+from hil.run.batchsummary import vehicle_summary
 from hil.run.config import RunSetup
 from hil.wire.quantize import message_quantizers
 from hil.wire.signals import rig_messages
@@ -89,19 +90,6 @@ def case_setup(setup: RunSetup, overrides: Overrides) -> RunSetup:
     if scenario:
         settings = dataclasses.replace(settings, scenario=dataclasses.replace(settings.scenario, **scenario))
     return dataclasses.replace(setup, vehicle=vehicle, controller=controller, settings=settings)
-
-
-def metric_inputs(setup: RunSetup) -> dict:
-    """The keyword arguments of :func:`hil.analysis.metrics.summarize` for ``setup`` (as run_summary)."""
-    from plant.equations import ideal_stopping_distance_m
-    from plant.tire import optimal_slip
-
-    scenario = setup.settings.scenario
-    surface = setup.vehicle.surface(setup.settings.surface_name)
-    return {"slip_opt": -optimal_slip(surface),
-            "ideal_stopping_distance_m": ideal_stopping_distance_m(scenario.initial_speed_mps, setup.vehicle.body,
-                                                                    surface),
-            "drive_cycle": scenario.cycle_csv is not None, "locked_start": scenario.initial_slip <= -1.0}
 
 
 class _Wire:
@@ -294,24 +282,6 @@ def _simulate_batch(setups: list[RunSetup], *, quantize: bool) -> list[dict]:
 
     return [vehicle_summary(setup, {name: record[name][:int(ticks_run[i]), i].copy() for name in _RECORDED}, period)
             for i, setup in enumerate(setups)]
-
-
-def vehicle_summary(setup: RunSetup, recorded: dict[str, np.ndarray], period: float) -> dict:
-    """summarize()'s metrics of one vehicle from its recorded columns (_RECORDED, one row per tick), and
-    ``simulated_s``: the trace `hil sim` would have, rebuilt with its pedal and time columns."""
-    from hil.analysis.metrics import summarize
-
-    count = len(recorded["speed_mps"])
-    driver = setup.settings.scenario.driver
-    time_s = np.arange(count, dtype=float) * period     # k * T, as the tick core's tick * period
-    trace = dict(recorded)
-    trace["time_s"] = time_s
-    trace["brake_pedal"] = np.where(time_s >= driver.start_s, driver.level, 0.0)
-    trace["accel_pedal"] = np.zeros(count)
-    trace["speed_ref_mps"] = np.full(count, np.nan)
-    summary = summarize(trace, **metric_inputs(setup))
-    summary["simulated_s"] = float(count * period)
-    return summary
 
 
 def _wheel_speed_for_slip(slip, omega_true, speed, radius, floor):

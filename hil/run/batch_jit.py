@@ -37,6 +37,7 @@ use_default_cache_dir()   # before numba loads (hil.run.jit_cache)
 from controller import jit_step  # noqa: E402  (after NUMBA_CACHE_DIR)
 from controller.batch import _INIT  # noqa: E402
 from hil.errors import HilError  # noqa: E402
+from hil.run.batchsummary import vehicle_summary  # noqa: E402
 from hil.run.config import RunSetup  # noqa: E402
 from hil.wire.quantize import message_quantizers  # noqa: E402
 from hil.wire.signals import rig_messages  # noqa: E402
@@ -221,7 +222,6 @@ class _Wire:
 def simulate_batch_jit(setups: list[RunSetup], *, quantize: bool) -> list[dict]:
     """:func:`hil.run.batch.simulate_batch` on the compiled kernel: every setup's scenario to its end,
     one vehicle after the other; for each, summarize()'s metrics and ``simulated_s``."""
-    from hil.run.batch import vehicle_summary
 
     if not setups:
         return []

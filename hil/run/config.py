@@ -368,7 +368,7 @@ class RunConfig:
             parse_road(self.surface, tuple(vehicle.surfaces))
         except (ScenarioError, ParameterError) as exc:
             raise HilError(str(exc)) from None
-        from hil.run.faultrun import FaultPlan
+        from hil.wire.faultspec import FaultPlan
 
         plan = FaultPlan.of(self.faults, self.faults_seed)
         if self.actuators == "lagged" and vehicle.actuators is None:

@@ -1,9 +1,9 @@
-"""Faults in a run: the fault plan of a config, and the node faults of the single-thread lockstep loop.
+"""Faults in a run: the node faults of the single-thread lockstep loop, and a faulted run for the tests.
 
-:class:`FaultPlan` splits a run's fault specs (``--fault``/``--faults``, :mod:`hil.wire.faultspec`)
-into what goes where: frame faults into the fault layer between the nodes (:mod:`hil.wire.faults`),
-sensor faults into the plant's sensor model (:func:`plant.sensors.apply_sensor_faults`), and node
-faults into the run loop (:class:`FaultyEcu` and the plant freeze of :class:`NodeFaultLink`).
+A run's fault plan (:class:`hil.wire.faultspec.FaultPlan`) sends frame faults into the fault layer between the
+nodes (:mod:`hil.wire.faults`), sensor faults into the plant's sensor model
+(:func:`plant.sensors.apply_sensor_faults`), and node faults into the run loop (:class:`FaultyEcu` and the plant
+freeze of :class:`NodeFaultLink`).
 
 Node faults (single-thread lockstep): ``kill`` - from T on the ECU computes and sends nothing (it
 has left its loop: ``ecu_exit`` 1); ``freeze=D`` - from T for D the ECU neither reads nor sends (the
@@ -19,26 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hil.wire.faults import FaultLayer, FaultLink
-from hil.wire.faultspec import SENSOR_TARGETS, FaultSpec
-
-
-@dataclass(frozen=True)
-class FaultPlan:
-    frame: tuple[FaultSpec, ...]
-    sensor: tuple[FaultSpec, ...]
-    node: tuple[FaultSpec, ...]
-    seed: int
-
-    @classmethod
-    def of(cls, faults: tuple[FaultSpec, ...], seed: int) -> "FaultPlan":
-        return cls(tuple(f for f in faults if f.is_frame_fault), tuple(f for f in faults if f.kind == "sensor"),
-                   tuple(f for f in faults if f.kind == "node"), seed)
-
-    def sensor_faults(self):
-        """The plant's :class:`plant.sensors.SensorFault` list."""
-        from plant.sensors import SensorFault
-
-        return tuple(SensorFault(SENSOR_TARGETS[f.target], f.mode, f.value, *f.window) for f in self.sensor)
+from hil.wire.faultspec import FaultPlan, FaultSpec
 
 
 class FaultyEcu:

@@ -91,6 +91,28 @@ class FaultSpec:
         return f"{self.kind}:{self.target}"
 
 
+@dataclass(frozen=True)
+class FaultPlan:
+    """A run's fault specs by where they go: the frame faults (the fault layer between the nodes,
+    :mod:`hil.wire.faults`), the sensor faults (the plant's sensor model) and the node faults (the run loop)."""
+
+    frame: tuple[FaultSpec, ...]
+    sensor: tuple[FaultSpec, ...]
+    node: tuple[FaultSpec, ...]
+    seed: int
+
+    @classmethod
+    def of(cls, faults: tuple[FaultSpec, ...], seed: int) -> "FaultPlan":
+        return cls(tuple(f for f in faults if f.is_frame_fault), tuple(f for f in faults if f.kind == "sensor"),
+                   tuple(f for f in faults if f.kind == "node"), seed)
+
+    def sensor_faults(self):
+        """The plant's :class:`plant.sensors.SensorFault` list."""
+        from plant.sensors import SensorFault
+
+        return tuple(SensorFault(SENSOR_TARGETS[f.target], f.mode, f.value, *f.window) for f in self.sensor)
+
+
 def _error(spec: str, field: str, problem: str) -> HilError:
     return HilError(f"--fault {spec!r}: {field}: {problem}")
 

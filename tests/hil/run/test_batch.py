@@ -78,7 +78,7 @@ def _ready(request, kernel: str) -> str:
 def test_every_vehicle_equals_its_scalar_run(quantize, kernel, request):
     _ready(request, kernel)
     from hil.analysis.metrics import summarize
-    from hil.run.batch import metric_inputs
+    from hil.run.batchsummary import metric_inputs
 
     cases = _cases(quantize)
     setups = [case_setup(config.load(), overrides) for config, overrides in cases]

@@ -56,7 +56,7 @@ def test_help_documents_the_spec_format(tmp_path):
 
 def test_results_do_not_depend_on_workers_or_chunks_and_a_sweep_resumes(tmp_path):
     from hil.analysis.metrics import summarize
-    from hil.run.batch import metric_inputs
+    from hil.run.batchsummary import metric_inputs
     from hil.run.sim import simulate
     from hil.run.sweep import case_run_setup
 
@@ -174,7 +174,7 @@ def test_the_control_period_is_a_sweep_parameter_and_each_case_equals_hil_sim_on
     """control_period_s runs a case on the rig's DBC retimed to that period: one chunk of mixed periods (one
     batch per period), every row equal to `hil sim --dbc <retimed>` of its case."""
     from hil.analysis.metrics import summarize
-    from hil.run.batch import metric_inputs
+    from hil.run.batchsummary import metric_inputs
     from hil.run.config import RunConfig
     from hil.run.sim import simulate
     from hil.run.sweep import parse_spec, plan_cases, run_chunk
