@@ -21,7 +21,7 @@ import sys
 
 from bench_realtime import options, run_once
 from hil.nodes.streamstats import StreamStats
-from hil.run.interpreter import label
+from hil.analysis.conditions import interpreter_label as label
 
 
 def main() -> None:

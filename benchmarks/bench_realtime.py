@@ -21,8 +21,7 @@ import uuid
 from pathlib import Path
 
 from hil.nodes.streamstats import StreamStats
-from hil.run.interpreter import label as interpreter_label
-from hil.run.steal import label as steal_label
+from hil.analysis.conditions import interpreter_label, steal_label
 
 from hil.wire.bus import vcan_state
 

@@ -31,8 +31,7 @@ import numpy as np
 
 from hil.errors import HilError
 from hil.analysis import metrics
-from hil.run.interpreter import label as interpreter_label
-from hil.run.steal import label as steal_label
+from hil.analysis.conditions import interpreter_label, steal_label
 from hil.analysis.figures import (COMPARISON_FIGURE_NAMES, FIGURE_NAMES, MAX_PLOT_ROWS, figure_caption, make_comparison_figures,
                                   make_figures, run_title)
 from hil.run.runlog import TRACE_COLUMNS, read_summary, read_trace, trace_file

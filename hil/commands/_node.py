@@ -193,6 +193,8 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
         bus = open_bus(bus_spec, fd=dbc_is_fd(db))
         try:
             if kind == "ecu":
+                from hil.run.faultrun import wrap_in_faults
+
                 bus = wrap_in_faults(bus, bus_spec, config, db)
             if kind == "ecu":
                 from hil.nodes.ecu_node import EcuNode
@@ -255,21 +257,6 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
     if interrupted:
         raise KeyboardInterrupt   # every log is flushed; the CLI exits 130 like any interrupted command
     return 0 if kind == "ecu" or node.finished else 1
-
-
-def wrap_in_faults(bus, bus_spec, config, db):
-    """The ECU's bus behind the fault layer of ``config``'s frame faults (the bus itself without any)."""
-    from hil.wire.faultspec import FaultPlan
-
-    plan = FaultPlan.of(config.faults, config.faults_seed)
-    if plan.node:
-        raise HilError(f"--fault {plan.node[0].text!r}: node faults run in the single-thread lockstep only "
-                       "(`hil run --bus virtual --clock lockstep`)")
-    if not plan.frame:
-        return bus
-    from hil.wire.faults import FaultLayer, FaultyBus
-
-    return FaultyBus(bus, FaultLayer(db, plan.frame, plan.seed), loops_back=bus_spec.interface == "udp_multicast")
 
 
 def _mark_interrupted(out: Path, kind: str, node) -> None:

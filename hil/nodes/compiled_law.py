@@ -17,7 +17,7 @@ compiled, or loaded from numba's cache, in :func:`compiled_law`, which the ECU c
 is built: before the node announces itself or starts its loop, never inside a tick.
 
 numba's cache lives where ``NUMBA_CACHE_DIR`` points; unset, it is set here (before numba loads) to
-the user's cache folder, one subfolder per version of the compiled sources (:mod:`hil.run.jit_cache`, the
+the user's cache folder, one subfolder per version of the compiled sources (:mod:`hil.jit_cache`, the
 rule :mod:`hil.run.batch_jit` follows too): never beside the sources.
 """
 from __future__ import annotations
@@ -29,7 +29,7 @@ from controller.brake_controller import ControllerOutput, ControllerState, Mode
 from controller.brake_controller import step as law_step
 from controller.params import ControllerParams
 from hil.errors import HilError
-from hil.run.jit_cache import use_default_cache_dir
+from hil.jit_cache import use_default_cache_dir
 
 NEEDS_NUMBA = "--ecu-jit on needs numba (pip install 'brake-hil[fast]')"
 # the Measurements fields controller.jit_step.ecu_step takes after the mode, in its argument order
@@ -91,7 +91,7 @@ def compiled_law(controller, params: ControllerParams) -> CompiledLaw:
                        f"{params.controller_spec or type(controller).__name__}")
     if params.estimation or params.lag_fill:
         raise HilError("--ecu-jit on: the compiled step covers paper mode only (--estimation off, --lag-fill off)")
-    use_default_cache_dir()   # hil.run.jit_cache: one folder per version of the compiled sources
+    use_default_cache_dir()   # hil.jit_cache: one folder per version of the compiled sources
     try:
         from controller import jit_step
     except ImportError:

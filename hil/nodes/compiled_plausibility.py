@@ -21,7 +21,7 @@ from operator import itemgetter
 
 from hil.errors import HilError
 from hil.nodes.plausibility import (SLIP_CHECK_MIN_SPEED_MPS, SLIP_GRID, InputPlausibility)
-from hil.run.jit_cache import use_default_cache_dir
+from hil.jit_cache import use_default_cache_dir
 from hil.wire.e2e import COUNTER_MODULUS
 
 _WHEELS = ("wheel_speed_front_radps", "wheel_speed_rear_radps")
@@ -225,7 +225,7 @@ def compiled_plausibility(check: InputPlausibility):
     if any(entry[3] is not None for entry in plan.stuck_checks) and \
             not all(any(entry[1] == field for entry in plan.stuck_checks) for field in _WHEELS):
         return check     # one wheel checked, the other not: no compiled form
-    use_default_cache_dir()   # hil.run.jit_cache: one folder per version of the compiled sources
+    use_default_cache_dir()   # hil.jit_cache: one folder per version of the compiled sources
     from hil.nodes.compiled_law import NEEDS_NUMBA
 
     started = time.perf_counter()

@@ -17,7 +17,7 @@ its own substeps and nothing else: no array bookkeeping, no Python per tick.
   :class:`hil.wire.quantize.SignalQuantizer` (its ``divmod`` form for integer conversions too).
 - *Compile time*: the first call in a process compiles (41-60 s measured on this 2-core machine under
   heavy load, benchmarks/bench_batch.py); numba's cache then keeps the machine code in ``NUMBA_CACHE_DIR`` (set here, if unset, to the user's cache folder
-  ``~/.cache/brake-hil/numba/<digest of the compiled sources>``, see :mod:`hil.run.jit_cache`; never beside the sources),
+  ``~/.cache/brake-hil/numba/<digest of the compiled sources>``, see :mod:`hil.jit_cache`; never beside the sources),
   so later processes load it in a few seconds (2.8-4.4 s under the same load).
 
 Needs numba (``pip install 'brake-hil[fast]'``); :func:`hil.run.batch.choose_kernel` falls back
@@ -30,9 +30,9 @@ import math
 import numpy as np
 
 
-from hil.run.jit_cache import use_default_cache_dir  # noqa: E402
+from hil.jit_cache import use_default_cache_dir  # noqa: E402
 
-use_default_cache_dir()   # before numba loads (hil.run.jit_cache)
+use_default_cache_dir()   # before numba loads (hil.jit_cache)
 
 from controller import jit_step  # noqa: E402  (after NUMBA_CACHE_DIR)
 from controller.batch import _INIT  # noqa: E402

@@ -154,8 +154,7 @@ def run_threads(setup: RunSetup, bus: BusSpec, out: Path, progress=None) -> RunR
     from hil.nodes.ecu_node import EcuNode
     from hil.nodes.plant_node import PlantNode
     from hil.run.clock import RealtimeClock
-
-    from hil.commands._node import wrap_in_faults
+    from hil.run.faultrun import wrap_in_faults
 
     config = setup.config
     fd = dbc_is_fd(setup.db)

@@ -18,8 +18,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hil.wire.faults import FaultLayer, FaultLink
+from hil.errors import HilError
+from hil.wire.faults import FaultLayer, FaultLink, FaultyBus
 from hil.wire.faultspec import FaultPlan, FaultSpec
+
+
+def wrap_in_faults(bus, bus_spec, config, db):
+    """The ECU's bus behind the fault layer of ``config``'s frame faults (the bus itself without any): a realtime
+    ECU node (``hil ecu``, ``hil run`` over threads). Node faults are refused here, in one line: they run in the
+    single-thread lockstep (:class:`FaultyEcu`) or over processes (:mod:`hil.run.nodefaults`)."""
+    plan = FaultPlan.of(config.faults, config.faults_seed)
+    if plan.node:
+        raise HilError(f"--fault {plan.node[0].text!r}: node faults run in the single-thread lockstep only "
+                       "(`hil run --bus virtual --clock lockstep`)")
+    if not plan.frame:
+        return bus
+    return FaultyBus(bus, FaultLayer(db, plan.frame, plan.seed), loops_back=bus_spec.interface == "udp_multicast")
 
 
 class FaultyEcu:

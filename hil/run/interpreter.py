@@ -41,9 +41,3 @@ def describe() -> dict[str, str]:
     """This process's interpreter: implementation, version, executable and libpython linkage."""
     return {"implementation": platform.python_implementation(), "version": platform.python_version(),
             "executable": sys.executable, "libpython": libpython_linkage()}
-
-
-def label(interpreter: dict) -> str:
-    """One line for a report: ``CPython 3.11.7 (libpython shared)``."""
-    return f"{interpreter.get('implementation', '?')} {interpreter.get('version', '?')} " \
-           f"(libpython {interpreter.get('libpython', '?')})"

@@ -7,7 +7,8 @@ while the host stole time measures the host as much as the rig: on this project'
 interpreter gave an FD ECU compute p99 of 63 us in a quiet hour and 122-194 us in one with 0.6-1.7 s of steal in
 an 8 s run
 (README, *The interpreter's build*). So every realtime run records it beside its figures (``summary.json``
-``host_steal``, the report's header), and a reader can tell a slow rig from a busy host.
+``host_steal``; the report's header row, :func:`hil.analysis.conditions.steal_label`), and a reader can tell a
+slow rig from a busy host.
 
 Only the whole machine's steal is read (not the nodes' CPUs alone), in steps of one ``USER_HZ`` tick (10 ms here);
 off a VM, or where ``/proc/stat`` has no steal column, it is 0 or absent. Other contention the guest cannot see
@@ -59,9 +60,3 @@ class StealMeter:
         steal_s, cpu_s = end[0] - self._start[0], end[1] - self._start[1]
         return {"steal_ms": round(steal_s * 1e3, 3), "wall_s": round(wall_s, 3), "cpu_s": round(cpu_s, 3),
                 "share": round(steal_s / cpu_s, 5) if cpu_s > 0 else 0.0}
-
-
-def label(record: dict) -> str:
-    """One line for a report: ``310 ms over 8.4 s (1.9 % of the machine's CPU time)``."""
-    return (f"{record['steal_ms']:.0f} ms over {record['wall_s']:.1f} s "
-            f"({100.0 * record['share']:.1f} % of the machine's CPU time)")

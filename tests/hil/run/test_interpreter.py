@@ -1,10 +1,10 @@
-"""hil.run.interpreter: which libpython a process maps, and the one-line label a report shows."""
+"""hil.run.interpreter: which libpython a process maps, and what a process records of its interpreter."""
 from __future__ import annotations
 
 import subprocess
 import sys
 
-from hil.run.interpreter import describe, label, libpython_linkage
+from hil.run.interpreter import describe, libpython_linkage
 
 SHARED_MAPS = """\
 55d0c8a00000-55d0c8a01000 r--p 00000000 fd:01 1234    /root/.pyenv/versions/3.11.7/bin/python3.11
@@ -36,9 +36,3 @@ def test_describe_reads_this_process_and_agrees_with_its_own_maps():
     other = subprocess.run([sys.executable, "-c", "from hil.run.interpreter import describe; "
                             "print(describe()['libpython'])"], capture_output=True, text=True, check=True)
     assert other.stdout.strip() == described["libpython"]
-
-
-def test_label_is_one_line_with_the_version_and_the_linkage():
-    assert label({"implementation": "CPython", "version": "3.11.2", "libpython": "static",
-                  "executable": "/usr/bin/python3.11"}) == "CPython 3.11.2 (libpython static)"
-    assert label({}) == "? ? (libpython ?)"

@@ -1,9 +1,9 @@
-"""hil.run.steal: the machine's steal time from /proc/stat, over an interval, and its one-line label."""
+"""hil.run.steal: the machine's steal time from /proc/stat, and over an interval."""
 from __future__ import annotations
 
 import os
 
-from hil.run.steal import StealMeter, label, read_cpu_times
+from hil.run.steal import StealMeter, read_cpu_times
 
 HZ = os.sysconf("SC_CLK_TCK")
 
@@ -43,8 +43,6 @@ def test_the_meter_gives_the_steal_of_its_interval_and_its_share_of_the_cpu_time
     assert record["cpu_s"] == round(200 / HZ, 3)
     assert record["share"] == 0.2
     assert record["wall_s"] >= 0.0
-    assert label({"steal_ms": 310.4, "wall_s": 8.43, "share": 0.0191}) == \
-        "310 ms over 8.4 s (1.9 % of the machine's CPU time)"
 
 
 def test_this_machine_reads_a_steal_that_never_runs_backwards():

@@ -1,4 +1,5 @@
-"""Where numba's on-disk cache of the rig's compiled code lives (hil.run.batch_jit, hil.nodes.compiled_law).
+"""Where numba's on-disk cache of the rig's compiled code lives (hil.run.batch_jit, hil.nodes.compiled_law and
+compiled_plausibility): one module below both, so the nodes need not import the run layer.
 
 Never beside the sources: ``$NUMBA_CACHE_DIR`` if set, else the user's cache folder,
 ``$XDG_CACHE_HOME/brake-hil/numba/<sources>`` or ``~/.cache/brake-hil/numba/<sources>``. ``<sources>`` is a
@@ -21,7 +22,7 @@ COMPILED_SOURCES = ("plant/jit_equations.py", "plant/jit_vehicle.py", "controlle
 
 def sources_digest() -> str:
     """The first 16 hex digits of SHA-256 over :data:`COMPILED_SOURCES`' bytes, in that order."""
-    root = Path(__file__).resolve().parents[2]
+    root = Path(__file__).resolve().parents[1]
     digest = hashlib.sha256()
     for relative in COMPILED_SOURCES:
         digest.update((root / relative).read_bytes())

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hil.run import jit_cache
+from hil import jit_cache
 
-REPO = Path(__file__).resolve().parents[3]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def test_every_module_with_compiled_functions_is_in_the_digest():
