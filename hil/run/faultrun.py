@@ -1,4 +1,5 @@
-"""Faults in a run: the node faults of the single-thread lockstep loop, and a faulted run for the tests.
+"""Faults in a run: the realtime ECU's bus behind the fault layer, the node faults of the single-thread lockstep loop,
+and a faulted run for the tests.
 
 A run's fault plan (:class:`hil.wire.faultspec.FaultPlan`) sends frame faults into the fault layer between the
 nodes (:mod:`hil.wire.faults`), sensor faults into the plant's sensor model
