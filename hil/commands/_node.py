@@ -45,6 +45,12 @@ def add_bus_arguments(parser: argparse.ArgumentParser, *, default_clock: str | N
                                  "loop, as the kernel's idle=poll; on a VM a sleeping node's core then stays its own): "
                                  "ecu (the default of the bare option) pins the ECU to one CPU and polls that one; all "
                                  "polls every CPU (the VM then reads 100 %% busy); default: off")
+    else:   # a node by hand: its own CPU
+        parser.add_argument("--idle-poll", nargs="?", const=-1, type=int, default=None, metavar="CPU",
+                            dest="node_idle_poll",
+                            help="realtime: this node pinned to CPU (default of the bare option: the last CPU it may "
+                                 "run on), and a SCHED_IDLE busy loop there while its loop runs, so that CPU never "
+                                 "halts (as the kernel's idle=poll); default: off")
 
 
 class Interrupts:
@@ -186,6 +192,13 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
         from hil.run.rtsched import apply_rt_priority, check_rt_priority
 
         check_rt_priority(config.rt_priority)
+    poll_cpu = None
+    if getattr(args, "node_idle_poll", None) is not None:   # hil.run.idlepoll: checked before the run folder too
+        from hil.run.idlepoll import LOCKSTEP_REFUSAL, IdlePollers, node_cpu
+
+        if clock_kind != "realtime":
+            raise HilError(LOCKSTEP_REFUSAL)
+        poll_cpu = node_cpu(args.node_idle_poll)
     out_dir = NodeOutDir(args, kind)
     out = out_dir.prepare()
     progress = None
@@ -222,6 +235,7 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
         side = node.core.side   # its state is a new object every step
         node.after_tick = lambda: progress.update(side.time_s, side.state.speed_mps, side.state.distance_m)
     interrupted = False
+    pollers = None
     try:
         if out:
             record = _config_record(config, bus_spec, clock_kind)
@@ -230,6 +244,9 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
             write_json(out / f"{kind}_config.json", record)
         if config.rt_priority:   # mlockall faults every page in: tens of ms, before the clock starts
             scheduling = apply_rt_priority(config.rt_priority)
+        if poll_cpu is not None:   # this node on its CPU, and that CPU kept from halting while the loop runs
+            os.sched_setaffinity(0, {poll_cpu})
+            pollers = IdlePollers([poll_cpu])
         # the clock starts here, as the loop does: a tick is not late by the start-up's files (or the lock)
         clock = node_clock(period, config.time_scale) if clock_kind == "realtime" else None
         node.run(clock, startup_timeout_s=config.startup_timeout_s)
@@ -238,13 +255,17 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
     finally:
         interrupts.defer()   # from here on a signal cannot cut the flush short
         interrupted = interrupted or interrupts.received
+        if pollers is not None:
+            pollers.stop()
         if progress is not None:
             progress.close()
         node.close()
         if out:
-            write_json(out / f"{kind}_stats.json", {**node.stats_dict(clock), "scheduling": scheduling,
-                                                     "cpus": sorted(os.sched_getaffinity(0)),
-                                                     "interpreter": describe_interpreter()})
+            stats = {**node.stats_dict(clock), "scheduling": scheduling, "cpus": sorted(os.sched_getaffinity(0)),
+                     "interpreter": describe_interpreter()}
+            if poll_cpu is not None:   # the node polled its own CPU (by hand; under `hil run` the runner does)
+                stats["idle_poll"] = {"cpu": poll_cpu, "policy": "SCHED_IDLE"}
+            write_json(out / f"{kind}_stats.json", stats)
             if interrupted:
                 _mark_interrupted(out, kind, node)
         bus.shutdown()

@@ -119,8 +119,9 @@ class RunConfig:
         if self.idle_poll not in IDLE_POLLS:
             raise HilError(f"--idle-poll must be one of {', '.join(IDLE_POLLS)}, got {self.idle_poll!r}")
         if self.idle_poll != "off" and self.clock == "lockstep":
-            raise HilError("--idle-poll is for --clock realtime: a lockstep node waits for its peer's frame, not for "
-                           "a deadline")
+            from hil.run.idlepoll import LOCKSTEP_REFUSAL
+
+            raise HilError(LOCKSTEP_REFUSAL)
 
     def _check_rt_priority(self) -> None:
         """--rt-priority: an integer SCHED_FIFO priority of this system (1..99 on Linux), realtime only."""

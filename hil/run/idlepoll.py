@@ -15,7 +15,9 @@ device under test (``--idle-poll`` or ``--idle-poll ecu``): the runner pins the 
 last of its own affinity) and :class:`IdlePollers` runs a busy loop on that CPU at ``SCHED_IDLE`` (the lowest
 class: any SCHED_OTHER or SCHED_FIFO task that becomes runnable preempts it at once, so it takes CPU from
 nobody), dying with the runner (``PR_SET_PDEATHSIG``); the plant, the runner and its logger stay free to use
-every CPU. ``--idle-poll all`` polls every CPU instead, no node pinned: it gave the lowest compute figures of a
+every CPU. A node run by hand polls its own CPU (``hil ecu --idle-poll [CPU]``, ``hil plant --idle-poll [CPU]``:
+it pins itself to that CPU, default the last of its affinity, and one poller runs there while its loop does).
+``--idle-poll all`` polls every CPU instead, no node pinned: it gave the lowest compute figures of a
 quiet half hour, not of later ones, and the nodes missed more deadlines; the VM then reads 100 % busy, and the host
 may take CPU time back from it (90 ms of steal on one US06 leg, not seen in later runs: README, *No CPU halts*).
 It needs no privilege.
@@ -27,9 +29,12 @@ import signal
 import subprocess
 import sys
 
+from hil.errors import HilError
 from hil.run.supervise import die_with_parent, pinned
 
 POLL_LOOP = "while True:\n    pass\n"   # the poller's whole program: a tight loop with a tiny working set
+LOCKSTEP_REFUSAL = ("--idle-poll is for --clock realtime: a lockstep node waits for its peer's frame, not for "
+                    "a deadline")
 
 
 def _poller_setup(cpu: int, parent_pid: int):
@@ -49,6 +54,17 @@ def polled_cpus(mode: str) -> tuple[dict[str, int], list[int]]:
     if mode == "all":
         return {}, cpus
     return {"ecu": cpus[-1]}, cpus[-1:]
+
+
+def node_cpu(requested: int) -> int:
+    """The CPU a node run by hand (``hil ecu --idle-poll [CPU]``, ``hil plant …``) pins itself to and polls: ``requested``,
+    or the last CPU of this process's affinity for -1 (the bare option); one it may not run on is a one-line error."""
+    cpus = sorted(os.sched_getaffinity(0))
+    if requested == -1:
+        return cpus[-1]
+    if requested not in cpus:
+        raise HilError(f"--idle-poll {requested}: not a CPU this process may run on ({', '.join(map(str, cpus))})")
+    return requested
 
 
 class IdlePollers:

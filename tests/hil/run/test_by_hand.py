@@ -80,7 +80,8 @@ class ByHand:
     """The three terminals: `hil ecu`, `hil plant` and (optionally) a bus logger, in one namespace."""
 
     def __init__(self, namespace: str, out: Path, cwd: Path, *, clock: str, time_scale: float = 1.0,
-                 bus_log: bool, scenario: str = "emergency", plant_first: bool = False, dbc: str | None = None):
+                 bus_log: bool, scenario: str = "emergency", plant_first: bool = False, dbc: str | None = None,
+                 ecu_options: tuple[str, ...] = ()):
         self.netns = ["ip", "netns", "exec", namespace]
         self.out, self.cwd = out, cwd
         self.logger = None
@@ -96,6 +97,7 @@ class ByHand:
         if dbc is not None:
             common += ["--dbc", dbc]
         self.ecu = None
+        self.ecu_options = ecu_options
         if not plant_first:
             self._start_ecu(common)
         self.tty = PtyReader()
@@ -107,7 +109,8 @@ class ByHand:
             self._start_ecu(common)
 
     def _start_ecu(self, common: list[str]) -> None:
-        self.ecu = subprocess.Popen([*self.netns, sys.executable, "-m", "hil", "ecu", *common], cwd=self.cwd,
+        self.ecu = subprocess.Popen([*self.netns, sys.executable, "-m", "hil", "ecu", *common, *self.ecu_options],
+                                    cwd=self.cwd,
                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=_env())
 
     def wait(self, timeout_s: float = 300) -> tuple[int, int]:
@@ -149,6 +152,60 @@ def _report(out: Path, cwd: Path) -> tuple[subprocess.CompletedProcess, dict, st
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip().splitlines()[-1] == str(out / "report.md")
     return result, json.loads((out / "summary.json").read_text()), (out / "report.md").read_text()
+
+
+def _pollers() -> list[int]:
+    """The pids of every idle poller running on this machine (hil.run.idlepoll's program)."""
+    from hil.run.idlepoll import POLL_LOOP
+
+    found = []
+    for entry in Path("/proc").iterdir():
+        try:
+            if entry.name.isdigit() and (entry / "cmdline").read_bytes().split(b"\0")[-2:-1] == [POLL_LOOP.encode()]:
+                found.append(int(entry.name))
+        except OSError:
+            continue
+    return found
+
+
+@pytest.mark.netns
+def test_by_hand_the_ecu_polls_its_own_cpu_with_idle_poll_and_leaves_no_poller(tmp_path, namespace):
+    """`hil ecu --idle-poll` by hand: the ECU pinned to the last CPU it may run on, one SCHED_IDLE poller there while
+    its loop runs (the plant free on every CPU), recorded in its stats, and gone when it ends."""
+    cwd, out = tmp_path / "cwd", tmp_path / "D"
+    cwd.mkdir()
+    before = _pollers()
+    pair = ByHand(namespace, out, cwd, clock="realtime", bus_log=False, ecu_options=("--idle-poll",))
+    try:
+        assert pair.wait() == (0, 0), (pair.ecu_stderr, pair.plant_stderr)
+    finally:
+        pair.kill_all()
+    cpu = max(os.sched_getaffinity(0))
+    ecu = json.loads((out / "ecu_stats.json").read_text())
+    assert ecu["idle_poll"] == {"cpu": cpu, "policy": "SCHED_IDLE"} and ecu["cpus"] == [cpu]
+    plant = json.loads((out / "plant_stats.json").read_text())
+    assert "idle_poll" not in plant and plant["cpus"] == sorted(os.sched_getaffinity(0))
+    assert ecu["deadline_misses"] >= 0 and ecu["ticks"] > 1000
+    assert _pollers() == before
+
+
+@pytest.mark.netns
+def test_by_hand_idle_poll_is_refused_in_lockstep_and_for_a_cpu_it_may_not_use_in_one_line(tmp_path, namespace):
+    from hil.run.idlepoll import LOCKSTEP_REFUSAL
+
+    cpus = sorted(os.sched_getaffinity(0))
+    for kind, options, message in (
+            ("ecu", ["--clock", "lockstep", "--idle-poll"], LOCKSTEP_REFUSAL),
+            ("plant", ["emergency", "--clock", "lockstep", "--idle-poll", "0"], LOCKSTEP_REFUSAL),
+            ("ecu", ["--idle-poll", str(max(cpus) + 1)],
+             f"--idle-poll {max(cpus) + 1}: not a CPU this process may run on ({', '.join(map(str, cpus))})")):
+        out = tmp_path / f"{kind}-{len(options)}"
+        result = subprocess.run(["ip", "netns", "exec", namespace, sys.executable, "-m", "hil", kind, *options,
+                                 "--bus", "udp_multicast", "--out", str(out)], capture_output=True, text=True,
+                                timeout=120, env=_env())
+        assert result.returncode == 2, result.stderr
+        assert result.stderr.strip().splitlines() == [f"hil: error: {message}"]
+        assert not out.exists()
 
 
 @pytest.mark.netns

@@ -12,7 +12,7 @@ import pytest
 
 from hil.errors import HilError
 from hil.run.config import RunConfig
-from hil.run.idlepoll import IdlePollers, polled_cpus
+from hil.run.idlepoll import IdlePollers, node_cpu, polled_cpus
 
 
 def _gone(pid: int, timeout_s: float = 10.0) -> bool:
@@ -61,6 +61,14 @@ def test_the_pollers_die_with_a_runner_killed_without_a_word():
         parent.kill()
         parent.wait()
     assert all(_gone(pid) for pid in pids)
+
+
+def test_a_node_by_hand_polls_the_last_cpu_it_may_run_on_or_the_one_asked_and_refuses_another():
+    cpus = sorted(os.sched_getaffinity(0))
+    assert node_cpu(-1) == cpus[-1]
+    assert node_cpu(cpus[0]) == cpus[0]
+    with pytest.raises(HilError, match=rf"--idle-poll {cpus[-1] + 1}: not a CPU this process may run on"):
+        node_cpu(cpus[-1] + 1)
 
 
 def test_config_refuses_idle_poll_for_the_lockstep():
