@@ -231,7 +231,11 @@ def test_by_hand_realtime_with_a_bus_log_reports_like_hil_run(tmp_path, namespac
     assert summary["bus_log"] == "bus.log" and summary["logged_frames"] == len(list(can.LogReader(str(out / "bus.log"))))
     assert not summary.get("interrupted")
     wheel = summary["frames"]["WSS_WheelSpeeds"]
-    assert wheel["sent"] > 1000 and wheel["rejected"] == 0 and wheel["received"] <= wheel["sent"]
+    # "sent" is what the bus logger saw; on udp_multicast it is a third receiver, and a loaded host can drop a datagram
+    # at its socket (once in CI: 1378 logged, 1381 received by the ECU). What the plant's codec sent bounds both.
+    plant_sent = json.loads((out / "plant_stats.json").read_text())["codec"]["sent"]["WSS_WheelSpeeds"]
+    assert wheel["sent"] > 1000 and wheel["rejected"] == 0
+    assert wheel["received"] <= plant_sent and wheel["sent"] <= plant_sent
     # the report of a `hil run` folder: the same sections and figures (timing from the bus log included)
     for heading in ("# Run report: emergency", "## Run conditions", "## Metrics", "## frame counters", "## Figures"):
         assert heading in report
