@@ -206,13 +206,11 @@ def serve_node(kind: str, args: argparse.Namespace) -> int:
         bus = open_bus(bus_spec, fd=dbc_is_fd(db))
         try:
             if kind == "ecu":
+                from hil.nodes.ecu_node import EcuNode
+                from hil.nodes.reaction import REACTION_FILE
                 from hil.run.faultrun import wrap_in_faults
 
                 bus = wrap_in_faults(bus, bus_spec, config, db)
-            if kind == "ecu":
-                from hil.nodes.ecu_node import EcuNode
-                from hil.nodes.reaction import REACTION_FILE
-
                 node = EcuNode(bus, db, controller, codec=config.make_codec(db),
                                trace_path=out / config.node_trace_name("ecu") if out else None, notice=notice,
                                trace_every=config.node_trace_every,

@@ -4,11 +4,10 @@ On a virtual machine the host may run other guests on the physical cores behind 
 counts the time its vCPUs were runnable but not running as *steal* (``/proc/stat``, the eighth value of the ``cpu``
 line, in ``USER_HZ`` ticks). A realtime figure of the rig (deadline misses, cycle jitter, the ECU's compute) measured
 while the host stole time measures the host as much as the rig: on this project's 2-vCPU VM the same code and
-interpreter gave an FD ECU compute p99 of 63 us in a quiet hour and 122-194 us in one with 0.6-1.7 s of steal in
-an 8 s run
-(README, *The interpreter's build*). So every realtime run records it beside its figures (``summary.json``
-``host_steal``; the report's header row, :func:`hil.analysis.conditions.steal_label`), and a reader can tell a
-slow rig from a busy host.
+interpreter gave an FD ECU compute p99 of 63 us in a quiet hour and 120-205 us in one with 0.2-1.3 s of steal in
+a 3.7 s loop (README, *The host's steal time*). So every realtime run records it beside its figures
+(``summary.json`` ``host_steal``; the report's header row, :func:`hil.analysis.conditions.steal_label`), and a
+reader can tell a slow rig from a busy host.
 
 Only the whole machine's steal is read (not the nodes' CPUs alone), in steps of one ``USER_HZ`` tick (10 ms here);
 off a VM, or where ``/proc/stat`` has no steal column, it is 0 or absent. Other contention the guest cannot see
