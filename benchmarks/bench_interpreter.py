@@ -40,13 +40,15 @@ def main() -> None:
     names: dict[str, str] = {}
     for round_index in range(args.rounds):
         for python in args.python:
-            summary, ecu, plant, steal_ms, _ = run_once(args, python)
+            summary, ecu, plant, _ = run_once(args, python)
+            steal = summary.get("host_steal")   # hil.run.steal
+            stolen = f"{steal['steal_ms']:.0f} ms" if steal else "unknown"
             compute = StreamStats.from_dict(ecu["compute_us"])
             p50, p99 = compute.percentile(50), compute.percentile(99)
             figures[python].append((p50, p99))
             names[python] = f"{label(ecu['interpreter'])}, {ecu['interpreter']['executable']}"
             print(f"round {round_index + 1}: {python}: ECU compute p50 {p50:.1f} us  p99 {p99:.1f} us, deadline "
-                  f"misses ECU {ecu['deadline_misses']} plant {plant['deadline_misses']}, steal {steal_ms:.0f} ms, "
+                  f"misses ECU {ecu['deadline_misses']} plant {plant['deadline_misses']}, steal {stolen}, "
                   f"distance ratio {summary['distance_ratio']:.4f}", flush=True)
     print(f"{summary['scenario']} on {summary['bus']}, DBC {summary['dbc']}, period "
           f"{summary['control_period_s'] * 1e6 / summary['time_scale']:.0f} us wall, {args.rounds} rounds:")

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import subprocess
 import sys
@@ -45,13 +44,13 @@ def options(description: str = __doc__.splitlines()[0]) -> argparse.ArgumentPars
 
 def main() -> None:
     args = options().parse_args()
-    summary, ecu, plant, steal_ms, out = run_once(args)
-    report(args, summary, ecu, plant, steal_ms, out)
+    summary, ecu, plant, out = run_once(args)
+    report(args, summary, ecu, plant, out)
 
 
 def run_once(args, python: str = sys.executable):
     """One realtime run of ``args`` with both nodes on ``python`` (the runner starts them on its own interpreter):
-    (summary, ECU stats, plant stats, host steal [ms], run folder)."""
+    (summary, ECU stats, plant stats, run folder); the host's steal is the summary's ``host_steal``."""
     out = Path(tempfile.mkdtemp(prefix="bench-rt-"))
     command = [python, "-m", "hil", "run", args.scenario, "--clock", "realtime", "--time-scale",
                args.time_scale, "--out", str(out), "--no-report", "--quiet"]
@@ -79,13 +78,12 @@ def run_once(args, python: str = sys.executable):
         if namespace:
             subprocess.run(["ip", "netns", "delete", namespace], check=False)
     summary = json.loads((out / "summary.json").read_text())
-    steal_ms = summary["host_steal"]["steal_ms"] if summary.get("host_steal") else math.nan   # hil.run.steal
     ecu = json.loads((out / "ecu_stats.json").read_text())
     plant = json.loads((out / "plant_stats.json").read_text())
-    return summary, ecu, plant, steal_ms, out
+    return summary, ecu, plant, out
 
 
-def report(args, summary, ecu, plant, steal_ms, out) -> None:
+def report(args, summary, ecu, plant, out) -> None:
     """Print one run's figures."""
     period_us = summary["control_period_s"] * 1e6 / summary["time_scale"]
     compute = StreamStats.from_dict(ecu["compute_us"])    # fixed-size summaries (hil/nodes/streamstats.py)
